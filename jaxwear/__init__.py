@@ -1,0 +1,21 @@
+"""jaxwear: differentiable simulation of the wear of diamond-tool metal matrices by a slurry.
+
+Importing jaxwear switches JAX to float64 (``jax_enable_x64``): the lubrication and wear solvers
+need it. All quantities are SI (m, s, Pa, N, kg) unless a name says otherwise.
+"""
+
+import jax as _jax
+
+_jax.config.update("jax_enable_x64", True)
+
+__version__ = "0.1.0"
+
+# --- rheology, flow-curve and scratch calibration (foundation) ---
+
+# --- mesoscale: microstructure, debris, roughness ---
+
+# --- mesoscale: contact laws ---
+
+# --- macroscale: grid, geometry, classical Reynolds ---
+
+# --- macroscale: film, generalised Reynolds, cavitation ---
