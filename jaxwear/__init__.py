@@ -17,5 +17,9 @@ __version__ = "0.1.0"
 # --- mesoscale: contact laws ---
 
 # --- macroscale: grid, geometry, classical Reynolds ---
+from ._geometry import Gap as Gap
+from ._geometry import PyramidDiamond as PyramidDiamond
+from ._geometry import thesis_gap as thesis_gap
+from ._grid import Grid as Grid
 
 # --- macroscale: film, generalised Reynolds, cavitation ---

@@ -1,0 +1,194 @@
+"""Cell-centred finite-volume operators on a :class:`~jaxwear._grid.Grid` (p = 0 on the boundary).
+
+Conventions (shared by the classical and the generalised Reynolds solvers):
+
+- a cell field has shape `(ny, nx)`; x-face fields `(ny, nx + 1)` (face i is the left face of
+  cell i); y-face fields `(ny + 1, nx)`;
+- the normal gradient on a face is the two-point difference of the neighbouring cell values
+  over the centre-to-centre distance, and on a boundary face the difference to the boundary
+  value 0 over the half cell; the tangential gradient on a face is the mean of the cell-centred
+  tangential gradients of the two neighbouring cells, and exactly 0 on a boundary face (p = 0
+  along the whole boundary);
+- a *flux per unit width* q (m^2/s) times the face length is a face flux (m^3/s);
+  :func:`divergence` sums the outward face fluxes of each cell (m^3/s);
+- a *face conductance* K (m^3/(Pa s)) is the face flux per unit pressure difference across the
+  face: K = k * face length / normal distance with k = h^3/(12 eta) the film conductivity
+  (also m^3/(Pa s)); :func:`conductances` converts k into K and :func:`apply_diffusion` applies
+  the symmetric positive definite operator `A p = sum over faces of K (p_P - p_neighbour)`,
+  which is minus the cell integral of div(k grad p).
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from ._grid import Grid
+
+__all__ = [
+    "FaceGradients",
+    "face_gradients",
+    "divergence",
+    "conductances",
+    "apply_diffusion",
+    "diffusion_diagonal",
+    "diffusion_matrix_scipy",
+]
+
+
+class FaceGradients(eqx.Module):
+    """Pressure gradient components on the faces, Pa/m.
+
+    - `xface_gx`, `xface_gy`: on the x-faces, shape `(ny, nx + 1)` (normal, tangential).
+    - `yface_gx`, `yface_gy`: on the y-faces, shape `(ny + 1, nx)` (tangential, normal).
+    """
+
+    xface_gx: Float[Array, "ny nxp1"]
+    xface_gy: Float[Array, "ny nxp1"]
+    yface_gx: Float[Array, "nyp1 nx"]
+    yface_gy: Float[Array, "nyp1 nx"]
+
+
+def _jumps_x(p):
+    """p_right - p_left on every x-face (boundary value 0), shape (ny, nx+1)."""
+    pp = jnp.pad(p, ((0, 0), (1, 1)))
+    return pp[:, 1:] - pp[:, :-1]
+
+
+def _jumps_y(p):
+    pp = jnp.pad(p, ((1, 1), (0, 0)))
+    return pp[1:, :] - pp[:-1, :]
+
+
+def _cell_gradient(faces, centres, widths, p, axis):
+    """Cell-centred derivative along `axis` from linearly interpolated face values (0 on the
+    boundary faces); second order on smoothly graded grids."""
+    pm = jnp.moveaxis(p, axis, -1)
+    if centres.shape[0] > 1:
+        t = (faces[1:-1] - centres[:-1]) / (centres[1:] - centres[:-1])
+        inner = pm[..., :-1] + t * (pm[..., 1:] - pm[..., :-1])
+    else:
+        inner = pm[..., :0]
+    zero = jnp.zeros(pm.shape[:-1] + (1,), pm.dtype)
+    pf = jnp.concatenate([zero, inner, zero], axis=-1)
+    g = (pf[..., 1:] - pf[..., :-1]) / widths
+    return jnp.moveaxis(g, -1, axis)
+
+
+def _face_average(gc, axis):
+    """Mean of the two neighbouring cell values on each face along `axis`; 0 on boundaries."""
+    gm = jnp.moveaxis(gc, axis, -1)
+    zero = jnp.zeros(gm.shape[:-1] + (1,), gm.dtype)
+    out = jnp.concatenate([zero, 0.5 * (gm[..., 1:] + gm[..., :-1]), zero], axis=-1)
+    return jnp.moveaxis(out, -1, axis)
+
+
+@jax.jit
+def face_gradients(grid: Grid, p: Float[Array, "ny nx"]) -> FaceGradients:
+    """Pressure gradient on every face (see the module conventions).
+
+    **Arguments:**
+
+    - `grid`: the grid.
+    - `p`: cell-centred pressure, shape `(ny, nx)`, Pa (p = 0 on the boundary is implied).
+
+    **Returns:** :class:`FaceGradients`, Pa/m.
+    """
+    gx_n = _jumps_x(p) / grid.x_dist[None, :]
+    gy_n = _jumps_y(p) / grid.y_dist[:, None]
+    gx_cell = _cell_gradient(grid.x_faces, grid.x_centres, grid.dx, p, axis=1)
+    gy_cell = _cell_gradient(grid.y_faces, grid.y_centres, grid.dy, p, axis=0)
+    return FaceGradients(
+        xface_gx=gx_n,
+        xface_gy=_face_average(gy_cell, axis=1),
+        yface_gx=_face_average(gx_cell, axis=0),
+        yface_gy=gy_n,
+    )
+
+
+@jax.jit
+def divergence(grid: Grid, qx_xfaces, qy_yfaces) -> Float[Array, "ny nx"]:
+    """Net outward flux of each cell (m^3/s).
+
+    **Arguments:**
+
+    - `grid`: the grid.
+    - `qx_xfaces`: x-component of the flux per unit width on the x-faces, `(ny, nx + 1)`, m^2/s.
+    - `qy_yfaces`: y-component on the y-faces, `(ny + 1, nx)`, m^2/s.
+
+    **Returns:** `(ny, nx)`, m^3/s: the finite-volume residual of div q = 0.
+    """
+    fx = qx_xfaces * grid.dy[:, None]
+    fy = qy_yfaces * grid.dx[None, :]
+    return (fx[:, 1:] - fx[:, :-1]) + (fy[1:, :] - fy[:-1, :])
+
+
+@jax.jit
+def conductances(grid: Grid, kx_xfaces, ky_yfaces):
+    """Face conductances `K = k * face length / normal distance`, m^3/(Pa s).
+
+    **Arguments:**
+
+    - `kx_xfaces`: film conductivity on the x-faces (e.g. mean(h^3)/(12 eta)), `(ny, nx + 1)`,
+      m^3/(Pa s); `ky_yfaces` likewise on the y-faces, `(ny + 1, nx)`.
+
+    **Returns:** `(Kx, Ky)` with the same shapes, m^3/(Pa s).
+    """
+    Kx = kx_xfaces * grid.dy[:, None] / grid.x_dist[None, :]
+    Ky = ky_yfaces * grid.dx[None, :] / grid.y_dist[:, None]
+    return Kx, Ky
+
+
+@jax.jit
+def apply_diffusion(grid: Grid, Kx, Ky, p) -> Float[Array, "ny nx"]:
+    """Matrix-free SPD diffusion operator `A p` (m^3/s), p = 0 on the boundary.
+
+    `(A p)_P = sum over the faces of P of K_f (p_P - p_neighbour)` with `p_neighbour = 0` beyond
+    a boundary face: minus the cell integral of div(k grad p).
+
+    **Arguments:**
+
+    - `grid`: the grid (used for shapes only).
+    - `Kx`: x-face conductances `(ny, nx + 1)`, `Ky`: y-face conductances `(ny + 1, nx)`,
+      m^3/(Pa s), positive.
+    - `p`: `(ny, nx)`, Pa.
+    """
+    del grid
+    fx = -Kx * _jumps_x(p)
+    fy = -Ky * _jumps_y(p)
+    return (fx[:, 1:] - fx[:, :-1]) + (fy[1:, :] - fy[:-1, :])
+
+
+def diffusion_diagonal(Kx, Ky):
+    """Diagonal of :func:`apply_diffusion`, `(ny, nx)`, m^3/(Pa s)."""
+    return Kx[:, 1:] + Kx[:, :-1] + Ky[1:, :] + Ky[:-1, :]
+
+
+def diffusion_matrix_scipy(Kx, Ky):
+    """The matrix of :func:`apply_diffusion` as a `scipy.sparse` CSR matrix (host, numpy).
+
+    Unknowns are numbered row-major, `k = j * nx + i`. Used as the reference discretisation
+    for `scipy.sparse.linalg.spsolve`.
+    """
+    import scipy.sparse as sp
+
+    Kx, Ky = np.asarray(Kx), np.asarray(Ky)
+    ny, nx = Kx.shape[0], Ky.shape[1]
+    n = nx * ny
+    idx = np.arange(n).reshape(ny, nx)
+    diag = (Kx[:, 1:] + Kx[:, :-1] + Ky[1:, :] + Ky[:-1, :]).ravel()
+    rows, cols, vals = [idx.ravel()], [idx.ravel()], [diag]
+    kxi = Kx[:, 1:-1]  # interior x-faces between (j, i-1) and (j, i)
+    rows += [idx[:, :-1].ravel(), idx[:, 1:].ravel()]
+    cols += [idx[:, 1:].ravel(), idx[:, :-1].ravel()]
+    vals += [-kxi.ravel(), -kxi.ravel()]
+    kyi = Ky[1:-1, :]
+    rows += [idx[:-1, :].ravel(), idx[1:, :].ravel()]
+    cols += [idx[1:, :].ravel(), idx[:-1, :].ravel()]
+    vals += [-kyi.ravel(), -kyi.ravel()]
+    return sp.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    )
