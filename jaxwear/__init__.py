@@ -13,6 +13,23 @@ __version__ = "0.1.0"
 # --- rheology, flow-curve and scratch calibration (foundation) ---
 
 # --- mesoscale: microstructure, debris, roughness ---
+from ._debris import BimodalSizes as BimodalSizes
+from ._debris import DebrisLayer as DebrisLayer
+from ._debris import FourierSpectrum as FourierSpectrum
+from ._debris import GaussianSizes as GaussianSizes
+from ._debris import PackingReport as PackingReport
+from ._debris import debris_contours as debris_contours
+from ._debris import fourier_descriptors as fourier_descriptors
+from ._debris import generate_debris_layer as generate_debris_layer
+from ._debris import polygon_properties as polygon_properties
+from ._microstructure import BASE as BASE
+from ._microstructure import GenerationReport as GenerationReport
+from ._microstructure import Microstructure as Microstructure
+from ._microstructure import generate_microstructure as generate_microstructure
+from ._microstructure import lognormal_parameters as lognormal_parameters
+from ._microstructure import surface_profile as surface_profile
+from ._roughness import Roughness as Roughness
+from ._roughness import roughness_parameters as roughness_parameters
 
 # --- mesoscale: contact laws ---
 
