@@ -7,9 +7,10 @@ All four parameters are moments of the height distribution of equally weighted s
     Ra = mean |z'|,  Rq = sqrt(mean z'^2),  Rsk = mean z'^3 / Rq^3,  Rku = mean z'^4 / Rq^4.
 
 Rsk and Rku are the (biased, population) skewness and kurtosis - ``scipy.stats.skew`` and
-``scipy.stats.kurtosis(fisher=False)`` with their default ``bias=True``. For a flat profile
-(Rq = 0) they are undefined and returned as NaN, with zero (not NaN) gradients thanks to the
-double-``where``; Ra and Rq stay differentiable there.
+``scipy.stats.kurtosis(fisher=False)`` with their default ``bias=True``. For a flat
+profile (Rq below 16 ulps of the heights, the rounding left by the mean removal) Ra = Rq = 0,
+and Rsk, Rku are undefined and returned as NaN, with zero (not NaN) gradients thanks to the
+double-``where``.
 """
 
 from __future__ import annotations
@@ -62,10 +63,12 @@ def roughness_parameters(z, x=None, *, detrend: str = "mean") -> Roughness:
         slope = jnp.sum(xp * zp, axis=-1, keepdims=True) / jnp.sum(xp * xp, axis=-1, keepdims=True)
         zp = zp - slope * xp
     m2 = jnp.mean(zp**2, axis=-1)
-    flat = m2 <= 0.0
+    # flat within rounding: mean removal leaves residues of a few ulps of the heights
+    eps = jnp.finfo(zp.dtype).eps
+    flat = m2 <= (16.0 * eps * jnp.max(jnp.abs(z), axis=-1)) ** 2
     m2_safe = jnp.where(flat, 1.0, m2)
     rq = jnp.where(flat, 0.0, jnp.sqrt(m2_safe))
-    ra = jnp.mean(jnp.abs(zp), axis=-1)
+    ra = jnp.where(flat, 0.0, jnp.mean(jnp.abs(zp), axis=-1))
     rsk = jnp.where(flat, jnp.nan, jnp.mean(zp**3, axis=-1) / m2_safe**1.5)
     rku = jnp.where(flat, jnp.nan, jnp.mean(zp**4, axis=-1) / m2_safe**2)
     return Roughness(ra=ra, rq=rq, rsk=rsk, rku=rku)
