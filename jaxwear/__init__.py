@@ -11,6 +11,18 @@ _jax.config.update("jax_enable_x64", True)
 __version__ = "0.1.0"
 
 # --- rheology, flow-curve and scratch calibration (foundation) ---
+from ._rheology import AbstractRheology as AbstractRheology
+from ._rheology import Bingham as Bingham
+from ._rheology import HerschelBulkley as HerschelBulkley
+from ._rheology import Newtonian as Newtonian
+from ._rheology import Papanastasiou as Papanastasiou
+from ._rheology import PowerLaw as PowerLaw
+from ._rheology import characteristic_shear_rate as characteristic_shear_rate
+from ._rheology import cone_plate as cone_plate
+from ._rheology import dimensionless_viscosity as dimensionless_viscosity
+from ._rheology import herschel_bulkley_number as herschel_bulkley_number
+from ._rheology import newtonian_equivalent_viscosity as newtonian_equivalent_viscosity
+from ._rheology import solid_fraction as solid_fraction
 
 # --- mesoscale: microstructure, debris, roughness ---
 from ._debris import BimodalSizes as BimodalSizes
