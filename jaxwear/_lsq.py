@@ -1,0 +1,277 @@
+"""Generic nonlinear least squares with optax: positive parameters in log space, L-BFGS, statistics.
+
+Two entry points:
+
+- :func:`least_squares` minimises ``0.5 * sum(r(p)^2)`` for any residual function
+  ``r(params: dict, data) -> Array[N]`` (used by the rheology, scratch and cohesive-zone
+  calibrations);
+- :func:`curve_fit` wraps it for a model ``y = f(params, x)`` with linear residuals
+  ``f - y`` or log residuals ``log f - log y``, and adds R² and AIC.
+
+The optimiser is ``optax.lbfgs`` (zoom line search) run in a ``lax.while_loop`` until the
+gradient norm of the scaled objective falls below ``gtol``. Parameters named in ``positive`` are
+optimised as ``log p``. The whole fit is one ``jit``-compiled function per (residual function,
+parameter names, options, data shape): new data values or starting points do not recompile.
+
+Statistics at the optimum, in natural parameters: ``J = dr/dp``, ``s^2 = RSS / (N - P)``,
+covariance ``s^2 (J^T J)^-1`` and standard errors its square-rooted diagonal (the same
+definition as ``scipy.optimize.curve_fit`` with ``absolute_sigma=False``); R² is
+``1 - RSS_lin / SS_tot`` on the data scale; AIC is the least-squares form
+``N ln(RSS / N) + 2 P`` (Gaussian errors of unknown variance, additive constants dropped), RSS
+being that of the residual used for the fit, so AICs compare models fitted to the same data with
+the same residual.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import optax.tree_utils as otu
+from jax import lax
+from jaxtyping import Array, Float
+
+__all__ = ["LeastSquaresResult", "least_squares", "curve_fit"]
+
+
+class LeastSquaresResult(eqx.Module):
+    """Outcome of a least-squares fit (natural, SI parameters).
+
+    Fields: ``params`` / ``stderr`` (dicts name -> scalar array), ``covariance`` (P x P, in
+    the order of ``names``), ``names``, ``residuals`` (N), ``rss``, ``n_data``, ``n_params``,
+    ``r2`` (NaN when not defined, e.g. from :func:`least_squares`), ``aic``, ``steps``,
+    ``grad_norm`` (of the scaled objective at the end), ``converged``.
+    """
+
+    params: dict[str, Array]
+    stderr: dict[str, Array]
+    covariance: Float[Array, "P P"]
+    names: tuple[str, ...] = eqx.field(static=True)
+    residuals: Float[Array, " N"]
+    rss: Float[Array, ""]
+    n_data: int = eqx.field(static=True)
+    n_params: int = eqx.field(static=True)
+    r2: Float[Array, ""]
+    aic: Float[Array, ""]
+    steps: Array
+    grad_norm: Float[Array, ""]
+    converged: Array
+
+
+def _to_theta(p: Array, positive: tuple[bool, ...]) -> Array:
+    mask = jnp.asarray(positive)
+    return jnp.where(mask, jnp.log(jnp.where(mask, p, 1.0)), p)
+
+
+def _from_theta(theta: Array, positive: tuple[bool, ...]) -> Array:
+    mask = jnp.asarray(positive)
+    return jnp.where(mask, jnp.exp(theta), theta)
+
+
+@functools.partial(
+    jax.jit, static_argnames=("residual_fn", "names", "positive", "max_steps", "memory_size")
+)
+def _solve(residual_fn, names, positive, p0, data, scale, gtol, max_steps, memory_size):
+    def unpack(theta):
+        p = _from_theta(theta, positive)
+        return {k: p[i] for i, k in enumerate(names)}
+
+    def objective(theta):
+        r = residual_fn(unpack(theta), data) / scale
+        return 0.5 * jnp.mean(r**2)
+
+    opt = optax.lbfgs(
+        memory_size=memory_size,
+        linesearch=optax.scale_by_zoom_linesearch(max_linesearch_steps=40),
+    )
+    value_and_grad = optax.value_and_grad_from_state(objective)
+    theta0 = _to_theta(p0, positive)
+
+    def step(carry):
+        theta, state = carry
+        value, grad = value_and_grad(theta, state=state)
+        updates, state = opt.update(
+            grad, state, theta, value=value, grad=grad, value_fn=objective
+        )
+        return optax.apply_updates(theta, updates), state
+
+    def gnorm(state):
+        return otu.tree_l2_norm(otu.tree_get(state, "grad"))
+
+    def cond(carry):
+        _, state = carry
+        k = otu.tree_get(state, "count")
+        return (k == 0) | ((k < max_steps) & (gnorm(state) >= gtol))
+
+    theta, state = lax.while_loop(cond, step, (theta0, opt.init(theta0)))
+    g = jax.grad(objective)(theta)
+    gn = jnp.linalg.norm(g)
+    value = objective(theta)
+    finite = jnp.isfinite(value) & jnp.all(jnp.isfinite(theta))
+    converged = finite & (gn < gtol)
+
+    p = _from_theta(theta, positive)
+    r = residual_fn(unpack(theta), data)
+    jac = jax.jacfwd(lambda q: residual_fn({k: q[i] for i, k in enumerate(names)}, data))(p)
+    n, k = r.shape[0], p.shape[0]
+    rss = jnp.sum(r**2)
+    dof = max(n - k, 1)
+    jtj = jac.T @ jac
+    cov = jnp.linalg.pinv(jtj, hermitian=True) * (rss / dof)
+    return p, r, rss, cov, otu.tree_get(state, "count"), gn, converged
+
+
+def least_squares(
+    residual_fn: Callable[[dict[str, Array], Any], Array],
+    p0: Mapping[str, float],
+    data: Any,
+    *,
+    positive: bool | tuple[str, ...] = True,
+    gtol: float = 1e-11,
+    max_steps: int = 2000,
+    memory_size: int = 10,
+    throw: bool = True,
+) -> LeastSquaresResult:
+    """Minimise ``0.5 sum(residual_fn(params, data)^2)`` over ``params``.
+
+    **Arguments:**
+
+    - ``residual_fn``: ``(params: dict[str, Array], data) -> Array[N]``, pure and jit-able; a
+      module-level function (it is a static argument of the compiled fit).
+    - ``p0``: starting values, name -> float, in SI units of the model.
+    - ``data``: any pytree of arrays passed to ``residual_fn`` (its values never recompile).
+    - ``positive``: True (all), False (none) or the names optimised in log space (> 0).
+    - ``gtol``: tolerance on the gradient norm of the scaled objective
+      ``0.5 mean((r / rms(r0))^2)`` in the optimised (log) variables.
+    - ``max_steps``: L-BFGS iteration cap; ``memory_size``: L-BFGS history.
+    - ``throw``: raise ``RuntimeError`` when the fit did not converge (default); otherwise the
+      result carries ``converged = False``.
+
+    **Returns:** :class:`LeastSquaresResult` (``r2`` is NaN here; see :func:`curve_fit`).
+    """
+    names = tuple(p0)
+    if not names:
+        raise ValueError("p0 must name at least one parameter")
+    if positive is True:
+        pos = tuple(True for _ in names)
+    elif positive is False:
+        pos = tuple(False for _ in names)
+    else:
+        unknown = set(positive) - set(names)
+        if unknown:
+            raise ValueError(f"positive names {sorted(unknown)} are not parameters {names}")
+        pos = tuple(k in positive for k in names)
+    p0_arr = jnp.asarray([float(p0[k]) for k in names], dtype=float)
+    for k, v, is_pos in zip(names, np.asarray(p0_arr), pos):
+        if not np.isfinite(v) or (is_pos and v <= 0):
+            raise ValueError(f"starting value {k} = {v:.6g} must be finite{' and > 0' if is_pos else ''}")
+    r0 = residual_fn({k: p0_arr[i] for i, k in enumerate(names)}, data)
+    if jnp.ndim(r0) != 1 or r0.shape[0] < len(names):
+        raise ValueError(
+            f"{jnp.shape(r0)} residuals: need a 1-D vector with at least as many entries as the "
+            f"{len(names)} parameters {names}"
+        )
+    scale = jnp.sqrt(jnp.mean(jnp.asarray(r0) ** 2))
+    scale = jnp.where(jnp.isfinite(scale) & (scale > 0), scale, 1.0)
+    p, r, rss, cov, steps, gn, conv = _solve(
+        residual_fn, names, pos, p0_arr, data, scale, jnp.asarray(gtol), max_steps, memory_size
+    )
+    n, k = int(r.shape[0]), len(names)
+    if throw and not bool(conv):
+        raise RuntimeError(
+            f"least-squares fit did not converge: gradient norm {float(gn):.3g} >= gtol {gtol:.3g} "
+            f"after {int(steps)} L-BFGS steps (parameters {dict(zip(names, np.asarray(p)))})"
+        )
+    se = jnp.sqrt(jnp.clip(jnp.diag(cov), 0.0))
+    aic = n * jnp.log(rss / n) + 2 * k
+    return LeastSquaresResult(
+        params={kk: p[i] for i, kk in enumerate(names)},
+        stderr={kk: se[i] for i, kk in enumerate(names)},
+        covariance=cov,
+        names=names,
+        residuals=r,
+        rss=rss,
+        n_data=n,
+        n_params=k,
+        r2=jnp.asarray(jnp.nan),
+        aic=aic,
+        steps=steps,
+        grad_norm=gn,
+        converged=conv,
+    )
+
+
+def _linear_residual(params, data):
+    model_fn, x, y = data
+    return model_fn(params, x) - y
+
+
+def _log_residual(params, data):
+    model_fn, x, y = data
+    f = model_fn(params, x)
+    ok = f > 0
+    return jnp.where(ok, jnp.log(jnp.where(ok, f, 1.0)), -745.0) - jnp.log(y)
+
+
+class _Bound(eqx.Module):
+    """Binds a model function into a residual's data pytree as a static field."""
+
+    fn: Callable = eqx.field(static=True)
+
+    def __call__(self, params, x):
+        return self.fn(params, x)
+
+
+def _residual_from_data(kind):
+    return _linear_residual if kind == "linear" else _log_residual
+
+
+def curve_fit(
+    model_fn: Callable[[dict[str, Array], Array], Array],
+    x: Array,
+    y: Array,
+    p0: Mapping[str, float],
+    *,
+    residual: str = "linear",
+    positive: bool | tuple[str, ...] = True,
+    gtol: float = 1e-11,
+    max_steps: int = 2000,
+    throw: bool = True,
+) -> LeastSquaresResult:
+    """Fit ``y ~ model_fn(params, x)`` by least squares (optax L-BFGS, see module doc).
+
+    **Arguments:** ``model_fn``: ``(params, x) -> prediction`` (module-level, pure);
+    ``x``, ``y``: data arrays of equal length N (units of the model); ``p0``: starting values;
+    ``residual``: ``"linear"`` (``f - y``) or ``"log"`` (``log f - log y``, needs ``y > 0``);
+    other arguments as :func:`least_squares`.
+
+    **Returns:** :class:`LeastSquaresResult` with ``r2 = 1 - sum((y - f)^2) / sum((y - mean y)^2)``
+    on the data scale and ``aic`` from the residual used.
+    """
+    if residual not in ("linear", "log"):
+        raise ValueError(f"residual = {residual!r}: choose 'linear' or 'log'")
+    x = jnp.asarray(x, dtype=float)
+    y = jnp.asarray(y, dtype=float)
+    if x.shape != y.shape or x.ndim != 1:
+        raise ValueError(f"x and y must be 1-D of equal length, got shapes {x.shape}, {y.shape}")
+    if residual == "log" and not bool(jnp.all(y > 0)):
+        raise ValueError("log residuals need every y > 0")
+    res = least_squares(
+        _residual_from_data(residual),
+        p0,
+        (_Bound(model_fn), x, y),
+        positive=positive,
+        gtol=gtol,
+        max_steps=max_steps,
+        throw=throw,
+    )
+    f = model_fn(res.params, x)
+    ss_tot = jnp.sum((y - jnp.mean(y)) ** 2)
+    r2 = 1.0 - jnp.sum((y - f) ** 2) / ss_tot
+    return eqx.tree_at(lambda t: t.r2, res, r2)
