@@ -11,7 +11,9 @@ Two entry points:
 The optimiser is ``optax.lbfgs`` (zoom line search) run in a ``lax.while_loop`` until the
 gradient norm of the scaled objective falls below ``gtol``. Parameters named in ``positive`` are
 optimised as ``log p``. The whole fit is one ``jit``-compiled function per (residual function,
-parameter names, options, data shape): new data values or starting points do not recompile.
+parameter names, options, data shape): new data values or starting points do not recompile;
+:func:`curve_fit` pads the data to a power-of-two length (masked residuals) and selects the
+residual kind at run time, so one compiled fit serves every data set of similar size.
 
 Statistics at the optimum, in natural parameters: ``J = dr/dp``, ``s^2 = RSS / (N - P)``,
 covariance ``s^2 (J^T J)^-1`` and standard errors its square-rooted diagonal (the same
@@ -74,17 +76,33 @@ def _from_theta(theta: Array, positive: tuple[bool, ...]) -> Array:
     return jnp.where(mask, jnp.exp(theta), theta)
 
 
+def _covariance(jac, s2):
+    """``s2 (J^T J)^-1`` via the column-scaled normal matrix; unidentifiable parameters
+    (a zero Jacobian column, or a component on a numerically null direction) get ``inf``."""
+    d = jnp.sqrt(jnp.sum(jac**2, axis=0))
+    dead = d == 0
+    ds = jnp.where(dead, 1.0, d)
+    js = jac / ds
+    lam, vec = jnp.linalg.eigh(js.T @ js)
+    null = lam <= 1e-13 * jnp.max(lam)
+    inv_lam = jnp.where(null, 0.0, 1.0 / jnp.where(null, 1.0, lam))
+    cov = (vec * inv_lam) @ vec.T * s2 / jnp.outer(ds, ds)
+    in_null = jnp.any(null[None, :] & (jnp.abs(vec) > 1e-8), axis=1) | dead
+    bad = in_null[:, None] | in_null[None, :]
+    return jnp.where(bad, jnp.inf, cov)
+
+
 @functools.partial(
     jax.jit, static_argnames=("residual_fn", "names", "positive", "max_steps", "memory_size")
 )
-def _solve(residual_fn, names, positive, p0, data, scale, gtol, max_steps, memory_size):
+def _solve(residual_fn, names, positive, p0, data, scale, gtol, n_eff, max_steps, memory_size):
     def unpack(theta):
         p = _from_theta(theta, positive)
         return {k: p[i] for i, k in enumerate(names)}
 
     def objective(theta):
         r = residual_fn(unpack(theta), data) / scale
-        return 0.5 * jnp.mean(r**2)
+        return 0.5 * jnp.sum(r**2) / n_eff
 
     opt = optax.lbfgs(
         memory_size=memory_size,
@@ -102,7 +120,7 @@ def _solve(residual_fn, names, positive, p0, data, scale, gtol, max_steps, memor
         return optax.apply_updates(theta, updates), state
 
     def gnorm(state):
-        return otu.tree_l2_norm(otu.tree_get(state, "grad"))
+        return otu.tree_norm(otu.tree_get(state, "grad"))
 
     def cond(carry):
         _, state = carry
@@ -119,11 +137,9 @@ def _solve(residual_fn, names, positive, p0, data, scale, gtol, max_steps, memor
     p = _from_theta(theta, positive)
     r = residual_fn(unpack(theta), data)
     jac = jax.jacfwd(lambda q: residual_fn({k: q[i] for i, k in enumerate(names)}, data))(p)
-    n, k = r.shape[0], p.shape[0]
     rss = jnp.sum(r**2)
-    dof = max(n - k, 1)
-    jtj = jac.T @ jac
-    cov = jnp.linalg.pinv(jtj, hermitian=True) * (rss / dof)
+    dof = jnp.maximum(n_eff - p.shape[0], 1.0)
+    cov = _covariance(jac, rss / dof)
     return p, r, rss, cov, otu.tree_get(state, "count"), gn, converged
 
 
@@ -137,6 +153,7 @@ def least_squares(
     max_steps: int = 2000,
     memory_size: int = 10,
     throw: bool = True,
+    n_data: int | None = None,
 ) -> LeastSquaresResult:
     """Minimise ``0.5 sum(residual_fn(params, data)^2)`` over ``params``.
 
@@ -152,6 +169,8 @@ def least_squares(
     - ``max_steps``: L-BFGS iteration cap; ``memory_size``: L-BFGS history.
     - ``throw``: raise ``RuntimeError`` when the fit did not converge (default); otherwise the
       result carries ``converged = False``.
+    - ``n_data``: number of genuine residuals when ``residual_fn`` pads its output with zeros
+      (to share one compiled fit between data sets of different sizes); default: all.
 
     **Returns:** :class:`LeastSquaresResult` (``r2`` is NaN here; see :func:`curve_fit`).
     """
@@ -172,17 +191,19 @@ def least_squares(
         if not np.isfinite(v) or (is_pos and v <= 0):
             raise ValueError(f"starting value {k} = {v:.6g} must be finite{' and > 0' if is_pos else ''}")
     r0 = residual_fn({k: p0_arr[i] for i, k in enumerate(names)}, data)
-    if jnp.ndim(r0) != 1 or r0.shape[0] < len(names):
+    n_eff = int(n_data) if n_data is not None else (r0.shape[0] if jnp.ndim(r0) == 1 else 0)
+    if jnp.ndim(r0) != 1 or n_eff < len(names):
         raise ValueError(
-            f"{jnp.shape(r0)} residuals: need a 1-D vector with at least as many entries as the "
+            f"{n_eff} residuals: need a 1-D vector with at least as many entries as the "
             f"{len(names)} parameters {names}"
         )
-    scale = jnp.sqrt(jnp.mean(jnp.asarray(r0) ** 2))
+    scale = jnp.sqrt(jnp.sum(jnp.asarray(r0) ** 2) / n_eff)
     scale = jnp.where(jnp.isfinite(scale) & (scale > 0), scale, 1.0)
     p, r, rss, cov, steps, gn, conv = _solve(
-        residual_fn, names, pos, p0_arr, data, scale, jnp.asarray(gtol), max_steps, memory_size
+        residual_fn, names, pos, p0_arr, data, scale, jnp.asarray(gtol), jnp.asarray(float(n_eff)),
+        max_steps, memory_size,
     )
-    n, k = int(r.shape[0]), len(names)
+    n, k = n_eff, len(names)
     if throw and not bool(conv):
         raise RuntimeError(
             f"least-squares fit did not converge: gradient norm {float(gn):.3g} >= gtol {gtol:.3g} "
@@ -195,7 +216,7 @@ def least_squares(
         stderr={kk: se[i] for i, kk in enumerate(names)},
         covariance=cov,
         names=names,
-        residuals=r,
+        residuals=r[:n] if n_data is None else r,
         rss=rss,
         n_data=n,
         n_params=k,
@@ -207,18 +228,6 @@ def least_squares(
     )
 
 
-def _linear_residual(params, data):
-    model_fn, x, y = data
-    return model_fn(params, x) - y
-
-
-def _log_residual(params, data):
-    model_fn, x, y = data
-    f = model_fn(params, x)
-    ok = f > 0
-    return jnp.where(ok, jnp.log(jnp.where(ok, f, 1.0)), -745.0) - jnp.log(y)
-
-
 class _Bound(eqx.Module):
     """Binds a model function into a residual's data pytree as a static field."""
 
@@ -228,8 +237,20 @@ class _Bound(eqx.Module):
         return self.fn(params, x)
 
 
-def _residual_from_data(kind):
-    return _linear_residual if kind == "linear" else _log_residual
+def _curve_residual(params, data):
+    """Linear ``f - y`` or log ``log f - log y`` residual (switch is data), zero on padding."""
+    model, x, y, mask, use_log = data
+    f = model(params, x)
+    ok = f > 0
+    log_r = jnp.where(ok, jnp.log(jnp.where(ok, f, 1.0)), -745.0) - jnp.log(
+        jnp.where(y > 0, y, 1.0)
+    )
+    return jnp.where(mask, jnp.where(use_log, log_r, f - y), 0.0)
+
+
+def _bucket(n: int) -> int:
+    """Padded length: the next power of two, at least 16 (few compiled sizes)."""
+    return max(16, 1 << (n - 1).bit_length())
 
 
 def curve_fit(
@@ -262,15 +283,22 @@ def curve_fit(
         raise ValueError(f"x and y must be 1-D of equal length, got shapes {x.shape}, {y.shape}")
     if residual == "log" and not bool(jnp.all(y > 0)):
         raise ValueError("log residuals need every y > 0")
+    n = x.shape[0]
+    pad = _bucket(n) - n
+    mask = jnp.arange(n + pad) < n
+    xp = jnp.concatenate([x, jnp.full(pad, x[0])])
+    yp = jnp.concatenate([y, jnp.full(pad, y[0])])
     res = least_squares(
-        _residual_from_data(residual),
+        _curve_residual,
         p0,
-        (_Bound(model_fn), x, y),
+        (_Bound(model_fn), xp, yp, mask, jnp.asarray(residual == "log")),
         positive=positive,
         gtol=gtol,
         max_steps=max_steps,
         throw=throw,
+        n_data=n,
     )
+    res = eqx.tree_at(lambda t: t.residuals, res, res.residuals[:n])
     f = model_fn(res.params, x)
     ss_tot = jnp.sum((y - jnp.mean(y)) ** 2)
     r2 = 1.0 - jnp.sum((y - f) ** 2) / ss_tot
