@@ -1,0 +1,245 @@
+"""Multi-pass micro-scratch test: geometry, scratch hardness, the hardening law and Hertz 3D -> 2D.
+
+From the residual groove depth ``h_r`` of a spherical tip of radius ``R_s`` under a load
+``F_s`` (thesis B.1.2):
+
+- contact half-width ``a_s = sqrt(2 R_s h_r - h_r^2)``           (B.4)
+- attack angle ``theta_s = arcsin(a_s / R_s)``                    (B.5)
+- scratch hardness ``H_s = F_s / (pi a_s^2 / 2)``                 (B.6, half-disc front contact)
+
+The hardness of successive passes follows ``H_s(n) = H* + dH exp(-kappa n)`` (B.7); the fit
+ignores the first pass by default (the thesis does: it reflects the initial surface state).
+
+The numerical (2D) scratch of C.3.2 is loaded so that its Hertz peak pressure equals that of
+the 3D experiment (C.19–C.23), see :func:`hertz_equivalent_load_2d`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float
+
+from ._lsq import LeastSquaresResult, curve_fit
+from ._validation import check_positive, check_range
+
+__all__ = [
+    "scratch_half_width",
+    "attack_angle",
+    "scratch_hardness",
+    "residual_depth_from_hardness",
+    "hardening_law",
+    "ScratchFit",
+    "fit_scratch_hardness",
+    "HertzEquivalence",
+    "hertz_equivalent_load_2d",
+]
+
+
+def _f(x):
+    return jnp.asarray(x, dtype=float)
+
+
+def _check_depth(h_r, R_s):
+    check_positive("R_s", R_s, "m")
+    check_positive("h_r", h_r, "m")
+    if np.all(np.isfinite(np.asarray(R_s, dtype=float))):
+        check_range("h_r", h_r, 0.0, float(np.min(R_s)), unit="m", lo_open=True)
+
+
+def scratch_half_width(h_r: ArrayLike, R_s: ArrayLike) -> Float[Array, "..."]:
+    """Contact half-width ``a_s = sqrt(2 R_s h_r - h_r^2)`` (B.4).
+
+    **Arguments:** ``h_r``: residual depth, m, in (0, R_s]; ``R_s``: tip radius, m.
+
+    **Returns:** ``a_s``, m, broadcast shape.
+    """
+    _check_depth(h_r, R_s)
+    h, R = _f(h_r), _f(R_s)
+    return jnp.sqrt(h * (2.0 * R - h))
+
+
+def attack_angle(h_r: ArrayLike, R_s: ArrayLike) -> Float[Array, "..."]:
+    """Attack angle ``theta_s = arcsin(a_s / R_s)`` (B.5).
+
+    **Arguments:** ``h_r``: residual depth, m; ``R_s``: tip radius, m.
+
+    **Returns:** ``theta_s``, rad, in (0, pi/2].
+    """
+    return jnp.arcsin(scratch_half_width(h_r, R_s) / _f(R_s))
+
+
+def scratch_hardness(F_s: ArrayLike, h_r: ArrayLike, R_s: ArrayLike) -> Float[Array, "..."]:
+    """Scratch hardness ``H_s = F_s / (pi a_s^2 / 2)`` (B.6).
+
+    **Arguments:** ``F_s``: normal load, N (> 0); ``h_r``: residual depth, m; ``R_s``: m.
+
+    **Returns:** ``H_s``, Pa.
+    """
+    check_positive("F_s", F_s, "N")
+    a = scratch_half_width(h_r, R_s)
+    return _f(F_s) / (0.5 * jnp.pi * a**2)
+
+
+def residual_depth_from_hardness(
+    F_s: ArrayLike, H_s: ArrayLike, R_s: ArrayLike
+) -> Float[Array, "..."]:
+    """Inverse of B.4 + B.6: ``h_r = R_s - sqrt(R_s^2 - 2 F_s / (pi H_s))`` (shallow root).
+
+    **Arguments:** ``F_s``: N; ``H_s``: Pa (> 2 F_s / (pi R_s^2)); ``R_s``: m.
+
+    **Returns:** ``h_r``, m.
+    """
+    check_positive("F_s", F_s, "N")
+    check_positive("H_s", H_s, "Pa")
+    check_positive("R_s", R_s, "m")
+    a2 = 2.0 * _f(F_s) / (jnp.pi * _f(H_s))
+    R = _f(R_s)
+    return a2 / (R + jnp.sqrt(R**2 - a2))  # = R - sqrt(R^2 - a2), without cancellation
+
+
+def hardening_law(params: dict, n_pass: Array) -> Array:
+    """``H_s(n) = H_star + delta_H exp(-kappa n)`` (B.7); params in Pa, Pa, -; returns Pa."""
+    return params["H_star"] + params["delta_H"] * jnp.exp(-params["kappa"] * n_pass)
+
+
+@dataclasses.dataclass(frozen=True)
+class ScratchFit:
+    """Fitted hardening law: ``params`` / ``stderr`` with ``H_star`` (Pa), ``delta_H`` (Pa),
+    ``kappa`` (-); ``r2``, ``aic`` (linear residuals in GPa), ``passes`` and ``hardness`` (Pa)
+    of the points used, ``skip_first``, and the raw :class:`LeastSquaresResult` ``lsq``
+    (fitted in GPa for conditioning)."""
+
+    params: dict[str, float]
+    stderr: dict[str, float]
+    r2: float
+    aic: float
+    passes: np.ndarray
+    hardness: np.ndarray
+    skip_first: bool
+    lsq: LeastSquaresResult
+
+    def predict(self, n_pass) -> np.ndarray:
+        """Scratch hardness (Pa) of the fitted law at pass numbers ``n_pass``."""
+        return np.asarray(hardening_law(self.params, jnp.asarray(n_pass, dtype=float)))
+
+
+def fit_scratch_hardness(
+    passes: ArrayLike, hardness: ArrayLike, *, skip_first: bool = True
+) -> ScratchFit:
+    """Fit ``H_s = H* + dH exp(-kappa n)`` (B.7) to the scratch hardness of successive passes.
+
+    **Arguments:** ``passes``: pass numbers ``n_s`` (1, 2, ...), shape (N,); ``hardness``:
+    ``H_s``, Pa, shape (N,), > 0; ``skip_first``: drop pass 1 (default, as the thesis).
+
+    **Returns:** :class:`ScratchFit` (all three parameters kept positive). Raises
+    ``ValueError`` on bad data (non-finite, non-positive, fewer than 3 points used).
+    """
+    n = np.asarray(passes, dtype=float)
+    H = np.asarray(hardness, dtype=float)
+    if n.ndim != 1 or n.shape != H.shape:
+        raise ValueError(f"passes and hardness must be 1-D of equal length, got {n.shape}, {H.shape}")
+    for name, v, unit in (("passes", n, "-"), ("hardness", H, "Pa")):
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"{name} has non-finite values ({unit})")
+        if np.any(v <= 0):
+            raise ValueError(f"{name} has non-positive values (min {v.min():.6g} {unit}); must be > 0")
+    if skip_first:
+        keep = n != n.min()
+        n, H = n[keep], H[keep]
+    if n.size < 3:
+        raise ValueError(f"{n.size} passes left to fit are fewer than the 3 parameters")
+    Hg = H / 1e9
+    # start: H* slightly below the last value, decay from the first two points.
+    order = np.argsort(n)
+    n_s, H_s = n[order], Hg[order]
+    h_star0 = 0.95 * H_s[-1]
+    d0, d1 = max(H_s[0] - h_star0, 1e-3 * H_s[0]), max(H_s[-1] - h_star0, 1e-6 * H_s[0])
+    kappa0 = float(np.clip(np.log(d0 / d1) / max(n_s[-1] - n_s[0], 1.0), 1e-3, 5.0))
+    dh0 = d0 * np.exp(kappa0 * n_s[0])
+    res = curve_fit(
+        hardening_law, n, Hg, {"H_star": h_star0, "delta_H": dh0, "kappa": kappa0}
+    )
+    scale = {"H_star": 1e9, "delta_H": 1e9, "kappa": 1.0}
+    return ScratchFit(
+        params={k: float(res.params[k]) * s for k, s in scale.items()},
+        stderr={k: float(res.stderr[k]) * s for k, s in scale.items()},
+        r2=float(res.r2),
+        aic=float(res.aic),
+        passes=n,
+        hardness=H,
+        skip_first=skip_first,
+        lsq=res,
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class HertzEquivalence:
+    """3D experiment -> 2D numerical scratch at equal Hertz peak pressure (C.19–C.23).
+
+    Fields (SI): ``E_star_3d`` (Pa, thesis convention ``1/E* = (1/2) sum (1 - nu^2)/E``),
+    ``a_3d`` (m), ``p_max`` (Pa), ``E_star_2d`` (Pa), ``load_2d`` (N/m), ``a_2d`` (m).
+    """
+
+    E_star_3d: float
+    a_3d: float
+    p_max: float
+    E_star_2d: float
+    load_2d: float
+    a_2d: float
+
+
+def hertz_equivalent_load_2d(
+    F_s: float = 10.0,
+    R_s: float = 100e-6,
+    E_m: float = 210e9,
+    nu_m: float = 0.31,
+    E_i: float = float("inf"),
+    nu_i: float = 0.07,
+    modulus_2d: str = "thesis",
+) -> HertzEquivalence:
+    """2D load per unit length with the same Hertz peak pressure as the 3D sphere contact.
+
+    3D (C.19–C.21): ``1/E* = (1/2)((1 - nu_i^2)/E_i + (1 - nu_m^2)/E_m)``,
+    ``a = (1.5 R F / E*)^(1/3)``, ``p_max = 1.5 F / (pi a^2)``. 2D (C.22–C.23):
+    ``p_max = sqrt(E*_2D F_2D / (pi R))`` so ``F_2D = p_max^2 pi R / E*_2D``, half-width
+    ``a_2D = sqrt(4 R F_2D / (pi E*_2D))``.
+
+    ``modulus_2d = "thesis"`` uses the thesis's ``1/E*_2D = (1 - nu_i)/E_i + (1 - nu_m)/E_m``;
+    ``"plane_strain"`` the textbook plane-strain combination ``(1 - nu^2)/E``.
+    DESIGN.md §5: Tab. C-8's a = 10.48 um is inconsistent; the formulas give a = 14.8 um, which
+    reproduces its p_max = 2.18e4 MPa.
+
+    **Arguments:** ``F_s``: 3D load, N; ``R_s``: tip radius, m; ``E_m``, ``nu_m``: matrix
+    Young modulus (Pa) and Poisson ratio; ``E_i``, ``nu_i``: indenter (default rigid);
+    ``modulus_2d``: see above.
+
+    **Returns:** :class:`HertzEquivalence`.
+    """
+    check_positive("F_s", F_s, "N")
+    check_positive("R_s", R_s, "m")
+    check_positive("E_m", E_m, "Pa")
+    check_range("nu_m", nu_m, -1.0, 0.5, lo_open=True, hi_open=True)
+    check_range("nu_i", nu_i, -1.0, 0.5, lo_open=True, hi_open=True)
+    if not (E_i > 0):
+        raise ValueError(f"E_i = {E_i:.6g} Pa must be > 0 (inf for a rigid indenter)")
+    if modulus_2d not in ("thesis", "plane_strain"):
+        raise ValueError(f"modulus_2d = {modulus_2d!r}: choose 'thesis' or 'plane_strain'")
+    inv_i = 0.0 if np.isinf(E_i) else 1.0 / E_i
+    inv3 = 0.5 * ((1 - nu_i**2) * inv_i + (1 - nu_m**2) / E_m)
+    E3 = 1.0 / inv3
+    a3 = (1.5 * R_s * F_s / E3) ** (1.0 / 3.0)
+    p_max = 1.5 * F_s / (np.pi * a3**2)
+    if modulus_2d == "thesis":
+        inv2 = (1 - nu_i) * inv_i + (1 - nu_m) / E_m
+    else:
+        inv2 = (1 - nu_i**2) * inv_i + (1 - nu_m**2) / E_m
+    E2 = 1.0 / inv2
+    F2 = p_max**2 * np.pi * R_s / E2
+    a2 = np.sqrt(4.0 * R_s * F2 / (np.pi * E2))
+    return HertzEquivalence(
+        E_star_3d=float(E3), a_3d=float(a3), p_max=float(p_max), E_star_2d=float(E2),
+        load_2d=float(F2), a_2d=float(a2),
+    )
