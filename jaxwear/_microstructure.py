@@ -108,23 +108,22 @@ def _extend(seeds: np.ndarray, length: float, height: float, margin: float):
     return points, origin, shift, kinds
 
 
-def _cell_areas(seeds: np.ndarray, length: float, height: float, margin: float) -> np.ndarray:
-    """Voronoi cell areas of the original seeds, from the Delaunay triangulation of the extended
-    cloud: the cell of a seed is the union over its triangles of the signed quadrilaterals
-    (seed, edge midpoint, circumcentre, other edge midpoint) - the circumcentric dual, exact for
-    Delaunay triangulations, obtuse triangles included (signed areas)."""
-    points, _, _, _ = _extend(seeds, length, height, margin)
-    tri = scipy.spatial.Delaunay(points).simplices
+def _dual_areas(points: np.ndarray):
+    """Circumcentric-dual (Voronoi) cell areas of all `points` from their Delaunay triangulation:
+    the cell of a point is the union over its triangles of the signed quadrilaterals (point, edge
+    midpoint, circumcentre, other edge midpoint), exact for Delaunay triangulations, obtuse
+    triangles included (signed areas); meaningless for points on the hull.
+
+    Returns (areas, triangles, circumcentres, circumradii, hull point indices)."""
+    delaunay = scipy.spatial.Delaunay(points)
+    tri = delaunay.simplices
     a, b, c = points[tri[:, 0]], points[tri[:, 1]], points[tri[:, 2]]
-    # orient counter-clockwise
     cross = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
-    flip = cross < 0
-    b2 = np.where(flip[:, None], c, b)
-    c2 = np.where(flip[:, None], b, c)
+    flip = cross < 0  # orient counter-clockwise
     ia = tri[:, 0]
     ib = np.where(flip, tri[:, 2], tri[:, 1])
     ic = np.where(flip, tri[:, 1], tri[:, 2])
-    b, c = b2, c2
+    b, c = points[ib], points[ic]
     d = 2 * np.abs(cross)
     aa, bb, cc = (a**2).sum(1), (b**2).sum(1), (c**2).sum(1)
     ox = (aa * (b[:, 1] - c[:, 1]) + bb * (c[:, 1] - a[:, 1]) + cc * (a[:, 1] - b[:, 1])) / d
@@ -136,9 +135,53 @@ def _cell_areas(seeds: np.ndarray, length: float, height: float, margin: float) 
 
     areas = np.zeros(points.shape[0])
     for p, q, r, ip in ((a, b, c, ia), (b, c, a, ib), (c, a, b, ic)):
-        m_pq, m_rp = 0.5 * (p + q), 0.5 * (r + p)
-        np.add.at(areas, ip, tri_area(p, m_pq, o) + tri_area(p, o, m_rp))
-    return areas[: seeds.shape[0]]
+        np.add.at(areas, ip, tri_area(p, 0.5 * (p + q), o) + tri_area(p, o, 0.5 * (r + p)))
+    rho = np.linalg.norm(a - o, axis=1)
+    return areas, np.c_[ia, ib, ic], o, rho, np.unique(delaunay.convex_hull)
+
+
+def _cell_areas(seeds: np.ndarray, length: float, height: float, margin: float) -> np.ndarray:
+    """Voronoi cell areas of the original seeds of the periodic bounded strip (full rebuild)."""
+    points, _, _, _ = _extend(seeds, length, height, margin)
+    return _dual_areas(points)[0][: seeds.shape[0]]
+
+
+def _local_areas(seeds, length, height, centre, radius, of):
+    """Exact areas of the cells near `centre`, from the Delaunay triangulation of the seeds
+    within `radius` (minimum image in x) and of their mirrors that fall within `radius`.
+
+    Exactness is checked, not assumed: a local triangle whose circumcircle lies inside the disk
+    of `radius` about `centre` is a triangle of the full triangulation (every point of the full
+    cloud inside that disk is in the local set: a mirror is never closer to an in-strip centre
+    than its original, and ``radius < length / 2`` keeps one periodic image). A seed all of whose
+    triangles pass and that is not on the local hull (closed fan) has its exact cell; only
+    those are returned. Returns (certified seed indices,
+    their areas, Delaunay neighbours of seed `of` or None if `of` is not certified), or None if
+    ``radius >= length / 2``."""
+    if radius >= 0.5 * length:
+        return None
+    dx = seeds[:, 0] - centre[0]
+    dx -= length * np.round(dx / length)
+    dy = seeds[:, 1] - centre[1]
+    sel = np.nonzero(np.hypot(dx, dy) < radius)[0]
+    loc = np.c_[centre[0] + dx[sel], seeds[sel, 1]]
+    below = loc * [1, -1]
+    above = np.c_[loc[:, 0], 2 * height - loc[:, 1]]
+    keep_b = np.hypot(below[:, 0] - centre[0], below[:, 1] - centre[1]) < radius
+    keep_a = np.hypot(above[:, 0] - centre[0], above[:, 1] - centre[1]) < radius
+    owner = np.concatenate([sel, sel[keep_b], sel[keep_a]])
+    pts = np.concatenate([loc, below[keep_b], above[keep_a]])
+    areas, tri, o, rho, hull = _dual_areas(pts)
+    bad = np.linalg.norm(o - centre, axis=1) + rho >= radius
+    m = sel.size
+    ok = np.ones(m, bool)
+    ok[tri[bad].ravel()[tri[bad].ravel() < m]] = False
+    ok[hull[hull < m]] = False  # an open fan: its cell is not closed by the local set
+    k = np.nonzero(sel == of)[0]
+    nbrs = None
+    if k.size and ok[k[0]]:
+        nbrs = set(owner[tri[(tri == k[0]).any(axis=1)].ravel()].tolist()) - {int(of)}
+    return sel[ok], areas[:m][ok], nbrs
 
 
 # ---------------------------------------------------------------------------------------------
@@ -178,24 +221,31 @@ class GenerationReport:
     min_angle: float
 
 
-def _inverse_monte_carlo(rng, seeds, length, height, margin, mu, sigma, tol, max_moves, step):
+def _inverse_monte_carlo(rng, seeds, length, height, margin, mu, sigma, tol, max_moves, step, spacing, local=True):
     """Greedy Inverse Monte Carlo: move one seed at a time (half of the proposals a Gaussian
     step of standard deviation `step`, half a jump to a uniformly random point of the strip),
     accept the move iff it lowers the Cramer-von Mises distance between the equivalent
-    diameters and the target lognormal; stop once the KS statistic is <= tol."""
-    n = seeds.shape[0]
+    diameters and the target lognormal; stop once the KS statistic is <= tol.
 
-    def state(s):
-        d = np.sqrt(4.0 * _cell_areas(s, length, height, margin) / np.pi)
-        f = np.sort(_target_cdf(np.maximum(d, 1e-300), mu, sigma))
+    The areas after a move are updated locally (only the moved seed and its old and new
+    Delaunay neighbours change; see :func:`_local_areas`), with a full rebuild whenever the local
+    update cannot be certified exact; the tracked areas are compared with a full rebuild at the
+    end. Returns (seeds, KS initial, KS final, moves, accepted, full rebuilds)."""
+    n = seeds.shape[0]
+    radius = 6.0 * spacing if local else math.inf
+
+    def stats(areas):
+        d = np.sqrt(4.0 * np.maximum(areas, 1e-300) / np.pi)
+        f = np.sort(_target_cdf(d, mu, sigma))
         return _cvm(f), _ks(f)
 
-    cost, ks = state(seeds)
+    areas = _cell_areas(seeds, length, height, margin)
+    cost, ks = stats(areas)
     ks0 = ks
-    moves = accepted = 0
+    moves = accepted = rebuilds = 0
     while ks > tol and moves < max_moves:
         moves += 1
-        i = rng.integers(n)
+        i = int(rng.integers(n))
         trial = seeds.copy()
         if rng.random() < 0.5:
             p = seeds[i] + rng.normal(0.0, step, 2)
@@ -206,11 +256,28 @@ def _inverse_monte_carlo(rng, seeds, length, height, margin, mu, sigma, tol, max
         p[1] = height - abs(height - p[1])
         p[1] = min(max(p[1], 1e-6 * height), (1 - 1e-6) * height)
         trial[i] = p
-        c, k = state(trial)
+        new_areas = None
+        before = _local_areas(seeds, length, height, seeds[i], radius, i)
+        at_old = _local_areas(trial, length, height, seeds[i], radius, i)
+        at_new = _local_areas(trial, length, height, p, radius, i)
+        if before is not None and at_old is not None and at_new is not None:
+            if before[2] is not None and at_new[2] is not None:
+                exact = set(at_old[0].tolist()) | set(at_new[0].tolist())
+                if before[2] | at_new[2] | {i} <= exact:
+                    new_areas = areas.copy()
+                    new_areas[at_old[0]] = at_old[1]
+                    new_areas[at_new[0]] = at_new[1]
+        if new_areas is None:
+            rebuilds += 1
+            new_areas = _cell_areas(trial, length, height, margin)
+        c, k = stats(new_areas)
         if c < cost:
-            seeds, cost, ks = trial, c, k
+            seeds, areas, cost, ks = trial, new_areas, c, k
             accepted += 1
-    return seeds, ks0, ks, moves, accepted
+    full = _cell_areas(seeds, length, height, margin)
+    if not np.allclose(full, areas, rtol=1e-9, atol=1e-12 * length * height):
+        raise RuntimeError("Inverse Monte Carlo: locally updated cell areas drifted from the tessellation")
+    return seeds, ks0, ks, moves, accepted, rebuilds
 
 
 # ---------------------------------------------------------------------------------------------
@@ -553,8 +620,8 @@ def generate_microstructure(
     spacing = math.sqrt(length * thickness / n)
     margin = min(6.0 * spacing, 0.5 * length)
     mu, sigma = lognormal_parameters(mean_diameter, cv)
-    seeds, ks0, ks_imc, moves, accepted = _inverse_monte_carlo(
-        rng, seeds, length, thickness, margin, mu, sigma, ks_tolerance, max_moves, 0.5 * spacing
+    seeds, ks0, ks_imc, moves, accepted, _ = _inverse_monte_carlo(
+        rng, seeds, length, thickness, margin, mu, sigma, ks_tolerance, max_moves, 0.5 * spacing, spacing
     )
 
     mesh = _Mesh(seeds, length, thickness, margin)

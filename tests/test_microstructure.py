@@ -209,3 +209,25 @@ def test_bad_input():
         generate_microstructure(0, cv=0.0)
     with pytest.raises(ValueError, match="grains"):
         generate_microstructure(0, length=2e-6, thickness=2e-6)
+
+
+def test_local_area_updates_follow_the_full_rebuild():
+    # a long thin strip, so the local updates (radius 6 spacings < L/2) are used; the IMC path
+    # (same random numbers, same acceptances) must be identical to rebuilding every tessellation
+    from jaxwear._microstructure import _inverse_monte_carlo
+
+    Ls, Hs = 90e-6, 4e-6
+    n = round(Ls * Hs / (0.25 * np.pi * DM**2 * (1 + CV**2)))
+    sp = math.sqrt(Ls * Hs / n)
+    mu, sigma = lognormal_parameters(DM, CV)
+    out = []
+    for local in (True, False):
+        rng = np.random.default_rng(3)
+        seeds = rng.random((n, 2)) * [Ls, Hs]
+        out.append(_inverse_monte_carlo(rng, seeds, Ls, Hs, 6 * sp, mu, sigma, 0.0, 300, 0.5 * sp, sp, local))
+    (s_loc, _, ks_loc, mv, acc, rebuilds), (s_full, _, ks_full, _, acc_full, _) = out
+    assert rebuilds < mv // 2  # the local path is the one being tested
+    assert acc == acc_full > 0
+    np.testing.assert_array_equal(s_loc, s_full)
+    assert ks_loc == pytest.approx(ks_full, rel=1e-9)
+    np.testing.assert_allclose(_cell_areas(s_loc, Ls, Hs, 6 * sp).sum(), Ls * Hs, rtol=1e-12)
