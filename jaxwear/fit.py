@@ -1,0 +1,378 @@
+"""Command line calibration: ``python -m jaxwear.fit rheology|scratch FILE.csv ...``.
+
+Fits a flow curve (Herschel–Bulkley, Bingham, power law, Herschel–Bulkley–Papanastasiou) or
+the multi-pass scratch hardening law to a CSV file, writes ``fit.json`` and ``fit.png`` into an
+output folder and prints a short table. Bad input gives a one-line error and exit code 2, and
+nothing is written. See ``python -m jaxwear.fit --help``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["main"]
+
+_RHEOLOGY_MODELS = ("hb", "bingham", "power", "hbp")
+_MODEL_NAMES = {
+    "hb": "Herschel-Bulkley  tau = tau_y + C g^n",
+    "bingham": "Bingham  tau = tau_y + eta0 g",
+    "power": "Ostwald-de Waele  tau = C g^n",
+    "hbp": "Herschel-Bulkley-Papanastasiou  tau = C g^n + tau_y (1 - exp(-m g))",
+}
+
+
+class InputError(Exception):
+    """Bad input file or option: reported on one line, exit code 2."""
+
+
+_DESCRIPTION = """\
+Calibrate jaxwear's input laws from measured curves. All quantities are SI.
+
+  rheology: fit a flow curve to a CSV with columns shear_rate (1/s) and shear_stress (Pa)
+            (extra columns are ignored). Models: hb = Herschel-Bulkley tau_y [Pa], C [Pa s^n],
+            n [-]; bingham = tau_y [Pa], eta0 [Pa s]; power = Ostwald-de Waele C [Pa s^n], n [-];
+            hbp = Herschel-Bulkley-Papanastasiou tau_y, C, n, m [s]; all = every model.
+  scratch:  fit H_s = H_star + delta_H exp(-kappa n) (H_star, delta_H in Pa, kappa [-]) to a CSV
+            with columns pass and either residual_depth (m) or scratch_hardness (Pa); the
+            hardness is computed from the depth by H_s = F_s / (pi a^2 / 2),
+            a = sqrt(2 R h - h^2), with --load F_s and --radius R.
+
+Writes fit.json ({"model", "params", "stderr", "r2", "aic", ...}; with --model all:
+{"model": "all", "models": [one such entry per model], "best_by_aic"}) and fit.png into
+the output folder, and prints a table. Exit code 2 on bad input (nothing written),
+1 if a fit does not converge.
+"""
+
+
+def _positive_float(unit):
+    def parse(text):
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"cannot parse {text!r} as a number ({unit})")
+        if not (math.isfinite(v) and v > 0):
+            raise argparse.ArgumentTypeError(f"{text} must be a finite number > 0 ({unit})")
+        return v
+
+    return parse
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m jaxwear.fit",
+        description=_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = p.add_subparsers(dest="command", required=True, metavar="{rheology,scratch}")
+    out_help = (
+        "output folder for fit.json and fit.png (created if needed; default: a new folder "
+        "FILE-stem_fit beside the input, FILE-stem_fit_2, ... if that exists)"
+    )
+    r = sub.add_parser(
+        "rheology",
+        help="fit a flow curve: columns shear_rate (1/s), shear_stress (Pa)",
+        description="Fit a flow-curve model to columns shear_rate (1/s) and shear_stress (Pa).",
+    )
+    r.add_argument("file", type=Path, metavar="FILE.csv", help="CSV with a header row")
+    r.add_argument(
+        "--model",
+        choices=(*_RHEOLOGY_MODELS, "all"),
+        default="hb",
+        help="hb: tau_y [Pa], C [Pa s^n], n [-]; bingham: tau_y [Pa], eta0 [Pa s]; "
+        "power: C [Pa s^n], n [-]; hbp: tau_y [Pa], C [Pa s^n], n [-], m [s]; all: every "
+        "model, compared by R^2 and AIC (default: hb)",
+    )
+    r.add_argument(
+        "--residual",
+        choices=("linear", "log"),
+        default="linear",
+        help="least-squares residual: linear = model - data stress [Pa], log = log(model) - "
+        "log(data) [-] (default: linear)",
+    )
+    r.add_argument("--out", type=Path, metavar="DIR", help=out_help)
+    s = sub.add_parser(
+        "scratch",
+        help="fit the multi-pass scratch hardening law: columns pass and residual_depth (m) "
+        "or scratch_hardness (Pa)",
+        description="Fit H_s = H_star + delta_H exp(-kappa n) to multi-pass scratch data.",
+    )
+    s.add_argument("file", type=Path, metavar="FILE.csv", help="CSV with a header row")
+    s.add_argument("--load", type=_positive_float("N"), required=True, metavar="N",
+                   help="normal load F_s of the scratch, N (thesis: 10)")
+    s.add_argument("--radius", type=_positive_float("m"), required=True, metavar="M",
+                   help="indenter tip radius R_s, m (thesis: 100e-6)")
+    s.add_argument("--keep-first", action="store_true",
+                   help="also fit pass 1 (default: ignored, as in the thesis)")
+    s.add_argument("--out", type=Path, metavar="DIR", help=out_help)
+    return p
+
+
+# ----------------------------------------------------------------------------------------------
+# CSV reading and validation
+# ----------------------------------------------------------------------------------------------
+
+
+def _read_csv(path: Path) -> tuple[list[str], list[dict[str, str]]]:
+    if not path.exists():
+        raise InputError(f"{path}: no such file")
+    if not path.is_file():
+        raise InputError(f"{path}: not a regular file")
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: cannot read as text ({exc.__class__.__name__})")
+    if not text.strip():
+        raise InputError(f"{path}: file is empty")
+    reader = csv.DictReader(text.splitlines())
+    header = [h.strip() for h in (reader.fieldnames or [])]
+    reader.fieldnames = header
+    rows = list(reader)
+    if not rows:
+        raise InputError(f"{path}: no data rows below the header")
+    return header, rows
+
+
+def _column(path, header, rows, name, unit, *, positive=True):
+    if name not in header:
+        raise InputError(f"{path}: missing column {name!r} (found: {', '.join(header) or 'none'})")
+    values = []
+    for i, row in enumerate(rows, start=2):
+        raw = row.get(name)
+        raw = "" if raw is None else raw.strip()
+        if raw == "":
+            raise InputError(f"{path}: line {i}, column {name!r}: empty value")
+        try:
+            v = float(raw)
+        except ValueError:
+            raise InputError(f"{path}: line {i}, column {name!r}: cannot parse {raw!r} as a number")
+        if not math.isfinite(v):
+            raise InputError(f"{path}: line {i}, column {name!r}: non-finite value {raw!r} ({unit})")
+        if positive and v <= 0:
+            raise InputError(
+                f"{path}: line {i}, column {name!r}: non-positive value {raw} {unit} (must be > 0)"
+            )
+        values.append(v)
+    return np.asarray(values, dtype=float)
+
+
+# ----------------------------------------------------------------------------------------------
+# Output folder and files
+# ----------------------------------------------------------------------------------------------
+
+
+def _output_dir(inp: Path, out: Path | None) -> Path:
+    if out is not None:
+        if out.exists() and not out.is_dir():
+            raise InputError(f"--out {out}: exists and is not a folder")
+        target = out
+    else:
+        base = inp.parent / f"{inp.stem}_fit"
+        target, k = base, 2
+        while target.exists():
+            target = inp.parent / f"{inp.stem}_fit_{k}"
+            k += 1
+    for name in ("fit.json", "fit.png"):
+        if (target / name).resolve() == inp.resolve():
+            raise InputError(f"--out {target}: would overwrite the input file {inp}")
+    return target
+
+
+def _finite_or_none(x: float):
+    return float(x) if math.isfinite(float(x)) else None
+
+
+def _entry(model, params, stderr, units, r2, aic, **extra):
+    return {
+        "model": model,
+        "params": {k: float(v) for k, v in params.items()},
+        "stderr": {k: _finite_or_none(v) for k, v in stderr.items()},
+        "r2": float(r2),
+        "aic": float(aic),
+        "units": units,
+        **extra,
+    }
+
+
+def _print_table(entries):
+    w = max(7, *(len(e["model"]) for e in entries)) + 2
+    print(f"{'model':<{w}}{'parameter':<11}{'value':>14}{'stderr':>14}  unit")
+    for e in entries:
+        if "error" in e:
+            print(f"{e['model']:<{w}}{'-':<11}{'not converged':>14}")
+            continue
+        for k, v in e["params"].items():
+            se = e["stderr"][k]
+            se_txt = f"{se:14.5g}" if se is not None else f"{'inf':>14}"
+            print(f"{e['model']:<{w}}{k:<11}{v:14.6g}{se_txt}  {e['units'][k]}")
+        print(f"{'':<{w}}{'R^2':<11}{e['r2']:14.6f}")
+        print(f"{'':<{w}}{'AIC':<11}{e['aic']:14.4f}")
+
+
+def _write(target: Path, payload: dict, figure) -> None:
+    target.mkdir(parents=True, exist_ok=True)
+    (target / "fit.json").write_text(json.dumps(payload, indent=2, allow_nan=False) + "\n")
+    figure.savefig(target / "fit.png", dpi=120)
+
+
+# ----------------------------------------------------------------------------------------------
+# Commands
+# ----------------------------------------------------------------------------------------------
+
+
+def _rheology(args) -> int:
+    from ._rheology_fit import FLOW_CURVE_MODELS, fit_flow_curve
+
+    header, rows = _read_csv(args.file)
+    g = _column(args.file, header, rows, "shear_rate", "1/s")
+    t = _column(args.file, header, rows, "shear_stress", "Pa")
+    models = _RHEOLOGY_MODELS if args.model == "all" else (args.model,)
+    need = max(len(FLOW_CURVE_MODELS[m][1]) for m in models)
+    if g.size < need:
+        raise InputError(
+            f"{args.file}: {g.size} data rows are fewer than the {need} parameters of "
+            f"{'the largest model (hbp)' if args.model == 'all' else args.model}"
+        )
+    target = _output_dir(args.file, args.out)
+
+    entries, fits = [], {}
+    for m in models:
+        _, names, _, units = FLOW_CURVE_MODELS[m]
+        try:
+            f = fit_flow_curve(g, t, m, residual=args.residual)
+        except RuntimeError as exc:
+            if args.model != "all":
+                raise
+            entries.append({"model": m, "error": str(exc)})
+            continue
+        fits[m] = f
+        entries.append(
+            _entry(m, f.params, f.stderr, dict(zip(names, units)), f.r2, f.aic,
+                   residual=args.residual, n_data=int(g.size))
+        )
+    if not fits:
+        raise RuntimeError("no model converged")
+    if args.model == "all":
+        best = min(fits, key=lambda k: fits[k].aic)
+        payload = {"model": "all", "models": entries, "best_by_aic": best,
+                   "input": str(args.file)}
+    else:
+        payload = {**entries[0], "input": str(args.file)}
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    ax.loglog(g, t, "o", ms=4, mfc="none", color="k", label="data")
+    gg = np.logspace(np.log10(g.min()), np.log10(g.max()), 200)
+    for m, f in fits.items():
+        ax.loglog(gg, f.predict(gg), label=f"{m}  R$^2$ = {f.r2:.4f}")
+    ax.set_xlabel("shear rate (1/s)")
+    ax.set_ylabel("shear stress (Pa)")
+    ax.set_title(f"{args.file.name}: flow-curve fit ({args.residual} residuals)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    _write(target, payload, fig)
+    plt.close(fig)
+    _print_table(entries)
+    print(f"wrote {target / 'fit.json'} and {target / 'fit.png'}")
+    return 0
+
+
+def _scratch(args) -> int:
+    from ._scratch import fit_scratch_hardness, scratch_hardness
+
+    header, rows = _read_csv(args.file)
+    n = _column(args.file, header, rows, "pass", "-")
+    if np.any(n != np.round(n)):
+        raise InputError(f"{args.file}: column 'pass' must hold whole pass numbers 1, 2, ...")
+    if "residual_depth" in header:
+        h = _column(args.file, header, rows, "residual_depth", "m")
+        if np.any(h >= args.radius):
+            i = int(np.argmax(h >= args.radius))
+            raise InputError(
+                f"{args.file}: line {i + 2}, column 'residual_depth': {h[i]:.6g} m is not below "
+                f"the tip radius {args.radius:.6g} m"
+            )
+        H = np.asarray(scratch_hardness(args.load, h, args.radius))
+        source = "residual_depth"
+    elif "scratch_hardness" in header:
+        H = _column(args.file, header, rows, "scratch_hardness", "Pa")
+        source = "scratch_hardness"
+    else:
+        raise InputError(
+            f"{args.file}: missing column 'residual_depth' or 'scratch_hardness' "
+            f"(found: {', '.join(header) or 'none'})"
+        )
+    used = n.size if args.keep_first else int(np.sum(n != n.min()))
+    if used < 3:
+        raise InputError(
+            f"{args.file}: {used} passes to fit{' after ignoring pass 1' if not args.keep_first else ''}"
+            " are fewer than the 3 parameters (H_star, delta_H, kappa)"
+        )
+    target = _output_dir(args.file, args.out)
+    f = fit_scratch_hardness(n, H, skip_first=not args.keep_first)
+    units = {"H_star": "Pa", "delta_H": "Pa", "kappa": "-"}
+    payload = {
+        **_entry("exponential_hardening", f.params, f.stderr, units, f.r2, f.aic),
+        "law": "H_s = H_star + delta_H * exp(-kappa * pass)",
+        "source_column": source,
+        "load": args.load,
+        "radius": args.radius,
+        "skip_first": not args.keep_first,
+        "n_data": int(f.passes.size),
+        "input": str(args.file),
+    }
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    used_mask = np.isin(n, f.passes)
+    ax.plot(n[used_mask], H[used_mask] / 1e9, "o", color="k", label="fitted passes")
+    if np.any(~used_mask):
+        ax.plot(n[~used_mask], H[~used_mask] / 1e9, "x", color="gray", label="ignored")
+    nn = np.linspace(n.min(), n.max(), 200)
+    ax.plot(nn, f.predict(nn) / 1e9, label=(
+        f"H* = {f.params['H_star'] / 1e9:.3f} GPa, dH = {f.params['delta_H'] / 1e9:.3f} GPa, "
+        f"kappa = {f.params['kappa']:.3f}"))
+    ax.set_xlabel("pass number")
+    ax.set_ylabel("scratch hardness (GPa)")
+    ax.set_title(f"{args.file.name}: scratch hardening fit, R$^2$ = {f.r2:.4f}")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    _write(target, payload, fig)
+    plt.close(fig)
+    _print_table([payload])
+    print(f"wrote {target / 'fit.json'} and {target / 'fit.png'}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit code (0 ok, 1 no convergence, 2 bad input)."""
+    args = _parser().parse_args(argv)
+    try:
+        return _rheology(args) if args.command == "rheology" else _scratch(args)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except ValueError as exc:  # checks inside the fitting functions
+        print(f"error: {args.file}: {exc}", file=sys.stderr)
+        return 2
+    except RuntimeError as exc:
+        print(f"error: {args.file}: {str(exc).splitlines()[0]}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
