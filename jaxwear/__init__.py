@@ -23,6 +23,25 @@ from ._rheology import dimensionless_viscosity as dimensionless_viscosity
 from ._rheology import herschel_bulkley_number as herschel_bulkley_number
 from ._rheology import newtonian_equivalent_viscosity as newtonian_equivalent_viscosity
 from ._rheology import solid_fraction as solid_fraction
+from ._lsq import LeastSquaresResult as LeastSquaresResult
+from ._lsq import curve_fit as curve_fit
+from ._lsq import least_squares as least_squares
+from ._rheology_fit import FlowCurveFit as FlowCurveFit
+from ._rheology_fit import compare_flow_curve_models as compare_flow_curve_models
+from ._rheology_fit import fit_flow_curve as fit_flow_curve
+from ._scratch import HertzEquivalence as HertzEquivalence
+from ._scratch import ScratchFit as ScratchFit
+from ._scratch import attack_angle as attack_angle
+from ._scratch import fit_scratch_hardness as fit_scratch_hardness
+from ._scratch import hardening_law as hardening_law
+from ._scratch import hertz_equivalent_load_2d as hertz_equivalent_load_2d
+from ._scratch import scratch_half_width as scratch_half_width
+from ._scratch import scratch_hardness as scratch_hardness
+from ._data import FIG_B9 as FIG_B9
+from ._data import TAB_B2 as TAB_B2
+from ._data import load_flow_curve as load_flow_curve
+from ._data import load_real_flow_curves as load_real_flow_curves
+from ._data import load_scratch_series as load_scratch_series
 
 # --- mesoscale: microstructure, debris, roughness ---
 from ._debris import BimodalSizes as BimodalSizes
