@@ -392,9 +392,9 @@ class _Mesh:
             self.cells[i] = out
 
     # -- acute angles ---------------------------------------------------------------------------
-    def open_acute_angles(self, theta_min: float, l_min: float, sweeps: int = 6) -> tuple[int, int]:
+    def open_acute_angles(self, theta_min: float, l_min: float, sweeps: int = 10) -> tuple[int, int]:
         """Open the corners sharper than `theta_min` (radians) by optimisation-based vertex
-        smoothing: each vertex where a grain has an interior angle below `theta_min` is moved to
+        smoothing: each vertex of a grain that has an interior angle below `theta_min` is moved to
         the best of a polar grid of candidate points (24 directions x 8 radii up to half of its
         shortest edge; for a vertex on the bottom or top line, 16 points along that line) - best
         meaning the largest smallest interior angle of the grains touching it - provided those
@@ -403,9 +403,12 @@ class _Mesh:
         moved = 0
         for _ in range(sweeps):
             inc = self.incidence()
+            sharp = {
+                i for i, c in enumerate(self.cells) if any(self._angle(i, k) < theta_min for k in range(len(c)))
+            }
             changed = False
             for v, uses in inc.items():
-                if min(self._angle(i, k) for i, k in uses) >= theta_min:
+                if not any(i in sharp for i, _ in uses):
                     continue
                 if self._smooth(v, uses, l_min):
                     moved += 1
