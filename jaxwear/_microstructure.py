@@ -323,7 +323,11 @@ class _Mesh:
         self.P = np.array(pos)
 
     def xy(self, i: int) -> np.ndarray:
-        return np.array([self.P[v] + [s * self.length, 0.0] for v, s in self.cells[i]])
+        ids = [v for v, _ in self.cells[i]]
+        shifts = np.array([s for _, s in self.cells[i]], dtype=float)
+        out = self.P[ids].copy()
+        out[:, 0] += shifts * self.length
+        return out
 
     def on_boundary(self, v: int) -> int:
         y = self.P[v, 1]
@@ -344,24 +348,24 @@ class _Mesh:
         it. An edge is kept if a cell would be left with fewer than 3 vertices."""
         count = 0
         while True:
-            best = None
+            short = []
             for i, cell in enumerate(self.cells):
                 xy = self.xy(i)
                 lens = np.linalg.norm(np.roll(xy, -1, axis=0) - xy, axis=1)
-                for k in np.argsort(lens):
-                    if lens[k] >= l_min or (best is not None and lens[k] >= best[0]):
-                        break
-                    a, b = cell[k], cell[(k + 1) % len(cell)]
-                    if self._can_merge(a[0], b[0]):
-                        best = (lens[k], i, k)
-                        break
-            if best is None:
+                for k in np.nonzero(lens < l_min)[0]:
+                    short.append((lens[k], cell[k], cell[(k + 1) % len(cell)]))
+            short.sort(key=lambda e: e[0])
+            touched: set[int] = set()
+            merged = 0
+            for _, a, b in short:  # shortest first; vertices moved in this pass wait for the next
+                if a[0] in touched or b[0] in touched or a[0] == b[0] or not self._can_merge(a[0], b[0]):
+                    continue
+                self._merge(a[0], a[1], b[0], b[1])
+                touched.update((a[0], b[0]))
+                merged += 1
+            count += merged
+            if merged == 0:
                 return count
-            _, i, k = best
-            cell = self.cells[i]
-            (va, sa), (vb, sb) = cell[k], cell[(k + 1) % len(cell)]
-            self._merge(va, sa, vb, sb)
-            count += 1
 
     def _can_merge(self, va: int, vb: int) -> bool:
         ba, bb = self.on_boundary(va), self.on_boundary(vb)
@@ -425,13 +429,15 @@ class _Mesh:
         worst = math.inf
         for c in cells:
             xy = self.xy(c)
-            if np.min(np.linalg.norm(np.roll(xy, -1, axis=0) - xy, axis=1)) < l_min:
+            nxt = np.roll(xy, -1, axis=0) - xy
+            prv = np.roll(xy, 1, axis=0) - xy
+            if np.min(np.linalg.norm(nxt, axis=1)) < l_min:
                 return -math.inf
-            for k in range(len(xy)):
-                ang = self._angle(c, k)
-                if ang >= math.pi:
-                    return -math.inf
-                worst = min(worst, ang)
+            ang = np.arctan2(nxt[:, 0] * prv[:, 1] - nxt[:, 1] * prv[:, 0], np.einsum("ij,ij->i", nxt, prv))
+            ang = np.mod(ang, 2 * math.pi)
+            if np.max(ang) >= math.pi:
+                return -math.inf
+            worst = min(worst, float(np.min(ang)))
         return worst
 
     def _smooth(self, v: int, uses: list[tuple[int, int]], l_min: float) -> bool:
