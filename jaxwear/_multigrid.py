@@ -1,0 +1,256 @@
+"""Geometric multigrid for the cell-centred diffusion operator, and preconditioned CG.
+
+The operator is :func:`~jaxwear._fv.apply_diffusion` with positive face conductances
+``Kx (ny, nx+1)``, ``Ky (ny+1, nx)`` (m^3/(Pa s)) and p = 0 beyond the boundary.
+
+Hierarchy. Cells are agglomerated in pairs along each axis that has more than two cells (the
+last three merge when the count is odd), down to at most 2 x 2 cells. The
+conductance of a coarse face is that of the fine conductances it replaces, combined as a
+resistor network: *in series* along the normal (harmonic), *in parallel* across it
+(arithmetic). The path from the centre of a coarse cell to the centre of its neighbour crosses,
+in each of the two fine rows, half of the fine face inside the first coarse cell, the fine face
+on the coarse face, and half of the fine face inside the second coarse cell:
+
+    1/K_row = 1/(2 K_{2I-1}) + 1/K_{2I} + 1/(2 K_{2I+1}),   K_coarse = K_row,2J + K_row,2J+1,
+
+and on a boundary face ``1/K_row = 1/K_0 + 1/(2 K_1)``. On a uniform grid with uniform
+conductivity this gives back exactly the rediscretised coarse operator, and it follows the
+h^3 jumps of the film (tip 0.8 um against matrix 80 um: a factor 1e6) without averaging a
+thin face with a thick one across the normal direction. Restriction sums the four fine
+residuals, prolongation injects the coarse correction into the four children (R = P^T).
+
+Smoother. Graded tensor-product grids have cells of aspect ratio up to h_max/h_min (100 and
+more), where point relaxation stalls, so each level uses alternating-direction zebra line
+Gauss–Seidel: x-lines (rows) of even then odd index, then y-lines (columns) even then odd,
+each line a tridiagonal solve; the post-smoother runs the same sweeps in reverse order, which
+makes the V-cycle a symmetric positive definite preconditioner for CG. The coarsest level
+(at most 2 x 2 cells) is solved exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jax import lax
+
+from ._fv import apply_diffusion, diffusion_diagonal
+
+__all__ = ["coarsen_conductances", "multigrid_preconditioner", "pcg", "PCGResult"]
+
+def _n_coarse(n: int) -> int:
+    """Cells after one coarsening of an axis of n cells (pairs; the last three merge when n
+    is odd; an axis of 1 or 2 cells is left as it is)."""
+    return n if n <= 2 else n // 2
+
+
+def _restrict_axis(a, axis: int):
+    """Sum of the children along `axis` (the partition of :func:`_n_coarse`)."""
+    a = jnp.moveaxis(a, axis, -1)
+    n = a.shape[-1]
+    if n <= 2:
+        out = a
+    elif n % 2 == 0:
+        out = a[..., 0::2] + a[..., 1::2]
+    else:
+        pairs = a[..., 0 : n - 3 : 2] + a[..., 1 : n - 3 : 2]
+        out = jnp.concatenate([pairs, a[..., n - 3 :].sum(axis=-1, keepdims=True)], axis=-1)
+    return jnp.moveaxis(out, -1, axis)
+
+
+def _prolong_axis(a, n_fine: int, axis: int):
+    """Injection of coarse values into their children along `axis`."""
+    if n_fine <= 2:
+        return a
+    a = jnp.moveaxis(a, axis, -1)
+    if n_fine % 2 == 0:
+        out = jnp.repeat(a, 2, axis=-1)
+    else:
+        out = jnp.concatenate(
+            [jnp.repeat(a[..., :-1], 2, axis=-1), jnp.repeat(a[..., -1:], 3, axis=-1)], axis=-1
+        )
+    return jnp.moveaxis(out, -1, axis)
+
+
+def _series_axis(K):
+    """Series (harmonic) combination along the last axis of face conductances `(..., n+1)`."""
+    n = K.shape[-1] - 1
+    if n <= 2:
+        return K
+    R = 1.0 / K
+    nc = _n_coarse(n)
+    if n % 2 == 0:
+        left = right = 0.5 * R[..., 1:n:2]
+    else:
+        half = 0.5 * R[..., 1 : n - 3 : 2]
+        left = jnp.concatenate([half, R[..., n - 2 : n - 1]], axis=-1)
+        right = jnp.concatenate([half, R[..., n - 1 : n]], axis=-1)
+    inner = right[..., :-1] + R[..., 2 : 2 * nc - 1 : 2] + left[..., 1:]
+    Rc = jnp.concatenate(
+        [R[..., :1] + left[..., :1], inner, right[..., -1:] + R[..., n:]], axis=-1
+    )
+    return 1.0 / Rc
+
+
+def coarsen_conductances(Kx, Ky):
+    """Coarse-face conductances of one agglomeration step (series/parallel rule, module notes).
+
+    **Arguments:** `Kx (ny, nx+1)`, `Ky (ny+1, nx)`, m^3/(Pa s).
+
+    **Returns:** `(Kxc, Kyc)` on the coarse grid (cells paired along each axis with more than
+    two cells, the last three merged when the count is odd), m^3/(Pa s).
+    """
+    Kxc = _restrict_axis(_series_axis(Kx), axis=0)
+    Kyc = _restrict_axis(_series_axis(Ky.T).T, axis=1)
+    return Kxc, Kyc
+
+
+class _Level(eqx.Module):
+    Kx: jax.Array
+    Ky: jax.Array
+    diag: jax.Array
+
+
+def _build_levels(Kx, Ky):
+    levels = [_Level(Kx, Ky, diffusion_diagonal(Kx, Ky))]
+    while max(levels[-1].diag.shape) > 2:
+        Kxc, Kyc = coarsen_conductances(levels[-1].Kx, levels[-1].Ky)
+        levels.append(_Level(Kxc, Kyc, diffusion_diagonal(Kxc, Kyc)))
+    return levels
+
+
+def _line_sweep_rows(lev: _Level, r, z, parity):
+    """Exact solve on every row j with j % 2 == parity, other rows fixed."""
+    ny, nx = z.shape
+    if parity >= ny:
+        return z
+    rows = slice(parity, ny, 2)
+    zp = jnp.pad(z, ((1, 1), (0, 0)))
+    # neighbours below (j-1) and above (j+1) of the selected rows, through Ky[j] and Ky[j+1]
+    below = zp[parity:ny:2]
+    above = zp[parity + 2 : ny + 2 : 2]
+    rhs = r[rows] + lev.Ky[parity:ny:2] * below + lev.Ky[parity + 1 : ny + 1 : 2] * above
+    off = -lev.Kx[rows, 1:nx]
+    dl = jnp.pad(off, ((0, 0), (1, 0)))
+    du = jnp.pad(off, ((0, 0), (0, 1)))
+    sol = lax.linalg.tridiagonal_solve(dl, lev.diag[rows], du, rhs[..., None])[..., 0]
+    return z.at[rows].set(sol)
+
+
+def _transpose_level(lev: _Level) -> _Level:
+    return _Level(lev.Ky.T, lev.Kx.T, lev.diag.T)
+
+
+def _sweeps(lev: _Level, r, z, order):
+    levT = None
+    for direction, parity in order:
+        if direction == "x":
+            z = _line_sweep_rows(lev, r, z, parity)
+        else:
+            levT = _transpose_level(lev) if levT is None else levT
+            z = _line_sweep_rows(levT, r.T, z.T, parity).T
+    return z
+
+
+_PRE = (("x", 0), ("x", 1), ("y", 0), ("y", 1))
+_POST = tuple(reversed(_PRE))
+
+
+def _restrict(r):
+    return _restrict_axis(_restrict_axis(r, 0), 1)
+
+
+def _prolong(zc, shape):
+    return _prolong_axis(_prolong_axis(zc, shape[0], 0), shape[1], 1)
+
+
+def _dense_operator(lev: _Level):
+    ny, nx = lev.diag.shape
+    n = nx * ny
+    eye = jnp.eye(n).reshape(n, ny, nx)
+    cols = jax.vmap(lambda e: apply_diffusion(None, lev.Kx, lev.Ky, e).ravel())(eye)
+    return cols.T
+
+
+def multigrid_preconditioner(grid, Kx, Ky, *, n_smooth: int = 1):
+    """A symmetric V-cycle approximating the inverse of :func:`~jaxwear._fv.apply_diffusion`.
+
+    **Arguments:**
+
+    - `grid`: the grid (only its shape is used: the coarsening rule is algebraic).
+    - `Kx (ny, nx+1)`, `Ky (ny+1, nx)`: positive face conductances, m^3/(Pa s) (any positive
+      values: classical h^3/(12 eta) or the tangent conductance of a non-Newtonian flux).
+      Gradients are not propagated through the preconditioner (`stop_gradient`).
+    - `n_smooth`: alternating-direction line sweeps before and after each coarse correction.
+
+    **Returns:** a function `r (ny, nx) [m^3/s] -> z (ny, nx) [Pa]`, linear, SPD.
+    """
+    del grid
+    Kx, Ky = lax.stop_gradient(Kx), lax.stop_gradient(Ky)
+    levels = _build_levels(Kx, Ky)
+    coarse_inv = jnp.linalg.inv(_dense_operator(levels[-1]))  # at most 2 x 2 cells
+
+    def coarse_solve(r):
+        return (coarse_inv @ r.ravel()).reshape(r.shape)
+
+    def vcycle(level: int, r):
+        if level == len(levels) - 1:
+            return coarse_solve(r)
+        lev = levels[level]
+        z = jnp.zeros_like(r)
+        for _ in range(n_smooth):
+            z = _sweeps(lev, r, z, _PRE)
+        res = r - apply_diffusion(None, lev.Kx, lev.Ky, z)
+        z = z + _prolong(vcycle(level + 1, _restrict(res)), r.shape)
+        for _ in range(n_smooth):
+            z = _sweeps(lev, r, z, _POST)
+        return z
+
+    return lambda r: vcycle(0, r)
+
+
+class PCGResult(eqx.Module):
+    """Result of :func:`pcg`: `x`, `iterations`, `residual` (relative, 2-norm), `converged`."""
+
+    x: jax.Array
+    iterations: jax.Array
+    residual: jax.Array
+    converged: jax.Array
+
+
+def pcg(
+    matvec: Callable, b, precond: Callable, *, rtol: float = 1e-10, atol: float = 0.0,
+    max_iter: int = 200, x0=None,
+) -> PCGResult:
+    """Preconditioned conjugate gradients in a `lax.while_loop`.
+
+    Stops when `||b - A x||_2 <= max(rtol ||b||_2, atol)` (the recursively updated residual;
+    callers re-check the true residual) or after `max_iter` iterations.
+    """
+    x = jnp.zeros_like(b) if x0 is None else x0
+    r = b - matvec(x) if x0 is not None else b
+    bnorm = jnp.linalg.norm(b)
+    tol = jnp.maximum(rtol * bnorm, atol)
+    z = precond(r)
+    rz = jnp.vdot(r, z)
+
+    def cond(state):
+        _, r, _, _, _, k = state
+        return (jnp.linalg.norm(r) > tol) & (k < max_iter)
+
+    def body(state):
+        x, r, z, d, rz, k = state
+        Ad = matvec(d)
+        alpha = rz / jnp.vdot(d, Ad)
+        x = x + alpha * d
+        r = r - alpha * Ad
+        z = precond(r)
+        rz_new = jnp.vdot(r, z)
+        d = z + (rz_new / rz) * d
+        return x, r, z, d, rz_new, k + 1
+
+    x, r, _, _, _, k = lax.while_loop(cond, body, (x, r, z, z, rz, jnp.asarray(0)))
+    rel = jnp.linalg.norm(r) / jnp.where(bnorm > 0, bnorm, 1.0)
+    return PCGResult(x=x, iterations=k, residual=rel, converged=jnp.linalg.norm(r) <= tol)

@@ -1,0 +1,208 @@
+"""Classical (Newtonian) Reynolds equation: finite volumes, multigrid-preconditioned CG.
+
+Steady, incompressible, isoviscous film between the workpiece (z = 0, velocity u1 along +x) and
+the segment (z = h, velocity u2 along +x) (B.13–B.14):
+
+    div q = s,     q = -h^3/(12 eta) grad p + (u1 + u2)/2 h e_x,     p = 0 on the boundary,
+
+with an optional source s (m/s, used by the manufactured-solution tests). On a cell the finite-
+volume balance is the sum of the outward face fluxes (:func:`~jaxwear._fv.divergence`):
+
+    x-face:  Q = [-mean_f(h^3)/(12 eta) * g_n + (u1 + u2)/2 * mean_f(h)] * dy,
+    y-face:  Q = -mean_f(h^3)/(12 eta) * g_n * dx,
+
+with the face means over Gauss points of the closed-form gap (:func:`~jaxwear._geometry.
+face_gaps`) and g_n the two-point normal gradient. The diffusive part is the SPD operator
+:func:`~jaxwear._fv.apply_diffusion`, so the system ``A p = b`` with
+``b = integral of s - div(Couette flux)`` is solved by CG preconditioned with one symmetric
+multigrid V-cycle per iteration (:mod:`jaxwear._multigrid`), to a relative residual
+``||b - A p||_2 <= rtol ||b||_2`` (default ``rtol = 1e-10``).
+
+Gradients are implicit (``jax.lax.custom_linear_solve``): the adjoint is one more solve of the
+same symmetric system, never a derivative through the CG iterations.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from ._fv import apply_diffusion, conductances, divergence
+from ._geometry import face_gaps, gauss_points
+from ._grid import Grid
+from ._multigrid import multigrid_preconditioner, pcg
+from ._validation import check_finite, check_positive, check_range
+
+__all__ = [
+    "ClassicalSolution",
+    "ClassicalSystem",
+    "classical_system",
+    "solve_classical_reynolds",
+    "load",
+    "peak_pressure",
+]
+
+
+class ClassicalSystem(eqx.Module):
+    """The discrete classical Reynolds system `A p = rhs`.
+
+    - `Kx (ny, nx+1)`, `Ky (ny+1, nx)`: face conductances, m^3/(Pa s).
+    - `rhs (ny, nx)`: m^3/s.
+    - `couette_x (ny, nx+1)`: Couette flux per unit width on the x-faces, m^2/s.
+    """
+
+    Kx: Float[Array, "ny nxp1"]
+    Ky: Float[Array, "nyp1 nx"]
+    rhs: Float[Array, "ny nx"]
+    couette_x: Float[Array, "ny nxp1"]
+
+
+class ClassicalSolution(eqx.Module):
+    """Result of :func:`solve_classical_reynolds`.
+
+    - `pressure (ny, nx)`: cell-centred pressure, Pa.
+    - `iterations`: CG iterations (each with one V-cycle).
+    - `residual`: relative residual `||b - A p||_2 / ||b||_2` of the returned pressure.
+    - `converged`: whether the tolerance was met within `max_iter`.
+    """
+
+    pressure: Float[Array, "ny nx"]
+    iterations: Array
+    residual: Array
+    converged: Array
+
+
+def _cell_integral(grid: Grid, f: Callable, n_quad: int):
+    t, w = gauss_points(n_quad)
+    xq = grid.x_faces[:-1, None] + grid.dx[:, None] * jnp.asarray(t)[None, :]  # (nx, q)
+    yq = grid.y_faces[:-1, None] + grid.dy[:, None] * jnp.asarray(t)[None, :]  # (ny, q)
+    X = xq[None, :, None, :]
+    Y = yq[:, None, :, None]
+    vals = f(X, Y)  # (ny, nx, q, q)
+    wq = jnp.asarray(w)
+    return jnp.einsum("jiab,a,b->ji", vals, wq, wq) * grid.cell_area
+
+
+def classical_system(
+    grid: Grid, gap, eta, u1, u2, *, worn=None, n_quad: int = 3, source: Callable | None = None
+) -> ClassicalSystem:
+    """Assemble the discrete classical Reynolds equation (module notes).
+
+    **Arguments:** as :func:`solve_classical_reynolds`.
+
+    **Returns:** :class:`ClassicalSystem`.
+    """
+    fg = face_gaps(gap, grid, worn, n_quad)
+    kx = fg.mean_x(fg.hx**3) / (12.0 * eta)
+    ky = fg.mean_y(fg.hy**3) / (12.0 * eta)
+    Kx, Ky = conductances(grid, kx, ky)
+    couette = 0.5 * (u1 + u2) * fg.mean_x(fg.hx)
+    rhs = -divergence(grid, couette, jnp.zeros_like(ky))
+    if source is not None:
+        rhs = rhs + _cell_integral(grid, source, n_quad)
+    return ClassicalSystem(Kx=Kx, Ky=Ky, rhs=rhs, couette_x=couette)
+
+
+def linear_solve(grid: Grid, Kx, Ky, rhs, *, rtol=1e-10, max_iter=100):
+    """Solve `apply_diffusion(grid, Kx, Ky, p) = rhs` by multigrid-preconditioned CG.
+
+    Differentiable in `Kx`, `Ky` and `rhs` by implicit differentiation
+    (`jax.lax.custom_linear_solve`, symmetric: the adjoint is the same solve).
+
+    **Returns:** `(p, iterations, relative residual, converged)`.
+    """
+
+    def matvec(p):
+        return apply_diffusion(grid, Kx, Ky, p)
+
+    precond = multigrid_preconditioner(grid, Kx, Ky)
+
+    def solve(mv, b):
+        res = pcg(mv, b, precond, rtol=rtol, max_iter=max_iter)
+        return res.x, (res.iterations, res.converged)
+
+    p, (iters, conv) = jax.lax.custom_linear_solve(matvec, rhs, solve, symmetric=True,
+                                                   has_aux=True)
+    r = jax.lax.stop_gradient(rhs - matvec(p))
+    bn = jnp.linalg.norm(jax.lax.stop_gradient(rhs))
+    rel = jnp.linalg.norm(r) / jnp.where(bn > 0, bn, 1.0)
+    conv = conv & jnp.isfinite(rel)
+    return p, iters, rel, conv
+
+
+@eqx.filter_jit
+def _solve(grid, gap, eta, u1, u2, worn, rtol, max_iter, n_quad, source, throw):
+    sys_ = classical_system(grid, gap, eta, u1, u2, worn=worn, n_quad=n_quad, source=source)
+    p, iters, rel, conv = linear_solve(grid, sys_.Kx, sys_.Ky, sys_.rhs, rtol=rtol,
+                                       max_iter=max_iter)
+    if throw:
+        p = eqx.error_if(
+            p, ~conv,
+            "solve_classical_reynolds did not converge (CG with multigrid did not reach rtol "
+            "within max_iter, or produced NaN); pass throw=False to inspect the flag",
+        )
+    return ClassicalSolution(pressure=p, iterations=iters, residual=rel, converged=conv)
+
+
+def solve_classical_reynolds(
+    grid: Grid,
+    gap,
+    eta,
+    u1,
+    u2,
+    *,
+    worn=None,
+    rtol: float = 1e-10,
+    max_iter: int = 100,
+    n_quad: int = 3,
+    source: Callable | None = None,
+    throw: bool = True,
+) -> ClassicalSolution:
+    """Pressure of a Newtonian film, classical Reynolds equation, p = 0 on the boundary.
+
+    **Arguments:**
+
+    - `grid`: the :class:`~jaxwear._grid.Grid` (m).
+    - `gap`: a :class:`~jaxwear._geometry.Gap` (or any module `gap(x, y, worn) -> h`, m).
+    - `eta`: viscosity, Pa s (> 0).
+    - `u1`, `u2`: velocities along +x of the workpiece (z = 0) and the segment (z = h), m/s.
+    - `worn`: worn depth of the matrix per cell, `(ny, nx)`, m, or None.
+    - `rtol`: relative residual tolerance of the linear solve, in (0, 1).
+    - `max_iter`: most CG iterations.
+    - `n_quad`: Gauss points per face for the face means of h and h^3 (static).
+    - `source`: optional `s(x, y)` in m/s (right-hand side of div q = s); None for Reynolds.
+    - `throw`: raise (`equinox.error_if`) when the solve fails; else only flag it.
+
+    **Returns:** :class:`ClassicalSolution` (pressure in Pa, shape `(ny, nx)`).
+
+    Example:
+
+        grid = Grid.graded(-1.5e-3, 1.5e-3, -1.5e-3, 1.5e-3, h_min=0.25e-6, growth=1.05)
+        sol = solve_classical_reynolds(grid, thesis_gap(), 0.02, 0.0, 2.67)
+        sol.pressure.max()   # Pa
+    """
+    check_positive("eta", eta, "Pa s")
+    check_finite("u1", u1, "m/s")
+    check_finite("u2", u2, "m/s")
+    check_range("rtol", rtol, 0.0, 1.0, lo_open=True, hi_open=True)
+    if int(max_iter) != max_iter or max_iter < 1:
+        raise ValueError(f"max_iter = {max_iter} must be a positive integer (CG iterations)")
+    f64 = jnp.float64
+    return _solve(grid, gap, jnp.asarray(eta, f64), jnp.asarray(u1, f64), jnp.asarray(u2, f64),
+                  worn, rtol, int(max_iter), int(n_quad), source, bool(throw))
+
+
+def load(grid: Grid, pressure, *, positive_only: bool = False):
+    """Load carried by the film, `sum p * cell area` (N); `positive_only` integrates p+ only
+    (the thesis's convention without a cavitation model)."""
+    p = jnp.maximum(pressure, 0.0) if positive_only else pressure
+    return jnp.sum(p * grid.cell_area)
+
+
+def peak_pressure(pressure):
+    """Largest cell-centred pressure, Pa."""
+    return jnp.max(pressure)
