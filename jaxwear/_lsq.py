@@ -26,6 +26,7 @@ the same residual.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -95,10 +96,16 @@ def _covariance(jac, s2):
 @functools.partial(
     jax.jit, static_argnames=("residual_fn", "names", "positive", "max_steps", "memory_size")
 )
-def _solve(residual_fn, names, positive, p0, data, scale, gtol, n_eff, max_steps, memory_size):
+def _solve(residual_fn, names, positive, p0, data, gtol, n_eff, max_steps, memory_size):
     def unpack(theta):
         p = _from_theta(theta, positive)
         return {k: p[i] for i, k in enumerate(names)}
+
+    r0 = residual_fn({k: p0[i] for i, k in enumerate(names)}, data)
+    if r0.ndim != 1:
+        raise ValueError(f"residual_fn must return a 1-D vector, got shape {r0.shape}")
+    scale = jnp.sqrt(jnp.sum(r0**2) / n_eff)
+    scale = jnp.where(jnp.isfinite(scale) & (scale > 0), scale, 1.0)
 
     def objective(theta):
         r = residual_fn(unpack(theta), data) / scale
@@ -140,7 +147,9 @@ def _solve(residual_fn, names, positive, p0, data, scale, gtol, n_eff, max_steps
     rss = jnp.sum(r**2)
     dof = jnp.maximum(n_eff - p.shape[0], 1.0)
     cov = _covariance(jac, rss / dof)
-    return p, r, rss, cov, otu.tree_get(state, "count"), gn, converged
+    se = jnp.sqrt(jnp.clip(jnp.diag(cov), 0.0))
+    aic = n_eff * jnp.log(rss / n_eff) + 2 * p.shape[0]
+    return p, se, r, rss, cov, aic, otu.tree_get(state, "count"), gn, converged
 
 
 def least_squares(
@@ -186,41 +195,41 @@ def least_squares(
         if unknown:
             raise ValueError(f"positive names {sorted(unknown)} are not parameters {names}")
         pos = tuple(k in positive for k in names)
-    p0_arr = jnp.asarray([float(p0[k]) for k in names], dtype=float)
-    for k, v, is_pos in zip(names, np.asarray(p0_arr), pos):
+    p0_arr = np.asarray([float(p0[k]) for k in names], dtype=float)
+    for k, v, is_pos in zip(names, p0_arr, pos):
         if not np.isfinite(v) or (is_pos and v <= 0):
             raise ValueError(f"starting value {k} = {v:.6g} must be finite{' and > 0' if is_pos else ''}")
-    r0 = residual_fn({k: p0_arr[i] for i, k in enumerate(names)}, data)
-    n_eff = int(n_data) if n_data is not None else (r0.shape[0] if jnp.ndim(r0) == 1 else 0)
-    if jnp.ndim(r0) != 1 or n_eff < len(names):
+    if n_data is None:
+        shape = jax.eval_shape(residual_fn, {k: jnp.zeros((), float) for k in names}, data).shape
+        n_eff = shape[0] if len(shape) == 1 else 0
+    else:
+        n_eff = int(n_data)
+    if n_eff < len(names):
         raise ValueError(
             f"{n_eff} residuals: need a 1-D vector with at least as many entries as the "
             f"{len(names)} parameters {names}"
         )
-    scale = jnp.sqrt(jnp.sum(jnp.asarray(r0) ** 2) / n_eff)
-    scale = jnp.where(jnp.isfinite(scale) & (scale > 0), scale, 1.0)
-    p, r, rss, cov, steps, gn, conv = _solve(
-        residual_fn, names, pos, p0_arr, data, scale, jnp.asarray(gtol), jnp.asarray(float(n_eff)),
+    out = _solve(
+        residual_fn, names, pos, p0_arr, data, np.float64(gtol), np.float64(n_eff),
         max_steps, memory_size,
     )
-    n, k = n_eff, len(names)
+    p, se, r, rss, cov, aic, steps, gn, conv = jax.device_get(out)
+    k = len(names)
     if throw and not bool(conv):
         raise RuntimeError(
             f"least-squares fit did not converge: gradient norm {float(gn):.3g} >= gtol {gtol:.3g} "
-            f"after {int(steps)} L-BFGS steps (parameters {dict(zip(names, np.asarray(p)))})"
+            f"after {int(steps)} L-BFGS steps (parameters {dict(zip(names, p))})"
         )
-    se = jnp.sqrt(jnp.clip(jnp.diag(cov), 0.0))
-    aic = n * jnp.log(rss / n) + 2 * k
     return LeastSquaresResult(
         params={kk: p[i] for i, kk in enumerate(names)},
         stderr={kk: se[i] for i, kk in enumerate(names)},
         covariance=cov,
         names=names,
-        residuals=r[:n] if n_data is None else r,
+        residuals=r,
         rss=rss,
-        n_data=n,
+        n_data=n_eff,
         n_params=k,
-        r2=jnp.asarray(jnp.nan),
+        r2=np.float64(np.nan),
         aic=aic,
         steps=steps,
         grad_norm=gn,
@@ -277,29 +286,32 @@ def curve_fit(
     """
     if residual not in ("linear", "log"):
         raise ValueError(f"residual = {residual!r}: choose 'linear' or 'log'")
-    x = jnp.asarray(x, dtype=float)
-    y = jnp.asarray(y, dtype=float)
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
     if x.shape != y.shape or x.ndim != 1:
         raise ValueError(f"x and y must be 1-D of equal length, got shapes {x.shape}, {y.shape}")
-    if residual == "log" and not bool(jnp.all(y > 0)):
+    if residual == "log" and not np.all(y > 0):
         raise ValueError("log residuals need every y > 0")
     n = x.shape[0]
     pad = _bucket(n) - n
-    mask = jnp.arange(n + pad) < n
-    xp = jnp.concatenate([x, jnp.full(pad, x[0])])
-    yp = jnp.concatenate([y, jnp.full(pad, y[0])])
+    mask = np.arange(n + pad) < n
+    xp = np.concatenate([x, np.full(pad, x[0])])
+    yp = np.concatenate([y, np.full(pad, y[0])])
+    bound = _Bound(model_fn)
     res = least_squares(
         _curve_residual,
         p0,
-        (_Bound(model_fn), xp, yp, mask, jnp.asarray(residual == "log")),
+        (bound, xp, yp, mask, np.asarray(residual == "log")),
         positive=positive,
         gtol=gtol,
         max_steps=max_steps,
         throw=throw,
         n_data=n,
     )
-    res = eqx.tree_at(lambda t: t.residuals, res, res.residuals[:n])
-    f = model_fn(res.params, x)
-    ss_tot = jnp.sum((y - jnp.mean(y)) ** 2)
-    r2 = 1.0 - jnp.sum((y - f) ** 2) / ss_tot
-    return eqx.tree_at(lambda t: t.r2, res, r2)
+    r = res.residuals[:n]
+    if residual == "linear":
+        sse = float(np.sum(r**2))
+    else:  # data-scale R² needs the model values: f = y exp(r_log)
+        sse = float(np.sum((y * np.expm1(r)) ** 2))
+    r2 = 1.0 - sse / float(np.sum((y - np.mean(y)) ** 2))
+    return dataclasses.replace(res, residuals=r, r2=np.float64(r2))
