@@ -17,6 +17,7 @@ import dataclasses
 import math
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 import scipy.spatial
@@ -747,8 +748,6 @@ def surface_profile(micro: Microstructure, x, active=None):
 
     **Returns** (m,) heights (m) - feed them to :func:`jaxwear.roughness_parameters`.
     """
-    import jax
-
     L = micro.length
     x = jnp.mod(jnp.asarray(x, dtype=jnp.float64), L)
     n = micro.n_grains
