@@ -18,11 +18,11 @@ def test_recover_from_traction_separation_curve():
     g = np.linspace(0, 3e-9, 151)[1:]
     pn, _, _ = drive_contact(czm_fatigue, true, czm_initial_state(), g, 0 * g)
     init = CZMParams(p_lim=600e6, delta_res=2.6e-9, p_res=50e6, dD_f_n=0.0)  # 25-50 % off
-    fit = fit_czm(init, g, 0 * g, traction_n=pn, free=("p_lim", "delta_res", "p_res"), iterations=30)
+    fit = fit_czm(init, g, 0 * g, traction_n=pn, free=("p_lim", "delta_res", "p_res"))
     # noise-free synthetic data from the same law: recovery to well below the data's rounding
     for name, v in (("p_lim", 800e6), ("delta_res", 2e-9), ("p_res", 100e6)):
         assert float(getattr(fit.params, name)) == pytest.approx(v, rel=1e-8), name
-    assert float(fit.loss) < 1e-20
+    assert bool(fit.result.converged) and float(fit.result.rss) < 1e-20
     assert float(fit.params.k0) == 1e18  # fixed parameters untouched
 
 
@@ -33,11 +33,12 @@ def test_recover_from_fatigue_damage_curve():
     _, _, st = drive_contact(czm_fatigue, true, czm_initial_state(), g, 0 * g)
     assert 0.05 < float(st.damage[-1]) < 0.5
     init = CZMParams(p_f=50e6, dD_f_n=1e-10)
-    fit = fit_czm(init, g, 0 * g, damage=st.damage, free=("p_f", "dD_f_n"), iterations=30)
+    fit = fit_czm(init, g, 0 * g, damage=st.damage, free=("p_f", "dD_f_n"))
     assert float(fit.params.p_f) == pytest.approx(100e6, rel=1e-8)
     assert float(fit.params.dD_f_n) == pytest.approx(2e-10, rel=1e-8)
 
 
+@pytest.mark.slow  # one more compilation (the smooth law under L-BFGS): ~20 s on 2 cores
 def test_smooth_continuation_escapes_the_flat_region():
     # start with p_f = 700 MPa, above every pressure of the data (max 600 MPa): the exact law
     # predicts D = 0 whatever p_f and dD_f, so its gradient is zero and L-BFGS cannot move; a
@@ -47,10 +48,12 @@ def test_smooth_continuation_escapes_the_flat_region():
     g = _cycles([0.2e-9, 0.6e-9], 5)
     _, _, st = drive_contact(czm_fatigue, true, czm_initial_state(), g, 0 * g)
     init = CZMParams(p_f=700e6, dD_f_n=1e-10)
-    stuck = fit_czm(init, g, 0 * g, damage=st.damage, free=("p_f", "dD_f_n"), iterations=30)
-    assert float(stuck.params.p_f) == 700e6 and float(stuck.loss) > 0.1
+    stuck = fit_czm(init, g, 0 * g, damage=st.damage, free=("p_f", "dD_f_n"))
+    # zero gradient: L-BFGS stops at once where it started, far from the data
+    assert float(stuck.params.p_f) == pytest.approx(700e6, rel=1e-14)  # log-exp round trip
+    assert float(stuck.result.rss) > 0.1
     fit = fit_czm(
-        init, g, 0 * g, damage=st.damage, free=("p_f", "dD_f_n"), iterations=30,
+        init, g, 0 * g, damage=st.damage, free=("p_f", "dD_f_n"),
         temperatures=(0.1, 0.03),
     )
     assert float(fit.params.p_f) == pytest.approx(100e6, rel=1e-6)
