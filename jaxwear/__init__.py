@@ -63,6 +63,28 @@ from ._roughness import Roughness as Roughness
 from ._roughness import roughness_parameters as roughness_parameters
 
 # --- mesoscale: contact laws ---
+from ._contact import AbstractRelaxation as AbstractRelaxation
+from ._contact import ExactRelaxation as ExactRelaxation
+from ._contact import SmoothRelaxation as SmoothRelaxation
+from ._contact import drive_contact as drive_contact
+from ._contact import on_contacts as on_contacts
+from ._czm import CZMParams as CZMParams
+from ._czm import CZMState as CZMState
+from ._czm import czm_fatigue as czm_fatigue
+from ._czm import czm_fatigue_contacts as czm_fatigue_contacts
+from ._czm import czm_initial_state as czm_initial_state
+from ._mohr_coulomb import ImpactMohrCoulombParams as ImpactMohrCoulombParams
+from ._mohr_coulomb import ImpactMohrCoulombState as ImpactMohrCoulombState
+from ._mohr_coulomb import MohrCoulombParams as MohrCoulombParams
+from ._mohr_coulomb import MohrCoulombState as MohrCoulombState
+from ._mohr_coulomb import impact_mohr_coulomb as impact_mohr_coulomb
+from ._mohr_coulomb import impact_mohr_coulomb_contacts as impact_mohr_coulomb_contacts
+from ._mohr_coulomb import impact_mohr_coulomb_initial_state as impact_mohr_coulomb_initial_state
+from ._mohr_coulomb import mohr_coulomb as mohr_coulomb
+from ._mohr_coulomb import mohr_coulomb_contacts as mohr_coulomb_contacts
+from ._mohr_coulomb import mohr_coulomb_initial_state as mohr_coulomb_initial_state
+from ._contact_fit import CZMFit as CZMFit
+from ._contact_fit import fit_czm as fit_czm
 
 # --- macroscale: grid, geometry, classical Reynolds ---
 from ._geometry import Gap as Gap

@@ -3,8 +3,8 @@
 A contact law is a pure function on one contact,
 ``law(params, state, gap_n, gap_t, relaxation=EXACT) -> (traction_n, traction_t, new_state)``,
 whose every branch is written with the four primitives of an :class:`AbstractRelaxation`
-(``select``, ``maximum``, ``absolute``, ``clip``). :class:`Exact` gives the law itself
-(``jnp.where`` / ``jnp.maximum``: no Python branching on values); :class:`Smooth` replaces each
+(``select``, ``maximum``, ``absolute``, ``clip``). :class:`ExactRelaxation` gives the law itself
+(``jnp.where`` / ``jnp.maximum``: no Python branching on values); :class:`SmoothRelaxation` replaces each
 switch by a sigmoid blend and each max by a log-sum-exp of width ``temperature * scale``, so the
 law becomes infinitely differentiable and converges to the exact one as the temperature goes
 to zero (used for calibration). The scale of each switch is physical (a gap or a pressure of the
@@ -29,7 +29,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ._validation import check_positive
 
-__all__ = ["AbstractRelaxation", "Exact", "Smooth", "EXACT", "drive_contact", "on_contacts"]
+__all__ = ["AbstractRelaxation", "ExactRelaxation", "SmoothRelaxation", "EXACT", "drive_contact", "on_contacts"]
 
 
 class AbstractRelaxation(eqx.Module):
@@ -60,7 +60,7 @@ class AbstractRelaxation(eqx.Module):
         return self.minimum(self.maximum(x, lo, scale), hi, scale)
 
 
-class Exact(AbstractRelaxation):
+class ExactRelaxation(AbstractRelaxation):
     """The exact, piecewise law: ``jnp.where`` and ``jnp.maximum``."""
 
     def select(self, margin, scale, a, b):
@@ -76,7 +76,7 @@ class Exact(AbstractRelaxation):
         return jnp.minimum(jnp.maximum(x, lo), hi)
 
 
-class Smooth(AbstractRelaxation):
+class SmoothRelaxation(AbstractRelaxation):
     """Smooth relaxation with a dimensionless ``temperature`` (> 0).
 
     With the width ``w = temperature * scale`` of each switch:
@@ -112,7 +112,7 @@ class Smooth(AbstractRelaxation):
         return self.maximum(x, -jnp.asarray(x), scale)
 
 
-EXACT = Exact()
+EXACT = ExactRelaxation()
 
 ContactLaw = Callable[..., tuple[Array, Array, Any]]
 
@@ -163,7 +163,7 @@ def drive_contact(
     - `params`: its parameters.
     - `state`: its state before the first step.
     - `gaps_n`, `gaps_t`: normal and tangential gaps at each step, shape ``(T,)``, m.
-    - `relaxation`: :data:`EXACT` (default) or :class:`Smooth`.
+    - `relaxation`: :data:`EXACT` (default) or :class:`SmoothRelaxation`.
 
     **Returns:**
 

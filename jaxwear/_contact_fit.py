@@ -5,7 +5,7 @@ traction-separation curve, a fatigue damage curve, or both -- is compared with t
 along the same history (:func:`jaxwear.drive_contact`). The residuals go to the project's
 generic optax least-squares fit (:func:`jaxwear.least_squares`: L-BFGS with zoom line search,
 positive parameters in log space, convergence on the gradient norm, standard errors). Optional
-first stages use the smooth relaxation (:class:`Smooth`) at decreasing temperatures, a
+first stages use the smooth relaxation (:class:`SmoothRelaxation`) at decreasing temperatures, a
 continuation that gives a gradient where the exact law has none (a fatigue threshold above every
 pressure of the data leaves the exact loss flat); the last stage, its convergence check and its
 statistics are always the exact law's.
@@ -19,7 +19,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from ._contact import EXACT, Smooth, drive_contact
+from ._contact import EXACT, SmoothRelaxation, drive_contact
 from ._czm import CZMParams, czm_fatigue, czm_initial_state
 from ._lsq import LeastSquaresResult, least_squares
 from ._validation import check_positive
@@ -123,7 +123,7 @@ def fit_czm(
             raise ValueError(f"target {k} has shape {v.shape}, the gap history {gaps_n.shape}")
     p = {n: float(getattr(params_init, n)) for n in free}
     rss = []
-    for rel in (*(Smooth(t) for t in temperatures), EXACT):
+    for rel in (*(SmoothRelaxation(t) for t in temperatures), EXACT):
         exact = rel is EXACT
         res = least_squares(
             _residuals, p, (params_init, gaps_n, gaps_t, targets, rel),

@@ -182,7 +182,7 @@ def czm_fatigue(
     - `state`: :class:`CZMState` of the bond before the step (scalar leaves).
     - `gap_n`: normal gap, m (> 0 opening, < 0 overlap).
     - `gap_t`: tangential gap (relative sliding since the bond was created), m.
-    - `relaxation`: :data:`jaxwear.contact_exact` (default, the exact law) or
+    - `relaxation`: :class:`jaxwear.ExactRelaxation` (default, the exact law) or
       :class:`jaxwear.SmoothRelaxation` (for calibration).
 
     **Returns:**

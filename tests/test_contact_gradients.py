@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxwear._contact import Exact, Smooth, drive_contact
+from jaxwear._contact import ExactRelaxation, SmoothRelaxation, drive_contact
 from jaxwear._czm import CZMParams, czm_fatigue, czm_initial_state
 from jaxwear._mohr_coulomb import (
     ImpactMohrCoulombParams,
@@ -121,10 +121,10 @@ def _relaxation_errors(temps):
         _, _, st = drive_contact(czm_fatigue, p_fat, czm_initial_state(), gf, 0 * gf, rel)
         return pn, st.damage
 
-    pn0, d0 = run(Exact())
+    pn0, d0 = run(ExactRelaxation())
     out = []
     for t in temps:
-        pn, d = jax.jit(run)(Smooth(t))
+        pn, d = jax.jit(run)(SmoothRelaxation(t))
         out.append((float(jnp.max(jnp.abs(pn - pn0))) / 800e6, float(jnp.max(jnp.abs(d - d0)))))
     return np.array(out), float(d0[-1])
 
@@ -150,6 +150,6 @@ def test_smooth_law_is_differentiable_where_exact_is_flat():
         return st.damage[-1]
 
     grad = eqx.filter_jit(jax.grad(f))
-    assert float(grad(p, Exact()).p_f) == 0.0
-    gs = grad(p, Smooth(0.1)).p_f
+    assert float(grad(p, ExactRelaxation()).p_f) == 0.0
+    gs = grad(p, SmoothRelaxation(0.1)).p_f
     assert float(gs) < 0.0 and np.isfinite(float(gs))  # lower threshold -> more damage
