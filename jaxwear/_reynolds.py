@@ -193,7 +193,8 @@ def solve_classical_reynolds(
         raise ValueError(f"max_iter = {max_iter} must be a positive integer (CG iterations)")
     f64 = jnp.float64
     return _solve(grid, gap, jnp.asarray(eta, f64), jnp.asarray(u1, f64), jnp.asarray(u2, f64),
-                  worn, rtol, int(max_iter), int(n_quad), source, bool(throw))
+                  worn, jnp.asarray(rtol, f64), jnp.asarray(max_iter), int(n_quad), source,
+                  bool(throw))
 
 
 def load(grid: Grid, pressure, *, positive_only: bool = False):
