@@ -20,6 +20,8 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+import scipy.sparse
+import scipy.sparse.csgraph
 import scipy.spatial
 import scipy.stats
 from jaxtyping import Array, Bool, Float, Int
@@ -296,32 +298,36 @@ class _Mesh:
         n = seeds.shape[0]
         points, _, _, _ = _extend(seeds, length, height, margin)
         vor = scipy.spatial.Voronoi(points)
-        scale = 1e9 / length
-        keys: dict[tuple[int, int], int] = {}
-        pos: list[list[float]] = []
-        self.cells: list[list[tuple[int, int]]] = []
+        regions = []
         for i in range(n):
             region = vor.regions[vor.point_region[i]]
             if -1 in region or len(region) < 3:
                 raise RuntimeError("open Voronoi cell: the extension margin is too small")
             xy = vor.vertices[region]
-            if _signed_area(xy) < 0:
-                xy = xy[::-1]
-            cell = []
-            for x, y in xy:
-                kx_full = round(x * scale)
-                period = round(1e9)
-                kx = kx_full % period
-                shift = (kx_full - kx) // period
-                ky = round(y * scale)
-                key = (kx, ky)
-                if key not in keys:
-                    keys[key] = len(pos)
-                    yy = 0.0 if abs(y) < 1e-9 * height else (height if abs(y - height) < 1e-9 * height else y)
-                    pos.append([x - shift * length, yy])
-                cell.append((keys[key], int(shift)))
-            self.cells.append(cell)
-        self.P = np.array(pos)
+            regions.append(xy[::-1] if _signed_area(xy) < 0 else xy)
+        # one vertex per point of the torus-in-x: corners closer than 1e-9 L (the same Voronoi
+        # vertex computed from different periodic copies) are merged
+        raw = np.concatenate(regions)
+        xc = np.mod(raw[:, 0], length)
+        xc[xc >= length] = 0.0
+        tree = scipy.spatial.cKDTree(np.c_[xc, raw[:, 1] + height], boxsize=[length, 4.0 * height])
+        pairs = tree.query_pairs(1e-9 * length, output_type="ndarray")
+        graph = scipy.sparse.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(raw),) * 2)
+        _, label = scipy.sparse.csgraph.connected_components(graph, directed=False)
+        first = np.full(label.max() + 1, -1)
+        for k in range(len(raw) - 1, -1, -1):
+            first[label[k]] = k
+        rep = raw[first]
+        shift = np.round((raw[:, 0] - rep[label, 0]) / length).astype(int)
+        y = rep[:, 1].copy()
+        y[np.abs(y) < 1e-9 * height] = 0.0
+        y[np.abs(y - height) < 1e-9 * height] = height
+        self.P = np.c_[rep[:, 0], y]
+        self.cells: list[list[tuple[int, int]]] = []
+        k = 0
+        for xy in regions:
+            self.cells.append([(int(label[k + j]), int(shift[k + j])) for j in range(len(xy))])
+            k += len(xy)
 
     def xy(self, i: int) -> np.ndarray:
         ids = [v for v, _ in self.cells[i]]
