@@ -583,11 +583,12 @@ def generate_microstructure(
     base_thickness: float = 30e-6,
     mean_diameter: float = 2.3e-6,
     cv: float = 0.54,
-    ks_tolerance: float = 0.025,
+    ks_tolerance: float | None = None,
     max_moves: int = 20000,
     min_edge_fraction: float = 0.05,
     min_angle_deg: float = 30.0,
     node_spacing: float = 0.1e-6,
+    throw: bool = True,
 ) -> Microstructure:
     """Generate the degradable matrix layer: periodic bounded Voronoi + Inverse Monte Carlo.
 
@@ -606,11 +607,15 @@ def generate_microstructure(
     - `base_thickness`: thickness h_b of the non-degradable base (m); geometry only.
     - `mean_diameter`: target mean equivalent diameter d_m (m).
     - `cv`: target coefficient of variation of the equivalent diameter (-).
-    - `ks_tolerance`: KS statistic at which the Inverse Monte Carlo stops (-).
+    - `ks_tolerance`: KS statistic at which the Inverse Monte Carlo stops (-). Default
+      ``0.68 / sqrt(n)``, half the 5 % critical value ``1.36 / sqrt(n)`` of the KS test for n
+      grains (0.0249 for the default 745-grain strip).
     - `max_moves`: most seed moves tried.
     - `min_edge_fraction`: edges shorter than this fraction of `mean_diameter` are removed (-).
     - `min_angle_deg`: smallest interior grain angle aimed for (degrees).
     - `node_spacing`: largest distance between contact nodes along a bond (m).
+    - `throw`: raise ``RuntimeError`` if the KS tolerance is not reached within `max_moves`
+      (default); with False the microstructure is returned with ``report.converged = False``.
 
     **Returns** a :class:`Microstructure`; its `report` gives the KS statistics reached.
     """
@@ -619,7 +624,6 @@ def generate_microstructure(
     check_positive("base_thickness", base_thickness, "m")
     check_positive("mean_diameter", mean_diameter, "m")
     check_range("cv", cv, 0.0, 3.0, unit="-", lo_open=True)
-    check_range("ks_tolerance", ks_tolerance, 0.0, 1.0, unit="-", lo_open=True)
     check_range("max_moves", max_moves, 0, 1e9, unit="moves")
     check_range("min_edge_fraction", min_edge_fraction, 0.0, 0.5, unit="-")
     check_range("min_angle_deg", min_angle_deg, 0.0, 60.0, unit="degrees")
@@ -631,6 +635,9 @@ def generate_microstructure(
             f"the strip length x thickness = {length:.3g} m x {thickness:.3g} m holds only {n} grains of "
             f"mean_diameter = {mean_diameter:.3g} m: make the strip larger or the grains smaller (need >= 4)"
         )
+    if ks_tolerance is None:
+        ks_tolerance = 0.68 / math.sqrt(n)
+    check_range("ks_tolerance", ks_tolerance, 0.0, 1.0, unit="-", lo_open=True)
     rng = np.random.default_rng(seed)
     seeds = rng.random((n, 2)) * [length, thickness]
     spacing = math.sqrt(length * thickness / n)
@@ -640,6 +647,11 @@ def generate_microstructure(
         rng, seeds, length, thickness, margin, mu, sigma, ks_tolerance, max_moves, 0.5 * spacing, spacing
     )
 
+    if throw and ks_imc > ks_tolerance:
+        raise RuntimeError(
+            f"Inverse Monte Carlo did not reach ks_tolerance = {ks_tolerance:.4g} in max_moves = {max_moves} moves "
+            f"(KS = {ks_imc:.4g}, {n} grains): raise max_moves or ks_tolerance, or pass throw=False"
+        )
     mesh = _Mesh(seeds, length, thickness, margin)
     collapsed = mesh.collapse_short_edges(min_edge_fraction * mean_diameter)
     opened, left = mesh.open_acute_angles(math.radians(min_angle_deg), min_edge_fraction * mean_diameter)

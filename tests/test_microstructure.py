@@ -202,6 +202,16 @@ def test_surface_profile(micro):
     del p
 
 
+def test_default_tolerance_and_non_convergence():
+    m = generate_microstructure(7, length=L, thickness=H)
+    assert m.report.ks_tolerance == pytest.approx(0.68 / math.sqrt(m.n_grains), rel=1e-14)
+    assert m.report.converged and m.report.ks_imc <= m.report.ks_tolerance
+    with pytest.raises(RuntimeError, match="did not reach"):
+        generate_microstructure(7, length=L, thickness=H, ks_tolerance=0.01, max_moves=20)
+    loose = generate_microstructure(7, length=L, thickness=H, ks_tolerance=0.01, max_moves=20, throw=False)
+    assert not loose.report.converged and loose.report.n_moves == 20
+
+
 def test_bad_input():
     with pytest.raises(ValueError, match="thickness"):
         generate_microstructure(0, thickness=-1e-6)
