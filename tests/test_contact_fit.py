@@ -27,7 +27,7 @@ def test_recover_from_traction_separation_curve():
 
 
 def test_recover_from_fatigue_damage_curve():
-    # two amplitudes (160 and 480 MPa at D = 0) separate p_f from dD_f
+    # two amplitudes (200 and 600 MPa at D = 0) separate p_f from dD_f
     true = CZMParams(p_f=100e6, dD_f_n=2e-10)
     g = _cycles([0.2e-9, 0.6e-9], 5)
     _, _, st = drive_contact(czm_fatigue, true, czm_initial_state(), g, 0 * g)

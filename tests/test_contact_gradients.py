@@ -112,7 +112,7 @@ def _relaxation_errors(temps):
     """Max error smooth vs exact: traction-separation (/p_lim) and fatigue damage."""
     p_ts = CZMParams(p_res=100e6, dD_f_n=0.0)
     g = jnp.linspace(0, 2.6e-9, 261)[1:]
-    p_fat = CZMParams(p_f=50e6, dD_f_n=2e-10)
+    p_fat = CZMParams(p_f=50e6, dD_f_n=2e-10)  # cycles to 600 MPa
     cyc = np.concatenate([np.linspace(0, 0.6e-9, 21)[1:], np.linspace(0.6e-9, 0, 21)[1:]])
     gf = jnp.asarray(np.tile(cyc, 10))
 
