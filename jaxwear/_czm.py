@@ -112,6 +112,35 @@ class CZMParams(eqx.Module):
         """Mode-I critical fracture energy ``G_c,I = p_lim delta_res / 2`` (C.14), J/m^2."""
         return 0.5 * self.p_lim * self.delta_res
 
+    def per_side(self, sides: int = 2) -> "CZMParams":
+        """Parameters for an interface detected from ``sides`` bodies (node-to-segment each way).
+
+        jaxwear's kernel is a one-sided pair formulation: one contact carries the bond's whole
+        strength. When an engine detects the same interface from both sides, each detection must
+        carry ``1/sides`` of it: the stiffness and every pressure are divided by ``sides`` (so the
+        gaps ``delta_lim``, ``delta_res`` are unchanged) and the fatigue rates multiplied by
+        ``sides`` (so that each side's damage increment, whose pressure ratio is unchanged and
+        whose pressure increment is divided by ``sides``, stays the bond's). The sum of the
+        tractions of the ``sides`` detections then equals the one-sided traction, with the same
+        damage.
+
+        **Arguments:**
+
+        - `sides`: number of detections of the interface (static int >= 1).
+
+        **Returns:**
+
+        The per-detection :class:`CZMParams`.
+        """
+        if int(sides) != sides or sides < 1:
+            raise ValueError(f"sides = {sides} must be an integer >= 1")
+        f = float(sides)
+        return CZMParams(
+            k0=self.k0 / f, p_lim=self.p_lim / f, delta_res=self.delta_res,
+            p_res=self.p_res / f, p_f=self.p_f / f, dD_f_n=self.dD_f_n * f,
+            dD_f_t=self.dD_f_t * f, nt_ratio=self.nt_ratio,
+        )
+
     @property
     def fracture_energy_t(self) -> Array:
         """Mode-II critical fracture energy ``G_c,II = NT^2 p_lim delta_res / 2`` (C.14), J/m^2."""

@@ -319,3 +319,21 @@ def test_per_contact_parameters_and_state_size():
     np.testing.assert_allclose(np.asarray(pn)[ok], expect[ok], rtol=1e-14)
     assert sum(x.nbytes for x in jax.tree_util.tree_leaves(st)) == 32 * n  # 32 bytes a contact
     assert math.isclose(float(jnp.sum(st.damage[ok])), 0.0)
+
+
+def test_two_sided_detection_carries_half_each():
+    # DESIGN.md section 4: an interface detected from both sides carries half the strength on
+    # each; the two half-contacts together must give back the one-sided bond exactly.
+    p = CZMParams(p_res=150e6, dD_f_n=2e-9, dD_f_t=5e-10, nt_ratio=0.7, p_f=50e6)
+    half = p.per_side(2)
+    gn, gt = _random_histories(np.random.default_rng(11), 1, 60)
+    a = drive_contact(czm_fatigue, p, czm_initial_state(), gn[0], gt[0])
+    b = drive_contact(czm_fatigue, half, czm_initial_state(), gn[0], gt[0])
+    # halving every pressure and doubling the rates is exact in binary floating point
+    np.testing.assert_allclose(np.asarray(a[0]), 2 * np.asarray(b[0]), rtol=1e-14, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(a[1]), 2 * np.asarray(b[1]), rtol=1e-14, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(a[2].damage), np.asarray(b[2].damage), rtol=1e-14,
+                               atol=1e-15)
+    assert float(half.fracture_energy_n) == pytest.approx(0.5 * float(p.fracture_energy_n))
+    with pytest.raises(ValueError, match="sides"):
+        p.per_side(0)
