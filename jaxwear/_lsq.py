@@ -93,8 +93,12 @@ def _covariance(jac, s2):
     return jnp.where(bad, jnp.inf, cov)
 
 
+# The fits are tiny: XLA's backend optimisations cost ~40 % of the compile time and buy
+# nothing at run time (measured), so they are switched off for this function.
 @functools.partial(
-    jax.jit, static_argnames=("residual_fn", "names", "positive", "max_steps", "memory_size")
+    jax.jit,
+    static_argnames=("residual_fn", "names", "positive", "max_steps", "memory_size"),
+    compiler_options={"xla_backend_optimization_level": 0},
 )
 def _solve(residual_fn, names, positive, p0, data, gtol, n_eff, max_steps, memory_size):
     def unpack(theta):

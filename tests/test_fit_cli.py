@@ -157,16 +157,27 @@ def test_out_must_not_be_a_file(tmp_path, capsys):
     assert inp.read_text() == FLOW
 
 
+@pytest.mark.parametrize(
+    "cmd, words",
+    [
+        (["rheology", "--help"], ("1/s", "Pa s^n", "[s]", "Pa", "log(model)")),
+        (["scratch", "--help"], ("N (thesis: 10)", "m (thesis: 100e-6)", "pass 1")),
+    ],
+)
+def test_subcommand_help_documents_units(capsys, cmd, words):
+    with pytest.raises(SystemExit) as exc:
+        main(cmd)
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    for w in words:
+        assert w in out
+
+
 def test_module_entry_point_help_and_error(tmp_path):
-    # the real command line: --help documents the units; a bad file gives exit code 2.
+    # the real command line: --help documents the columns and units; a bad file exits 2.
     run = [sys.executable, "-m", "jaxwear.fit"]
-    helptext = subprocess.run([*run, "rheology", "--help"], capture_output=True, text=True, check=True).stdout
-    for unit in ("1/s", "Pa s^n", "[s]", "Pa"):
-        assert unit in helptext
     top = subprocess.run([*run, "--help"], capture_output=True, text=True, check=True).stdout
-    assert "residual_depth (m)" in top and "scratch_hardness (Pa)" in top
-    sc = subprocess.run([*run, "scratch", "--help"], capture_output=True, text=True, check=True).stdout
-    assert "N (thesis: 10)" in sc and "m (thesis: 100e-6)" in sc
+    assert "residual_depth (m)" in top and "scratch_hardness (Pa)" in top and "shear_rate (1/s)" in top
     bad = tmp_path / "bad.csv"
     bad.write_text("shear_rate\n1\n")
     proc = subprocess.run([*run, "rheology", str(bad)], capture_output=True, text=True)
