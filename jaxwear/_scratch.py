@@ -108,7 +108,7 @@ def hardening_law(params: dict, n_pass: Array) -> Array:
 @dataclasses.dataclass(frozen=True)
 class ScratchFit:
     """Fitted hardening law: ``params`` / ``stderr`` with ``H_star`` (Pa), ``delta_H`` (Pa),
-    ``kappa`` (-); ``r2``, ``aic`` (linear residuals in GPa), ``passes`` and ``hardness`` (Pa)
+    ``kappa`` (-); ``r2``, ``aic`` (from linear residuals expressed in GPa), ``passes`` and ``hardness`` (Pa)
     of the points used, ``skip_first``, and the raw :class:`LeastSquaresResult` ``lsq``
     (fitted in GPa for conditioning)."""
 
@@ -132,7 +132,8 @@ def fit_scratch_hardness(
     """Fit ``H_s = H* + dH exp(-kappa n)`` (B.7) to the scratch hardness of successive passes.
 
     **Arguments:** ``passes``: pass numbers ``n_s`` (1, 2, ...), shape (N,); ``hardness``:
-    ``H_s``, Pa, shape (N,), > 0; ``skip_first``: drop pass 1 (default, as the thesis).
+    ``H_s``, Pa, shape (N,), > 0; ``skip_first``: drop the points of pass 1 (default, as the
+    thesis).
 
     **Returns:** :class:`ScratchFit` (all three parameters kept positive). Raises
     ``ValueError`` on bad data (non-finite, non-positive, fewer than 3 points used).
@@ -147,7 +148,7 @@ def fit_scratch_hardness(
         if np.any(v <= 0):
             raise ValueError(f"{name} has non-positive values (min {v.min():.6g} {unit}); must be > 0")
     if skip_first:
-        keep = n != n.min()
+        keep = n != 1
         n, H = n[keep], H[keep]
     if n.size < 3:
         raise ValueError(f"{n.size} passes left to fit are fewer than the 3 parameters")

@@ -312,7 +312,7 @@ def _scratch(args) -> int:
             f"{args.file}: missing column 'residual_depth' or 'scratch_hardness' "
             f"(found: {', '.join(header) or 'none'})"
         )
-    used = n.size if args.keep_first else int(np.sum(n != n.min()))
+    used = n.size if args.keep_first else int(np.sum(n != 1))
     if used < 3:
         raise InputError(
             f"{args.file}: {used} passes to fit{' after ignoring pass 1' if not args.keep_first else ''}"

@@ -95,6 +95,13 @@ def test_fit_agrees_with_scipy_and_exact_data():
     assert exact.predict(3.0) == pytest.approx(6.39e9 + 4.906e9 * math.exp(-0.681), rel=1e-7)
 
 
+def test_skip_first_drops_pass_one_only():
+    n = np.arange(2, 11, dtype=float)  # a series without pass 1: nothing is dropped
+    fit = fit_scratch_hardness(n, hardening_law(FIG_B9, n))
+    assert fit.passes.size == 9
+    assert fit.params["kappa"] == pytest.approx(0.227, rel=1e-7)
+
+
 def test_fit_bad_input():
     with pytest.raises(ValueError, match="fewer"):
         fit_scratch_hardness([1, 2, 3], [3e9, 2e9, 1e9])  # 2 left after dropping pass 1
