@@ -185,12 +185,12 @@ def relaxation_table(path: Path):
     """Max error of the smooth relaxation against the exact law, for decreasing temperature."""
     drive = jax.jit(jw.drive_contact, static_argnums=0)
     cases = {
-        "traction-separation, p_res = 100 MPa (max |dp_n| / p_lim)": (
+        "traction-separation, p_res = 100 MPa (max abs(dp_n) / p_lim)": (
             jw.CZMParams(p_res=100e6, dD_f_n=0.0), np.linspace(0, 2.6e-9, 521)[1:], None, "pn"),
-        "mixed-mode opening NT = 0.7 (max |dp_t| / p_lim)": (
+        "mixed-mode opening NT = 0.7 (max abs(dp_t) / p_lim)": (
             jw.CZMParams(nt_ratio=0.7, dD_f_n=0.0), np.linspace(0, 1.2e-9, 241)[1:],
             np.linspace(0, 1.2e-9, 241)[1:], "pt"),
-        "fatigue, 10 cycles to 600 MPa, p_f = 50 MPa (max |dD|)": (
+        "fatigue, 10 cycles to 600 MPa, p_f = 50 MPa (max abs(dD))": (
             jw.CZMParams(p_f=50e6, dD_f_n=2e-10),
             np.tile(np.r_[np.linspace(0, 0.6e-9, 21)[1:], np.linspace(0.6e-9, 0, 21)[1:]], 10),
             None, "D"),

@@ -121,7 +121,9 @@ def test_impact_rebound_velocity_is_sqrt_zeta():
     c0 = (jnp.asarray(1e-12), jnp.asarray(-v0), impact_mohr_coulomb_initial_state())
     (g, v, _), _ = jax.lax.scan(step, c0, None, length=20000)
     assert float(g) > 0  # contact over
-    assert float(v) / v0 == pytest.approx(np.sqrt(zeta), rel=2e-3)  # O(dt) integration error
+    # symplectic Euler keeps the energy of each linear branch to O((omega dt)^2) ~ 1e-6 (measured
+    # 8.7e-8); the switch at the turning point adds O(omega dt) ~ 1e-3 at most in the peak overlap
+    assert float(v) / v0 == pytest.approx(np.sqrt(zeta), rel=1e-4)
 
 
 def test_zeta_one_is_plain_mohr_coulomb():
