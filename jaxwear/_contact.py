@@ -4,10 +4,10 @@ A contact law is a pure function on one contact,
 ``law(params, state, gap_n, gap_t, relaxation=EXACT) -> (traction_n, traction_t, new_state)``,
 whose every branch is written with the four primitives of an :class:`AbstractRelaxation`
 (``select``, ``maximum``, ``absolute``, ``clip``). :class:`ExactRelaxation` gives the law itself
-(``jnp.where`` / ``jnp.maximum``: no Python branching on values); :class:`SmoothRelaxation` replaces each
-switch by a sigmoid blend and each max by a log-sum-exp of width ``temperature * scale``, so the
-law becomes infinitely differentiable and converges to the exact one as the temperature goes
-to zero (used for calibration). The scale of each switch is physical (a gap or a pressure of the
+(``jnp.where`` / ``jnp.maximum``: no Python branching on values); :class:`SmoothRelaxation`
+replaces each switch by a sigmoid blend and each max by a log-sum-exp of width
+``temperature * scale``, so that the law becomes infinitely differentiable and converges to the
+exact one as the temperature goes to zero (used for calibration). The scale of each switch is physical (a gap or a pressure of the
 law), so the temperature is dimensionless.
 
 Sign convention for every law: gaps in m per unit interface, ``gap_n > 0`` opening,
@@ -29,7 +29,14 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ._validation import check_positive
 
-__all__ = ["AbstractRelaxation", "ExactRelaxation", "SmoothRelaxation", "EXACT", "drive_contact", "on_contacts"]
+__all__ = [
+    "AbstractRelaxation",
+    "ExactRelaxation",
+    "SmoothRelaxation",
+    "EXACT",
+    "drive_contact",
+    "on_contacts",
+]
 
 
 class AbstractRelaxation(eqx.Module):

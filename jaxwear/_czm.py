@@ -90,7 +90,8 @@ class CZMParams(eqx.Module):
             if bool(jnp.any(d_lim >= jnp.asarray(delta_res, dtype=_F))):
                 raise ValueError(
                     f"delta_res = {float(jnp.min(jnp.asarray(delta_res))):.6g} m must exceed "
-                    f"delta_lim = p_lim / k0 = {float(jnp.max(d_lim)):.6g} m (the gap at the peak): "
+                    f"delta_lim = p_lim / k0 = {float(jnp.max(d_lim)):.6g} m (the gap at the "
+                    "peak): "
                     "raise delta_res or k0, or lower p_lim"
                 )
         self.k0 = _arr(k0)
