@@ -84,6 +84,23 @@ def test_linear_problem_matches_closed_form_and_stderr():
     assert np.isnan(float(res.r2))
 
 
+def _model_with_dead_parameter(p, x):
+    return p["a"] * x + 0.0 * p["dead"]
+
+
+def test_unidentifiable_parameter_gets_infinite_stderr_and_positive_subset():
+    x = jnp.linspace(1.0, 2.0, 20)
+    y = 3.0 * x + 0.01 * jnp.sin(7 * x)
+    res = curve_fit(_model_with_dead_parameter, x, y, {"a": 1.0, "dead": 0.5}, positive=("a",))
+    assert np.isinf(float(res.stderr["dead"]))  # zero Jacobian column: not identifiable
+    assert np.isfinite(float(res.stderr["a"]))
+    assert float(res.params["dead"]) == 0.5  # untouched: zero gradient
+    # closed form of the one-parameter slope fit through the origin
+    assert float(res.params["a"]) == pytest.approx(float(jnp.sum(x * y) / jnp.sum(x * x)), rel=1e-9)
+    with pytest.raises(ValueError, match="not parameters"):
+        curve_fit(_model_with_dead_parameter, x, y, {"a": 1.0, "dead": 0.5}, positive=("b",))
+
+
 def test_fit_does_not_recompile_for_new_data_values():
     from jaxwear import _lsq
 
