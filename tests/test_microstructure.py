@@ -241,3 +241,16 @@ def test_local_area_updates_follow_the_full_rebuild():
     np.testing.assert_array_equal(s_loc, s_full)
     assert ks_loc == pytest.approx(ks_full, rel=1e-9)
     np.testing.assert_allclose(_cell_areas(s_loc, Ls, Hs, 6 * sp).sum(), Ls * Hs, rtol=1e-12)
+
+
+@pytest.mark.slow
+def test_thesis_strip_matches_lognormal():
+    # the thesis's 200 um x 20 um layer (745 grains): KS below 0.68/sqrt(n) and scipy's KS test
+    # does not reject the target lognormal (the benchmark reports p = 0.74-0.83 for seeds 0-2)
+    m = generate_microstructure(0)
+    mu, sigma = lognormal_parameters(DM, CV)
+    ks = scipy.stats.kstest(np.asarray(m.diameter), scipy.stats.lognorm(s=sigma, scale=np.exp(mu)).cdf)
+    assert m.n_grains == 745
+    assert ks.statistic <= 0.68 / math.sqrt(745) * 1.1  # cleaning may move KS a little
+    assert ks.pvalue > 0.5
+    assert float(np.sum(np.asarray(m.area))) == pytest.approx(200e-6 * 20e-6, rel=1e-10)
