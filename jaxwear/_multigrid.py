@@ -147,14 +147,30 @@ def _line_relax(lev, r, z, direction, omega):
     return z + omega * delta
 
 
+def _point_relax(lev, r, z, colour):
+    """Gauss-Seidel update of the cells of one colour ((i + j) % 2 == colour)."""
+    zx = jnp.pad(z, ((0, 0), (1, 1)))
+    zy = jnp.pad(z, ((1, 1), (0, 0)))
+    nb = (lev.Kx[:, 1:] * zx[:, 2:] + lev.Kx[:, :-1] * zx[:, :-2]
+          + lev.Ky[1:, :] * zy[2:, :] + lev.Ky[:-1, :] * zy[:-2, :])
+    ny, nx = z.shape
+    mask = ((jnp.arange(ny)[:, None] + jnp.arange(nx)[None, :]) % 2) == colour
+    return jnp.where(mask, (r + nb) / lev.diag, z)
+
+
 def _sweeps(lev, r, z, order, omega):
-    for direction in order:
-        z = _line_relax(lev, r, z, direction, omega)
+    for step in order:
+        if step in ("x", "y"):
+            z = _line_relax(lev, r, z, step, omega)
+        else:
+            z = _point_relax(lev, r, z, step)
     return z
 
 
-_PRE = ("x", "y")
-_POST = ("y", "x")
+_ORDERS = {  # (pre-smoothing, post-smoothing = the reverse: symmetric V-cycle)
+    "line": (("x", "y"), ("y", "x")),
+    "point": ((0, 1), (1, 0)),  # red-black Gauss-Seidel
+}
 
 
 def _restrict(r):
@@ -173,7 +189,9 @@ def _dense_operator(lev: _Level):
     return cols.T
 
 
-def multigrid_preconditioner(grid, Kx, Ky, *, n_smooth: int = 1, omega: float = 0.8):
+def multigrid_preconditioner(
+    grid, Kx, Ky, *, n_smooth: int = 1, omega: float = 0.8, smoother: str = "line"
+):
     """A symmetric V-cycle approximating the inverse of :func:`~jaxwear._fv.apply_diffusion`.
 
     **Arguments:**
@@ -182,11 +200,17 @@ def multigrid_preconditioner(grid, Kx, Ky, *, n_smooth: int = 1, omega: float = 
     - `Kx (ny, nx+1)`, `Ky (ny+1, nx)`: positive face conductances, m^3/(Pa s) (any positive
       values: classical h^3/(12 eta) or the tangent conductance of a non-Newtonian flux).
       Gradients are not propagated through the preconditioner (`stop_gradient`).
-    - `n_smooth`: alternating-direction line sweeps before and after each coarse correction.
+    - `n_smooth`: smoothing steps before and after each coarse correction.
+    - `omega`: damping of the line-Jacobi steps, in (0, 1].
+    - `smoother`: `"line"` (alternating-direction line Jacobi, robust on stretched cells) or
+      `"point"` (red-black Gauss-Seidel, cheaper, for cells of aspect ratio near 1).
 
     **Returns:** a function `r (ny, nx) [m^3/s] -> z (ny, nx) [Pa]`, linear, SPD.
     """
     del grid
+    if smoother not in _ORDERS:
+        raise ValueError(f"smoother = {smoother!r} must be one of {sorted(_ORDERS)}")
+    pre, post = _ORDERS[smoother]
     Kx, Ky = lax.stop_gradient(Kx), lax.stop_gradient(Ky)
     levels = _build_levels(Kx, Ky)
     coarse_inv = jnp.linalg.inv(_dense_operator(levels[-1]))  # at most 2 x 2 cells
@@ -200,11 +224,11 @@ def multigrid_preconditioner(grid, Kx, Ky, *, n_smooth: int = 1, omega: float = 
         lev = levels[level]
         z = jnp.zeros_like(r)
         for _ in range(n_smooth):
-            z = _sweeps(lev, r, z, _PRE, omega)
+            z = _sweeps(lev, r, z, pre, omega)
         res = r - apply_diffusion(None, lev.Kx, lev.Ky, z)
         z = z + _prolong(vcycle(level + 1, _restrict(res)), r.shape)
         for _ in range(n_smooth):
-            z = _sweeps(lev, r, z, _POST, omega)
+            z = _sweeps(lev, r, z, post, omega)
         return z
 
     return lambda r: vcycle(0, r)

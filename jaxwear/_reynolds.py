@@ -15,7 +15,8 @@ with the face means over Gauss points of the closed-form gap (:func:`~jaxwear._g
 face_gaps`) and g_n the two-point normal gradient. The diffusive part is the SPD operator
 :func:`~jaxwear._fv.apply_diffusion`, so the system ``A p = b`` with
 ``b = integral of s - div(Couette flux)`` is solved by CG preconditioned with one symmetric
-multigrid V-cycle per iteration (:mod:`jaxwear._multigrid`), to a relative residual
+multigrid V-cycle per iteration (:mod:`jaxwear._multigrid`; red-black point smoothing on
+grids of near-square cells, alternating line smoothing on stretched ones), to a relative residual
 ``||b - A p||_2 <= rtol ||b||_2`` (default ``rtol = 1e-10``).
 
 Gradients are implicit (``jax.lax.custom_linear_solve``): the adjoint is one more solve of the
@@ -29,6 +30,7 @@ from collections.abc import Callable
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 from ._fv import apply_diffusion, conductances, divergence
@@ -107,7 +109,19 @@ def classical_system(
     return ClassicalSystem(Kx=Kx, Ky=Ky, rhs=rhs, couette_x=couette)
 
 
-def linear_solve(grid: Grid, Kx, Ky, rhs, *, rtol=1e-10, max_iter=100):
+def choose_smoother(grid: Grid, smoother: str = "auto") -> str:
+    """`"point"` when every cell has an aspect ratio <= 3 (known on the host), else `"line"`."""
+    if smoother != "auto":
+        return smoother
+    try:
+        dx, dy = np.asarray(grid.dx), np.asarray(grid.dy)
+    except Exception:  # traced grid: the robust choice
+        return "line"
+    aspect = max(dx.max() / dy.min(), dy.max() / dx.min())
+    return "point" if aspect <= 3.0 else "line"
+
+
+def linear_solve(grid: Grid, Kx, Ky, rhs, *, rtol=1e-10, max_iter=100, smoother="line"):
     """Solve `apply_diffusion(grid, Kx, Ky, p) = rhs` by multigrid-preconditioned CG.
 
     Differentiable in `Kx`, `Ky` and `rhs` by implicit differentiation
@@ -119,7 +133,7 @@ def linear_solve(grid: Grid, Kx, Ky, rhs, *, rtol=1e-10, max_iter=100):
     def matvec(p):
         return apply_diffusion(grid, Kx, Ky, p)
 
-    precond = multigrid_preconditioner(grid, Kx, Ky)
+    precond = multigrid_preconditioner(grid, Kx, Ky, smoother=smoother)
 
     def solve(mv, b):
         res = pcg(mv, b, precond, rtol=rtol, max_iter=max_iter)
@@ -135,10 +149,10 @@ def linear_solve(grid: Grid, Kx, Ky, rhs, *, rtol=1e-10, max_iter=100):
 
 
 @eqx.filter_jit
-def _solve(grid, gap, eta, u1, u2, worn, rtol, max_iter, n_quad, source, throw):
+def _solve(grid, gap, eta, u1, u2, worn, rtol, max_iter, n_quad, source, throw, smoother):
     sys_ = classical_system(grid, gap, eta, u1, u2, worn=worn, n_quad=n_quad, source=source)
     p, iters, rel, conv = linear_solve(grid, sys_.Kx, sys_.Ky, sys_.rhs, rtol=rtol,
-                                       max_iter=max_iter)
+                                       max_iter=max_iter, smoother=smoother)
     if throw:
         p = eqx.error_if(
             p, ~conv,
@@ -161,6 +175,7 @@ def solve_classical_reynolds(
     n_quad: int = 3,
     source: Callable | None = None,
     throw: bool = True,
+    smoother: str = "auto",
 ) -> ClassicalSolution:
     """Pressure of a Newtonian film, classical Reynolds equation, p = 0 on the boundary.
 
@@ -176,6 +191,8 @@ def solve_classical_reynolds(
     - `n_quad`: Gauss points per face for the face means of h and h^3 (static).
     - `source`: optional `s(x, y)` in m/s (right-hand side of div q = s); None for Reynolds.
     - `throw`: raise (`equinox.error_if`) when the solve fails; else only flag it.
+    - `smoother`: multigrid smoother, `"line"`, `"point"` or `"auto"` (point red-black
+      Gauss-Seidel when all cells have an aspect ratio <= 3, else alternating line Jacobi).
 
     **Returns:** :class:`ClassicalSolution` (pressure in Pa, shape `(ny, nx)`).
 
@@ -194,7 +211,7 @@ def solve_classical_reynolds(
     f64 = jnp.float64
     return _solve(grid, gap, jnp.asarray(eta, f64), jnp.asarray(u1, f64), jnp.asarray(u2, f64),
                   worn, jnp.asarray(rtol, f64), jnp.asarray(max_iter), int(n_quad), source,
-                  bool(throw))
+                  bool(throw), choose_smoother(grid, smoother))
 
 
 def load(grid: Grid, pressure, *, positive_only: bool = False):
