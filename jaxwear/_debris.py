@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -317,8 +318,9 @@ def generate_debris_layer(
     Tab. C-2). Contours come from `spectrum` with random phases. Grains are placed largest
     first, each at uniformly random positions (x periodic, the whole grain inside
     ``bottom <= y <= bottom + thickness``) until one does not overlap any placed grain
-    (exact polygon test); a grain with no free position after `max_attempts` tries is dropped.
-    The reached solid fraction is reported.
+    (exact polygon test); a grain with no free position after `max_attempts` tries is dropped,
+    with a ``RuntimeWarning``. The reached solid fraction is reported. Centroids lie in
+    ``[0, length)``; a polygon near x = 0 or x = length reaches past it (periodic image).
 
     **Arguments**
     - `seed`: seed of ``numpy.random.default_rng``.
@@ -392,10 +394,19 @@ def generate_debris_layer(
             placed.append(g)
             centres.append(pos)
     idx = np.array(placed, dtype=int)
+    if idx.size < d.size:
+        warnings.warn(
+            f"generate_debris_layer placed {idx.size} of {d.size} grains (no free position after max_attempts = "
+            f"{max_attempts}); the reached solid fraction is in report.solid_fraction",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     centre = np.array(centres).reshape(-1, 2)
     area, centroid_b, polar = polygon_properties(body[idx])
-    vertices = body[idx] + centre[:, None, :]
     position = centre + centroid_b
+    wrap = np.floor(position[:, 0] / length) * length  # centroids into [0, length)
+    position[:, 0] -= wrap
+    vertices = body[idx] + (centre - np.c_[wrap, np.zeros_like(wrap)])[:, None, :]
     vertices_body = body[idx] - centroid_b[:, None, :]
     dp = np.sqrt(4 * area / np.pi)
     sf = float(area.sum() / layer_area)

@@ -569,6 +569,11 @@ class Microstructure(eqx.Module):
         return int(self.bond_length.shape[0])
 
     @property
+    def degradable(self) -> Bool[Array, " n"]:
+        """(n,) bool: every grain of the layer is degradable (the base, body -1, is not)."""
+        return jnp.ones(self.n_grains, bool)
+
+    @property
     def base_polygon(self) -> np.ndarray:
         """The base, ``[0, length] x [-base_thickness, 0]``, as a (4, 2) counter-clockwise array (m)."""
         L, hb = self.length, self.base_thickness

@@ -145,6 +145,7 @@ def test_layer_mass_properties(layer):
     v = np.asarray(layer.vertices)
     area, c, J = polygon_properties(v)
     np.testing.assert_allclose(np.asarray(layer.position), c, rtol=1e-12, atol=1e-18)
+    assert np.all((c[:, 0] >= 0.0) & (c[:, 0] < 100e-6))
     np.testing.assert_allclose(np.asarray(layer.polar_moment), J, rtol=1e-10)
     np.testing.assert_allclose(np.asarray(layer.vertices_body) + c[:, None, :], v, atol=1e-18)
     _, cb, _ = polygon_properties(np.asarray(layer.vertices_body))
@@ -157,8 +158,9 @@ def test_layer_mass_properties(layer):
 
 def test_packing_without_rescale_reports_shortfall():
     # 40 grains of 12 um cannot fit in a 60 x 15 um layer: some are dropped, SF reported < target
-    lay = generate_debris_layer(1, n_grains=40, length=60e-6, thickness=15e-6, target_solid_fraction=0.8,
-                                sizes=GaussianSizes(12e-6, 1e-6), rescale_to_target=False, max_attempts=200)
+    with pytest.warns(RuntimeWarning, match="placed"):
+        lay = generate_debris_layer(1, n_grains=40, length=60e-6, thickness=15e-6, target_solid_fraction=0.8,
+                                    sizes=GaussianSizes(12e-6, 1e-6), rescale_to_target=False, max_attempts=200)
     rep = lay.report
     assert rep.n_placed < 40 and rep.size_scale == 1.0
     assert rep.solid_fraction == pytest.approx(float(np.sum(lay.area)) / (60e-6 * 15e-6), rel=1e-12)

@@ -118,6 +118,7 @@ def test_perimeters_split_into_bonds_base_and_surface(micro):
     on_surface = np.asarray(micro.on_surface)
     assert np.all(free[~on_surface] < 1e-15) and np.all(free[on_surface] > 0)
     assert np.array_equal(np.asarray(micro.on_base), np.isin(np.arange(micro.n_grains), a[b == BASE]))
+    assert bool(np.all(np.asarray(micro.degradable))) and micro.degradable.shape == (micro.n_grains,)
 
 
 def test_contact_nodes(micro):
