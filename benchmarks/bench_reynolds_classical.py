@@ -149,11 +149,15 @@ def mesh_study(quick):
     out["delta"] = rows_b
     write_csv("reynolds_classical_delta.csv", rows_b)
 
-    # figures from the finest graded solve
-    grid = graded(L, ks[-1])
+    make_figures(out, ks[-1])
+    return out
+
+
+def make_figures(out, k):
+    """Figures from the graded solve of level k and the mesh-study tables."""
+    grid = graded(8 * B, k)
     sol = solve_classical_reynolds(grid, thesis_gap(), ETA, U1, U2)
     figures(grid, np.asarray(sol.pressure), out)
-    return out
 
 
 def figures(grid, p, out):
@@ -164,21 +168,21 @@ def figures(grid, p, out):
 
     os.makedirs(FIGURES, exist_ok=True)
     xc, yc = np.asarray(grid.x_centres) / B, np.asarray(grid.y_centres) / B
-    fig, ax = plt.subplots(figsize=(6.2, 5))
-    m = ax.pcolormesh(np.asarray(grid.x_faces) / B, np.asarray(grid.y_faces) / B, p / 1e3,
-                      cmap="RdBu_r", vmin=-np.abs(p).max() / 1e3, vmax=np.abs(p).max() / 1e3,
-                      shading="flat")
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.8))
+    vmax = np.abs(p).max() / 1e3
     r = 0.99  # the pyramid meets the matrix on |X| + |Y| = 1 - delta_D/h_c0
-    ax.plot([r, 0, -r, 0, r], [0, r, 0, -r, 0], "k-", lw=0.8, label="diamond border")
-    ax.set_xlim(-2, 2)
-    ax.set_ylim(-2, 2)
-    ax.set_aspect("equal")
-    ax.set_xlabel("X = x / b")
-    ax.set_ylabel("Y = y / b")
-    ax.set_title("Newtonian film, Tab. B-4 (sliding along +x)")
-    fig.colorbar(m, ax=ax, label="p (kPa)")
-    ax.legend(loc="lower right", fontsize=8)
-    fig.tight_layout()
+    for ax, lim, title in zip(axes, (2.0, 0.05), ("X, Y in [-2, 2]", "zoom on the tip")):
+        m = ax.pcolormesh(np.asarray(grid.x_faces) / B, np.asarray(grid.y_faces) / B, p / 1e3,
+                          cmap="RdBu_r", vmin=-vmax, vmax=vmax, shading="flat")
+        ax.plot([r, 0, -r, 0, r], [0, r, 0, -r, 0], "k-", lw=0.8, label="diamond border")
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-lim, lim)
+        ax.set_aspect("equal")
+        ax.set_xlabel("X = x / b")
+        ax.set_ylabel("Y = y / b")
+        ax.set_title(f"Newtonian film, Tab. B-4 ({title})", fontsize=10)
+    axes[0].legend(loc="lower right", fontsize=8)
+    fig.colorbar(m, ax=axes, label="p (kPa); sliding along +x")
     fig.savefig(os.path.join(FIGURES, "reynolds_newtonian_map.png"), dpi=130)
     plt.close(fig)
 
@@ -189,7 +193,7 @@ def figures(grid, p, out):
         a.plot(xc[sel], p[j, sel] / 1e3, "C0.-", ms=3, label="jaxwear, graded grid")
         a.axhline(THESIS_PEAK / 1e3, color="C3", ls="--", label="thesis peak 10.98 kPa")
         a.set_xlabel("X = x / b")
-        a.set_ylabel("p (kPa) at Y = %.1e" % yc[j])
+        a.set_ylabel("p (kPa), cell row nearest to y = 0")
         a.grid(alpha=0.3)
     ax[0].set_title("centre line y = 0")
     ax[1].set_title("zoom on the tip (tip scale delta/tan(beta) = 0.01 b)")
@@ -255,7 +259,7 @@ def timing(quick):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--part", default="all", choices=["all", "mesh", "timing"])
+    ap.add_argument("--part", default="all", choices=["all", "mesh", "timing", "figures"])
     args = ap.parse_args()
     os.makedirs(RESULTS, exist_ok=True)
     state_file = os.path.join(RESULTS, "reynolds_classical_raw.json")
@@ -267,6 +271,8 @@ def main():
         state["mesh"] = mesh_study(args.quick)
     if args.part in ("all", "timing"):
         state["timing"] = timing(args.quick)
+    if args.part == "figures":
+        make_figures(state["mesh"], state["mesh"]["graded"][-1]["k"])
     state["quick"] = args.quick
     with open(state_file, "w") as f:
         json.dump(state, f, indent=1)

@@ -91,5 +91,6 @@ from ._geometry import Gap as Gap
 from ._geometry import PyramidDiamond as PyramidDiamond
 from ._geometry import thesis_gap as thesis_gap
 from ._grid import Grid as Grid
+from ._reynolds import solve_classical_reynolds as solve_classical_reynolds
 
 # --- macroscale: film, generalised Reynolds, cavitation ---
