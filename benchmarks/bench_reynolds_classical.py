@@ -149,8 +149,37 @@ def mesh_study(quick):
     out["delta"] = rows_b
     write_csv("reynolds_classical_delta.csv", rows_b)
 
+    out["gradients"] = gradients(graded(L, 2))
     make_figures(out, ks[-1])
     return out
+
+
+def gradients(grid):
+    """Implicit gradients of the peak and the p+ load w.r.t. eta, h_c0, L_D vs central FD."""
+
+    def outputs(eta, h_c0, L_D):
+        sol = solve_classical_reynolds(grid, thesis_gap(h_c0, 0.01, L_D), eta, U1, U2)
+        return jnp.stack([jnp.max(sol.pressure), load(grid, sol.pressure, positive_only=True)])
+
+    x0 = np.array([ETA, 80e-6, 375e-6])
+    jac = jax.jit(jax.jacrev(outputs, argnums=(0, 1, 2)))
+    t0 = time.perf_counter()
+    J = np.stack(jax.block_until_ready(jac(*x0)), axis=1)
+    t_first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    jax.block_until_ready(jac(*x0))
+    t_grad = time.perf_counter() - t0
+    rows = []
+    for k, name in enumerate(("eta", "h_c0", "L_D")):
+        e = np.zeros(3)
+        e[k] = 1e-6 * x0[k]
+        fd = (np.asarray(outputs(*(x0 + e))) - np.asarray(outputs(*(x0 - e)))) / (2 * e[k])
+        for i, out_name in enumerate(("peak_Pa", "load_pos_N")):
+            rows.append(dict(output=out_name, parameter=name, implicit=float(J[i, k]),
+                             central_fd=float(fd[i]),
+                             rel_diff=float(abs(J[i, k] / fd[i] - 1))))
+    print("gradients", rows, t_first, t_grad, flush=True)
+    return dict(rows=rows, nx=grid.nx, jacobian_s=t_grad, jacobian_compile_s=t_first - t_grad)
 
 
 def make_figures(out, k):
@@ -317,6 +346,17 @@ def write_report(state):
                   "h_min = 0.05 um, growth 1.04, L = 8b)", "",
                   md_table(m["delta"], ["delta_ratio", "nx", "peak_Pa", "load_pos_N",
                                         "iterations"], fmt), ""]
+        if "gradients" in m:
+            gr = m["gradients"]
+            lines += [f"## Gradients (graded level k = 2, {gr['nx']}^2), implicit vs central "
+                      "differences (relative step 1e-6)", "",
+                      f"Jacobian (2 outputs x 3 parameters, reverse mode): "
+                      f"{gr['jacobian_s']:.3f} s after a compile of "
+                      f"{gr['jacobian_compile_s']:.1f} s.", "",
+                      md_table(gr["rows"], ["output", "parameter", "implicit", "central_fd",
+                                            "rel_diff"],
+                               {"implicit": "{:.6e}", "central_fd": "{:.6e}",
+                                "rel_diff": "{:.1e}"}), ""]
     if "timing" in state:
         lines += ["## Run time, accuracy and scipy spsolve on the same matrix (L = 8b)", "",
                   "`spsolve` (SuperLU, scipy default) solves the identical matrix assembled "

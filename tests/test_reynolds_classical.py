@@ -156,3 +156,34 @@ def test_gradients_against_finite_differences():
         # central FD with a relative step 1e-6: truncation ~1e-12, rounding ~1e-10 / 1e-6;
         # the peak is smooth as long as its cell does not change, which this step guarantees
         np.testing.assert_allclose(J[:, k], fd, rtol=1e-5)
+
+
+# -- multigrid building blocks ---------------------------------------------------------------
+def test_coarse_conductances_rediscretise_uniform_problem():
+    from jaxwear._fv import conductances
+    from jaxwear._multigrid import coarsen_conductances
+
+    fine = Grid.uniform(0.0, 1.0, 0.0, 0.75, 8, 6)
+    coarse = Grid.uniform(0.0, 1.0, 0.0, 0.75, 4, 3)
+    Kf = conductances(fine, jnp.ones((6, 9)), jnp.ones((7, 8)))
+    Kc = conductances(coarse, jnp.ones((3, 5)), jnp.ones((4, 4)))
+    # series/parallel rule = exact rediscretisation for uniform conductivity (to rounding)
+    for got, ref in zip(coarsen_conductances(*Kf), Kc):
+        np.testing.assert_allclose(got, ref, rtol=1e-13)
+
+
+@pytest.mark.parametrize("smoother", ["line", "point"])
+def test_multigrid_preconditioner_is_spd_on_odd_grid(smoother):
+    from jaxwear._multigrid import multigrid_preconditioner
+
+    rng = np.random.default_rng(3)
+    ny, nx = 5, 7  # odd counts: the last three cells merge
+    Kx = jnp.asarray(10.0 ** rng.uniform(-3, 3, (ny, nx + 1)))  # 6 decades of jumps
+    Ky = jnp.asarray(10.0 ** rng.uniform(-3, 3, (ny + 1, nx)))
+    M = jax.jit(lambda r: multigrid_preconditioner(None, Kx, Ky, smoother=smoother)(r))
+    u, v = (jnp.asarray(rng.standard_normal((ny, nx))) for _ in range(2))
+    Mu, Mv = M(u), M(v)
+    # symmetric V-cycle (pre-smoother reversed after the coarse correction, R = P^T): exact
+    # symmetry up to rounding of the ~1e6-conditioned operations
+    np.testing.assert_allclose(jnp.vdot(v, Mu), jnp.vdot(u, Mv), rtol=1e-9)
+    assert float(jnp.vdot(u, Mu)) > 0 and float(jnp.vdot(v, Mv)) > 0
