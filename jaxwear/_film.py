@@ -1,0 +1,543 @@
+"""Film integrals of a generalised-Newtonian thin film (Dowson; thesis B.16-B.22).
+
+Across the film, ``z = 0`` is the workpiece (moving at ``u1`` along x) and ``z = h`` the segment
+(moving at ``u2``). With a pressure gradient ``(gx, gy)`` the momentum balance (B.8) makes the shear
+stress linear in z::
+
+    tau_x(z) = gx z + a_x ,    tau_y(z) = gy z + a_y
+
+where ``(a_x, a_y)`` is the stress at the workpiece. The shear rate is the inverse flow curve at
+``|tau|``: ``du/dz = phi(|tau|) tau_x``, ``dv/dz = phi(|tau|) tau_y`` with the fluidity
+``phi = 1/eta``. The no-slip conditions fix ``(a_x, a_y)``::
+
+    R_x = int_0^h phi tau_x dz - (u2 - u1) = a_x F0 + gx F1 - (u2 - u1) = 0
+    R_y = int_0^h phi tau_y dz             = a_y F0 + gy F1           = 0
+
+with ``Fk = int_0^h z^k phi dz``. So ``a_x = (u2 - u1)/F0 - gx F1/F0``, ``a_y = -gy F1/F0`` - the
+DESIGN.md §2 form - but ``F0`` and ``F1`` depend on ``(a_x, a_y)`` through ``phi``: a 2-vector root
+problem at every film point. ``R`` is the gradient of a strictly convex function of ``(a_x, a_y)``
+(the film's complementary dissipation minus ``(u2 - u1) a_x``), so its Jacobian is symmetric
+positive definite and Newton's direction is a descent direction of ``|R|^2``; jaxwear solves it with
+Newton and a backtracking line search on ``|R|^2``, all film points at once, from the superposition
+guess (exact Couette stress of the flow curve plus the exact Poiseuille wall stress ``-g h/2``, both
+exact in their own limits) or a warm start. Gradients come from the implicit function theorem
+(``jax.lax.custom_root``; the tangent system is block-diagonal with one 2x2 block per film point and
+is solved in closed form), never by differentiating the iterations.
+
+The flux per unit width (B.20)::
+
+    q_x = h u2 - (u2 - u1) F1/F0 - gx S ,   q_y = -gy S ,   S = F2 - F1^2/F0 = int (z - F1/F0)^2 phi dz
+
+``S`` is computed in the centred form on the right, which has no cancellation. A Newtonian fluid
+gives ``S = h^3/(12 eta)`` and ``F1/F0 = h/2``: the classical flux, to rounding, as soon as the
+quadrature has two or more points.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike
+
+from ._rheology import FLUIDITY_STRESS_FLOOR, Papanastasiou
+
+__all__ = [
+    "FilmQuadrature",
+    "FilmState",
+    "film_state",
+    "film_flux",
+    "velocity_at",
+    "film_profiles",
+]
+
+
+# Fast inverse of the Papanastasiou flow curve for the film integrals. The film solve evaluates
+# the fluidity at ~10^7 points per Newton step, and a bracketed Newton iteration per point from
+# scratch is far too slow there. jaxwear tabulates log g and its slope d log g / d log|tau|
+# against log|tau| on a uniform grid (the rheology's own inverse at 4097 stresses from 1e-12 to
+# 1e12 Pa, once per film solve), interpolates by cubic Hermite in log-log, polishes with Newton
+# steps on log g kept inside the table's bracket (bisection where a sharp yield transition,
+# m = 1000 s, defeats Newton) until |log F(g) - log|tau|| <= 1e-13, and ends with one Newton
+# step in g that carries the derivatives: at the root the derivative of a Newton step with
+# respect to (|tau|, tau_y, C, n, m) is the implicit-function derivative exactly.
+_TAB_LOG_TAU = np.linspace(np.log(1e-12), np.log(1e12), 4097)
+_POLISH_MAX = 40
+
+
+class _TabulatedPapanastasiou(eqx.Module):
+    """A Papanastasiou law with a tabulated inverse (see the note above); same flow curve."""
+
+    law: Papanastasiou
+    log_g: Array
+    slope: Array
+
+    @classmethod
+    def build(cls, law: Papanastasiou) -> _TabulatedPapanastasiou:
+        sg = jax.lax.stop_gradient
+        tau_y, C, n, m = sg(law.tau_y), sg(law.C), sg(law.n), sg(law.m)
+        g = sg(law.shear_rate(jnp.exp(jnp.asarray(_TAB_LOG_TAU))))
+        pw = C * g**n
+        F = pw - tau_y * jnp.expm1(-m * g)
+        dlog = (n * pw + tau_y * m * g * jnp.exp(-m * g)) / F
+        return cls(law, jnp.log(g), 1.0 / dlog)
+
+    def stress(self, shear_rate):
+        return self.law.stress(shear_rate)
+
+    def fluidity(self, t: Array) -> Array:
+        law = self.law
+        tau_y, C, n, m = law.tau_y, law.C, law.n, law.m
+        t = jnp.abs(jnp.asarray(t, float))
+        ym = tau_y * m
+        held = (n > 1) & (ym <= 0)
+        te = jnp.where(held, jnp.maximum(t, FLUIDITY_STRESS_FLOOR), t)
+        pos = te > 0
+        ts = jnp.where(pos, te, 1.0)
+
+        sg = jax.lax.stop_gradient
+        lt = jnp.log(sg(ts))
+        step = _TAB_LOG_TAU[1] - _TAB_LOG_TAU[0]
+        u = (lt - _TAB_LOG_TAU[0]) / step
+        last = _TAB_LOG_TAU.shape[0] - 1
+        i = jnp.clip(jnp.floor(u), 0, last - 1).astype(int)
+        x = u - i
+        y0, y1 = self.log_g[i], self.log_g[i + 1]
+        m0, m1 = self.slope[i] * step, self.slope[i + 1] * step
+        inside = (u >= 0) & (u <= last)
+        x2, x3 = x * x, x * x * x
+        herm = (
+            (2 * x3 - 3 * x2 + 1) * y0 + (x3 - 2 * x2 + x) * m0 + (-2 * x3 + 3 * x2) * y1
+            + (x3 - x2) * m1
+        )
+        lin_end = jnp.where(u < 0, y0 + (u - i) * m0, y1 + (u - i - 1) * m1)
+        s = jnp.where(inside, herm, lin_end)
+        lo = jnp.where(u >= 0, y0, -jnp.inf)
+        hi = jnp.where(u <= last, y1, jnp.inf)
+        tyc, Cc, nc, mc = sg(tau_y), sg(C), sg(n), sg(m)
+
+        def residual(s):
+            g = jnp.exp(s)
+            pw = Cc * jnp.exp(nc * s)
+            F = pw - tyc * jnp.expm1(-mc * g)
+            dF = (nc * pw + tyc * mc * g * jnp.exp(-mc * g)) / F
+            return jnp.log(F) - lt, dF
+
+        def cond(state):
+            k, _, _, _, res, _ = state
+            return (k < _POLISH_MAX) & jnp.any(jnp.abs(res) > 1e-13)
+
+        def body(state):
+            k, s, lo, hi, res, dF = state
+            lo = jnp.where(res < 0, s, lo)
+            hi = jnp.where(res >= 0, s, hi)
+            newton = s - res / dF
+            finite = jnp.isfinite(lo) & jnp.isfinite(hi)
+            bad = finite & ~((newton >= lo) & (newton <= hi))
+            s_new = jnp.where(bad, 0.5 * (lo + hi), newton)
+            s_new = jnp.where(jnp.abs(res) > 1e-15, s_new, s)
+            res_new, dF_new = residual(s_new)
+            return k + 1, s_new, lo, hi, res_new, dF_new
+
+        res, dF = residual(s)
+        state = body((0, s, lo, hi, res, dF))  # one step always (Hermite start: ~1e-10)
+        _, s, _, _, _, _ = jax.lax.while_loop(cond, body, state)
+        g0 = sg(jnp.exp(s))
+        gn = g0**n
+        F = C * gn - tau_y * jnp.expm1(-m * g0)
+        dF = n * C * gn / g0 + tau_y * m * jnp.exp(-m * g0)
+        g = g0 - (F - ts) / dF
+        val = g / ts
+        zero_limit = jnp.where(
+            n < 1, 0.0, jnp.where(n == 1, 1.0 / (C + ym), 1.0 / jnp.where(ym > 0, ym, 1.0))
+        )
+        return jnp.where(pos, val, zero_limit)
+
+
+def film_rheology(rheology: Any) -> Any:
+    """The rheology as the film integrals evaluate it (a tabulated inverse for Papanastasiou)."""
+    if isinstance(rheology, Papanastasiou):
+        return _TabulatedPapanastasiou.build(rheology)
+    return rheology
+
+
+def _fluidity(rheology: Any, t: Array) -> Array:
+    """Fluidity ``1/eta(|tau|)`` (1/(Pa s)) of a rheology prepared by `film_rheology`."""
+    return rheology.fluidity(t)
+
+
+def _safe_norm(x: Array, y: Array) -> Array:
+    """``sqrt(x^2 + y^2)`` with a finite (zero) gradient at the origin (double-where)."""
+    s = x * x + y * y
+    pos = s > 0.0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, s, 1.0)), 0.0)
+
+
+class FilmQuadrature(eqx.Module):
+    """Gauss-Legendre quadrature across the film, and the per-point stress solve's settings.
+
+    **Arguments:**
+
+    - `n_points`: Gauss-Legendre points per panel (static, default 6). Two points integrate a
+      Newtonian film exactly; a yield-stress or strongly shear-thinning film has a cusp or a plug
+      where the stress changes sign, so more are used.
+    - `n_panels`: equal panels per part of the film (static, default 1).
+    - `split`: cut the film at the height of the smallest ``|tau|`` and integrate both parts
+      separately (static, default True): the cusp/plug is then at a panel end. The rule has
+      ``n_points * n_panels * (2 if split else 1)`` points in all.
+    - `max_steps`: maximum Newton steps of the per-point stress solve (static).
+    - `rtol`: relative tolerance of that solve (static); the residual (m/s) is compared with
+      ``|u2 - u1| + int |tau| phi dz``.
+    """
+
+    n_points: int = eqx.field(static=True, default=6)
+    n_panels: int = eqx.field(static=True, default=1)
+    split: bool = eqx.field(static=True, default=True)
+    max_steps: int = eqx.field(static=True, default=60)
+    rtol: float = eqx.field(static=True, default=1e-12)
+
+    def __check_init__(self):
+        if self.n_points < 1 or self.n_panels < 1:
+            raise ValueError(
+                f"FilmQuadrature needs n_points >= 1 and n_panels >= 1, got n_points = "
+                f"{self.n_points}, n_panels = {self.n_panels}"
+            )
+
+    def unit_rule(self) -> tuple[np.ndarray, np.ndarray]:
+        """Nodes and weights on [0, 1] (numpy, shape ``(n_points * n_panels,)``)."""
+        x, w = np.polynomial.legendre.leggauss(self.n_points)
+        x = 0.5 * (x + 1.0)
+        w = 0.5 * w
+        k = np.arange(self.n_panels)[:, None]
+        nodes = (k + x[None, :]) / self.n_panels
+        weights = np.broadcast_to(w[None, :] / self.n_panels, nodes.shape)
+        return nodes.reshape(-1), weights.reshape(-1)
+
+
+class FilmState(eqx.Module):
+    """The solved film at each point (all arrays share the broadcast shape of the inputs).
+
+    - `tau_x0`, `tau_y0`: shear stress at the workpiece ``z = 0`` (Pa).
+    - `F0` (m/(Pa s)), `F1` (m^2/(Pa s)), `S` = ``F2 - F1^2/F0`` (m^3/(Pa s)): film integrals.
+    - `qx`, `qy`: flux per unit width (m^2/s).
+    - `residual`: relative residual of the stress solve (-), `converged`: bool.
+    """
+
+    tau_x0: Array
+    tau_y0: Array
+    F0: Array
+    F1: Array
+    S: Array
+    qx: Array
+    qy: Array
+    residual: Array
+    converged: Array
+
+    @property
+    def z_zero(self) -> Array:
+        """``F1/F0`` (m): the height where the pressure-driven part of the stress vanishes."""
+        return self.F1 / self.F0
+
+    @property
+    def F2(self) -> Array:
+        """``F2 = S + F1^2/F0`` (m^3/(Pa s))."""
+        return self.S + self.F1**2 / self.F0
+
+
+def _nodes(h, gx, gy, ax, ay, xi, wi, split):
+    """Quadrature nodes ``z`` and weights (m) across the film, shape ``h.shape + (N,)``.
+
+    With ``split`` the film is cut at ``z_m``, the height of the smallest ``|tau|`` (where the
+    stress changes sign in 1D): the integrand ``phi(|tau(z)|)`` has a cusp or a plug there
+    (``|tau|^(1/n - 1)``, yield plateau), which Gauss-Legendre resolves far better at a panel end
+    than inside a panel. The cut moves with the unknowns; the integral does not depend on it.
+    """
+    if not split:
+        return h[..., None] * xi, h[..., None] * wi
+    g2 = gx * gx + gy * gy
+    pos = g2 > 0
+    zm = jnp.where(pos, -(gx * ax + gy * ay) / jnp.where(pos, g2, 1.0), 0.0)
+    zm = jnp.clip(zm, 0.0, h)
+    lo = zm[..., None] * xi
+    hi = zm[..., None] + (h - zm)[..., None] * xi
+    z = jnp.concatenate([lo, hi], axis=-1)
+    w = jnp.concatenate([zm[..., None] * wi, (h - zm)[..., None] * wi], axis=-1)
+    return z, w
+
+
+def _evaluate(rheology, h, gx, gy, du, a, xi, wi, split, jacobian=False):
+    """Residual ``R`` (m/s), the velocity scale ``|du| + int |tau| phi`` and, optionally, the
+    per-point 2x2 Jacobian ``dR/da`` (m/(Pa s)) at fixed nodes."""
+    ax, ay = a
+    z, w = _nodes(h, gx, gy, jax.lax.stop_gradient(ax), jax.lax.stop_gradient(ay), xi, wi, split)
+    tx = gx[..., None] * z + ax[..., None]
+    ty = gy[..., None] * z + ay[..., None]
+    t = _safe_norm(tx, ty)
+    if jacobian:
+        phi, dphi = jax.jvp(lambda s: _fluidity(rheology, s), (t,), (jnp.ones_like(t),))
+    else:
+        phi = _fluidity(rheology, t)
+    F0 = jnp.sum(w * phi, axis=-1)
+    F1 = jnp.sum(w * z * phi, axis=-1)
+    r = (ax * F0 + gx * F1 - du, ay * F0 + gy * F1)
+    scale = jnp.abs(du) + jnp.sum(w * t * phi, axis=-1)
+    if not jacobian:
+        return r, scale
+    pos = t > 0
+    c = jnp.where(pos, dphi / jnp.where(pos, t, 1.0), 0.0)
+    jxx = F0 + jnp.sum(w * c * tx * tx, axis=-1)
+    jyy = F0 + jnp.sum(w * c * ty * ty, axis=-1)
+    jxy = jnp.sum(w * c * tx * ty, axis=-1)
+    return r, scale, ((jxx, jxy), (jxy, jyy))
+
+
+def _moments(rheology, h, gx, gy, ax, ay, xi, wi, split):
+    """F0, F1, the centred ``S = int (z - F1/F0)^2 phi dz`` and the velocity scale."""
+    z, w = _nodes(h, gx, gy, ax, ay, xi, wi, split)
+    tx = gx[..., None] * z + ax[..., None]
+    ty = gy[..., None] * z + ay[..., None]
+    t = _safe_norm(tx, ty)
+    phi = _fluidity(rheology, t)
+    F0 = jnp.sum(w * phi, axis=-1)
+    F1 = jnp.sum(w * z * phi, axis=-1)
+    zbar = F1 / F0
+    S = jnp.sum(w * (z - zbar[..., None]) ** 2 * phi, axis=-1)
+    V = jnp.sum(w * t * phi, axis=-1)
+    return F0, F1, S, V
+
+
+def _solve2(j, r):
+    """Solve the per-point 2x2 systems ``j x = r``; ``j = ((jxx, jxy), (jyx, jyy))``."""
+    (jxx, jxy), (jyx, jyy) = j
+    rx, ry = r
+    det = jxx * jyy - jxy * jyx
+    det = jnp.where(det == 0.0, jnp.finfo(det.dtype).tiny, det)
+    return ((jyy * rx - jxy * ry) / det, (jxx * ry - jyx * rx) / det)
+
+
+def _jacobian_blocks(lin, shape, dtype):
+    """Columns of a block-diagonal (one 2x2 block per point) linear map ``lin``."""
+    one = jnp.ones(shape, dtype)
+    zero = jnp.zeros(shape, dtype)
+    cx = lin((one, zero))
+    cy = lin((zero, one))
+    return ((cx[0], cy[0]), (cx[1], cy[1]))
+
+
+def _initial_guess(rheology, h, gx, gy, du):
+    """Superposition guess: Couette stress of the flow curve plus the Poiseuille wall stress."""
+    rate = jnp.abs(du) / h
+    tau_c = jnp.sign(du) * rheology.stress(rate)
+    return (tau_c - 0.5 * gx * h, -0.5 * gy * h)
+
+
+def film_state(
+    rheology: Any,
+    h: ArrayLike,
+    gx: ArrayLike,
+    gy: ArrayLike,
+    u1: ArrayLike,
+    u2: ArrayLike,
+    quadrature: FilmQuadrature = FilmQuadrature(),
+    guess: tuple[Array, Array] | None = None,
+) -> FilmState:
+    """Solve the film at every point: wall stress, film integrals and flux.
+
+    **Arguments:**
+
+    - `rheology`: a rheology with ``fluidity(|tau|)`` (1/(Pa s)) and ``stress(shear_rate)`` (Pa).
+    - `h`: film thickness (m), any shape; `gx`, `gy`: pressure gradient (Pa/m), broadcast with
+      `h`; `u1`, `u2`: x-velocity of the workpiece (z = 0) and of the segment (z = h) (m/s).
+    - `quadrature`: the `FilmQuadrature` across the film.
+    - `guess`: optional warm start ``(tau_x0, tau_y0)`` (Pa), e.g. the previous Newton iterate.
+
+    **Returns:** a `FilmState` (shapes: the broadcast shape of `h`, `gx`, `gy`).
+    """
+    rheology = film_rheology(rheology)
+    h, gx, gy = jnp.broadcast_arrays(
+        jnp.asarray(h, float), jnp.asarray(gx, float), jnp.asarray(gy, float)
+    )
+    du = jnp.broadcast_to(jnp.asarray(u2, float) - jnp.asarray(u1, float), h.shape)
+    u2b = jnp.broadcast_to(jnp.asarray(u2, float), h.shape)
+    xi_np, wi_np = quadrature.unit_rule()
+    xi = jnp.asarray(xi_np)
+    wi = jnp.asarray(wi_np)
+    split = quadrature.split
+    if guess is None:
+        guess = _initial_guess(rheology, h, gx, gy, du)
+    guess = tuple(
+        jax.lax.stop_gradient(jnp.broadcast_to(jnp.asarray(g, float), h.shape)) for g in guess
+    )
+    rtol = quadrature.rtol
+
+    def f(a):
+        z, w = _nodes(h, gx, gy, a[0], a[1], xi, wi, split)
+        tx = gx[..., None] * z + a[0][..., None]
+        ty = gy[..., None] * z + a[1][..., None]
+        phi = _fluidity(rheology, _safe_norm(tx, ty))
+        F0 = jnp.sum(w * phi, axis=-1)
+        F1 = jnp.sum(w * z * phi, axis=-1)
+        return (a[0] * F0 + gx * F1 - du, a[1] * F0 + gy * F1)
+
+    def solve(fun, a0):
+        del fun  # the same residual, evaluated with its analytic Jacobian below
+
+        def cond(state):
+            k, _, _, _, done = state
+            return (k < quadrature.max_steps) & ~jnp.all(done)
+
+        def body(state):
+            k, a, _, _, done = state
+            r, _, jac = _evaluate(rheology, h, gx, gy, du, a, xi, wi, split, jacobian=True)
+            d = _solve2(jac, r)
+            d = (-d[0], -d[1])
+            m0 = r[0] ** 2 + r[1] ** 2
+
+            # Backtracking (Armijo on |R|^2, whose slope along the Newton step is -2|R|^2).
+            def ls_cond(ls):
+                j, _, _, _, _, ok = ls
+                return (j < 50) & ~jnp.all(ok)
+
+            def ls_body(ls):
+                j, t, a_new, r_new, sc_new, ok = ls
+                trial = (a[0] + t * d[0], a[1] + t * d[1])
+                rt, st = _evaluate(rheology, h, gx, gy, du, trial, xi, wi, split)
+                mt = rt[0] ** 2 + rt[1] ** 2
+                good = ((mt <= (1.0 - 1e-4 * t) * m0) | (m0 == 0)) & jnp.isfinite(mt)
+                take = good & ~ok
+                a_new = tuple(jnp.where(take, q, p) for q, p in zip(trial, a_new))
+                r_new = tuple(jnp.where(take, q, p) for q, p in zip(rt, r_new))
+                sc_new = jnp.where(take, st, sc_new)
+                ok = ok | good
+                t = jnp.where(ok, t, 0.5 * t)
+                return j + 1, t, a_new, r_new, sc_new, ok
+
+            t0 = jnp.ones(h.shape, h.dtype)
+            sc0 = jnp.ones(h.shape, h.dtype)
+            _, _, a_new, r_new, sc_new, _ = jax.lax.while_loop(
+                ls_cond, ls_body, (0, t0, a, r, sc0, done)
+            )
+            rel = jnp.sqrt(r_new[0] ** 2 + r_new[1] ** 2) / jnp.where(sc_new > 0, sc_new, 1.0)
+            step = jnp.sqrt((a_new[0] - a[0]) ** 2 + (a_new[1] - a[1]) ** 2)
+            size = jnp.sqrt(a_new[0] ** 2 + a_new[1] ** 2)
+            done_new = done | (rel <= rtol) | (step <= 1e-15 * size)
+            return k + 1, a_new, r_new, sc_new, done_new
+
+        r0, sc0 = _evaluate(rheology, h, gx, gy, du, a0, xi, wi, split)
+        rel0 = jnp.sqrt(r0[0] ** 2 + r0[1] ** 2) / jnp.where(sc0 > 0, sc0, 1.0)
+        done0 = rel0 <= rtol
+        _, a, _, _, _ = jax.lax.while_loop(cond, body, (0, a0, r0, sc0, done0))
+        return a
+
+    def tangent_solve(lin, y):
+        jac = _jacobian_blocks(lin, h.shape, h.dtype)
+        return _solve2(jac, y)
+
+    ax, ay = jax.lax.custom_root(f, guess, solve, tangent_solve)
+    F0, F1, S, V = _moments(rheology, h, gx, gy, ax, ay, xi, wi, split)
+    rx = ax * F0 + gx * F1 - du
+    ry = ay * F0 + gy * F1
+    scale = jnp.abs(du) + V
+    rel = jax.lax.stop_gradient(jnp.sqrt(rx**2 + ry**2) / jnp.where(scale > 0, scale, 1.0))
+    converged = jnp.isfinite(rel) & (rel <= jnp.maximum(1e3 * rtol, 1e-9))
+    zbar = F1 / F0
+    qx = h * u2b - du * zbar - gx * S
+    qy = -gy * S
+    return FilmState(ax, ay, F0, F1, S, qx, qy, rel, converged)
+
+
+def film_flux(
+    rheology: Any,
+    h: ArrayLike,
+    gx: ArrayLike,
+    gy: ArrayLike,
+    u1: ArrayLike,
+    u2: ArrayLike,
+    quadrature: FilmQuadrature = FilmQuadrature(),
+) -> tuple[Array, Array]:
+    """Flux per unit width ``(q_x, q_y)`` (m^2/s) of the film; arguments as `film_state`."""
+    st = film_state(rheology, h, gx, gy, u1, u2, quadrature)
+    return st.qx, st.qy
+
+
+def _velocity(rheology, tau_x0, tau_y0, gx, gy, u1, z, quadrature):
+    """u(z), v(z) by quadrature of du/dz = phi tau_x on [0, z] (cut at z_m as the film is)."""
+    xi_np, wi_np = quadrature.unit_rule()
+    xi = jnp.asarray(xi_np)
+    wi = jnp.asarray(wi_np)
+    zz, ww = _nodes(z, gx, gy, tau_x0, tau_y0, xi, wi, quadrature.split)
+    tx = gx[..., None] * zz + tau_x0[..., None]
+    ty = gy[..., None] * zz + tau_y0[..., None]
+    phi = _fluidity(rheology, _safe_norm(tx, ty))
+    u = u1 + jnp.sum(ww * phi * tx, axis=-1)
+    v = jnp.sum(ww * phi * ty, axis=-1)
+    return u, v
+
+
+def velocity_at(
+    rheology: Any,
+    state: FilmState,
+    h: ArrayLike,
+    gx: ArrayLike,
+    gy: ArrayLike,
+    u1: ArrayLike,
+    z: ArrayLike,
+    quadrature: FilmQuadrature = FilmQuadrature(),
+) -> tuple[Array, Array]:
+    """Fluid velocity ``(u(z), v(z))`` (m/s) at height `z` (m, ``0 <= z <= h``) in a solved film.
+
+    B.16: ``u(z) = u1 + int_0^z phi tau_x dz'``, ``v(z) = int_0^z phi tau_y dz'``, by Gauss-Legendre
+    on ``[0, z]`` with the points of `quadrature`. `state` is `film_state`'s result for the same
+    `h`, `gx`, `gy`, `u1`; `z` broadcasts with `h` (e.g. ``h - R_d`` for the wear law, B.33).
+    """
+    h, gx, gy, z = jnp.broadcast_arrays(
+        jnp.asarray(h, float), jnp.asarray(gx, float), jnp.asarray(gy, float), jnp.asarray(z, float)
+    )
+    z = jnp.clip(z, 0.0, h)
+    rheology = film_rheology(rheology)
+    tx0 = jnp.broadcast_to(state.tau_x0, h.shape)
+    ty0 = jnp.broadcast_to(state.tau_y0, h.shape)
+    return _velocity(rheology, tx0, ty0, gx, gy, jnp.asarray(u1, float), z, quadrature)
+
+
+def film_profiles(
+    rheology: Any,
+    state: FilmState,
+    h: ArrayLike,
+    gx: ArrayLike,
+    gy: ArrayLike,
+    u1: ArrayLike,
+    n_heights: int = 33,
+    quadrature: FilmQuadrature = FilmQuadrature(),
+) -> dict[str, Array]:
+    """Profiles across a solved film at ``n_heights`` equally spaced heights from 0 to h.
+
+    **Returns:** a dict of arrays of shape ``shape + (n_heights,)``: ``z`` (m), ``u``, ``v`` (m/s),
+    ``tau`` = ``|tau|`` (Pa), ``shear_rate`` (1/s) and ``viscosity`` (Pa s, apparent, ``1/phi``).
+    """
+    h, gx, gy = jnp.broadcast_arrays(jnp.asarray(h, float), jnp.asarray(gx, float), jnp.asarray(gy, float))
+    rheology = film_rheology(rheology)
+    frac = jnp.linspace(0.0, 1.0, n_heights)
+    z = h[..., None] * frac
+    tx = gx[..., None] * z + state.tau_x0[..., None]
+    ty = gy[..., None] * z + state.tau_y0[..., None]
+    tau = _safe_norm(tx, ty)
+    phi = _fluidity(rheology, tau)
+    def ex(a):
+        return jnp.broadcast_to(a[..., None], z.shape)
+
+    u, v = _velocity(
+        rheology, ex(state.tau_x0), ex(state.tau_y0), ex(gx), ex(gy), jnp.asarray(u1, float), z,
+        quadrature,
+    )
+    return {
+        "z": z,
+        "u": u,
+        "v": v,
+        "tau": tau,
+        "shear_rate": tau * phi,
+        "viscosity": 1.0 / phi,
+    }
