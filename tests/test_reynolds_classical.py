@@ -32,12 +32,16 @@ def _slider_exact(x, L, h_in, h_out, eta, U):
     return p, W
 
 
-def test_inclined_slider_closed_form():
-    L, h_in, h_out = 1e-3, 20e-6, 10e-6
+def _slider_grid(L):
     # infinitely wide: a strip 8 L long in y with p = 0 at its ends; the side leakage decays
     # like exp(-pi |y| / L) and is ~1e-5 at the centre line; y graded towards the centre
     yf = graded_faces(-4 * L, 4 * L, (0.0,), L / 16, 1.3, L, 8)
-    grid = Grid(np.linspace(0.0, L, 65), yf)
+    return Grid(np.linspace(0.0, L, 65), yf)
+
+
+def test_inclined_slider_closed_form():
+    L, h_in, h_out = 1e-3, 20e-6, 10e-6
+    grid = _slider_grid(L)
     sol = solve_classical_reynolds(grid, InclinedSlider(h_in, h_out, 0.0, L), ETA, 0.0, U2)
     assert bool(sol.converged) and float(sol.residual) < 1e-10
     j = int(np.argmin(np.abs(np.asarray(grid.y_centres))))
@@ -131,10 +135,11 @@ def test_bad_input_and_nonconvergence():
     sol = solve_classical_reynolds(grid, thesis_gap(), ETA, 0.0, U2, max_iter=1, rtol=1e-14,
                                    throw=False)
     assert not bool(sol.converged) and float(sol.residual) > 1e-14
+    # max_iter and rtol are traced: this reuses the compiled solve of the slider test
     with pytest.raises(Exception, match="did not converge"):
-        jax.block_until_ready(
-            solve_classical_reynolds(grid, thesis_gap(), ETA, 0.0, U2, max_iter=1, rtol=1e-14)
-        )
+        jax.block_until_ready(solve_classical_reynolds(
+            _slider_grid(1e-3), InclinedSlider(20e-6, 10e-6, 0.0, 1e-3), ETA, 0.0, U2,
+            max_iter=1, rtol=1e-14))
 
 
 # -- gradients of peak pressure and load against central differences ----------------------------
