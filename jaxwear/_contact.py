@@ -185,9 +185,16 @@ def drive_contact(
             f"{gaps_n.shape} and {gaps_t.shape}"
         )
 
+    return _drive(law, params, state, jnp.stack([gaps_n, gaps_t], axis=1), relaxation)
+
+
+@eqx.filter_jit
+def _drive(law, params, state, gaps, relaxation):
+    # Compiled once per (law, shapes): the law is a static Python function, everything else
+    # traced, so new parameter values or histories of the same length do not recompile.
     def step(s, g):
         pn, pt, s_new = law(params, s, g[0], g[1], relaxation)
         return s_new, (pn, pt, s_new)
 
-    _, (pn, pt, states) = jax.lax.scan(step, state, jnp.stack([gaps_n, gaps_t], axis=1))
+    _, (pn, pt, states) = jax.lax.scan(step, state, gaps)
     return pn, pt, states

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import equinox as eqx
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._contact import EXACT, AbstractRelaxation, on_contacts
@@ -86,11 +87,12 @@ class CZMParams(eqx.Module):
         check_nonnegative("dD_f_t", dD_f_t, "1/Pa")
         check_positive("nt_ratio", nt_ratio, "(dimensionless)")
         if is_concrete((k0, p_lim, delta_res)):
-            d_lim = jnp.asarray(p_lim, dtype=_F) / jnp.asarray(k0, dtype=_F)
-            if bool(jnp.any(d_lim >= jnp.asarray(delta_res, dtype=_F))):
+            # numpy, not jnp: under jit a jnp result is traced even from constant inputs
+            d_lim = np.asarray(p_lim, dtype=float) / np.asarray(k0, dtype=float)
+            if np.any(d_lim >= np.asarray(delta_res, dtype=float)):
                 raise ValueError(
-                    f"delta_res = {float(jnp.min(jnp.asarray(delta_res))):.6g} m must exceed "
-                    f"delta_lim = p_lim / k0 = {float(jnp.max(d_lim)):.6g} m (the gap at the "
+                    f"delta_res = {float(np.min(np.asarray(delta_res))):.6g} m must exceed "
+                    f"delta_lim = p_lim / k0 = {float(np.max(d_lim)):.6g} m (the gap at the "
                     "peak): "
                     "raise delta_res or k0, or lower p_lim"
                 )

@@ -7,6 +7,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import jaxwear as jw
+
 from jaxwear._contact import drive_contact
 from jaxwear._czm import CZMParams, czm_fatigue, czm_fatigue_contacts, czm_initial_state
 
@@ -337,3 +339,24 @@ def test_two_sided_detection_carries_half_each():
     assert float(half.fracture_energy_n) == pytest.approx(0.5 * float(p.fracture_energy_n))
     with pytest.raises(ValueError, match="sides"):
         p.per_side(0)
+
+
+def test_params_build_under_jit_with_constant_strengths():
+    # Only p_f is traced; the delta_res > delta_lim check must run on the constants alone.
+    out = jax.jit(lambda pf: jw.CZMParams(p_f=pf).p_f)(1e7)
+    assert float(out) == 1e7
+
+
+def test_drive_contact_compiles_once_per_law_and_length():
+    traced = []
+
+    def law(*args):
+        traced.append(1)  # runs only while the scan body is traced, i.e. on compilation
+        return jw.czm_fatigue(*args)
+
+    gaps = jnp.linspace(0.0, 2e-9, 50)
+    for p_lim in (8e8, 7e8, 9e8):  # new values, same shapes: no new trace
+        pn, _, _ = jw.drive_contact(law, jw.CZMParams(p_lim=p_lim, dD_f_n=0.0), jw.czm_initial_state(),
+                                    gaps, jnp.zeros_like(gaps))
+        assert float(jnp.max(pn)) == pytest.approx(p_lim, rel=0.02)
+    assert len(traced) == 1
