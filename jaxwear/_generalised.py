@@ -199,6 +199,11 @@ def _newton(grid, fg, rheology, u1, u2, quad, settings: NewtonSettings):
     return p, k, nlin, rel, converged, film_ok, _stresses(films)
 
 
+@eqx.filter_jit
+def _solve_jit(diff, grid, quad, settings):
+    return _solve(diff, grid, quad, settings)
+
+
 @eqx.filter_custom_vjp
 def _solve(diff, grid, quad, settings):
     fg, rheology, u1, u2 = diff
@@ -255,8 +260,8 @@ def solve_generalised(
     """
     u1 = jnp.asarray(u1, jnp.float64)
     u2 = jnp.asarray(u2, jnp.float64)
-    p, k, nlin, rel, conv, film_ok, stresses = _solve((fg, rheology, u1, u2), grid, quadrature,
-                                                      settings)
+    p, k, nlin, rel, conv, film_ok, stresses = _solve_jit((fg, rheology, u1, u2), grid,
+                                                          quadrature, settings)
     ok = conv & film_ok
     if throw:
         p = eqx.error_if(

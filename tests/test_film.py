@@ -102,6 +102,7 @@ def test_wall_velocity_matches_no_slip_non_newtonian():
     assert bool(jnp.all(st.converged))
 
 
+@pytest.mark.slow
 def test_stress_solve_extreme_rheologies_no_nan():
     key = jax.random.PRNGKey(0)
     h = 1e-6 + 79e-6 * jax.random.uniform(key, (400,))
@@ -113,6 +114,7 @@ def test_stress_solve_extreme_rheologies_no_nan():
         assert bool(jnp.all(jnp.isfinite(st.qx)) and jnp.all(jnp.isfinite(st.qy)))
 
 
+@pytest.mark.slow
 def test_flux_gradients_against_central_differences():
     def q(tau_y, C, n, gx, h):
         st = film_state(Papanastasiou(tau_y, C, n, 2.0), h, gx, 2e7, 0.0, 2.67)

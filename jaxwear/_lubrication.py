@@ -1,0 +1,171 @@
+"""Public entry point of the macroscale film: ``ReynoldsProblem`` and ``solve_reynolds``.
+
+``solve_reynolds`` dispatches statically: a Newtonian rheology (``rheology.is_newtonian``) without
+a mass-conserving cavitation strategy goes to the classical linear solve
+(:func:`~jaxwear._reynolds.solve_classical_reynolds`: no viscosity iteration is compiled); every
+other rheology goes to the generalised Newton-Krylov solve (:mod:`jaxwear._generalised`). Both are
+differentiable (implicit gradients) with respect to the gap, the rheology's parameters and the
+velocities.
+
+Example::
+
+    import jaxwear as jw
+    grid = jw.Grid.graded(-1.5e-3, 1.5e-3, -1.5e-3, 1.5e-3, h_min=2e-6, growth=1.15)
+    problem = jw.ReynoldsProblem(grid, jw.thesis_gap(),
+                                 jw.Papanastasiou(61.01, 5.26, 0.48, 2.0), u1=0.0, u2=2.67)
+    sol = jw.solve_reynolds(problem)
+    sol.peak_pressure, sol.load            # Pa, N (p+ with the thesis's NoCavitation)
+    u, v = sol.velocity_at_depth(10e-6)    # m/s at z = h - R_d, R_d = 10 um
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import equinox as eqx
+import jax.numpy as jnp
+from jaxtyping import Array
+
+from ._cavitation import AbstractCavitation, NoCavitation
+from ._film import FilmQuadrature, film_profiles, film_state, velocity_at
+from ._fv import _cell_gradient
+from ._generalised import NewtonSettings, solve_generalised
+from ._geometry import face_gaps
+from ._grid import Grid
+from ._reynolds import solve_classical_reynolds
+from ._validation import check_finite
+
+__all__ = ["ReynoldsProblem", "ReynoldsSolution", "solve_reynolds"]
+
+
+class ReynoldsProblem(eqx.Module):
+    """A stationary film problem.
+
+    **Arguments:**
+
+    - `grid`: the :class:`~jaxwear._grid.Grid` (m).
+    - `gap`: a :class:`~jaxwear._geometry.Gap` (or any module ``gap(x, y, worn) -> h``, m).
+    - `rheology`: an :class:`~jaxwear._rheology.AbstractRheology`.
+    - `u1`, `u2`: velocities along +x of the workpiece (z = 0) and the segment (z = h), m/s.
+    - `worn`: worn depth of the matrix per cell, ``(ny, nx)``, m (>= 0), or None.
+    - `n_quad`: Gauss points per face for the face means (static, default 3).
+    """
+
+    grid: Grid
+    gap: Any
+    rheology: Any
+    u1: Array
+    u2: Array
+    worn: Array | None = None
+    n_quad: int = eqx.field(static=True, default=3)
+
+    def __init__(self, grid, gap, rheology, u1, u2, worn=None, n_quad: int = 3):
+        check_finite("u1", u1, "m/s")
+        check_finite("u2", u2, "m/s")
+        self.grid = grid
+        self.gap = gap
+        self.rheology = rheology
+        self.u1 = jnp.asarray(u1, jnp.float64)
+        self.u2 = jnp.asarray(u2, jnp.float64)
+        self.worn = None if worn is None else jnp.asarray(worn, jnp.float64)
+        self.n_quad = int(n_quad)
+
+
+class ReynoldsSolution(eqx.Module):
+    """Result of :func:`solve_reynolds`.
+
+    - `pressure (ny, nx)`: the solved pressure, Pa (either sign with `NoCavitation`).
+    - `converged`, `residual` (relative), `newton_steps` (0 for the classical path),
+      `linear_steps` (CG or GMRES steps in all).
+    Properties: `wear_pressure` (Pa), `peak_pressure` (Pa), `load` (N, of `wear_pressure`).
+    Methods: `velocity_at(z)`, `velocity_at_depth(d)` and `film_profiles()` at cell centres.
+    """
+
+    problem: ReynoldsProblem
+    cavitation: AbstractCavitation
+    quadrature: FilmQuadrature
+    pressure: Array
+    converged: Array
+    residual: Array
+    newton_steps: Array
+    linear_steps: Array
+
+    @property
+    def wear_pressure(self) -> Array:
+        """Pressure that loads the surfaces and wears (``p+`` for `NoCavitation`), Pa."""
+        return self.cavitation.wear_pressure(self.pressure)
+
+    @property
+    def peak_pressure(self) -> Array:
+        """Largest cell pressure, Pa."""
+        return jnp.max(self.pressure)
+
+    @property
+    def load(self) -> Array:
+        """Load ``sum wear_pressure * cell area``, N."""
+        return jnp.sum(self.wear_pressure * self.problem.grid.cell_area)
+
+    def _cell_film(self):
+        pr = self.problem
+        g = pr.grid
+        h = pr.gap(*g.meshgrid(), pr.worn)
+        gx = _cell_gradient(g.x_faces, g.x_centres, g.dx, self.pressure, axis=1)
+        gy = _cell_gradient(g.y_faces, g.y_centres, g.dy, self.pressure, axis=0)
+        st = film_state(pr.rheology, h, gx, gy, pr.u1, pr.u2, self.quadrature)
+        return h, gx, gy, st
+
+    def velocity_at(self, z) -> tuple[Array, Array]:
+        """Fluid velocity ``(u, v)`` (m/s, ``(ny, nx)`` each) at height `z` (m, scalar or
+        ``(ny, nx)``, clipped to [0, h]) above the workpiece, at the cell centres (B.16)."""
+        h, gx, gy, st = self._cell_film()
+        return velocity_at(self.problem.rheology, st, h, gx, gy, self.problem.u1, z,
+                           self.quadrature)
+
+    def velocity_at_depth(self, depth) -> tuple[Array, Array]:
+        """Velocity at ``z = h - depth`` (m), e.g. ``depth = R_d`` for the wear law (B.33)."""
+        h, gx, gy, st = self._cell_film()
+        return velocity_at(self.problem.rheology, st, h, gx, gy, self.problem.u1, h - depth,
+                           self.quadrature)
+
+    def film_profiles(self, n_heights: int = 33) -> dict[str, Array]:
+        """Across-film profiles at the cell centres, arrays ``(ny, nx, n_heights)``: ``z`` (m),
+        ``u``, ``v`` (m/s), ``tau`` (Pa), ``shear_rate`` (1/s), ``viscosity`` (Pa s)."""
+        h, gx, gy, st = self._cell_film()
+        return film_profiles(self.problem.rheology, st, h, gx, gy, self.problem.u1, n_heights,
+                             self.quadrature)
+
+
+def solve_reynolds(
+    problem: ReynoldsProblem,
+    *,
+    cavitation: AbstractCavitation = NoCavitation(),
+    quadrature: FilmQuadrature = FilmQuadrature(),
+    settings: NewtonSettings = NewtonSettings(),
+    throw: bool = True,
+) -> ReynoldsSolution:
+    """Solve the stationary film of `problem` for its pressure (see module notes).
+
+    **Arguments:**
+
+    - `problem`: the :class:`ReynoldsProblem`.
+    - `cavitation`: the cavitation strategy (default :class:`NoCavitation`, the thesis's).
+    - `quadrature`: the :class:`~jaxwear._film.FilmQuadrature` across the film.
+    - `settings`: :class:`~jaxwear._generalised.NewtonSettings` (its `rtol`, default 1e-10, is
+      also the classical solve's tolerance).
+    - `throw`: raise when the solve does not converge (default); else flag it.
+
+    **Returns:** :class:`ReynoldsSolution`.
+    """
+    pr = problem
+    if pr.rheology.is_newtonian and not cavitation.mass_conserving:
+        sol = solve_classical_reynolds(pr.grid, pr.gap, pr.rheology.eta, pr.u1, pr.u2,
+                                       worn=pr.worn, rtol=settings.rtol, n_quad=pr.n_quad,
+                                       throw=throw)
+        return ReynoldsSolution(pr, cavitation, quadrature, sol.pressure, sol.converged,
+                                sol.residual, jnp.asarray(0), sol.iterations)
+    fg = face_gaps(pr.gap, pr.grid, pr.worn, pr.n_quad)
+    sol = solve_generalised(pr.grid, fg, pr.rheology, pr.u1, pr.u2, quadrature=quadrature,
+                            settings=settings, throw=throw)
+    return ReynoldsSolution(pr, cavitation, quadrature, sol.pressure,
+                            sol.converged & sol.film_converged, sol.residual, sol.newton_steps,
+                            sol.linear_steps)

@@ -1,0 +1,110 @@
+"""Generalised Reynolds: Newtonian limit, convergence flags, trends and implicit gradients."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxwear._cavitation import NoCavitation
+from jaxwear._generalised import NewtonSettings
+from jaxwear._geometry import thesis_gap
+from jaxwear._grid import Grid
+from jaxwear._lubrication import ReynoldsProblem, solve_reynolds
+from jaxwear._reynolds import solve_classical_reynolds
+from jaxwear._rheology import Newtonian, Papanastasiou
+
+L = 1.0e-3
+GRID = Grid.graded(-L, L, -L, L, h_min=10e-6, growth=1.3, multiple=8)  # 24 x 24 cells
+SF32 = (61.01, 5.26, 0.48, 2.0)
+
+
+def _solve(rheology, settings=NewtonSettings(), throw=True, gap=None):
+    gap = thesis_gap() if gap is None else gap
+    return solve_reynolds(ReynoldsProblem(GRID, gap, rheology, 0.0, 2.67), settings=settings,
+                          throw=throw)
+
+
+def test_newtonian_through_generalised_path_is_classical():
+    eta = 0.02
+    cl = solve_classical_reynolds(GRID, thesis_gap(), eta, 0.0, 2.67, rtol=1e-13)
+    # A Papanastasiou law with tau_y = 0, n = 1 is Newtonian but not flagged so: it takes the
+    # generalised Newton path.
+    gen = _solve(Papanastasiou(0.0, eta, 1.0, 2.0), NewtonSettings(rtol=1e-13))
+    assert bool(gen.converged)
+    # Same discrete equations, both solved to 1e-13 relative residual: 1e-10 is the target.
+    err = jnp.max(jnp.abs(gen.pressure - cl.pressure)) / jnp.max(jnp.abs(cl.pressure))
+    assert float(err) < 1e-10
+    # The public entry dispatches a Newtonian rheology to the classical solve.
+    sol = _solve(Newtonian(eta), NewtonSettings(rtol=1e-13))
+    assert int(sol.newton_steps) == 0
+    np.testing.assert_allclose(sol.pressure, cl.pressure, rtol=0, atol=1e-9 * float(cl.pressure.max()))
+
+
+@pytest.mark.slow
+def test_hbp_converges_and_solid_fraction_trend():
+    # Tab. B-6 slurries (Fig. B-15): SF 32 % gives the highest pressure. SF 28 % and 30 % have
+    # nearly equal apparent viscosities at the film's shear rates (1.12 g^-0.42 vs 2.09 g^-0.47
+    # cross near g = 1e5 1/s), so their order is not asserted (docs/reynolds_generalised.md).
+    peaks = []
+    for p in [(13.23, 1.12, 0.58, 2.0), (19.79, 2.09, 0.53, 2.0), SF32]:
+        sol = _solve(Papanastasiou(*p))
+        assert bool(sol.converged)
+        assert bool(jnp.all(jnp.isfinite(sol.pressure)))
+        peaks.append(float(sol.peak_pressure))
+    assert peaks[2] > max(peaks[0], peaks[1])
+
+
+@pytest.mark.slow
+def test_non_convergence_is_flagged_or_raised():
+    settings = NewtonSettings(max_newton=1)
+    sol = _solve(Papanastasiou(*SF32), settings, throw=False)
+    assert not bool(sol.converged)
+    with pytest.raises(eqx.EquinoxRuntimeError):
+        jax.block_until_ready(_solve(Papanastasiou(*SF32), settings, throw=True).pressure)
+
+
+def test_velocity_at_depth_newtonian_closed_form():
+    eta = 0.02
+    sol = _solve(Newtonian(eta))
+    g = GRID
+    X, Y = g.meshgrid()
+    h = thesis_gap()(X, Y)
+    from jaxwear._fv import _cell_gradient
+
+    gx = _cell_gradient(g.x_faces, g.x_centres, g.dx, sol.pressure, axis=1)
+    z = h - 10e-6
+    u, v = sol.velocity_at_depth(10e-6)
+    z = jnp.clip(z, 0.0, h)
+    exact = gx / (2 * eta) * z * (z - h) + z / h * 2.67  # B.11 with u1 = 0
+    np.testing.assert_allclose(u, exact, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_gradients_of_peak_and_load_against_central_differences():
+    def outputs(tau_y, C, n):
+        sol = _solve(Papanastasiou(tau_y, C, n, 2.0), NewtonSettings(rtol=1e-12))
+        return sol.peak_pressure, sol.load
+
+    args = (61.01, 5.26, 0.48)
+    for which in (0, 1):
+        f = lambda *a: outputs(*a)[which]  # noqa: E731
+        grads = jax.grad(f, argnums=(0, 1, 2))(*args)
+        for k, gk in enumerate(grads):
+            eps = 1e-4 * args[k]
+            up = list(args)
+            dn = list(args)
+            up[k] += eps
+            dn[k] -= eps
+            fd = (f(*up) - f(*dn)) / (2 * eps)
+            # Central differences, step 1e-4 relative: truncation ~1e-8, solve noise
+            # 1e-12 / 1e-4: 1e-5 relative covers both.
+            np.testing.assert_allclose(gk, fd, rtol=1e-5)
+
+
+def test_no_cavitation_uses_positive_part():
+    sol = _solve(Newtonian(0.02))
+    assert float(sol.pressure.min()) < 0.0
+    np.testing.assert_allclose(sol.wear_pressure, jnp.maximum(sol.pressure, 0.0))
+    assert isinstance(sol.cavitation, NoCavitation)
+    np.testing.assert_allclose(sol.load, jnp.sum(jnp.maximum(sol.pressure, 0) * GRID.cell_area))
