@@ -94,3 +94,11 @@ from ._grid import Grid as Grid
 from ._reynolds import solve_classical_reynolds as solve_classical_reynolds
 
 # --- macroscale: film, generalised Reynolds, cavitation ---
+from ._cavitation import AbstractCavitation as AbstractCavitation  # noqa: E402
+from ._cavitation import NoCavitation as NoCavitation  # noqa: E402
+from ._film import FilmQuadrature as FilmQuadrature  # noqa: E402
+from ._film import film_state as film_state  # noqa: E402
+from ._generalised import NewtonSettings as NewtonSettings  # noqa: E402
+from ._lubrication import ReynoldsProblem as ReynoldsProblem  # noqa: E402
+from ._lubrication import ReynoldsSolution as ReynoldsSolution  # noqa: E402
+from ._lubrication import solve_reynolds as solve_reynolds  # noqa: E402
