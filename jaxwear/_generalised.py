@@ -13,7 +13,7 @@ applied matrix-free (``jax.linearize`` of ``r``, the film's wall stresses differ
 implicitly), preconditioned by one multigrid V-cycle (:func:`~jaxwear._multigrid.
 multigrid_preconditioner`) built on the secant film conductance ``S = F2 - F1^2/F0`` of the current
 iterate (positive on every face). The linear tolerance follows the residual (Eisenstat-Walker
-choice 1 with a floor), and the step is globalised by a backtracking line search on ``||r||_2``
+``min(0.1, sqrt(||r|| / ||r_0||))``, never tighter than the final tolerance needs), and the step is globalised by a backtracking line search on ``||r||_2``
 (Armijo, halving). Starting point: the classical solution with the Newtonian viscosity of the
 rheology at the characteristic shear rate ``|u2 - u1| / (h_c / 2)`` (B.30's ``eta_N``), ``h_c``
 the largest gap. Converged when ``||r||_2 <= rtol ||b_ref||_2`` with ``b_ref`` the Couette
@@ -169,7 +169,10 @@ def _newton(grid, fg, rheology, u1, u2, quad, settings: NewtonSettings):
         _, jvp, (guess, Sx, Sy) = jax.linearize(r_fun, p, has_aux=True)
         Kx, Ky = conductances(grid, fg.mean_x(Sx), fg.mean_y(Sy))
         precond = multigrid_preconditioner(grid, Kx, Ky, smoother=settings.smoother)
-        eta_k = jnp.clip(nr / n0, 1e-8, 1e-2)
+        # Forcing term: loose while far (superlinear Newton), never tighter than needed to
+        # reach the final tolerance from here.
+        eta_k = jnp.clip(jnp.sqrt(nr / n0), 0.5 * settings.rtol * bnorm / nr, 0.1)
+        eta_k = jnp.clip(eta_k, 1e-12, 0.1)
         dp, steps = _gmres(jvp, -r, precond, eta_k, settings, shape)
         dp = jnp.where(jnp.isfinite(dp), dp, 0.0)
 
