@@ -76,10 +76,10 @@ class _Report:
 def _prepare_out(out: Path) -> None:
     if out.exists():
         if not out.is_dir():
-            raise SystemExit(f"error: --out {out} exists and is not a folder; choose another path")
+            raise FileExistsError(f"--out {out} exists and is not a folder; choose another path")
         if any(out.iterdir()) and not (out / MARKER).exists():
-            raise SystemExit(
-                f"error: --out {out} exists, is not empty and was not written by jaxwear.report; "
+            raise FileExistsError(
+                f"--out {out} exists, is not empty and was not written by jaxwear.report; "
                 "refusing to write into it (choose a new or empty folder)"
             )
     out.mkdir(parents=True, exist_ok=True)
@@ -258,6 +258,152 @@ def _section_real(rep: _Report) -> None:
 
 
 # ---------------------------------------------------------------------------------------------
+# 4. the core-drill film
+# ---------------------------------------------------------------------------------------------
+
+_B = 187.5e-6  # b = L_D / 2 of Tab. B-4, m
+_THESIS_PEAK = 10977.0  # Pa, Tab. B-5 mesh 4 (the thesis's retained mesh gives 10981 Pa)
+
+
+def _film_grid(h_min: float, growth: float, half: float = 8 * _B):
+    return jw.Grid.graded(-half, half, -half, half, h_min=h_min, growth=growth, h_max=half / 16)
+
+
+def _centre_line(grid, p):
+    j = int(np.argmin(np.abs(np.asarray(grid.y_centres))))
+    return np.asarray(grid.x_centres), np.asarray(p)[j]
+
+
+def _section_film(rep: _Report) -> None:
+    quick = getattr(rep, "quick", False)
+    gap = jw.thesis_gap()
+    rep.md(
+        "## 4. The core-drill film around one protruding diamond (B.2, Tab. B-4 to B-7)",
+        "",
+        "Square-pyramid diamond, h_c0 = 80 um, delta_D/h_c0 = 0.01, L_D = 375 um, u1 = 0, "
+        "u2 = 2.67 m/s; p = 0 on the boundary of a 3 mm x 3 mm square (16 b), finite volumes on "
+        "a tensor grid graded towards the diamond tip (the tip length scale delta_D / tan beta_D "
+        "is 1.9 um). No cavitation condition (the thesis's choice); loads integrate p+.",
+        "",
+    )
+    # Newtonian: a short mesh study on nested graded grids
+    levels = [(2e-6, 1.3), (1e-6, 1.15), (0.5e-6, 1.075)] + ([] if quick else [(0.25e-6, 1.0375)])
+    rows, newt = [], []
+    for h_min, growth in levels:
+        grid = _film_grid(h_min, growth)
+        t0 = time.perf_counter()
+        sol = jw.solve_reynolds(jw.ReynoldsProblem(grid, gap, jw.Newtonian(0.02), 0.0, 2.67))
+        peak = float(sol.peak_pressure)
+        dt = time.perf_counter() - t0
+        newt.append((grid, sol, peak))
+        rows.append([f"{grid.nx} x {grid.ny}", f"{h_min * 1e6:.2f}", f"{peak / 1e3:.2f}",
+                     f"{float(sol.load) * 1e3:.4f}", str(int(sol.linear_steps)), f"{dt:.2f}"])
+    p1, p2, p3 = (x[2] for x in newt[-3:])
+    order = math.log(abs(p2 - p1) / abs(p3 - p2)) / math.log(2.0) if p3 != p2 else float("nan")
+    p_rich = p3 + (p3 - p2) / (2.0**order - 1.0) if math.isfinite(order) and order > 0 else p3
+    rep.md("**Newtonian fluid of Tab. B-4 (eta = 0.02 Pa s)**, nested graded grids:", "")
+    rep.table(["grid", "h_min (um)", "peak (kPa)", "load of p+ (mN)", "CG iterations",
+               "wall (s, incl. compile)"], rows)
+    rep.md(
+        f"Observed order of the peak {order:.2f}, Richardson-extrapolated peak "
+        f"**{p_rich / 1e3:.1f} kPa** against the thesis's {_THESIS_PEAK / 1e3:.2f} kPa (Tab. B-5). "
+        "The thesis's finest elements (6–36 um) are 3–20 times the tip length scale: on uniform "
+        "grids of those sizes the same discretisation reports 10–39 kPa (see "
+        "docs/reynolds_classical.md), so Tab. B-5's plateau is an unresolved one. The Newtonian "
+        "peak scales like eta u2 / (delta_D tan beta_D).",
+        "",
+    )
+    # Slurries (generalised Reynolds, HBP), on the coarser grid
+    h_min, growth = (2e-6, 1.3) if quick else (1e-6, 1.15)
+    grid = _film_grid(h_min, growth)
+    slurries = {sf: jw.Papanastasiou(v["hb"]["tau_y"], v["hb"]["C"], v["hb"]["n"], 2.0)
+                for sf, v in jw.TAB_B2.items()}
+    eta_n = float(jw.newtonian_equivalent_viscosity(slurries[32], 0.0, 2.67, 80e-6))
+    cases = [("Newtonian 0.02 Pa s", jw.Newtonian(0.02)),
+             (f"Newtonian-equivalent {eta_n:.4f} Pa s", jw.Newtonian(eta_n))]
+    cases += [(f"HBP SF {sf} %", slurries[sf]) for sf in (32, 30, 27)]
+    rows, lines, sols = [], [], {}
+    for name, rh in cases:
+        t0 = time.perf_counter()
+        sol = jw.solve_reynolds(jw.ReynoldsProblem(grid, gap, rh, 0.0, 2.67))
+        dt = time.perf_counter() - t0
+        sols[name] = sol
+        rows.append([name, f"{float(sol.peak_pressure) / 1e3:.2f}", f"{float(sol.load) * 1e3:.4f}",
+                     str(int(sol.newton_steps)), str(int(sol.linear_steps)), f"{dt:.1f}"])
+        lines.append((name, *_centre_line(grid, sol.wear_pressure)))
+    rep.md(f"**Slurries (generalised Reynolds, Papanastasiou m = 2 s)** on the {grid.nx} x "
+           f"{grid.ny} graded grid (h_min = {h_min * 1e6:.1f} um):", "")
+    rep.table(["fluid", "peak (kPa)", "load of p+ (mN)", "Newton steps", "linear steps",
+               "wall (s, incl. compile)"], rows)
+    pk = {k: float(v.peak_pressure) for k, v in sols.items()}
+    trend = pk["HBP SF 32 %"] > pk["HBP SF 30 %"] > pk["HBP SF 27 %"]
+    rep.md(
+        f"On this grid the SF 32 % slurry peaks at {pk['HBP SF 32 %'] / 1e3:.2f} kPa, "
+        f"{pk['Newtonian 0.02 Pa s'] / pk['HBP SF 32 %']:.1f} times below the Newtonian fluid of "
+        "Tab. B-4: at the tip the shear rate approaches u2/delta_D ~ 3e6 1/s, where the "
+        "shear-thinning slurry is much less viscous than its Newtonian equivalent at "
+        "gdot* = 6.7e4 1/s. Fig. B-15's trend (higher solid fraction, higher peak pressure) "
+        + ("holds" if trend else "does NOT hold") + " here: "
+        + ", ".join(f"SF {sf} %: {pk[f'HBP SF {sf} %'] / 1e3:.2f} kPa" for sf in (32, 30, 27))
+        + ". "
+        + _viscosity_crossing_note(slurries),
+        "",
+    )
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    um = 1e6
+    for ax, (title, sol) in zip(axes[:2], [("Newtonian 0.02 Pa s", newt[-1][1]),
+                                           ("HBP SF 32 %", sols["HBP SF 32 %"])]):
+        g_ = sol.problem.grid
+        X, Y = (np.asarray(a) * um for a in g_.meshgrid())
+        pc = ax.pcolormesh(X, Y, np.asarray(sol.pressure) / 1e3, cmap="RdBu_r", shading="auto",
+                           vmin=-float(_abs_max(sol.pressure)) / 1e3,
+                           vmax=float(_abs_max(sol.pressure)) / 1e3)
+        fig.colorbar(pc, ax=ax, label="p (kPa)")
+        ax.set_xlim(-2 * _B * um, 2 * _B * um)
+        ax.set_ylim(-2 * _B * um, 2 * _B * um)
+        ax.set_aspect("equal")
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("x (um), sliding +x")
+        ax.set_ylabel("y (um)")
+    ax = axes[2]
+    for name, x, p in lines:
+        ax.plot(x * um, p / 1e3, label=name)
+    ax.axhline(_THESIS_PEAK / 1e3, color="k", ls=":", lw=0.8, label="thesis peak 10.98 kPa")
+    ax.set_xlim(-1.5 * _B * um, 0.5 * _B * um)
+    ax.set_xlabel("x (um) at y = 0")
+    ax.set_ylabel("p+ (kPa)")
+    ax.legend(fontsize=7)
+    rep.figure(fig, "film_pressure.png", "Pressure around the diamond (maps; centre line y = 0, "
+               "p >= 0 as in Fig. B-15/B-16)")
+    rep.results["film"] = {
+        "newtonian_mesh": [{"nx": g_.nx, "peak_Pa": pk, "load_N": float(s_.load)}
+                           for g_, s_, pk in newt],
+        "newtonian_order": order, "newtonian_peak_extrapolated_Pa": p_rich,
+        "slurries": {k: {"peak_Pa": float(v.peak_pressure), "load_N": float(v.load),
+                         "newton_steps": int(v.newton_steps)} for k, v in sols.items()},
+        "thesis_peak_Pa": _THESIS_PEAK,
+    }
+
+
+def _viscosity_crossing_note(slurries) -> str:
+    """Where the apparent viscosities of the SF 30 % and 27 % slurries cross (1/s)."""
+    g = np.logspace(2, 8, 2001)
+    e30 = np.asarray(slurries[30].viscosity(g))
+    e27 = np.asarray(slurries[27].viscosity(g))
+    above = np.nonzero(e27 > e30)[0]
+    if above.size == 0:
+        return "The SF 27 % slurry is less viscous than the SF 30 % one up to 1e8 1/s."
+    return (f"The Tab. B-2 laws of SF 30 % (n = 0.53) and SF 27 % (n = 0.58) cross at "
+            f"{g[above[0]]:.2g} 1/s: above it the thinner-by-composition slurry is the more "
+            "viscous one, and the tip shear rates lie above it. The trend is a property of the "
+            "fitted laws extrapolated beyond the rheometer's 2000 1/s, not of the solver.")
+
+
+def _abs_max(a) -> float:
+    return float(np.max(np.abs(np.asarray(a))))
+
+
+# ---------------------------------------------------------------------------------------------
 # 5. mesoscale
 # ---------------------------------------------------------------------------------------------
 
@@ -367,18 +513,27 @@ SECTIONS: list[tuple[str, Callable[[_Report], None]]] = [
     ("rheology", _section_rheology),
     ("scratch", _section_scratch),
     ("real flow curves", _section_real),
+    ("core-drill film", _section_film),
     ("mesoscale", _section_mesoscale),
 ]
 
 
-def build_report(out: str | Path = "report", *, quick: bool = False) -> Path:
-    """Run every section and write the report.
+def build_report(
+    out: str | Path = "report", *, quick: bool = False, sections: list[str] | None = None
+) -> Path:
+    """Run the sections and write the report.
 
     **Arguments:** ``out``: output folder (created; an existing non-empty folder is used only if
-    an earlier run of this job wrote it); ``quick``: coarser grids for a fast smoke run.
+    an earlier run of this job wrote it); ``quick``: coarser grids for a fast smoke run;
+    ``sections``: names of the sections to run (default all: see ``SECTIONS``).
 
     **Returns:** the path of ``report.md``.
     """
+    names = [n for n, _ in SECTIONS]
+    chosen = names if sections is None else list(sections)
+    unknown = sorted(set(chosen) - set(names))
+    if unknown:
+        raise ValueError(f"sections = {unknown}: choose among {names}")
     out = Path(out)
     _prepare_out(out)
     rep = _Report(out)
@@ -393,6 +548,8 @@ def build_report(out: str | Path = "report", *, quick: bool = False) -> Path:
     )
     timings = {}
     for name, section in SECTIONS:
+        if name not in chosen:
+            continue
         t0 = time.perf_counter()
         print(f"[report] {name} ...", flush=True)
         section(rep)
@@ -415,7 +572,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true",
                         help="coarser grids for a fast smoke run (numbers less converged)")
     args = parser.parse_args(argv)
-    path = build_report(args.out, quick=args.quick)
+    try:
+        path = build_report(args.out, quick=args.quick)
+    except FileExistsError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     print(f"[report] written {path}")
     return 0
 
