@@ -8,7 +8,7 @@ face means, so a Newtonian fluid gives back the classical discrete equations exa
 residual is ``r(p) = divergence(q(p))`` (m^3/s); for a Newtonian fluid ``r(p) = A p - b`` with
 ``A``, ``b`` the classical system.
 
-Solve: Newton on ``r(p) = 0``. Each step solves ``J dp = -r`` with GMRES (lineax), the Jacobian
+Solve: Newton on ``r(p) = 0``. Each step solves ``J dp = -r`` with right-preconditioned GMRES, the Jacobian
 applied matrix-free (``jax.linearize`` of ``r``, the film's wall stresses differentiated
 implicitly), preconditioned by one multigrid V-cycle (:func:`~jaxwear._multigrid.
 multigrid_preconditioner`) built on the secant film conductance ``S = F2 - F1^2/F0`` of the current
@@ -33,7 +33,6 @@ from typing import Any
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import lineax as lx
 from jaxtyping import Array
 
 from ._film import FilmQuadrature, film_state
@@ -120,13 +119,91 @@ def _preconditioner(grid, fg, films, smoother):
 
 
 def _gmres(matvec, b, precond, rtol, settings, shape):
-    struct = jax.ShapeDtypeStruct(shape, jnp.float64)
-    op = lx.FunctionLinearOperator(matvec, struct)
-    pre = lx.FunctionLinearOperator(precond, struct)
-    solver = lx.GMRES(rtol=rtol, atol=0.0, max_steps=settings.max_linear,
-                      restart=settings.restart)
-    sol = lx.linear_solve(op, b, solver, options={"preconditioner": pre}, throw=False)
-    return sol.value, sol.stats["num_steps"]
+    """Right-preconditioned restarted GMRES on ``matvec x = b`` from ``x = 0``.
+
+    Stops as soon as ``||b - A x||_2 <= rtol ||b||_2`` (checked after every Arnoldi step through
+    the Givens-rotated least-squares residual, and confirmed with a true residual at the end of
+    each restart cycle), or after ``settings.max_linear`` Arnoldi steps. Returns ``(x, steps)``
+    with `steps` the number of Arnoldi steps (operator applications, besides one per cycle).
+
+    (lineax's GMRES checks convergence only once per restart cycle, always runs the full
+    `restart` Arnoldi steps, and tests the preconditioned residual elementwise against
+    ``rtol |b|``, which with ``atol = 0`` is rarely met: it ran ~40 matvecs per counted step and
+    ~1500 matvecs per Newton step where 3 to 20 suffice.)
+    """
+    n = b.size
+    m = min(settings.restart, n)
+    max_steps = settings.max_linear
+    bf = b.reshape(-1)
+    dtype = bf.dtype
+    A = lambda v: matvec(v.reshape(shape)).reshape(-1)  # noqa: E731
+    M = lambda v: precond(v.reshape(shape)).reshape(-1)  # noqa: E731
+    bnorm = jnp.linalg.norm(bf)
+    tol = rtol * bnorm
+
+    def cycle(x, r, beta, total):
+        V = jnp.zeros((m + 1, n), dtype).at[0].set(r / jnp.where(beta > 0, beta, 1.0))
+        H = jnp.zeros((m + 1, m), dtype)
+        cs = jnp.zeros((m,), dtype)
+        sn = jnp.zeros((m,), dtype)
+        g = jnp.zeros((m + 1,), dtype).at[0].set(beta)
+
+        def cond(st):
+            j, _, _, _, _, g, tot = st
+            return (j < m) & (jnp.abs(g[j]) > tol) & (tot < max_steps)
+
+        def body(st):
+            j, V, H, cs, sn, g, tot = st
+            w = A(M(V[j]))
+            mask = (jnp.arange(m + 1) <= j).astype(dtype)
+            h = (V @ w) * mask  # classical Gram-Schmidt, applied twice
+            w = w - h @ V
+            h2 = (V @ w) * mask
+            w = w - h2 @ V
+            h = h + h2
+            hn = jnp.linalg.norm(w)
+            V = V.at[j + 1].set(w / jnp.where(hn > 0, hn, 1.0))
+            col = h.at[j + 1].set(hn)
+
+            def rot(i, c):
+                a, bb = c[i], c[i + 1]
+                rotated = c.at[i].set(cs[i] * a + sn[i] * bb).at[i + 1].set(-sn[i] * a + cs[i] * bb)
+                return jnp.where(i < j, rotated, c)
+
+            col = jax.lax.fori_loop(0, m, rot, col)
+            a, bb = col[j], col[j + 1]
+            den = jnp.sqrt(a * a + bb * bb)
+            safe = jnp.where(den > 0, den, 1.0)
+            c_j = jnp.where(den > 0, a / safe, 1.0)
+            s_j = jnp.where(den > 0, bb / safe, 0.0)
+            col = col.at[j].set(den).at[j + 1].set(0.0)
+            cs = cs.at[j].set(c_j)
+            sn = sn.at[j].set(s_j)
+            gj = g[j]
+            g = g.at[j].set(c_j * gj).at[j + 1].set(-s_j * gj)
+            H = H.at[:, j].set(col)
+            return j + 1, V, H, cs, sn, g, tot + 1
+
+        j, V, H, _, _, g, total = jax.lax.while_loop(cond, body, (0, V, H, cs, sn, g, total))
+        act = jnp.arange(m) < j
+        R = jnp.where(act[:, None] & act[None, :], H[:m, :m], jnp.eye(m, dtype=dtype))
+        y = jax.scipy.linalg.solve_triangular(R, jnp.where(act, g[:m], 0.0), lower=False)
+        x = x + M(y @ V[:m])
+        r = bf - A(x)
+        return x, r, total
+
+    def outer_cond(st):
+        _, _, beta, total, k = st
+        return (beta > tol) & (total < max_steps) & (k < max_steps)
+
+    def outer_body(st):
+        x, r, beta, total, k = st
+        x, r, total = cycle(x, r, beta, total)
+        return x, r, jnp.linalg.norm(r), total, k + 1
+
+    init = (jnp.zeros_like(bf), bf, bnorm, jnp.asarray(0), jnp.asarray(0))
+    x, _, _, total, _ = jax.lax.while_loop(outer_cond, outer_body, init)
+    return x.reshape(shape), total
 
 
 def _newtonian_start(grid, fg, rheology, u1, u2, smoother):
