@@ -265,8 +265,9 @@ _B = 187.5e-6  # b = L_D / 2 of Tab. B-4, m
 _THESIS_PEAK = 10977.0  # Pa, Tab. B-5 mesh 4 (the thesis's retained mesh gives 10981 Pa)
 
 
-def _film_grid(h_min: float, growth: float, half: float = 8 * _B):
-    return jw.Grid.graded(-half, half, -half, half, h_min=h_min, growth=growth, h_max=half / 16)
+def _film_grid(h_min: float, growth: float, half: float = 8 * _B, h_max: float | None = None):
+    h_max = half / 16 if h_max is None else h_max
+    return jw.Grid.graded(-half, half, -half, half, h_min=h_min, growth=growth, h_max=h_max)
 
 
 def _centre_line(grid, p):
@@ -287,10 +288,12 @@ def _section_film(rep: _Report) -> None:
         "",
     )
     # Newtonian: a short mesh study on nested graded grids
-    levels = [(2e-6, 1.3), (1e-6, 1.15), (0.5e-6, 1.075)] + ([] if quick else [(0.25e-6, 1.0375)])
+    # one smooth grid map refined: h_min, growth - 1 and h_max all halve from level to level
+    levels = range(3) if quick else range(4)
     rows, newt = [], []
-    for h_min, growth in levels:
-        grid = _film_grid(h_min, growth)
+    for k in levels:
+        h_min = 2e-6 / 2**k
+        grid = _film_grid(h_min, 1.0 + 0.3 / 2**k, h_max=8 * _B / 8 / 2**k)
         t0 = time.perf_counter()
         sol = jw.solve_reynolds(jw.ReynoldsProblem(grid, gap, jw.Newtonian(0.02), 0.0, 2.67))
         peak = float(sol.peak_pressure)
@@ -299,14 +302,18 @@ def _section_film(rep: _Report) -> None:
         rows.append([f"{grid.nx} x {grid.ny}", f"{h_min * 1e6:.2f}", f"{peak / 1e3:.2f}",
                      f"{float(sol.load) * 1e3:.4f}", str(int(sol.linear_steps)), f"{dt:.2f}"])
     p1, p2, p3 = (x[2] for x in newt[-3:])
-    order = math.log(abs(p2 - p1) / abs(p3 - p2)) / math.log(2.0) if p3 != p2 else float("nan")
-    p_rich = p3 + (p3 - p2) / (2.0**order - 1.0) if math.isfinite(order) and order > 0 else p3
+    monotone = (p2 - p1) * (p3 - p2) > 0 and abs(p3 - p2) < abs(p2 - p1)
+    order = math.log(abs(p2 - p1) / abs(p3 - p2)) / math.log(2.0) if monotone else float("nan")
+    p_rich = p3 + (p3 - p2) / (2.0**order - 1.0) if monotone else p3
     rep.md("**Newtonian fluid of Tab. B-4 (eta = 0.02 Pa s)**, nested graded grids:", "")
     rep.table(["grid", "h_min (um)", "peak (kPa)", "load of p+ (mN)", "CG iterations",
                "wall (s, incl. compile)"], rows)
+    conv = (f"Observed order of the peak {order:.2f}, Richardson-extrapolated peak "
+            f"**{p_rich / 1e3:.1f} kPa**" if monotone else
+            f"The last levels do not converge monotonically (no extrapolation); finest peak "
+            f"**{p3 / 1e3:.1f} kPa**")
     rep.md(
-        f"Observed order of the peak {order:.2f}, Richardson-extrapolated peak "
-        f"**{p_rich / 1e3:.1f} kPa** against the thesis's {_THESIS_PEAK / 1e3:.2f} kPa (Tab. B-5). "
+        f"{conv} against the thesis's {_THESIS_PEAK / 1e3:.2f} kPa (Tab. B-5). "
         "The thesis's finest elements (6–36 um) are 3–20 times the tip length scale: on uniform "
         "grids of those sizes the same discretisation reports 10–39 kPa (see "
         "docs/reynolds_classical.md), so Tab. B-5's plateau is an unresolved one. The Newtonian "
@@ -349,7 +356,7 @@ def _section_film(rep: _Report) -> None:
         + _viscosity_crossing_note(slurries),
         "",
     )
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.4), layout="constrained")
     um = 1e6
     for ax, (title, sol) in zip(axes[:2], [("Newtonian 0.02 Pa s", newt[-1][1]),
                                            ("HBP SF 32 %", sols["HBP SF 32 %"])]):
@@ -359,8 +366,8 @@ def _section_film(rep: _Report) -> None:
                            vmin=-float(_abs_max(sol.pressure)) / 1e3,
                            vmax=float(_abs_max(sol.pressure)) / 1e3)
         fig.colorbar(pc, ax=ax, label="p (kPa)")
-        ax.set_xlim(-2 * _B * um, 2 * _B * um)
-        ax.set_ylim(-2 * _B * um, 2 * _B * um)
+        ax.set_xlim(-0.6 * _B * um, 0.6 * _B * um)
+        ax.set_ylim(-0.6 * _B * um, 0.6 * _B * um)
         ax.set_aspect("equal")
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("x (um), sliding +x")
