@@ -310,7 +310,9 @@ def _section_film(rep: _Report) -> None:
                "wall (s, incl. compile)"], rows)
     conv = (f"Observed order of the peak {order:.2f}, Richardson-extrapolated peak "
             f"**{p_rich / 1e3:.1f} kPa**" if monotone else
-            f"The last levels do not converge monotonically (no extrapolation); finest peak "
+            f"The last levels do not converge monotonically (the peak is a cell value and the "
+            f"cell centres move relative to the tip), so no extrapolation: the last three levels "
+            f"agree within {100 * (max(p1, p2, p3) - min(p1, p2, p3)) / p3:.1f} %, finest peak "
             f"**{p3 / 1e3:.1f} kPa**")
     rep.md(
         f"{conv} against the thesis's {_THESIS_PEAK / 1e3:.2f} kPa (Tab. B-5). "
@@ -342,6 +344,32 @@ def _section_film(rep: _Report) -> None:
            f"{grid.ny} graded grid (h_min = {h_min * 1e6:.1f} um):", "")
     rep.table(["fluid", "peak (kPa)", "load of p+ (mN)", "Newton steps", "linear steps",
                "wall (s, incl. compile)"], rows)
+    # the SF 32 % slurry on the nested grids of the Newtonian study
+    hbp_rows, hbp_mesh = [], []
+    for k in range(2) if quick else range(3):
+        g_k = _film_grid(2e-6 / 2**k, 1.0 + 0.3 / 2**k, h_max=8 * _B / 8 / 2**k)
+        t0 = time.perf_counter()
+        s_k = jw.solve_reynolds(jw.ReynoldsProblem(g_k, gap, slurries[32], 0.0, 2.67))
+        dt = time.perf_counter() - t0
+        hbp_mesh.append((g_k.nx, float(s_k.peak_pressure), float(s_k.load)))
+        hbp_rows.append([f"{g_k.nx} x {g_k.ny}", f"{2e-6 / 2**k * 1e6:.2f}",
+                         f"{float(s_k.peak_pressure) / 1e3:.2f}", f"{float(s_k.load) * 1e3:.4f}",
+                         str(int(s_k.newton_steps)), f"{dt:.1f}"])
+    rep.md("**SF 32 % slurry on the nested grids** of the Newtonian study:", "")
+    rep.table(["grid", "h_min (um)", "peak (kPa)", "load of p+ (mN)", "Newton steps",
+               "wall (s, incl. compile)"], hbp_rows)
+    hp = [x[1] for x in hbp_mesh]
+    spread = 100 * (max(hp) - min(hp)) / hp[-1]
+    rep.md(
+        f"The slurry's peak varies by {spread:.2f} % over these grids and ends at "
+        f"{hp[-1] / 1e3:.2f} kPa, {100 * (hp[-1] / _THESIS_PEAK - 1):+.1f} % from the thesis's "
+        f"{_THESIS_PEAK / 1e3:.2f} kPa. Shear thinning removes the Newtonian film's steep growth "
+        "at the tip, so the slurry's peak is already resolved by grids the Newtonian peak is "
+        "not. The Newtonian fluid that Tab. B-4 lists for the mesh study cannot give 10.98 kPa on "
+        "a resolving grid; the SF 32 % slurry does. One reading consistent with both is that "
+        "Tab. B-5 was computed with the slurry; the thesis does not say.",
+        "",
+    )
     pk = {k: float(v.peak_pressure) for k, v in sols.items()}
     trend = pk["HBP SF 32 %"] > pk["HBP SF 30 %"] > pk["HBP SF 27 %"]
     rep.md(
@@ -388,6 +416,7 @@ def _section_film(rep: _Report) -> None:
         "newtonian_order": order, "newtonian_peak_extrapolated_Pa": p_rich,
         "slurries": {k: {"peak_Pa": float(v.peak_pressure), "load_N": float(v.load),
                          "newton_steps": int(v.newton_steps)} for k, v in sols.items()},
+        "hbp_sf32_mesh": [{"nx": n, "peak_Pa": pk_, "load_N": ld} for n, pk_, ld in hbp_mesh],
         "thesis_peak_Pa": _THESIS_PEAK,
     }
 
