@@ -12,6 +12,8 @@ p (1 - theta) = 0``) is the other strategy the design names; it is not part of t
 
 from __future__ import annotations
 
+import abc
+
 from typing import ClassVar
 
 import equinox as eqx
@@ -27,9 +29,9 @@ class AbstractCavitation(eqx.Module):
 
     mass_conserving: eqx.AbstractClassVar[bool]
 
+    @abc.abstractmethod
     def wear_pressure(self, pressure: Array) -> Array:
         """The pressure (Pa) that loads the surfaces and drives wear, same shape."""
-        raise NotImplementedError
 
 
 class NoCavitation(AbstractCavitation):
