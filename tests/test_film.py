@@ -8,6 +8,8 @@ import pytest
 from jaxwear._film import FilmQuadrature, film_rheology, film_state, film_profiles, velocity_at
 from jaxwear._rheology import Bingham, Newtonian, Papanastasiou, PowerLaw
 
+from _fd import central_difference
+
 H = jnp.array([80e-6, 20e-6, 1e-6, 45e-6])
 GX = jnp.array([1e8, -3e7, 5e9, 2e6])
 GY = jnp.array([0.0, 2e7, -1e9, 4e6])
@@ -123,11 +125,6 @@ def test_flux_gradients_against_central_differences():
     args = (61.01, 5.26, 0.48, 1e8, 50e-6)
     grads = jax.grad(q, argnums=(0, 1, 2, 3, 4))(*args)
     for k, gk in enumerate(grads):
-        eps = 1e-5 * args[k]
-        up = list(args)
-        dn = list(args)
-        up[k] += eps
-        dn[k] -= eps
-        fd = (q(*up) - q(*dn)) / (2 * eps)
+        fd = central_difference(q, args, k, 1e-5)
         # Central differences with a 1e-5 relative step: truncation ~1e-10, rounding ~1e-9.
         np.testing.assert_allclose(gk, fd, rtol=1e-6)

@@ -14,6 +14,8 @@ from jaxwear._lubrication import ReynoldsProblem, solve_reynolds
 from jaxwear._reynolds import solve_classical_reynolds
 from jaxwear._rheology import Newtonian, Papanastasiou
 
+from _fd import central_difference
+
 L = 1.0e-3
 GRID = Grid.graded(-L, L, -L, L, h_min=10e-6, growth=1.3, multiple=8)  # 24 x 24 cells
 SF32 = (61.01, 5.26, 0.48, 2.0)
@@ -91,12 +93,7 @@ def test_gradients_of_peak_and_load_against_central_differences():
         f = lambda *a: outputs(*a)[which]  # noqa: E731
         grads = jax.grad(f, argnums=(0, 1, 2))(*args)
         for k, gk in enumerate(grads):
-            eps = 1e-4 * args[k]
-            up = list(args)
-            dn = list(args)
-            up[k] += eps
-            dn[k] -= eps
-            fd = (f(*up) - f(*dn)) / (2 * eps)
+            fd = central_difference(f, args, k, 1e-4)
             # Central differences, step 1e-4 relative: truncation ~1e-8, solve noise
             # 1e-12 / 1e-4: 1e-5 relative covers both.
             np.testing.assert_allclose(gk, fd, rtol=1e-5)
