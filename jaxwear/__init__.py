@@ -95,6 +95,7 @@ from ._reynolds import solve_classical_reynolds as solve_classical_reynolds
 
 # --- macroscale: film, generalised Reynolds, cavitation ---
 from ._cavitation import AbstractCavitation as AbstractCavitation  # noqa: E402
+from ._cavitation import JFOCavitation as JFOCavitation  # noqa: E402
 from ._cavitation import NoCavitation as NoCavitation  # noqa: E402
 from ._film import FilmQuadrature as FilmQuadrature  # noqa: E402
 from ._film import film_state as film_state  # noqa: E402

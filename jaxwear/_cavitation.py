@@ -5,14 +5,17 @@ either sign and plots and wears with ``p+ = max(p, 0)`` only (DESIGN.md §5). ja
 :class:`NoCavitation` is exactly that: the pressure field is the unconstrained solution, and the
 quantities that drive wear (and the load the thesis reports) use ``p+``.
 
-A mass-conserving strategy (Elrod-Adams / JFO complementarity ``p >= 0, 1 - theta >= 0,
-p (1 - theta) = 0``) is the other strategy the design names; it is not part of this release
-(see docs/reynolds_generalised.md).
+:class:`JFOCavitation` is the mass-conserving alternative (Jakobsson-Floberg-Olsson, in Elrod and
+Adams's void-fraction form): the film ruptures where the pressure would fall below the cavity
+pressure, the cavity carries only the liquid the Couette flow brings, and the film re-forms where
+that liquid fills the gap again. It is a complementarity problem in the pressure and the void
+fraction, solved by :mod:`jaxwear._jfo`.
 """
 
 from __future__ import annotations
 
 import abc
+import math
 
 from typing import ClassVar
 
@@ -20,7 +23,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array
 
-__all__ = ["AbstractCavitation", "NoCavitation"]
+__all__ = ["AbstractCavitation", "JFOCavitation", "NoCavitation"]
 
 
 class AbstractCavitation(eqx.Module):
@@ -38,6 +41,32 @@ class NoCavitation(AbstractCavitation):
     """The thesis's choice: no condition in the solve; loads and wear use ``max(p, 0)``."""
 
     mass_conserving: ClassVar[bool] = False
+
+    def wear_pressure(self, pressure: Array) -> Array:
+        return jnp.maximum(pressure, 0.0)
+
+
+class JFOCavitation(AbstractCavitation):
+    """Mass-conserving cavitation (JFO / Elrod-Adams complementarity, :mod:`jaxwear._jfo`).
+
+    **Arguments:**
+
+    - `cavitation_pressure`: gauge pressure in a cavity, Pa, <= 0 (static, default 0: the
+      ambient pressure of the domain boundary, the same threshold as the thesis's ``p+``).
+
+    The solution carries a void fraction ``1 - theta``; loads and wear use ``max(p, 0)`` (the
+    pressure is >= `cavitation_pressure` everywhere).
+    """
+
+    mass_conserving: ClassVar[bool] = True
+    cavitation_pressure: float = eqx.field(static=True, default=0.0)
+
+    def __check_init__(self):
+        p = self.cavitation_pressure
+        if not (isinstance(p, (int, float)) and math.isfinite(p) and p <= 0.0):
+            raise ValueError(
+                f"cavitation_pressure = {p!r} Pa must be a finite float <= 0 (gauge pressure "
+                "in a cavity; the domain boundary is at the ambient pressure 0)")
 
     def wear_pressure(self, pressure: Array) -> Array:
         return jnp.maximum(pressure, 0.0)

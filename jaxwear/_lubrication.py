@@ -3,9 +3,11 @@
 ``solve_reynolds`` dispatches statically: a Newtonian rheology (``rheology.is_newtonian``) without
 a mass-conserving cavitation strategy goes to the classical linear solve
 (:func:`~jaxwear._reynolds.solve_classical_reynolds`: no viscosity iteration is compiled); every
-other rheology goes to the generalised Newton-Krylov solve (:mod:`jaxwear._generalised`). Both are
-differentiable (implicit gradients) with respect to the gap, the rheology's parameters and the
-velocities.
+other rheology goes to the generalised Newton-Krylov solve (:mod:`jaxwear._generalised`). A
+mass-conserving strategy (:class:`~jaxwear._cavitation.JFOCavitation`) goes to the JFO
+complementarity solve (:mod:`jaxwear._jfo`), whose flooded flux is linear for a Newtonian fluid
+(again no viscosity iteration). All are differentiable (implicit gradients) with respect to the
+gap, the rheology's parameters and the velocities.
 
 Example::
 
@@ -32,6 +34,7 @@ from ._fv import _cell_gradient
 from ._generalised import NewtonSettings, solve_generalised
 from ._geometry import face_gaps
 from ._grid import Grid
+from ._jfo import solve_jfo
 from ._reynolds import solve_classical_reynolds
 from ._validation import check_finite
 
@@ -74,10 +77,16 @@ class ReynoldsProblem(eqx.Module):
 class ReynoldsSolution(eqx.Module):
     """Result of :func:`solve_reynolds`.
 
-    - `pressure (ny, nx)`: the solved pressure, Pa (either sign with `NoCavitation`).
-    - `converged`, `residual` (relative), `newton_steps` (0 for the classical path),
-      `linear_steps` (CG or GMRES steps in all).
-    Properties: `wear_pressure` (Pa), `peak_pressure` (Pa), `load` (N, of `wear_pressure`).
+    - `pressure (ny, nx)`: the solved pressure, Pa (either sign with `NoCavitation`, >= the
+      cavity pressure with `JFOCavitation`).
+    - `void_fraction (ny, nx)`: ``1 - theta``, the part of the gap not filled with liquid (-);
+      zeros with `NoCavitation`.
+    - `converged`, `residual` (relative; with `JFOCavitation` the larger of the mass residual
+      and the complementarity RMS), `newton_steps` (0 for the classical path), `linear_steps`
+      (CG or GMRES steps in all).
+    Properties: `wear_pressure` (Pa), `peak_pressure` (Pa), `load` (N, of `wear_pressure`),
+    `fill_fraction` (theta), `cavity_area` (m^2, cells with a void fraction above 1e-9).
+    Velocities and profiles are those of the liquid (in a cavity: the Couette profile).
     Methods: `velocity_at(z)`, `velocity_at_depth(d)` and `film_profiles()` at cell centres.
     """
 
@@ -89,6 +98,17 @@ class ReynoldsSolution(eqx.Module):
     residual: Array
     newton_steps: Array
     linear_steps: Array
+    void_fraction: Array
+
+    @property
+    def fill_fraction(self) -> Array:
+        """``theta = 1 - void_fraction`` (-)."""
+        return 1.0 - self.void_fraction
+
+    @property
+    def cavity_area(self) -> Array:
+        """Area of the cells with a void fraction above 1e-9, m^2."""
+        return jnp.sum(jnp.where(self.void_fraction > 1e-9, self.problem.grid.cell_area, 0.0))
 
     @property
     def wear_pressure(self) -> Array:
@@ -148,7 +168,9 @@ def solve_reynolds(
     **Arguments:**
 
     - `problem`: the :class:`ReynoldsProblem`.
-    - `cavitation`: the cavitation strategy (default :class:`NoCavitation`, the thesis's).
+    - `cavitation`: the cavitation strategy (default :class:`NoCavitation`, the thesis's; or
+      :class:`~jaxwear._cavitation.JFOCavitation`, mass-conserving, which needs
+      ``u1 + u2 != 0``).
     - `quadrature`: the :class:`~jaxwear._film.FilmQuadrature` across the film.
     - `settings`: :class:`~jaxwear._generalised.NewtonSettings` (its `rtol`, default 1e-10, is
       also the classical solve's tolerance).
@@ -162,10 +184,19 @@ def solve_reynolds(
                                        worn=pr.worn, rtol=settings.rtol, n_quad=pr.n_quad,
                                        throw=throw)
         return ReynoldsSolution(pr, cavitation, quadrature, sol.pressure, sol.converged,
-                                sol.residual, jnp.asarray(0), sol.iterations)
+                                sol.residual, jnp.asarray(0), sol.iterations,
+                                jnp.zeros_like(sol.pressure))
     fg = face_gaps(pr.gap, pr.grid, pr.worn, pr.n_quad)
+    if cavitation.mass_conserving:
+        sol = solve_jfo(pr.grid, fg, pr.rheology, pr.u1, pr.u2, quadrature=quadrature,
+                        settings=settings, cavitation_pressure=cavitation.cavitation_pressure,
+                        throw=throw)
+        return ReynoldsSolution(pr, cavitation, quadrature, sol.pressure,
+                                sol.converged & sol.film_converged,
+                                jnp.maximum(sol.residual, sol.complementarity), sol.newton_steps,
+                                sol.linear_steps, sol.void_fraction)
     sol = solve_generalised(pr.grid, fg, pr.rheology, pr.u1, pr.u2, quadrature=quadrature,
                             settings=settings, throw=throw)
     return ReynoldsSolution(pr, cavitation, quadrature, sol.pressure,
                             sol.converged & sol.film_converged, sol.residual, sol.newton_steps,
-                            sol.linear_steps)
+                            sol.linear_steps, jnp.zeros_like(sol.pressure))

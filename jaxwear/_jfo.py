@@ -1,0 +1,426 @@
+"""Mass-conserving cavitation (Jakobsson-Floberg-Olsson / Elrod-Adams) as a complementarity problem.
+
+Unknowns per cell: the pressure ``p`` (Pa, gauge, ``p = 0`` on the boundary and in a cavity) and
+the void fraction ``s = 1 - theta`` (-), ``theta`` the fraction of the gap filled with liquid.
+Mass balance on the finite volumes of the flooded solvers (:mod:`jaxwear._fv`):
+
+    r(p, s) = divergence(q(p) - s_up U_m mean_f(h) e_x) = 0,        U_m = (u1 + u2) / 2,
+
+``q(p)`` the flooded film flux (classical ``-h^3/(12 eta) grad p + U_m h e_x`` for a Newtonian
+fluid, the generalised flux of :mod:`jaxwear._film` otherwise) and ``s_up`` the upwind cell value
+of ``s`` on each x-face (``s = 0`` beyond the inlet face: the film is flooded where the liquid
+enters). In a cavity ``grad p = 0``, so the flux there is ``theta h U_m``, the liquid carried by
+the Couette flow, for any rheology (zero pressure gradient makes the stress uniform across the
+film and the velocity profile linear). The JFO conditions
+
+    p - p_c >= 0,   s >= 0,   (p - p_c) s = 0
+
+(``p_c <= 0`` the gauge pressure in a cavity, default 0: the ambient pressure of the boundary,
+the counterpart of the thesis's ``p+``) are written per cell as ``phi((p - p_c) / P, s) = 0``
+with the Fischer-Burmeister function
+``phi(a, b) = a + b - sqrt(a^2 + b^2)`` (zero exactly on the complementarity set), ``P`` a
+pressure scale (the peak of the flooded start; any positive value gives the same solution).
+:func:`fischer_burmeister` is NaN-safe: at ``a = b = 0`` its value is 0 and its derivative is
+``(1, 1)``, an element of its Clarke Jacobian, instead of ``0/0``.
+
+Solve: semismooth Newton on ``(r, phi) = 0`` from the flooded solution (``max(p, p_c)``, and
+``s = 0.1`` where the flooded pressure is below ``p_c``). The Fischer-Burmeister rows are
+diagonal, so each step eliminates one unknown per cell: in a *pressure cell*
+(``dphi/ds >= dphi/da``, the full film) ``ds`` is expressed by ``dp``, in a *void cell* (the
+cavity) ``dp`` by ``ds``; the reduced system in one unknown per cell is solved by the
+restarted GMRES of :mod:`jaxwear._generalised`, the Jacobian applied matrix-free
+(``jax.linearize``), preconditioned block-wise: a multigrid V-cycle of the film conductance on
+the pressure cells, an exact upwind sweep along x (a ``lax.scan``) of the void transport on the
+void cells. Globalisation: backtracking on the merit
+``sqrt((||r|| / ||b||)^2 + ||phi||^2 / N)``, ``b`` the Couette divergence of the flooded
+problem. Converged when ``||r|| <= rtol ||b||`` and ``||phi|| / sqrt(N) <= rtol`` and
+``0 <= s <= 1`` (a liquid fraction in [0, 1]).
+
+Gradients: implicit function theorem (``equinox.filter_custom_vjp``). The backward pass solves the
+transposed reduced system (the same elimination) for the mass-balance multiplier ``lam`` and pulls
+``-lam`` back through ``r`` with respect to the gap, the rheology and the velocities. Where a cell
+sits exactly on the cavity border (``p = s = 0``) the solution is not differentiable; the
+gradient then uses the derivative ``(1, 1)`` of ``phi`` there (a one-sided choice).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array
+
+from ._film import FilmQuadrature
+from ._fv import apply_diffusion, conductances, divergence
+from ._generalised import (
+    NewtonSettings,
+    _gmres,
+    _stresses,
+    generalised_residual,
+    solve_generalised,
+)
+from ._geometry import FaceGaps
+from ._grid import Grid
+from ._multigrid import multigrid_preconditioner
+from ._reynolds import linear_solve
+
+__all__ = ["JFOResult", "fischer_burmeister", "solve_jfo"]
+
+_VOID_START = 0.1  # void fraction given to the cells where the flooded pressure is below p_c
+
+
+def fischer_burmeister(a, b):
+    """``a + b - sqrt(a^2 + b^2)``: zero iff ``a >= 0, b >= 0, a b = 0``; NaN-safe at the origin
+    (value 0, derivative ``(1, 1)``)."""
+    r2 = a * a + b * b
+    pos = r2 > 0
+    r = jnp.sqrt(jnp.where(pos, r2, 1.0))
+    return jnp.where(pos, a + b - r, a + b)
+
+
+def _fb_partials(a, b):
+    r2 = a * a + b * b
+    pos = r2 > 0
+    r = jnp.sqrt(jnp.where(pos, r2, 1.0))
+    return jnp.where(pos, 1.0 - a / r, 1.0), jnp.where(pos, 1.0 - b / r, 1.0)
+
+
+def _upwind_x(s, um):
+    """Upwind cell value of `s` on every x-face, ``(ny, nx + 1)``; 0 beyond the inlet face."""
+    sp = jnp.pad(s, ((0, 0), (1, 1)))
+    return jnp.where(um >= 0, sp[:, :-1], sp[:, 1:])
+
+
+def _transport_coefficients(grid, c, um):
+    """Diagonal and off-diagonal of ``d r / d s`` (m^3/s): row i couples to i - 1 when
+    ``U_m >= 0`` (to i + 1 otherwise)."""
+    dyc = grid.dy[:, None]
+    fwd = um >= 0
+    diag = jnp.where(fwd, -c[:, 1:] * dyc, c[:, :-1] * dyc)
+    off = jnp.where(fwd, c[:, :-1] * dyc, -c[:, 1:] * dyc)
+    return diag, off
+
+
+def _sweep(v, void, diag, off, reverse):
+    ny = v.shape[0]
+    d = jnp.where(void & (diag != 0), diag, 1.0)
+
+    def step(y_prev, cols):
+        v_i, d_i, o_i, m_i = cols
+        y = jnp.where(m_i, (v_i - o_i * y_prev) / d_i, 0.0)
+        return y, y
+
+    _, ys = jax.lax.scan(step, jnp.zeros((ny,), v.dtype), (v.T, d.T, off.T, void.T),
+                         reverse=reverse)
+    return ys.T
+
+
+def _transport_solve(v, void, diag, off, um, transpose):
+    """Solve the upwind void transport restricted to the void cells (exact bidiagonal sweep);
+    0 on the other cells. `transpose` solves the transposed system (for the adjoint)."""
+    fwd = um >= 0
+    if transpose:
+        # transposed lower (upper) bidiagonal: row i couples to i + 1 (i - 1) with off[i +- 1]
+        off_up = jnp.concatenate([off[:, 1:], jnp.zeros_like(off[:, :1])], axis=1)
+        off_dn = jnp.concatenate([jnp.zeros_like(off[:, :1]), off[:, :-1]], axis=1)
+        return jnp.where(fwd, _sweep(v, void, diag, off_up, True),
+                         _sweep(v, void, diag, off_dn, False))
+    return jnp.where(fwd, _sweep(v, void, diag, off, False), _sweep(v, void, diag, off, True))
+
+
+class _Flooded(eqx.Module):
+    """The flooded mass residual ``divergence(q(p))`` and the conductances of its preconditioner:
+    linear (classical) for a Newtonian fluid, the generalised film flux otherwise."""
+
+    grid: Grid
+    fg: FaceGaps
+    rheology: Any
+    u1: Array
+    u2: Array
+    quad: FilmQuadrature
+    newtonian: bool = eqx.field(static=True)
+
+    def classical(self, eta):
+        fg = self.fg
+        Kx, Ky = conductances(self.grid, fg.mean_x(fg.hx**3) / (12.0 * eta),
+                              fg.mean_y(fg.hy**3) / (12.0 * eta))
+        return Kx, Ky
+
+    def residual(self, p, guess):
+        """``(r, (guess, Kx, Ky))``: residual (m^3/s), next film warm start, conductances."""
+        fg = self.fg
+        if self.newtonian:
+            Kx, Ky = self.classical(self.rheology.eta)
+            couette = 0.5 * (self.u1 + self.u2) * fg.mean_x(fg.hx)
+            r = apply_diffusion(self.grid, Kx, Ky, p) + divergence(
+                self.grid, couette, jnp.zeros(fg.hy.shape[1:], p.dtype))
+            return r, (guess, Kx, Ky)
+        r, films = generalised_residual(self.grid, fg, self.rheology, self.u1, self.u2, p,
+                                        self.quad, guess)
+        Kx, Ky = conductances(self.grid, fg.mean_x(films[0].S), fg.mean_y(films[1].S))
+        return r, (_stresses(films), Kx, Ky)
+
+
+class JFOResult(eqx.Module):
+    """Result of :func:`solve_jfo`.
+
+    - `pressure (ny, nx)`: Pa (>= ``p_c`` up to the tolerance); `void_fraction (ny, nx)`:
+      ``1 - theta``.
+    - `flooded_pressure (ny, nx)`: the flooded (no cavitation condition) start, Pa.
+    - `newton_steps`, `linear_steps` (GMRES steps in all, the flooded start's included);
+      `residual` (``||r|| / ||b||``), `complementarity` (``||phi|| / sqrt(N)``); `converged`;
+      `film_converged`.
+    """
+
+    pressure: Array
+    void_fraction: Array
+    flooded_pressure: Array
+    newton_steps: Array
+    linear_steps: Array
+    residual: Array
+    complementarity: Array
+    converged: Array
+    film_converged: Array
+
+
+def _system(flooded: _Flooded, P, p_cav):
+    grid, fg = flooded.grid, flooded.fg
+    um = 0.5 * (flooded.u1 + flooded.u2)
+    c = um * fg.mean_x(fg.hx)  # Couette flux per unit width on the x-faces, m^2/s
+    zero_y = jnp.zeros(fg.hy.shape[1:], c.dtype)
+
+    def mass(p, s, guess):
+        r, aux = flooded.residual(p, guess)
+        return r - divergence(grid, c * _upwind_x(s, um), zero_y), aux
+
+    def comp(p, s):
+        return fischer_burmeister((p - p_cav) / P, s)
+
+    return mass, comp, c, um
+
+
+def _elimination(p, s, phi, P, p_cav):
+    """Per-cell elimination of the Fischer-Burmeister row: ``dp = Dp y + ep``,
+    ``ds = Ds y + es`` with y = dp on pressure cells and y = ds on void cells."""
+    da, db = _fb_partials((p - p_cav) / P, s)
+    pcell = db >= da
+    da_s = jnp.where(pcell, 1.0, da)
+    db_s = jnp.where(pcell, db, 1.0)
+    Dp = jnp.where(pcell, 1.0, -P * db / da_s)
+    ep = jnp.where(pcell, 0.0, -P * phi / da_s)
+    Ds = jnp.where(pcell, -da / (P * db_s), 1.0)
+    es = jnp.where(pcell, -phi / db_s, 0.0)
+    return pcell, Dp, ep, Ds, es
+
+
+def _block_preconditioner(grid, Kx, Ky, pcell, diag, off, um, smoother, transpose):
+    mg = multigrid_preconditioner(grid, Kx, Ky, smoother=smoother)
+    void = ~pcell
+
+    def apply(v):
+        zp = mg(jnp.where(pcell, v, 0.0))
+        zs = _transport_solve(jnp.where(void, v, 0.0), void, diag, off, um, transpose)
+        return jnp.where(pcell, zp, zs)
+
+    return apply
+
+
+def _start(flooded: _Flooded, settings: NewtonSettings):
+    if flooded.newtonian:
+        fg = flooded.fg
+        Kx, Ky = flooded.classical(flooded.rheology.eta)
+        couette = 0.5 * (flooded.u1 + flooded.u2) * fg.mean_x(fg.hx)
+        b = -divergence(flooded.grid, couette, jnp.zeros(fg.hy.shape[1:], Kx.dtype))
+        p, iters, _, _ = linear_solve(flooded.grid, Kx, Ky, b, rtol=settings.rtol,
+                                      max_iter=200, smoother=settings.smoother)
+        return jax.lax.stop_gradient(p), None, iters
+    sol = solve_generalised(flooded.grid, flooded.fg, flooded.rheology, flooded.u1, flooded.u2,
+                            quadrature=flooded.quad, settings=settings, throw=False)
+    guess = (sol.stress_x, sol.stress_y)
+    return jax.lax.stop_gradient(sol.pressure), jax.lax.stop_gradient(guess), sol.linear_steps
+
+
+def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav: float):
+    grid = flooded.grid
+    shape = grid.shape
+    n_cells = shape[0] * shape[1]
+    p_fl, guess0, lin0 = _start(flooded, settings)
+    P = jnp.maximum(jnp.max(jnp.abs(p_fl)), 1e-30)
+    mass, comp, c, um = _system(flooded, P, p_cav)
+    b = divergence(grid, c, jnp.zeros(flooded.fg.hy.shape[1:], c.dtype))
+    bn = jnp.linalg.norm(b)
+    bn = jnp.where(bn > 0, bn, 1.0)
+    diag, off = _transport_coefficients(grid, c, um)
+
+    def merit(r, phi):
+        return jnp.sqrt((jnp.linalg.norm(r) / bn) ** 2 + jnp.sum(phi**2) / n_cells)
+
+    p0 = jnp.maximum(p_fl, p_cav)
+    s0 = jnp.where(p_fl < p_cav, _VOID_START, 0.0)
+    r0, (g0, _, _) = mass(p0, s0, guess0)
+    phi0 = comp(p0, s0)
+    m0 = merit(r0, phi0)
+
+    def done(r, phi):
+        return (jnp.linalg.norm(r) <= settings.rtol * bn) & (
+            jnp.sqrt(jnp.sum(phi**2) / n_cells) <= settings.rtol)
+
+    def cond(st):
+        k, _, _, r, phi, _, _, _, ok = st
+        return (k < settings.max_newton) & ~done(r, phi) & ok
+
+    def body(st):
+        k, p, s, r, phi, mk, guess, nlin, _ = st
+        _, jvp, (guess, Kx, Ky) = jax.linearize(lambda q, v: mass(q, v, guess), p, s,
+                                                has_aux=True)
+        pcell, Dp, ep, Ds, es = _elimination(p, s, phi, P, p_cav)
+        precond = _block_preconditioner(grid, Kx, Ky, pcell, diag, off, um, settings.smoother,
+                                        transpose=False)
+        rhs = -r - jvp(ep, es)
+        eta_k = jnp.clip(jnp.sqrt(mk / m0), 0.5 * settings.rtol / mk, 0.1)
+        eta_k = jnp.clip(eta_k, 1e-12, 0.1)
+        y, steps = _gmres(lambda v: jvp(Dp * v, Ds * v), rhs, precond, eta_k, settings, shape)
+        y = jnp.where(jnp.isfinite(y), y, 0.0)
+        dp, ds = Dp * y + ep, Ds * y + es
+
+        def ls_cond(ls):
+            j, _, _, _, _, _, _, ok = ls
+            return (j < settings.max_backtracks) & ~ok
+
+        def ls_body(ls):
+            j, t, _, _, _, _, _, _ = ls
+            p_t, s_t = p + t * dp, s + t * ds
+            r_t, _ = mass(p_t, s_t, guess)
+            phi_t = comp(p_t, s_t)
+            m_t = merit(r_t, phi_t)
+            ok = jnp.isfinite(m_t) & (m_t <= (1.0 - 1e-4 * t) * mk)
+            return j + 1, jnp.where(ok, t, 0.5 * t), p_t, s_t, r_t, phi_t, m_t, ok
+
+        _, _, p_n, s_n, r_n, phi_n, m_n, ok = jax.lax.while_loop(
+            ls_cond, ls_body, (0, jnp.asarray(1.0), p, s, r, phi, mk, jnp.asarray(False)))
+        return k + 1, p_n, s_n, r_n, phi_n, m_n, guess, nlin + steps, ok
+
+    init = (jnp.asarray(0), p0, s0, r0, phi0, m0, g0, jnp.asarray(lin0), jnp.isfinite(m0))
+    k, p, s, r, phi, _, guess, nlin, _ = jax.lax.while_loop(cond, body, init)
+    rel = jnp.linalg.norm(r) / bn
+    crms = jnp.sqrt(jnp.sum(phi**2) / n_cells)
+    physical = jnp.all((s >= -settings.rtol) & (s <= 1.0 + settings.rtol))
+    converged = jnp.isfinite(rel) & jnp.isfinite(crms) & done(r, phi) & physical
+    if flooded.newtonian:
+        film_ok = jnp.asarray(True)
+    else:
+        _, films = generalised_residual(grid, flooded.fg, flooded.rheology, flooded.u1,
+                                        flooded.u2, p, flooded.quad, guess)
+        film_ok = jnp.all(films[0].converged) & jnp.all(films[1].converged)
+    out = JFOResult(p, s, p_fl, k, nlin, rel, crms, converged, film_ok)
+    return out, (P, guess)
+
+
+@eqx.filter_custom_vjp
+def _solve(diff, grid, quad, settings, newtonian, p_cav):
+    fg, rheology, u1, u2 = diff
+    return _newton(_Flooded(grid, fg, rheology, u1, u2, quad, newtonian), settings, p_cav)[0]
+
+
+@_solve.def_fwd
+def _solve_fwd(perturbed, diff, grid, quad, settings, newtonian, p_cav):
+    del perturbed
+    fg, rheology, u1, u2 = diff
+    out, (P, guess) = _newton(_Flooded(grid, fg, rheology, u1, u2, quad, newtonian), settings,
+                              p_cav)
+    return out, (out.pressure, out.void_fraction, P, guess)
+
+
+@_solve.def_bwd
+def _solve_bwd(residuals, grad_obj, perturbed, diff, grid, quad, settings, newtonian, p_cav):
+    del perturbed
+    p, s, P, guess = residuals
+    p_bar = grad_obj.pressure
+    s_bar = grad_obj.void_fraction
+    zeros = jnp.zeros_like(p)
+    p_bar = zeros if p_bar is None else p_bar
+    s_bar = zeros if s_bar is None else s_bar
+
+    def mass_of(d, q, v):
+        fg_, rh_, u1_, u2_ = d
+        mass, _, _, _ = _system(_Flooded(grid, fg_, rh_, u1_, u2_, quad, newtonian), P, p_cav)
+        return mass(q, v, guess)
+
+    _, (_, Kx, Ky) = mass_of(diff, p, s)
+    _, vjp_ps = jax.vjp(lambda q, v: mass_of(diff, q, v)[0], p, s)
+    phi = fischer_burmeister((p - p_cav) / P, s)
+    pcell, Dp, _, Ds, _ = _elimination(p, s, phi, P, p_cav)
+    fg, rheology, u1, u2 = diff
+    um = 0.5 * (u1 + u2)
+    c = um * fg.mean_x(fg.hx)
+    diag, off = _transport_coefficients(grid, c, um)
+    precond = _block_preconditioner(grid, Kx, Ky, pcell, diag, off, um, settings.smoother,
+                                    transpose=True)
+
+    def kt(v):
+        gp, gs = vjp_ps(v)
+        return Dp * gp + Ds * gs
+
+    lam, _ = _gmres(kt, Dp * p_bar + Ds * s_bar, precond, 1e-10, settings, grid.shape)
+    diff_arrays, diff_static = eqx.partition(diff, eqx.is_inexact_array)
+    _, vjp_d = jax.vjp(lambda da: mass_of(eqx.combine(da, diff_static), p, s)[0], diff_arrays)
+    (g,) = vjp_d(-lam)
+    return g
+
+
+@eqx.filter_jit
+def _solve_jit(diff, grid, quad, settings, newtonian, p_cav):
+    return _solve(diff, grid, quad, settings, newtonian, p_cav)
+
+
+def solve_jfo(
+    grid: Grid,
+    fg: FaceGaps,
+    rheology: Any,
+    u1,
+    u2,
+    *,
+    quadrature: FilmQuadrature = FilmQuadrature(),
+    settings: NewtonSettings = NewtonSettings(),
+    cavitation_pressure: float = 0.0,
+    throw: bool = True,
+) -> JFOResult:
+    """Solve the film with the mass-conserving JFO cavitation condition (module notes).
+
+    **Arguments:** `grid`; `fg` (:class:`~jaxwear._geometry.FaceGaps`, m); `rheology` (a
+    Newtonian one takes the linear flooded residual, no viscosity iteration); `u1`, `u2` (m/s,
+    ``u1 + u2`` nonzero: the Couette flow carries the liquid through a cavity); `quadrature`;
+    `settings` (:class:`~jaxwear._generalised.NewtonSettings`); `cavitation_pressure` (Pa,
+    gauge, <= 0: the pressure inside a cavity, 0 = ambient, the counterpart of the thesis's
+    ``p+``; not differentiated); `throw` (raise on failure).
+
+    **Returns:** :class:`JFOResult`.
+    """
+    u1 = jnp.asarray(u1, jnp.float64)
+    u2 = jnp.asarray(u2, jnp.float64)
+    try:
+        um = float(u1 + u2)
+    except (TypeError, jax.errors.ConcretizationTypeError):
+        um = None
+    if um is not None and um == 0.0:
+        raise ValueError(
+            f"mass-conserving cavitation needs a Couette flow: u1 + u2 = {um} m/s must be "
+            "nonzero (the liquid in a cavity is carried by (u1 + u2)/2)")
+    p_cav = float(cavitation_pressure)
+    if not (p_cav <= 0.0):
+        raise ValueError(
+            f"cavitation_pressure = {cavitation_pressure} Pa must be <= 0 (gauge): the boundary "
+            "is at ambient pressure 0, which a cavity pressure above it would cavitate")
+    out = _solve_jit((fg, rheology, u1, u2), grid, quadrature, settings,
+                     bool(getattr(rheology, "is_newtonian", False)), jnp.asarray(p_cav))
+    if throw:
+        ok = out.converged & out.film_converged
+        p = eqx.error_if(
+            out.pressure, ~ok,
+            "mass-conserving (JFO) Reynolds solve did not converge (mass residual or "
+            "complementarity above rtol, a void fraction outside [0, 1], a film stress solve "
+            "failed, or NaN); pass throw=False to inspect the flags")
+        out = eqx.tree_at(lambda o: o.pressure, out, p)
+    return out

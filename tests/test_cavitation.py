@@ -1,0 +1,198 @@
+"""Mass-conserving (JFO) cavitation: the complementarity function, a closed-form 1D reference,
+the flooded limit, the thesis case, implicit gradients and input errors."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.integrate as si
+import scipy.optimize as so
+
+from jaxwear._cavitation import JFOCavitation, NoCavitation
+from jaxwear._generalised import NewtonSettings
+from jaxwear._geometry import thesis_gap
+from jaxwear._grid import Grid
+from jaxwear._jfo import fischer_burmeister
+from jaxwear._lubrication import ReynoldsProblem, solve_reynolds
+from jaxwear._rheology import Newtonian, Papanastasiou
+
+from _fd import central_difference
+
+L = 1.0e-3
+GRID = Grid.graded(-L, L, -L, L, h_min=10e-6, growth=1.3, multiple=8)  # 24 x 24 cells
+SF32 = (61.01, 5.26, 0.48, 2.0)
+JFO = JFOCavitation()
+# One setting for every solve on GRID, so the tests share compiled solves.
+TIGHT = NewtonSettings(rtol=1e-12)
+
+
+class CosineGap(eqx.Module):
+    """A gap along x only: h = h0 (1 + eps cos(2 pi x / lx)), converging then diverging."""
+
+    h0: float
+    eps: float
+    lx: float
+
+    def __call__(self, x, y, worn=None):
+        return self.h0 * (1.0 + self.eps * jnp.cos(2.0 * jnp.pi * x / self.lx)) + 0.0 * y
+
+
+def _solve(rheology, cavitation=JFO, gap=None, grid=GRID, settings=TIGHT, throw=True, u2=2.67):
+    gap = thesis_gap() if gap is None else gap
+    return solve_reynolds(ReynoldsProblem(grid, gap, rheology, 0.0, u2), cavitation=cavitation,
+                          settings=settings, throw=throw)
+
+
+def test_fischer_burmeister_complementarity_and_nan_safe_derivative():
+    a = jnp.array([0.0, 2.0, 0.0, 1.0, -1.0, 0.5, -0.3])
+    b = jnp.array([3.0, 0.0, 0.0, 1.0, 0.5, -0.5, -0.3])
+    phi = fischer_burmeister(a, b)
+    # zero exactly on the complementarity set (first three), nonzero elsewhere
+    np.testing.assert_array_equal(phi[:3], 0.0)
+    np.testing.assert_allclose(phi[3:], a[3:] + b[3:] - jnp.hypot(a[3:], b[3:]), rtol=1e-15)
+    assert bool(jnp.all(phi[3:] != 0))
+    ga, gb = jax.grad(lambda x, y: fischer_burmeister(x, y), argnums=(0, 1))(0.0, 0.0)
+    assert (float(ga), float(gb)) == (1.0, 1.0)  # finite: an element of the Clarke Jacobian
+    ga, gb = jax.grad(lambda x, y: fischer_burmeister(x, y), argnums=(0, 1))(0.3, 0.4)
+    np.testing.assert_allclose([ga, gb], [1 - 0.3 / 0.5, 1 - 0.4 / 0.5], rtol=1e-15)
+
+
+def _swift_stieber(H, eta, u, h0, lx):
+    """1D film with Reynolds (Swift-Stieber) rupture, the exact 1D JFO solution when no film
+    re-forms: dp/dx = 6 eta u (h - h*)/h^3, p(0) = 0, p = dp/dx = 0 at the rupture x_c,
+    h* = h(x_c); beyond x_c the void fraction is 1 - h*/h (mass conservation). `H(xi)` is
+    h/h0 at xi = x/lx; integrals by scipy's adaptive quadrature on the dimensionless form.
+    Returns x_c (m), h* (m) and p(x) (Pa)."""
+
+    def G(xc):
+        hs = H(xc)
+        return si.quad(lambda t: (H(t) - hs) / H(t) ** 3, 0.0, xc, epsabs=1e-14, epsrel=1e-12,
+                       limit=200)[0]
+
+    xi_c = so.brentq(G, 0.5 + 1e-12, 1 - 1e-12, xtol=1e-15, rtol=1e-14)
+    Hs = H(xi_c)
+    scale = 6 * eta * u * lx / h0**2
+
+    def p(x):
+        xi = x / lx
+        if xi >= xi_c:
+            return 0.0
+        return scale * si.quad(lambda t: (H(t) - Hs) / H(t) ** 3, 0.0, xi, epsabs=1e-14,
+                               epsrel=1e-12, limit=200)[0]
+
+    return xi_c * lx, Hs * h0, p
+
+
+def test_one_dimensional_film_matches_swift_stieber():
+    h0, eps, lx, eta, u = 10e-6, 0.5, 1e-3, 0.02, 2.0
+    gap = CosineGap(h0, eps, lx)
+    hf = lambda x: h0 * (1 + eps * np.cos(2 * np.pi * x / lx))  # noqa: E731
+    xc, hs, p_ref = _swift_stieber(lambda t: 1 + eps * np.cos(2 * np.pi * t), eta, u, h0, lx)
+    # Quasi-1D: 128 cells along x; y spans +-4 lx so the side leakage reaches the centre line
+    # damped by ~exp(-4 pi) (< 1e-5): the centre line is the 1D film.
+    grid = Grid(np.linspace(0.0, lx, 129), np.linspace(-4 * lx, 4 * lx, 33))
+    sol = _solve(Newtonian(eta), gap=gap, grid=grid, u2=u)
+    j = grid.ny // 2
+    x = np.asarray(grid.x_centres)
+    p = np.asarray(sol.pressure[j])
+    s = np.asarray(sol.void_fraction[j])
+    pr = np.array([p_ref(xi) for xi in x])
+    sr = np.where(x > xc, 1 - hs / hf(x), 0.0)
+    # Pressure: measured 1.9e-3, 3.7e-4, 6.1e-5 of the peak at 64, 128, 256 cells (order > 2);
+    # 1e-3 at 128 cells leaves a margin of 2.7.
+    assert np.abs(p - pr).max() / pr.max() < 1e-3
+    # Void fraction: first-order upwind transport, measured max error 0.0255, 0.0128, 0.0064.
+    assert np.abs(s - sr).max() < 0.02
+    # Rupture in the cell that holds x_c, or the next one (the kink of s is smeared by a cell).
+    dx = lx / 128
+    first_void = x[np.argmax(s > 1e-9)]
+    assert xc - 0.5 * dx <= first_void <= xc + 1.5 * dx
+    # Complementarity holds to the tolerance; the flooded solution would go negative here.
+    assert float(sol.pressure.min()) >= -1e-9 * pr.max()
+    assert float(jnp.max(jnp.abs(sol.pressure * sol.void_fraction))) < 1e-8 * pr.max()
+
+
+def test_no_cavity_below_the_flooded_minimum_gives_the_flooded_solution():
+    eta = 0.02
+    flooded = _solve(Newtonian(eta), cavitation=NoCavitation())
+    pmin = float(flooded.pressure.min())
+    assert pmin < 0
+    sol = _solve(Newtonian(eta), cavitation=JFOCavitation(cavitation_pressure=2 * pmin))
+    np.testing.assert_array_equal(sol.void_fraction, 0.0)
+    # the same discrete equations solved to 1e-12 relative residual
+    err = jnp.max(jnp.abs(sol.pressure - flooded.pressure)) / jnp.max(jnp.abs(flooded.pressure))
+    assert float(err) < 1e-9
+
+
+def test_thesis_case_cavitates_behind_the_tip():
+    sol = _solve(Newtonian(0.02))
+    flooded = _solve(Newtonian(0.02), cavitation=NoCavitation())
+    assert bool(sol.converged)
+    X, _ = GRID.meshgrid()
+    void = sol.void_fraction > 1e-9
+    # The cavity is the wake of the tip: downstream (x > 0) only, and where the flooded
+    # pressure was negative or close behind it.
+    assert bool(jnp.any(void))
+    assert bool(jnp.all(X[void] > 0))
+    assert float(jnp.max(sol.void_fraction)) < 1.0
+    peak = float(flooded.peak_pressure)
+    assert float(sol.pressure.min()) >= -1e-9 * peak
+    assert float(jnp.max(jnp.abs(sol.pressure * sol.void_fraction))) < 1e-8 * peak
+    # Without the suction of the negative lobe, the front of the tip carries more pressure.
+    assert float(sol.peak_pressure) > peak
+    assert float(sol.load) > float(flooded.load)
+    np.testing.assert_allclose(sol.fill_fraction, 1 - sol.void_fraction)
+
+
+def test_newtonian_gradients():
+    def load(eta, h_c0, u2):
+        gap = thesis_gap(h_c0=h_c0)
+        return _solve(Newtonian(eta), gap=gap, u2=u2).load
+
+    args = (0.02, 80e-6, 2.67)
+    grads = jax.grad(load, argnums=(0, 1, 2))(*args)
+    f0 = float(load(*args))
+    # p scales with eta (the cavity does not move): d load / d eta = load / eta exactly;
+    # likewise with u2 (u1 = 0).
+    np.testing.assert_allclose(grads[0], f0 / args[0], rtol=1e-8)
+    np.testing.assert_allclose(grads[2], f0 / args[2], rtol=1e-8)
+    fd = central_difference(load, args, 1, 1e-4)
+    # Central differences, step 1e-4 relative: truncation ~1e-8, solve noise 1e-12/1e-4.
+    np.testing.assert_allclose(grads[1], fd, rtol=1e-5)
+
+
+@pytest.mark.slow
+def test_slurry_converges_with_complementarity():
+    sol = _solve(Papanastasiou(*SF32))
+    flooded = _solve(Papanastasiou(*SF32), cavitation=NoCavitation())
+    assert bool(sol.converged)
+    peak = float(flooded.peak_pressure)
+    assert float(sol.pressure.min()) >= -1e-9 * peak
+    assert float(jnp.max(sol.void_fraction)) < 1.0
+    assert float(jnp.max(jnp.abs(sol.pressure * sol.void_fraction))) < 1e-8 * peak
+    assert float(sol.cavity_area) > 0
+
+
+@pytest.mark.slow
+def test_slurry_gradients_against_central_differences():
+    def load(tau_y, C):
+        return _solve(Papanastasiou(tau_y, C, 0.48, 2.0)).load
+
+    args = (61.01, 5.26)
+    grads = jax.grad(load, argnums=(0, 1))(*args)
+    for k, gk in enumerate(grads):
+        np.testing.assert_allclose(gk, central_difference(load, args, k, 1e-4), rtol=1e-5)
+
+
+def test_bad_input_and_failure_are_reported():
+    with pytest.raises(ValueError, match="cavitation_pressure = 10.0 Pa"):
+        JFOCavitation(cavitation_pressure=10.0)
+    with pytest.raises(ValueError, match="u1 \\+ u2 = 0.0"):
+        _solve(Newtonian(0.02), u2=0.0)
+    one_step = NewtonSettings(rtol=1e-12, max_newton=1)
+    sol = _solve(Newtonian(0.02), settings=one_step, throw=False)
+    assert not bool(sol.converged)
+    assert int(sol.newton_steps) == 1
+    with pytest.raises(eqx.EquinoxRuntimeError):
+        jax.block_until_ready(_solve(Newtonian(0.02), settings=one_step).pressure)
