@@ -34,7 +34,7 @@ the pressure cells, an exact upwind sweep along x (a ``lax.scan``) of the void t
 void cells. Globalisation: backtracking on the merit
 ``sqrt((||r|| / ||b||)^2 + ||phi||^2 / N)``, ``b`` the Couette divergence of the flooded
 problem. Converged when ``||r|| <= rtol ||b||`` and ``||phi|| / sqrt(N) <= rtol`` and
-``0 <= s <= 1`` (a liquid fraction in [0, 1]).
+``-1e-6 <= s <= 1 + 1e-6`` (a liquid fraction in [0, 1]).
 
 Gradients: implicit function theorem (``equinox.filter_custom_vjp``). The backward pass solves the
 transposed reduced system (the same elimination) for the mass-balance multiplier ``lam`` and pulls
@@ -69,6 +69,9 @@ from ._reynolds import linear_solve
 __all__ = ["JFOResult", "fischer_burmeister", "solve_jfo"]
 
 _VOID_START = 0.1  # void fraction given to the cells where the flooded pressure is below p_c
+# A converged void fraction must lie in [-_VOID_SLACK, 1 + _VOID_SLACK]: the complementarity is
+# met in the mean (rms <= rtol), so single cells may sit a few rtol outside [0, 1].
+_VOID_SLACK = 1e-6
 
 
 def fischer_burmeister(a, b):
@@ -306,7 +309,7 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav: float):
     k, p, s, r, phi, _, guess, nlin, _ = jax.lax.while_loop(cond, body, init)
     rel = jnp.linalg.norm(r) / bn
     crms = jnp.sqrt(jnp.sum(phi**2) / n_cells)
-    physical = jnp.all((s >= -settings.rtol) & (s <= 1.0 + settings.rtol))
+    physical = jnp.all((s >= -_VOID_SLACK) & (s <= 1.0 + _VOID_SLACK))
     converged = jnp.isfinite(rel) & jnp.isfinite(crms) & done(r, phi) & physical
     if flooded.newtonian:
         film_ok = jnp.asarray(True)
