@@ -14,11 +14,16 @@ implicitly), preconditioned by one multigrid V-cycle (:func:`~jaxwear._multigrid
 multigrid_preconditioner`) built on the secant film conductance ``S = F2 - F1^2/F0`` of the current
 iterate (positive on every face). The linear tolerance follows the residual (Eisenstat-Walker
 ``min(0.1, sqrt(||r|| / ||r_0||))``, never tighter than the final tolerance needs), and the step is globalised by a backtracking line search on ``||r||_2``
-(Armijo, halving). Starting point: the classical solution with the Newtonian viscosity of the
-rheology at the characteristic shear rate ``|u2 - u1| / (h_c / 2)`` (B.30's ``eta_N``), ``h_c``
-the largest gap. Converged when ``||r||_2 <= rtol ||b_ref||_2`` with ``b_ref`` the Couette
-divergence of that start (the classical ``b``). The film wall stresses of each iterate warm-start
-the next film solve.
+(Armijo, halving). Starting point (`NewtonSettings.start`): by default one Newton step from
+``p = 0``, i.e. the classical solve with the conductances of the film linearised about pure
+Couette flow at every face point (tangent viscosity along the sliding direction, secant across
+it; :func:`_couette_start`); ``"b30"`` gives the former start, the classical solution with the
+single viscosity of the rheology at ``|u2 - u1| / (h_c / 2)`` (B.30's ``eta_N``), ``h_c`` the
+largest gap, which starts a shear-thinning yield-stress film far above its solution. Converged
+when ``||r||_2 <= rtol ||b_ref||_2`` with ``b_ref`` the Couette divergence (the classical ``b``,
+the same for both starts). The film wall stresses of the accepted line-search trial warm-start
+the next film solve. Newton stops, flagged, after `max_stall` consecutive steps that do not
+halve the residual, or when a line search fails.
 
 Gradients: implicit function theorem, ``equinox.filter_custom_vjp``: the backward pass solves
 ``J^T lam = p_bar`` (GMRES, same preconditioner) and pulls ``-lam`` back through ``r`` with
@@ -53,6 +58,13 @@ class NewtonSettings(eqx.Module):
     - `max_linear`: most GMRES steps per Newton step (default 200), `restart` (default 40).
     - `max_backtracks`: most step halvings of the line search (default 30).
     - `smoother`: multigrid smoother of the preconditioner, ``"line"`` or ``"point"``.
+    - `start`: starting pressure, ``"couette"`` (default: one Newton step from ``p = 0``, the
+      film linearised about pure Couette flow at every face point, see :func:`_couette_start`)
+      or ``"b30"`` (the classical solution with B.30's single viscosity ``eta_N``,
+      :func:`_newtonian_start`).
+    - `max_stall`: stop (not converged, flagged) once this many consecutive Newton steps have
+      failed to halve the residual (default 8): a solve that creeps is reported quickly instead
+      of running out its `max_newton` steps of line searches.
     """
 
     rtol: float = eqx.field(static=True, default=1e-10)
@@ -61,6 +73,21 @@ class NewtonSettings(eqx.Module):
     restart: int = eqx.field(static=True, default=40)
     max_backtracks: int = eqx.field(static=True, default=30)
     smoother: str = eqx.field(static=True, default="line")
+    start: str = eqx.field(static=True, default="couette")
+    max_stall: int = eqx.field(static=True, default=8)
+
+    def __check_init__(self):
+        if self.start not in ("couette", "b30"):
+            raise ValueError(f"NewtonSettings.start = {self.start!r}; valid: 'couette', 'b30'")
+        if not 0.0 < self.rtol < 1.0:
+            raise ValueError(f"NewtonSettings.rtol = {self.rtol} must lie in (0, 1)")
+        for name in ("max_newton", "max_linear", "restart", "max_stall"):
+            v = getattr(self, name)
+            if int(v) != v or v < 1:
+                raise ValueError(f"NewtonSettings.{name} = {v} must be a positive integer")
+        if int(self.max_backtracks) != self.max_backtracks or self.max_backtracks < 0:
+            raise ValueError(
+                f"NewtonSettings.max_backtracks = {self.max_backtracks} must be an integer >= 0")
 
 
 class GeneralisedSolution(eqx.Module):
@@ -110,6 +137,10 @@ def generalised_residual(grid: Grid, fg: FaceGaps, rheology, u1, u2, p, quad=Fil
 def _stresses(films):
     fx, fy = films
     return ((fx.tau_x0, fx.tau_y0), (fy.tau_x0, fy.tau_y0))
+
+
+def _films_ok(films):
+    return jnp.all(films[0].converged) & jnp.all(films[1].converged)
 
 
 def _preconditioner(grid, fg, films, smoother):
@@ -220,9 +251,46 @@ def _newtonian_start(grid, fg, rheology, u1, u2, smoother):
     return jax.lax.stop_gradient(p), jax.lax.stop_gradient(b)
 
 
+def _couette_start(grid, fg, rheology, u1, u2, smoother):
+    """One Newton step from ``p = 0``: the film linearised about pure Couette flow.
+
+    At ``p = 0`` every film is in simple shear at ``g_c = |u2 - u1| / h`` and carries the Couette
+    flux ``h (u1 + u2) / 2`` whatever the fluid. A small pressure gradient along the sliding
+    direction changes the shear rate to first order and meets the tangent viscosity
+    ``eta_t = dtau/dg (g_c)``; one across it only turns the stress and meets the secant viscosity
+    ``eta_s = tau(g_c) / g_c``. So the exact Jacobian of the flux at ``p = 0`` is
+    ``dq_x/dg_x = -h^3 / (12 eta_t)``, ``dq_y/dg_y = -h^3 / (12 eta_s)`` point by point, and the
+    start is the classical solve with those conductances (for a Newtonian fluid: the classical
+    solution). B.30's single secant ``eta_N`` overestimates the pressure of a shear-thinning,
+    yield-stress film by ``eta_s / eta_t`` (~55x for n = 0.2, tau_y = 500 Pa), and Newton then
+    creeps down the ``q ~ g^(1/n)`` flux law from far above.
+    """
+    du = jnp.abs(u2 - u1)
+
+    def rate(h):
+        return jnp.maximum(du / h, 1e-3)
+
+    def tangent(h):
+        g = rate(h)
+        return jax.jvp(rheology.stress, (g,), (jnp.ones_like(g),))[1]
+
+    def secant(h):
+        g = rate(h)
+        return rheology.stress(g) / g
+
+    kx = fg.mean_x(fg.hx**3 / (12.0 * tangent(fg.hx)))
+    ky = fg.mean_y(fg.hy**3 / (12.0 * secant(fg.hy)))
+    Kx, Ky = conductances(grid, kx, ky)
+    couette = 0.5 * (u1 + u2) * fg.mean_x(fg.hx)
+    b = -divergence(grid, couette, jnp.zeros_like(ky))
+    p, _, _, _ = linear_solve(grid, Kx, Ky, b, rtol=1e-8, max_iter=100, smoother=smoother)
+    return jax.lax.stop_gradient(p), jax.lax.stop_gradient(b)
+
+
 def _newton(grid, fg, rheology, u1, u2, quad, settings: NewtonSettings):
     shape = grid.shape
-    p0, b = _newtonian_start(grid, fg, rheology, u1, u2, settings.smoother)
+    start = _couette_start if settings.start == "couette" else _newtonian_start
+    p0, b = start(grid, fg, rheology, u1, u2, settings.smoother)
     bnorm = jnp.linalg.norm(b)
     bnorm = jnp.where(bnorm > 0, bnorm, 1.0)
 
@@ -234,11 +302,13 @@ def _newton(grid, fg, rheology, u1, u2, quad, settings: NewtonSettings):
     n0 = jnp.linalg.norm(r0)
 
     def cond(st):
-        k, _, _, nr, _, _, ok = st
-        return (k < settings.max_newton) & (nr > settings.rtol * bnorm) & ok
+        k, _, _, nr, _, _, ok, _, stall, _ = st
+        return ((k < settings.max_newton) & (nr > settings.rtol * bnorm) & ok
+                & (stall < settings.max_stall))
 
     def body(st):
-        k, p, r, nr, guess, nlin, _ = st
+        k, p, r, nr, guess, nlin, _, n_mark, stall, film_ok = st
+
         def r_fun(q):
             r_q, films_q = res(q, guess)
             return r_q, (_stresses(films_q), films_q[0].S, films_q[1].S)
@@ -253,30 +323,43 @@ def _newton(grid, fg, rheology, u1, u2, quad, settings: NewtonSettings):
         dp, steps = _gmres(jvp, -r, precond, eta_k, settings, shape)
         dp = jnp.where(jnp.isfinite(dp), dp, 0.0)
 
+        # Backtracking line search; the accepted trial's film wall stresses are carried out
+        # and warm-start the next step's film solve (already converged there: no film steps).
         def ls_cond(ls):
-            j, t, _, _, _, ok = ls
-            return (j < settings.max_backtracks) & ~ok
+            j, t, _, _, _, _, _, ok = ls
+            return (j <= settings.max_backtracks) & ~ok
 
         def ls_body(ls):
-            j, t, _, _, _, _ = ls
+            j, t, _, _, _, _, _, _ = ls
             p_try = p + t * dp
             r_try, films_try = res(p_try, guess)
             n_try = jnp.linalg.norm(r_try)
             ok = jnp.isfinite(n_try) & (n_try <= (1.0 - 1e-4 * t) * nr)
-            return j + 1, jnp.where(ok, t, 0.5 * t), p_try, r_try, n_try, ok
+            return (j + 1, jnp.where(ok, t, 0.5 * t), p_try, r_try, n_try, _stresses(films_try),
+                    _films_ok(films_try), ok)
 
-        _, _, p_new, r_new, n_new, ok = jax.lax.while_loop(
-            ls_cond, ls_body, (0, jnp.asarray(1.0), p, r, nr, jnp.asarray(False))
+        _, _, p_new, r_new, n_new, guess_new, fok_new, ok = jax.lax.while_loop(
+            ls_cond, ls_body, (0, jnp.asarray(1.0), p, r, nr, guess, film_ok, jnp.asarray(False))
         )
-        return k + 1, p_new, r_new, n_new, guess, nlin + steps, ok
+        # A failed line search keeps the last iterate (its residual is what is reported).
+        p_new = jnp.where(ok, p_new, p)
+        r_new = jnp.where(ok, r_new, r)
+        n_new = jnp.where(ok, n_new, nr)
+        guess_new = jax.tree_util.tree_map(lambda a, b_: jnp.where(ok, a, b_), guess_new, guess)
+        fok_new = jnp.where(ok, fok_new, film_ok)
+        halved = n_new <= 0.5 * n_mark
+        n_mark = jnp.where(halved, n_new, n_mark)
+        stall = jnp.where(halved, 0, stall + 1)
+        return k + 1, p_new, r_new, n_new, guess_new, nlin + steps, ok, n_mark, stall, fok_new
 
-    init = (jnp.asarray(0), p0, r0, n0, _stresses(films0), jnp.asarray(0), jnp.isfinite(n0))
-    k, p, r, nr, guess, nlin, ok = jax.lax.while_loop(cond, body, init)
-    _, films = res(p, guess)
+    # The loop carries the accepted iterate's film wall stresses and film flags, so the final
+    # iterate needs no further film solve.
+    init = (jnp.asarray(0), p0, r0, n0, _stresses(films0), jnp.asarray(0), jnp.isfinite(n0), n0,
+            jnp.asarray(0), _films_ok(films0))
+    k, p, r, nr, stresses, nlin, ok, _, _, film_ok = jax.lax.while_loop(cond, body, init)
     rel = nr / bnorm
     converged = jnp.isfinite(rel) & (rel <= settings.rtol)
-    film_ok = jnp.all(films[0].converged) & jnp.all(films[1].converged)
-    return p, k, nlin, rel, converged, film_ok, _stresses(films)
+    return p, k, nlin, rel, converged, film_ok, stresses
 
 
 @eqx.filter_jit

@@ -105,3 +105,40 @@ def test_no_cavitation_uses_positive_part():
     np.testing.assert_allclose(sol.wear_pressure, jnp.maximum(sol.pressure, 0.0))
     assert isinstance(sol.cavitation, NoCavitation)
     np.testing.assert_allclose(sol.load, jnp.sum(jnp.maximum(sol.pressure, 0) * GRID.cell_area))
+
+
+# Hard corner of the stability sweep (benchmarks/stress_reynolds.py): a nearly ideal Bingham
+# film with a strongly shear-thinning matrix. B.30's single secant viscosity started it ~55x
+# above the solution (residual 3e6 ||b||) and Newton crept; the Couette start is ~1 ||b||.
+HARD = (500.0, 5.26, 0.2, 1000.0)
+TINY = Grid.graded(-L, L, -L, L, h_min=40e-6, growth=1.5, multiple=8)  # 16 x 16 cells
+
+
+def _solve_tiny(settings, throw):
+    return solve_reynolds(ReynoldsProblem(TINY, thesis_gap(), Papanastasiou(*HARD), 0.0, 2.67),
+                          settings=settings, throw=throw)
+
+
+def test_hard_corner_converges_on_tiny_grid():
+    assert TINY.shape == (16, 16)
+    sol = _solve_tiny(NewtonSettings(), throw=False)
+    assert bool(sol.converged)
+    assert bool(jnp.all(jnp.isfinite(sol.pressure)))
+    assert float(sol.residual) <= 1e-10
+    # Measured: 7 Newton steps, 86 GMRES iterations, residual 1.8e-11, peak 380.92 Pa. More
+    # than 12 steps would mean the start or the globalisation has regressed (from B.30's start
+    # the 24^2 sweep grid had crept only from 2.72e6 to 2.42e6 ||b|| in 20 steps).
+    assert int(sol.newton_steps) <= 12
+    # Peak of a solve converged to 1e-10 relative residual: 1e-5 relative leaves room for
+    # rounding and for the film quadrature's 1e-12 stress tolerance, nothing more.
+    np.testing.assert_allclose(float(sol.peak_pressure), 380.923112108752, rtol=1e-5)
+
+
+def test_forced_failure_is_flagged_and_raises():
+    one = NewtonSettings(max_newton=1)
+    sol = _solve_tiny(one, throw=False)
+    assert not bool(sol.converged)
+    assert int(sol.newton_steps) == 1
+    assert float(sol.residual) > 1e-10
+    with pytest.raises(eqx.EquinoxRuntimeError):
+        jax.block_until_ready(_solve_tiny(one, throw=True).pressure)
