@@ -23,14 +23,15 @@ pressure scale (the peak of the flooded start; any positive value gives the same
 :func:`fischer_burmeister` is NaN-safe: at ``a = b = 0`` its value is 0 and its derivative is
 ``(1, 1)``, an element of its Clarke Jacobian, instead of ``0/0``.
 
-Solve: semismooth Newton on ``(r, phi) = 0`` from the flooded solution (``max(p, p_c)``, and
-``s = 0.1`` where the flooded pressure is below ``p_c``). The Fischer-Burmeister rows are
-diagonal, so each step eliminates one unknown per cell: in a *pressure cell*
-(``dphi/ds >= dphi/da``, the full film) ``ds`` is expressed by ``dp``, in a *void cell* (the
-cavity) ``dp`` by ``ds``; the reduced system in one unknown per cell is solved by the
-restarted GMRES of :mod:`jaxwear._generalised`, the Jacobian applied matrix-free
-(``jax.linearize``), preconditioned block-wise: a multigrid V-cycle of the film conductance on
-the pressure cells, an exact upwind sweep along x (a ``lax.scan``) of the void transport on the
+Solve: semismooth Newton on ``(r, phi) = 0`` from the flooded classical solution (for a
+non-Newtonian fluid the generalised solver's start, ``NewtonSettings.start``): ``max(p, p_c)``,
+and ``s = 0.1`` where that pressure is below ``p_c``. The Fischer-Burmeister rows are diagonal,
+so each step eliminates one unknown per cell: in a *pressure cell* (``dphi/ds >= dphi/da``, the
+full film) ``ds`` is expressed by ``dp``, in a *void cell* (the cavity) ``dp`` by ``ds``; the
+reduced system in one unknown per cell is solved by the restarted GMRES of
+:mod:`jaxwear._generalised`, the Jacobian applied matrix-free (``jax.linearize``),
+preconditioned block-wise: a multigrid V-cycle of the film conductance on the pressure cells,
+an exact upwind sweep along x (a ``lax.scan``) of the void transport on the
 void cells. Globalisation: backtracking on the merit
 ``sqrt((||r|| / ||b||)^2 + ||phi||^2 / N)``, ``b`` the Couette divergence of the flooded
 problem. Converged when ``||r|| <= rtol ||b||`` and ``||phi|| / sqrt(N) <= rtol`` and
@@ -56,10 +57,11 @@ from ._film import FilmQuadrature
 from ._fv import apply_diffusion, conductances, divergence
 from ._generalised import (
     NewtonSettings,
+    _couette_start,
     _gmres,
+    _newtonian_start,
     _stresses,
     generalised_residual,
-    solve_generalised,
 )
 from ._geometry import FaceGaps
 from ._grid import Grid
@@ -152,18 +154,20 @@ class _Flooded(eqx.Module):
         return Kx, Ky
 
     def residual(self, p, guess):
-        """``(r, (guess, Kx, Ky))``: residual (m^3/s), next film warm start, conductances."""
+        """``(r, (guess, Kx, Ky, film_ok))``: residual (m^3/s), next film warm start,
+        conductances, whether every film stress solve converged."""
         fg = self.fg
         if self.newtonian:
             Kx, Ky = self.classical(self.rheology.eta)
             couette = 0.5 * (self.u1 + self.u2) * fg.mean_x(fg.hx)
             r = apply_diffusion(self.grid, Kx, Ky, p) + divergence(
                 self.grid, couette, jnp.zeros(fg.hy.shape[1:], p.dtype))
-            return r, (guess, Kx, Ky)
+            return r, (guess, Kx, Ky, jnp.asarray(True))
         r, films = generalised_residual(self.grid, fg, self.rheology, self.u1, self.u2, p,
                                         self.quad, guess)
         Kx, Ky = conductances(self.grid, fg.mean_x(films[0].S), fg.mean_y(films[1].S))
-        return r, (_stresses(films), Kx, Ky)
+        film_ok = jnp.all(films[0].converged) & jnp.all(films[1].converged)
+        return r, (_stresses(films), Kx, Ky, film_ok)
 
 
 class JFOResult(eqx.Module):
@@ -171,15 +175,16 @@ class JFOResult(eqx.Module):
 
     - `pressure (ny, nx)`: Pa (>= ``p_c`` up to the tolerance); `void_fraction (ny, nx)`:
       ``1 - theta``.
-    - `flooded_pressure (ny, nx)`: the flooded (no cavitation condition) start, Pa.
-    - `newton_steps`, `linear_steps` (GMRES steps in all, the flooded start's included);
+    - `start_pressure (ny, nx)`: the start of the iteration, Pa: the flooded classical solution
+      (for a non-Newtonian fluid the generalised solver's start, ``NewtonSettings.start``).
+    - `newton_steps`, `linear_steps` (GMRES steps in all, the start's CG steps included);
       `residual` (``||r|| / ||b||``), `complementarity` (``||phi|| / sqrt(N)``); `converged`;
       `film_converged`.
     """
 
     pressure: Array
     void_fraction: Array
-    flooded_pressure: Array
+    start_pressure: Array
     newton_steps: Array
     linear_steps: Array
     residual: Array
@@ -239,10 +244,15 @@ def _start(flooded: _Flooded, settings: NewtonSettings):
         p, iters, _, _ = linear_solve(flooded.grid, Kx, Ky, b, rtol=settings.rtol,
                                       max_iter=200, smoother=settings.smoother)
         return jax.lax.stop_gradient(p), None, iters
-    sol = solve_generalised(flooded.grid, flooded.fg, flooded.rheology, flooded.u1, flooded.u2,
-                            quadrature=flooded.quad, settings=settings, throw=False)
-    guess = (sol.stress_x, sol.stress_y)
-    return jax.lax.stop_gradient(sol.pressure), jax.lax.stop_gradient(guess), sol.linear_steps
+    # A non-Newtonian fluid starts as the generalised solver does (`settings.start`): a
+    # classical film with a viscosity of the rheology. One Newton iteration then resolves the
+    # rheology and the cavity together. Starting from the converged flooded slurry film instead
+    # compiled 2.4x longer and ran 1.7-1.9x longer for the same solution (40^2 and 80^2 thesis
+    # grids).
+    start = _couette_start if settings.start == "couette" else _newtonian_start
+    p, _ = start(flooded.grid, flooded.fg, flooded.rheology, flooded.u1, flooded.u2,
+                 settings.smoother)
+    return p, None, jnp.asarray(0)
 
 
 def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav: float):
@@ -262,7 +272,7 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav: float):
 
     p0 = jnp.maximum(p_fl, p_cav)
     s0 = jnp.where(p_fl < p_cav, _VOID_START, 0.0)
-    r0, (g0, _, _) = mass(p0, s0, guess0)
+    r0, (g0, _, _, film0) = mass(p0, s0, guess0)
     phi0 = comp(p0, s0)
     m0 = merit(r0, phi0)
 
@@ -271,12 +281,12 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav: float):
             jnp.sqrt(jnp.sum(phi**2) / n_cells) <= settings.rtol)
 
     def cond(st):
-        k, _, _, r, phi, _, _, _, ok = st
+        k, _, _, r, phi, _, _, _, _, ok = st
         return (k < settings.max_newton) & ~done(r, phi) & ok
 
     def body(st):
-        k, p, s, r, phi, mk, guess, nlin, _ = st
-        _, jvp, (guess, Kx, Ky) = jax.linearize(lambda q, v: mass(q, v, guess), p, s,
+        k, p, s, r, phi, mk, guess, nlin, film_k, _ = st
+        _, jvp, (guess, Kx, Ky, _) = jax.linearize(lambda q, v: mass(q, v, guess), p, s,
                                                 has_aux=True)
         pcell, Dp, ep, Ds, es = _elimination(p, s, phi, P, p_cav)
         precond = _block_preconditioner(grid, Kx, Ky, pcell, diag, off, um, settings.smoother,
@@ -289,34 +299,30 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav: float):
         dp, ds = Dp * y + ep, Ds * y + es
 
         def ls_cond(ls):
-            j, _, _, _, _, _, _, ok = ls
+            j, _, _, _, _, _, _, _, ok = ls
             return (j < settings.max_backtracks) & ~ok
 
         def ls_body(ls):
-            j, t, _, _, _, _, _, _ = ls
+            j, t, _, _, _, _, _, _, _ = ls
             p_t, s_t = p + t * dp, s + t * ds
-            r_t, _ = mass(p_t, s_t, guess)
+            r_t, (_, _, _, film_t) = mass(p_t, s_t, guess)
             phi_t = comp(p_t, s_t)
             m_t = merit(r_t, phi_t)
             ok = jnp.isfinite(m_t) & (m_t <= (1.0 - 1e-4 * t) * mk)
-            return j + 1, jnp.where(ok, t, 0.5 * t), p_t, s_t, r_t, phi_t, m_t, ok
+            return j + 1, jnp.where(ok, t, 0.5 * t), p_t, s_t, r_t, phi_t, m_t, film_t, ok
 
-        _, _, p_n, s_n, r_n, phi_n, m_n, ok = jax.lax.while_loop(
-            ls_cond, ls_body, (0, jnp.asarray(1.0), p, s, r, phi, mk, jnp.asarray(False)))
-        return k + 1, p_n, s_n, r_n, phi_n, m_n, guess, nlin + steps, ok
+        _, _, p_n, s_n, r_n, phi_n, m_n, film_n, ok = jax.lax.while_loop(
+            ls_cond, ls_body,
+            (0, jnp.asarray(1.0), p, s, r, phi, mk, film_k, jnp.asarray(False)))
+        return k + 1, p_n, s_n, r_n, phi_n, m_n, guess, nlin + steps, film_n, ok
 
-    init = (jnp.asarray(0), p0, s0, r0, phi0, m0, g0, jnp.asarray(lin0), jnp.isfinite(m0))
-    k, p, s, r, phi, _, guess, nlin, _ = jax.lax.while_loop(cond, body, init)
+    init = (jnp.asarray(0), p0, s0, r0, phi0, m0, g0, jnp.asarray(lin0), film0,
+            jnp.isfinite(m0))
+    k, p, s, r, phi, _, guess, nlin, film_ok, _ = jax.lax.while_loop(cond, body, init)
     rel = jnp.linalg.norm(r) / bn
     crms = jnp.sqrt(jnp.sum(phi**2) / n_cells)
     physical = jnp.all((s >= -_VOID_SLACK) & (s <= 1.0 + _VOID_SLACK))
     converged = jnp.isfinite(rel) & jnp.isfinite(crms) & done(r, phi) & physical
-    if flooded.newtonian:
-        film_ok = jnp.asarray(True)
-    else:
-        _, films = generalised_residual(grid, flooded.fg, flooded.rheology, flooded.u1,
-                                        flooded.u2, p, flooded.quad, guess)
-        film_ok = jnp.all(films[0].converged) & jnp.all(films[1].converged)
     out = JFOResult(p, s, p_fl, k, nlin, rel, crms, converged, film_ok)
     return out, (P, guess)
 
@@ -351,7 +357,7 @@ def _solve_bwd(residuals, grad_obj, perturbed, diff, grid, quad, settings, newto
         mass, _, _, _ = _system(_Flooded(grid, fg_, rh_, u1_, u2_, quad, newtonian), P, p_cav)
         return mass(q, v, guess)
 
-    _, (_, Kx, Ky) = mass_of(diff, p, s)
+    _, (_, Kx, Ky, _) = mass_of(diff, p, s)
     _, vjp_ps = jax.vjp(lambda q, v: mass_of(diff, q, v)[0], p, s)
     phi = fischer_burmeister((p - p_cav) / P, s)
     pcell, Dp, _, Ds, _ = _elimination(p, s, phi, P, p_cav)
