@@ -148,7 +148,7 @@ def study_thesis(levels, slurry_levels, lines):
     lines += ["", "## 2. Thesis case: NoCavitation against JFOCavitation", "",
               "Domain [-8b, 8b]^2 (3 mm x 3 mm), graded grids h_min = 2 um / 2^k, growth "
               "1 + 0.3/2^k, h_max = L/8/2^k (the classical mesh study's sequence). Load = "
-              "integral of p+ (both strategies). JFO times include its flooded start.", "",
+              "integral of p+ (both strategies). JFO times include its start (a classical solve).", "",
               "| k | cells | fluid | strategy | peak p (Pa) | load (N) | cavity area (mm^2) | "
               "max void | Newton | GMRES/CG | converged | compile+run (s) | run (s) |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
