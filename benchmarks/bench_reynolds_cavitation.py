@@ -15,6 +15,7 @@ Timings on a shared 2-core CPU (other jobs running): read ratios, not absolute v
 """
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -23,8 +24,6 @@ import jax
 import jax.numpy as jnp
 import matplotlib
 import numpy as np
-import scipy.integrate as si
-import scipy.optimize as so
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -38,6 +37,8 @@ from jaxwear._lubrication import ReynoldsProblem, solve_reynolds  # noqa: E402
 from jaxwear._rheology import Newtonian, Papanastasiou  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+from _jfo_reference import swift_stieber  # noqa: E402
 B = 375e-6 / 2  # b = L_D / 2, m
 SF32 = (61.01, 5.26, 0.48, 2.0)
 
@@ -49,31 +50,6 @@ class CosineGap(eqx.Module):
 
     def __call__(self, x, y, worn=None):
         return self.h0 * (1.0 + self.eps * jnp.cos(2.0 * jnp.pi * x / self.lx)) + 0.0 * y
-
-
-def swift_stieber(eps, eta, u, h0, lx):
-    H = lambda t: 1 + eps * np.cos(2 * np.pi * t)  # noqa: E731
-
-    def G(xc):
-        hs = H(xc)
-        return si.quad(lambda t: (H(t) - hs) / H(t) ** 3, 0, xc, epsabs=1e-14, epsrel=1e-12,
-                       limit=200)[0]
-
-    xi_c = so.brentq(G, 0.5 + 1e-12, 1 - 1e-12, xtol=1e-15, rtol=1e-14)
-    Hs = H(xi_c)
-    scale = 6 * eta * u * lx / h0**2
-
-    def p(x):
-        xi = x / lx
-        if xi >= xi_c:
-            return 0.0
-        return scale * si.quad(lambda t: (H(t) - Hs) / H(t) ** 3, 0, xi, epsabs=1e-14,
-                               epsrel=1e-12, limit=200)[0]
-
-    def s(x):
-        return np.where(x / lx > xi_c, 1 - Hs / H(x / lx), 0.0)
-
-    return xi_c * lx, p, s
 
 
 def timed(problem, cavitation):

@@ -6,8 +6,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-import scipy.integrate as si
-import scipy.optimize as so
 
 from jaxwear._cavitation import JFOCavitation, NoCavitation
 from jaxwear._generalised import NewtonSettings
@@ -18,6 +16,7 @@ from jaxwear._lubrication import ReynoldsProblem, solve_reynolds
 from jaxwear._rheology import Newtonian, Papanastasiou
 
 from _fd import central_difference
+from _jfo_reference import swift_stieber
 
 L = 1.0e-3
 GRID = Grid.graded(-L, L, -L, L, h_min=10e-6, growth=1.3, multiple=8)  # 24 x 24 cells
@@ -58,37 +57,10 @@ def test_fischer_burmeister_complementarity_and_nan_safe_derivative():
     np.testing.assert_allclose([ga, gb], [1 - 0.3 / 0.5, 1 - 0.4 / 0.5], rtol=1e-15)
 
 
-def _swift_stieber(H, eta, u, h0, lx):
-    """1D film with Reynolds (Swift-Stieber) rupture, the exact 1D JFO solution when no film
-    re-forms: dp/dx = 6 eta u (h - h*)/h^3, p(0) = 0, p = dp/dx = 0 at the rupture x_c,
-    h* = h(x_c); beyond x_c the void fraction is 1 - h*/h (mass conservation). `H(xi)` is
-    h/h0 at xi = x/lx; integrals by scipy's adaptive quadrature on the dimensionless form.
-    Returns x_c (m), h* (m) and p(x) (Pa)."""
-
-    def G(xc):
-        hs = H(xc)
-        return si.quad(lambda t: (H(t) - hs) / H(t) ** 3, 0.0, xc, epsabs=1e-14, epsrel=1e-12,
-                       limit=200)[0]
-
-    xi_c = so.brentq(G, 0.5 + 1e-12, 1 - 1e-12, xtol=1e-15, rtol=1e-14)
-    Hs = H(xi_c)
-    scale = 6 * eta * u * lx / h0**2
-
-    def p(x):
-        xi = x / lx
-        if xi >= xi_c:
-            return 0.0
-        return scale * si.quad(lambda t: (H(t) - Hs) / H(t) ** 3, 0.0, xi, epsabs=1e-14,
-                               epsrel=1e-12, limit=200)[0]
-
-    return xi_c * lx, Hs * h0, p
-
-
 def test_one_dimensional_film_matches_swift_stieber():
     h0, eps, lx, eta, u = 10e-6, 0.5, 1e-3, 0.02, 2.0
     gap = CosineGap(h0, eps, lx)
-    hf = lambda x: h0 * (1 + eps * np.cos(2 * np.pi * x / lx))  # noqa: E731
-    xc, hs, p_ref = _swift_stieber(lambda t: 1 + eps * np.cos(2 * np.pi * t), eta, u, h0, lx)
+    xc, p_ref, s_ref = swift_stieber(eps, eta, u, h0, lx)
     # Quasi-1D: 128 cells along x; y spans +-4 lx so the side leakage reaches the centre line
     # damped by ~exp(-4 pi) (< 1e-5): the centre line is the 1D film.
     grid = Grid(np.linspace(0.0, lx, 129), np.linspace(-4 * lx, 4 * lx, 33))
@@ -98,7 +70,7 @@ def test_one_dimensional_film_matches_swift_stieber():
     p = np.asarray(sol.pressure[j])
     s = np.asarray(sol.void_fraction[j])
     pr = np.array([p_ref(xi) for xi in x])
-    sr = np.where(x > xc, 1 - hs / hf(x), 0.0)
+    sr = s_ref(x)
     # Pressure: measured 1.9e-3, 3.7e-4, 6.1e-5 of the peak at 64, 128, 256 cells (order > 2);
     # 1e-3 at 128 cells leaves a margin of 2.7.
     assert np.abs(p - pr).max() / pr.max() < 1e-3
