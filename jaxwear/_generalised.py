@@ -8,27 +8,33 @@ face means, so a Newtonian fluid gives back the classical discrete equations exa
 residual is ``r(p) = divergence(q(p))`` (m^3/s); for a Newtonian fluid ``r(p) = A p - b`` with
 ``A``, ``b`` the classical system.
 
-Solve: Newton on ``r(p) = 0``. Each step solves ``J dp = -r`` with right-preconditioned GMRES, the Jacobian
-applied matrix-free (``jax.linearize`` of ``r``, the film's wall stresses differentiated
-implicitly), preconditioned by one multigrid V-cycle (:func:`~jaxwear._multigrid.
-multigrid_preconditioner`) built on the secant film conductance ``S = F2 - F1^2/F0`` of the current
-iterate (positive on every face). The linear tolerance follows the residual (Eisenstat-Walker
-``min(0.1, sqrt(||r|| / ||r_0||))``, never tighter than the final tolerance needs), and the step is globalised by a backtracking line search on ``||r||_2``
-(Armijo, halving). Starting point (`NewtonSettings.start`): by default one Newton step from
-``p = 0``, i.e. the classical solve with the conductances of the film linearised about pure
-Couette flow at every face point (tangent viscosity along the sliding direction, secant across
-it; :func:`_couette_start`); ``"b30"`` gives the former start, the classical solution with the
-single viscosity of the rheology at ``|u2 - u1| / (h_c / 2)`` (B.30's ``eta_N``), ``h_c`` the
-largest gap, which starts a shear-thinning yield-stress film far above its solution. Converged
-when ``||r||_2 <= rtol ||b_ref||_2`` with ``b_ref`` the Couette divergence (the classical ``b``,
-the same for both starts). The film wall stresses of the accepted line-search trial warm-start
-the next film solve. Newton stops, flagged, after `max_stall` consecutive steps that do not
-halve the residual, or when a line search fails.
+Solve: Newton on ``r(p) = 0``. Each step solves ``J dp = -r`` with right-preconditioned GMRES. The
+flux of a face depends on ``p`` only through that face's gradient ``(gx, gy)``, a linear function
+of ``p``, so the Jacobian is a stencil: the face means of ``dq_n/dgx``, ``dq_n/dgy`` (forward
+derivatives through the film's wall-stress solve, implicit) applied to the face gradients of the
+direction (:func:`_face_tangents`, :func:`_jacobian`). The face films are evaluated in chunks of
+~65 000 face points (``lax.map`` over ``jax.checkpoint``), so memory does not grow with a record of
+the film solves. GMRES is preconditioned by one multigrid V-cycle
+(:func:`~jaxwear._multigrid.multigrid_preconditioner`) built on the normal part of that stencil,
+the tangent conductances ``-dq_x/dg_x`` and ``-dq_y/dg_y`` of the current iterate
+(:func:`_tangent_preconditioner`). The linear tolerance follows the residual (Eisenstat-Walker
+``min(0.1, sqrt(||r|| / ||r_0||))``, never tighter than the final tolerance needs), and the step is
+globalised by a backtracking line search on ``||r||_2`` (Armijo, halving). Starting point
+(`NewtonSettings.start`): by default one Newton step from ``p = 0``, i.e. the classical solve with
+the conductances of the film linearised about pure Couette flow at every face point (tangent
+viscosity along the sliding direction, secant across it; :func:`_couette_start`); ``"b30"`` gives
+the former start, the classical solution with the single viscosity of the rheology at ``|u2 - u1| /
+(h_c / 2)`` (B.30's ``eta_N``), ``h_c`` the largest gap, which starts a shear-thinning yield-stress
+film far above its solution. Converged when ``||r||_2 <= rtol ||b_ref||_2`` with ``b_ref`` the
+Couette divergence (the classical ``b``, the same for both starts). The film wall stresses of the
+accepted line-search trial warm-start the next film solve. Newton stops, flagged, after `max_stall`
+consecutive steps that do not halve the residual, or when a line search fails.
 
-Gradients: implicit function theorem, ``equinox.filter_custom_vjp``: the backward pass solves
-``J^T lam = p_bar`` (GMRES, same preconditioner) and pulls ``-lam`` back through ``r`` with
-respect to the gap, the rheology and the velocities; the Newton iterations are never
-differentiated. A solve that does not converge raises (``throw=True``, default) or is flagged.
+Gradients: implicit function theorem, ``equinox.filter_custom_vjp``: the backward pass solves ``J^T
+lam = p_bar`` (GMRES on the transposed stencil, same preconditioner) and pulls ``-lam`` back
+through ``r`` with respect to the gap, the rheology and the velocities; the Newton iterations are
+never differentiated. A solve that does not converge raises (``throw=True``, default) or is
+flagged.
 """
 
 from __future__ import annotations
@@ -110,16 +116,93 @@ class GeneralisedSolution(eqx.Module):
     stress_y: tuple[Array, Array]
 
 
-def _face_films(grid, fg: FaceGaps, rheology, u1, u2, p, quad, guess):
+# Face films are evaluated in chunks of about this many face points (rows of x-faces, columns of
+# y-faces; `lax.map` over `jax.checkpoint`), so that neither the Newton iteration nor the
+# backward pass holds the film's quadrature-node arrays of a whole large grid at once.
+_CHUNK_POINTS = 1 << 16
+
+
+def _map_faces(fn, arrays, axis):
+    """``fn(*arrays)`` for a pointwise `fn` of face arrays ``(q, a, b)``, evaluated chunk by
+    chunk along `axis` (1 or 2) when the arrays hold more than ``_CHUNK_POINTS`` points."""
+    shape = arrays[0].shape
+    n = shape[axis]
+    total = 1
+    for d in shape:
+        total *= d
+    chunks = min(n, -(-total // _CHUNK_POINTS))
+    if chunks <= 1:
+        return fn(*arrays)
+    rows = -(-n // chunks)
+    chunks = -(-n // rows)
+    pad = rows * chunks - n
+
+    def split(a):
+        a = jnp.moveaxis(a, axis, 0)
+        if pad:  # repeat the last row: valid inputs, dropped after the map
+            a = jnp.concatenate([a, jnp.repeat(a[-1:], pad, axis=0)], axis=0)
+        return a.reshape((chunks, rows) + a.shape[1:])
+
+    def merge(o):
+        o = o.reshape((chunks * rows,) + o.shape[2:])[:n]
+        return jnp.moveaxis(o, 0, axis)
+
+    out = jax.lax.map(jax.checkpoint(lambda xs: fn(*xs)), [split(a) for a in arrays])
+    return jax.tree_util.tree_map(merge, out)
+
+
+def _face_inputs(grid, fg: FaceGaps, p, guess):
     grads = face_gradients(grid, p)
     q = fg.hx.shape[0]
     bx = lambda a: jnp.broadcast_to(a, (q,) + a.shape)  # noqa: E731
-    gx_guess, gy_guess = (None, None) if guess is None else guess
-    fx = film_state(rheology, fg.hx, bx(grads.xface_gx), bx(grads.xface_gy), u1, u2, quad,
-                    gx_guess)
-    fy = film_state(rheology, fg.hy, bx(grads.yface_gx), bx(grads.yface_gy), u1, u2, quad,
-                    gy_guess)
-    return fx, fy
+    gx_guess, gy_guess = ((), ()) if guess is None else (tuple(guess[0]), tuple(guess[1]))
+    x_in = (fg.hx, bx(grads.xface_gx), bx(grads.xface_gy)) + gx_guess
+    y_in = (fg.hy, bx(grads.yface_gx), bx(grads.yface_gy)) + gy_guess
+    return x_in, y_in
+
+
+def _face_films(grid, fg: FaceGaps, rheology, u1, u2, p, quad, guess):
+    def film(h, gx, gy, *g):
+        return film_state(rheology, h, gx, gy, u1, u2, quad, g if g else None)
+
+    x_in, y_in = _face_inputs(grid, fg, p, guess)
+    return _map_faces(film, x_in, 1), _map_faces(film, y_in, 2)
+
+
+def _face_tangents(grid, fg: FaceGaps, rheology, u1, u2, p, quad, guess):
+    """Face films at `p` and the face means of the derivatives of the normal flux with respect
+    to the face's pressure gradient: ``((dqx/dgx, dqx/dgy) on x-faces, (dqy/dgx, dqy/dgy) on
+    y-faces)``, m^3/(Pa s). The flux of a face depends on ``p`` only through that face's
+    ``(gx, gy)``, a linear function of ``p``, so these coefficients are the exact Jacobian
+    (:func:`_jacobian`): a stencil, with no `jax.linearize` record of the film solves."""
+
+    def tangents(normal):
+        def fn(h, gx, gy, *g):
+            one = jnp.ones_like(gx)
+            st, d_gx = jax.jvp(lambda a: film_state(rheology, h, a, gy, u1, u2, quad,
+                                                    g if g else None), (gx,), (one,))
+            warm = (st.tau_x0, st.tau_y0)
+            _, d_gy = jax.jvp(lambda b: film_state(rheology, h, gx, b, u1, u2, quad, warm),
+                              (gy,), (one,))
+            return st, getattr(d_gx, normal), getattr(d_gy, normal)
+
+        return fn
+
+    x_in, y_in = _face_inputs(grid, fg, p, guess)
+    fx, axx, axy = _map_faces(tangents("qx"), x_in, 1)
+    fy, ayx, ayy = _map_faces(tangents("qy"), y_in, 2)
+    return (fx, fy), (fg.mean_x(axx), fg.mean_x(axy)), (fg.mean_y(ayx), fg.mean_y(ayy))
+
+
+def _jacobian(grid, tx, ty):
+    """``J v`` of the generalised residual from the face tangents of :func:`_face_tangents`."""
+
+    def apply(v):
+        g = face_gradients(grid, v)
+        return divergence(grid, tx[0] * g.xface_gx + tx[1] * g.xface_gy,
+                          ty[0] * g.yface_gx + ty[1] * g.yface_gy)
+
+    return apply
 
 
 def generalised_residual(grid: Grid, fg: FaceGaps, rheology, u1, u2, p, quad=FilmQuadrature(),
@@ -146,6 +229,16 @@ def _films_ok(films):
 def _preconditioner(grid, fg, films, smoother):
     fx, fy = films
     Kx, Ky = conductances(grid, fg.mean_x(fx.S), fg.mean_y(fy.S))
+    return multigrid_preconditioner(grid, Kx, Ky, smoother=smoother)
+
+
+def _tangent_preconditioner(grid, tx, ty, smoother):
+    """Multigrid V-cycle on the normal part of the Jacobian stencil: conductivities
+    ``-dq_x/dg_x`` on the x-faces and ``-dq_y/dg_y`` on the y-faces (positive for a monotone
+    flow curve; floored at 1e-30 m^3/(Pa s)). Measured against the secant conductance ``S``:
+    13-15 instead of 19-22 GMRES steps on the slurry's 32^2-64^2 solves, 72 instead of 1173 on
+    the yield-stress corner of the stress sweep (tau_y = 500 Pa, n = 0.2, graded 64^2)."""
+    Kx, Ky = conductances(grid, jnp.maximum(-tx[0], 1e-30), jnp.maximum(-ty[1], 1e-30))
     return multigrid_preconditioner(grid, Kx, Ky, smoother=smoother)
 
 
@@ -309,13 +402,10 @@ def _newton(grid, fg, rheology, u1, u2, quad, settings: NewtonSettings):
     def body(st):
         k, p, r, nr, guess, nlin, _, n_mark, stall, film_ok = st
 
-        def r_fun(q):
-            r_q, films_q = res(q, guess)
-            return r_q, (_stresses(films_q), films_q[0].S, films_q[1].S)
-
-        _, jvp, (guess, Sx, Sy) = jax.linearize(r_fun, p, has_aux=True)
-        Kx, Ky = conductances(grid, fg.mean_x(Sx), fg.mean_y(Sy))
-        precond = multigrid_preconditioner(grid, Kx, Ky, smoother=settings.smoother)
+        films_p, tx, ty = _face_tangents(grid, fg, rheology, u1, u2, p, quad, guess)
+        guess = _stresses(films_p)
+        jvp = _jacobian(grid, tx, ty)
+        precond = _tangent_preconditioner(grid, tx, ty, settings.smoother)
         # Forcing term: loose while far (superlinear Newton), never tighter than needed to
         # reach the final tolerance from here.
         eta_k = jnp.clip(jnp.sqrt(nr / n0), 0.5 * settings.rtol * bnorm / nr, 0.1)
@@ -393,10 +483,11 @@ def _solve_bwd(residuals, grad_obj, perturbed, diff, grid, quad, settings):
         fg_, rh_, u1_, u2_ = d
         return generalised_residual(grid, fg_, rh_, u1_, u2_, q, quad, stresses)[0]
 
-    _, vjp_p = jax.vjp(lambda q: r_of(diff, q), p)
-    films = _face_films(grid, fg, rheology, u1, u2, p, quad, stresses)
-    precond = _preconditioner(grid, fg, films, settings.smoother)
-    lam, _ = _gmres(lambda v: vjp_p(v)[0], p_bar, precond, 1e-10, settings, grid.shape)
+    films, tx, ty = _face_tangents(grid, fg, rheology, u1, u2, p, quad, stresses)
+    del films
+    jac_t = jax.linear_transpose(_jacobian(grid, tx, ty), p)
+    precond = _tangent_preconditioner(grid, tx, ty, settings.smoother)
+    lam, _ = _gmres(lambda v: jac_t(v)[0], p_bar, precond, 1e-10, settings, grid.shape)
     diff_arrays, diff_static = eqx.partition(diff, eqx.is_inexact_array)
     _, vjp_d = jax.vjp(lambda da: r_of(eqx.combine(da, diff_static), p), diff_arrays)
     (g,) = vjp_d(-lam)

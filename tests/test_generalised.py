@@ -142,3 +142,33 @@ def test_forced_failure_is_flagged_and_raises():
     assert float(sol.residual) > 1e-10
     with pytest.raises(eqx.EquinoxRuntimeError):
         jax.block_until_ready(_solve_tiny(one, throw=True).pressure)
+
+
+def test_chunked_face_films_and_stencil_jacobian_are_exact(monkeypatch):
+    import jaxwear._generalised as G
+    from jaxwear._geometry import face_gaps
+
+    rh = Papanastasiou(*SF32)
+    fg = face_gaps(thesis_gap(), GRID, None, 3)
+    # an iterate of the slurry's size, not a solution
+    p = solve_classical_reynolds(GRID, thesis_gap(), 3e-3, 0.0, 2.67).pressure
+
+    def residual():  # traced anew, so it sees the current _CHUNK_POINTS
+        return jax.jit(lambda q: G.generalised_residual(GRID, fg, rh, 0.0, 2.67, q)[0])
+
+    r_full = residual()(p)
+    # 24 x 25 x 3 = 1800 points per face family: 500 per chunk gives 4 chunks with padding
+    monkeypatch.setattr(G, "_CHUNK_POINTS", 500)
+    r_chunk = residual()(p)
+    # Same film solves (tolerance 1e-12 per point) in another batching: equal to 1e-12 of the
+    # face-flux scale h u2 / 2 * dy (the residual is a difference of such fluxes).
+    flux = float(jnp.max(fg.hx)) * 2.67 / 2 * float(jnp.max(GRID.dy))
+    np.testing.assert_allclose(r_chunk, r_full, rtol=0, atol=1e-12 * flux)
+    # The face-tangent stencil is the exact Jacobian: compare with jax.jvp of the residual.
+    tang = jax.jit(lambda q: G._face_tangents(GRID, fg, rh, 0.0, 2.67, q, G.FilmQuadrature(),
+                                              None)[1:])
+    tx, ty = tang(p)
+    v = jnp.sin(jnp.arange(p.size).reshape(p.shape)) * float(jnp.abs(p).max())
+    _, jv = jax.jvp(residual(), (p,), (v,))
+    np.testing.assert_allclose(G._jacobian(GRID, tx, ty)(v), jv, rtol=0,
+                               atol=1e-10 * float(jnp.abs(jv).max()))
