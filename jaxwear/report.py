@@ -483,8 +483,7 @@ def _section_cavitation(rep: _Report) -> None:
         ax.set_xlim(-1.0 * _B * um, 2.0 * _B * um)
         ax.set_ylim(-1.0 * _B * um, 1.0 * _B * um)
         ax.set_aspect("equal")
-        ax.set_title(f"{name}, JFO: void fraction; p contours at 2, 5, 10, 20, 50 % of the "
-                     "peak", fontsize=9)
+        ax.set_title(f"{name}, JFO: void fraction", fontsize=9)
         ax.set_xlabel("x (um), sliding +x")
         ax.set_ylabel("y (um)")
     ax = axes[2]
@@ -496,8 +495,9 @@ def _section_cavitation(rep: _Report) -> None:
     ax.set_xlabel("x (um) at y = 0")
     ax.set_ylabel("p (kPa)")
     ax.legend(fontsize=7)
-    rep.figure(fig, "film_cavitation.png", "JFO cavity behind the diamond and the centre-line "
-               "pressure with and without the mass-conserving condition")
+    rep.figure(fig, "film_cavitation.png", "JFO cavity behind the diamond (white: pressure "
+               "contours at 2, 5, 10, 20, 50 % of the peak) and the centre-line pressure with "
+               "and without the mass-conserving condition")
     rep.results["cavitation"] = {
         f"{name} / {cav}": {"peak_Pa": float(s_.peak_pressure), "load_N": float(s_.load),
                             "cavity_area_m2": float(s_.cavity_area),
