@@ -19,7 +19,6 @@ import sys
 import time
 from pathlib import Path
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import matplotlib
@@ -38,18 +37,10 @@ from jaxwear._rheology import Newtonian, Papanastasiou  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
-from _jfo_reference import swift_stieber  # noqa: E402
+from _jfo_reference import CosineGap, swift_stieber  # noqa: E402
+
 B = 375e-6 / 2  # b = L_D / 2, m
 SF32 = (61.01, 5.26, 0.48, 2.0)
-
-
-class CosineGap(eqx.Module):
-    h0: float
-    eps: float
-    lx: float
-
-    def __call__(self, x, y, worn=None):
-        return self.h0 * (1.0 + self.eps * jnp.cos(2.0 * jnp.pi * x / self.lx)) + 0.0 * y
 
 
 def timed(problem, cavitation):

@@ -1,11 +1,25 @@
 """Exact 1D JFO film of a converging-diverging gap (no re-formation): the Swift-Stieber solution.
 
-Shared by tests/test_cavitation.py and benchmarks/bench_reynolds_cavitation.py.
+Shared by tests/test_cavitation.py and benchmarks/bench_reynolds_cavitation.py, with the gap
+module that poses the same film to jaxwear.
 """
 
+import equinox as eqx
+import jax.numpy as jnp
 import numpy as np
 import scipy.integrate as si
 import scipy.optimize as so
+
+
+class CosineGap(eqx.Module):
+    """A gap along x only: h = h0 (1 + eps cos(2 pi x / lx)) (m), converging then diverging."""
+
+    h0: float
+    eps: float
+    lx: float
+
+    def __call__(self, x, y, worn=None):
+        return self.h0 * (1.0 + self.eps * jnp.cos(2.0 * jnp.pi * x / self.lx)) + 0.0 * y
 
 
 def swift_stieber(eps, eta, u, h0, lx):

@@ -16,7 +16,7 @@ from jaxwear._lubrication import ReynoldsProblem, solve_reynolds
 from jaxwear._rheology import Newtonian, Papanastasiou
 
 from _fd import central_difference
-from _jfo_reference import swift_stieber
+from _jfo_reference import CosineGap, swift_stieber
 
 L = 1.0e-3
 GRID = Grid.graded(-L, L, -L, L, h_min=10e-6, growth=1.3, multiple=8)  # 24 x 24 cells
@@ -24,17 +24,6 @@ SF32 = (61.01, 5.26, 0.48, 2.0)
 JFO = JFOCavitation()
 # One setting for every solve on GRID, so the tests share compiled solves.
 TIGHT = NewtonSettings(rtol=1e-12)
-
-
-class CosineGap(eqx.Module):
-    """A gap along x only: h = h0 (1 + eps cos(2 pi x / lx)), converging then diverging."""
-
-    h0: float
-    eps: float
-    lx: float
-
-    def __call__(self, x, y, worn=None):
-        return self.h0 * (1.0 + self.eps * jnp.cos(2.0 * jnp.pi * x / self.lx)) + 0.0 * y
 
 
 def _solve(rheology, cavitation=JFO, gap=None, grid=GRID, settings=TIGHT, throw=True, u2=2.67):
