@@ -29,9 +29,9 @@ and ``s = 0.1`` where that pressure is below ``p_c``. The Fischer-Burmeister row
 so each step eliminates one unknown per cell: in a *pressure cell* (``dphi/ds >= dphi/da``, the
 full film) ``ds`` is expressed by ``dp``, in a *void cell* (the cavity) ``dp`` by ``ds``; the
 reduced system in one unknown per cell is solved by the restarted GMRES of
-:mod:`jaxwear._generalised`, the Jacobian applied matrix-free (``jax.linearize``),
-preconditioned block-wise: a multigrid V-cycle of the film conductance on the pressure cells,
-an exact upwind sweep along x (a ``lax.scan``) of the void transport on the
+:mod:`jaxwear._generalised`, the Jacobian applied matrix-free (the flooded solver's stencil),
+preconditioned block-wise: a multigrid V-cycle of the (tangent) film conductance on the
+pressure cells, an exact upwind sweep along x (a ``lax.scan``) of the void transport on the
 void cells. Globalisation: backtracking on the merit
 ``sqrt((||r|| / ||b||)^2 + ||phi||^2 / N)``, ``b`` the Couette divergence of the flooded
 problem. Converged when ``||r|| <= rtol ||b||`` and ``||phi|| / sqrt(N) <= rtol`` and
@@ -58,7 +58,9 @@ from ._fv import apply_diffusion, conductances, divergence
 from ._generalised import (
     NewtonSettings,
     _couette_start,
+    _face_tangents,
     _gmres,
+    _jacobian,
     _newtonian_start,
     _stresses,
     generalised_residual,
@@ -153,6 +155,20 @@ class _Flooded(eqx.Module):
                               fg.mean_y(fg.hy**3) / (12.0 * eta))
         return Kx, Ky
 
+    def linear(self, p, guess):
+        """``(guess, Kx, Ky, J)``: the flooded residual's Jacobian at `p` as a function
+        ``v -> J v`` (the classical operator, or the face-tangent stencil of the generalised
+        flux), the conductances of its preconditioner (classical, or the tangent ones), and
+        the next film warm start."""
+        if self.newtonian:
+            Kx, Ky = self.classical(self.rheology.eta)
+            return guess, Kx, Ky, lambda v: apply_diffusion(self.grid, Kx, Ky, v)
+        films, tx, ty = _face_tangents(self.grid, self.fg, self.rheology, self.u1, self.u2, p,
+                                       self.quad, guess)
+        Kx, Ky = conductances(self.grid, jnp.maximum(-tx[0], 1e-30),
+                              jnp.maximum(-ty[1], 1e-30))
+        return _stresses(films), Kx, Ky, _jacobian(self.grid, tx, ty)
+
     def residual(self, p, guess):
         """``(r, (guess, Kx, Ky, film_ok))``: residual (m^3/s), next film warm start,
         conductances, whether every film stress solve converged."""
@@ -207,6 +223,17 @@ def _system(flooded: _Flooded, P, p_cav):
         return fischer_burmeister((p - p_cav) / P, s)
 
     return mass, comp, c, um
+
+
+def _mass_jacobian(grid, jp, c, um):
+    """``(dp, ds) -> J_p dp + J_s ds`` of the mass residual: the flooded Jacobian `jp` and the
+    upwind void transport (linear in s)."""
+    zero_y = jnp.zeros((grid.ny + 1, grid.nx), c.dtype)
+
+    def apply(dp, ds):
+        return jp(dp) - divergence(grid, c * _upwind_x(ds, um), zero_y)
+
+    return apply
 
 
 def _elimination(p, s, phi, P, p_cav):
@@ -286,8 +313,8 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav: float):
 
     def body(st):
         k, p, s, r, phi, mk, guess, nlin, film_k, _ = st
-        _, jvp, (guess, Kx, Ky, _) = jax.linearize(lambda q, v: mass(q, v, guess), p, s,
-                                                has_aux=True)
+        guess, Kx, Ky, jp = flooded.linear(p, guess)
+        jvp = _mass_jacobian(grid, jp, c, um)
         pcell, Dp, ep, Ds, es = _elimination(p, s, phi, P, p_cav)
         precond = _block_preconditioner(grid, Kx, Ky, pcell, diag, off, um, settings.smoother,
                                         transpose=False)
@@ -357,19 +384,19 @@ def _solve_bwd(residuals, grad_obj, perturbed, diff, grid, quad, settings, newto
         mass, _, _, _ = _system(_Flooded(grid, fg_, rh_, u1_, u2_, quad, newtonian), P, p_cav)
         return mass(q, v, guess)
 
-    _, (_, Kx, Ky, _) = mass_of(diff, p, s)
-    _, vjp_ps = jax.vjp(lambda q, v: mass_of(diff, q, v)[0], p, s)
-    phi = fischer_burmeister((p - p_cav) / P, s)
-    pcell, Dp, _, Ds, _ = _elimination(p, s, phi, P, p_cav)
     fg, rheology, u1, u2 = diff
     um = 0.5 * (u1 + u2)
     c = um * fg.mean_x(fg.hx)
+    _, Kx, Ky, jp = _Flooded(grid, fg, rheology, u1, u2, quad, newtonian).linear(p, guess)
+    jt = jax.linear_transpose(_mass_jacobian(grid, jp, c, um), p, s)
+    phi = fischer_burmeister((p - p_cav) / P, s)
+    pcell, Dp, _, Ds, _ = _elimination(p, s, phi, P, p_cav)
     diag, off = _transport_coefficients(grid, c, um)
     precond = _block_preconditioner(grid, Kx, Ky, pcell, diag, off, um, settings.smoother,
                                     transpose=True)
 
     def kt(v):
-        gp, gs = vjp_ps(v)
+        gp, gs = jt(v)
         return Dp * gp + Ds * gs
 
     lam, _ = _gmres(kt, Dp * p_bar + Ds * s_bar, precond, 1e-10, settings, grid.shape)
