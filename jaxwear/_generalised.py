@@ -226,19 +226,19 @@ def _films_ok(films):
     return jnp.all(films[0].converged) & jnp.all(films[1].converged)
 
 
-def _preconditioner(grid, fg, films, smoother):
-    fx, fy = films
-    Kx, Ky = conductances(grid, fg.mean_x(fx.S), fg.mean_y(fy.S))
-    return multigrid_preconditioner(grid, Kx, Ky, smoother=smoother)
+def _tangent_conductances(grid, tx, ty):
+    """Face conductances (m^3/(Pa s)) of the normal part of the Jacobian stencil:
+    conductivities ``-dq_x/dg_x`` on the x-faces and ``-dq_y/dg_y`` on the y-faces (positive for
+    a monotone flow curve; floored at 1e-30 m^3/(Pa s))."""
+    return conductances(grid, jnp.maximum(-tx[0], 1e-30), jnp.maximum(-ty[1], 1e-30))
 
 
 def _tangent_preconditioner(grid, tx, ty, smoother):
-    """Multigrid V-cycle on the normal part of the Jacobian stencil: conductivities
-    ``-dq_x/dg_x`` on the x-faces and ``-dq_y/dg_y`` on the y-faces (positive for a monotone
-    flow curve; floored at 1e-30 m^3/(Pa s)). Measured against the secant conductance ``S``:
-    13-15 instead of 19-22 GMRES steps on the slurry's 32^2-64^2 solves, 72 instead of 1173 on
-    the yield-stress corner of the stress sweep (tau_y = 500 Pa, n = 0.2, graded 64^2)."""
-    Kx, Ky = conductances(grid, jnp.maximum(-tx[0], 1e-30), jnp.maximum(-ty[1], 1e-30))
+    """Multigrid V-cycle on :func:`_tangent_conductances`. Measured against the former secant
+    conductance ``S``: 13-15 instead of 19-22 GMRES steps on the slurry's 32^2-64^2 solves, 72
+    instead of 1173 on the yield-stress corner of the stress sweep (tau_y = 500 Pa, n = 0.2,
+    graded 64^2)."""
+    Kx, Ky = _tangent_conductances(grid, tx, ty)
     return multigrid_preconditioner(grid, Kx, Ky, smoother=smoother)
 
 

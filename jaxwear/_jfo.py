@@ -59,10 +59,12 @@ from ._generalised import (
     NewtonSettings,
     _couette_start,
     _face_tangents,
+    _films_ok,
     _gmres,
     _jacobian,
     _newtonian_start,
     _stresses,
+    _tangent_conductances,
     generalised_residual,
 )
 from ._geometry import FaceGaps
@@ -165,25 +167,22 @@ class _Flooded(eqx.Module):
             return guess, Kx, Ky, lambda v: apply_diffusion(self.grid, Kx, Ky, v)
         films, tx, ty = _face_tangents(self.grid, self.fg, self.rheology, self.u1, self.u2, p,
                                        self.quad, guess)
-        Kx, Ky = conductances(self.grid, jnp.maximum(-tx[0], 1e-30),
-                              jnp.maximum(-ty[1], 1e-30))
+        Kx, Ky = _tangent_conductances(self.grid, tx, ty)
         return _stresses(films), Kx, Ky, _jacobian(self.grid, tx, ty)
 
     def residual(self, p, guess):
-        """``(r, (guess, Kx, Ky, film_ok))``: residual (m^3/s), next film warm start,
-        conductances, whether every film stress solve converged."""
+        """``(r, (guess, film_ok))``: residual (m^3/s), next film warm start, whether every
+        film stress solve converged."""
         fg = self.fg
         if self.newtonian:
             Kx, Ky = self.classical(self.rheology.eta)
             couette = 0.5 * (self.u1 + self.u2) * fg.mean_x(fg.hx)
             r = apply_diffusion(self.grid, Kx, Ky, p) + divergence(
                 self.grid, couette, jnp.zeros(fg.hy.shape[1:], p.dtype))
-            return r, (guess, Kx, Ky, jnp.asarray(True))
+            return r, (guess, jnp.asarray(True))
         r, films = generalised_residual(self.grid, fg, self.rheology, self.u1, self.u2, p,
                                         self.quad, guess)
-        Kx, Ky = conductances(self.grid, fg.mean_x(films[0].S), fg.mean_y(films[1].S))
-        film_ok = jnp.all(films[0].converged) & jnp.all(films[1].converged)
-        return r, (_stresses(films), Kx, Ky, film_ok)
+        return r, (_stresses(films), _films_ok(films))
 
 
 class JFOResult(eqx.Module):
@@ -299,7 +298,7 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav: float):
 
     p0 = jnp.maximum(p_fl, p_cav)
     s0 = jnp.where(p_fl < p_cav, _VOID_START, 0.0)
-    r0, (g0, _, _, film0) = mass(p0, s0, guess0)
+    r0, (g0, film0) = mass(p0, s0, guess0)
     phi0 = comp(p0, s0)
     m0 = merit(r0, phi0)
 
@@ -332,7 +331,7 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav: float):
         def ls_body(ls):
             j, t, _, _, _, _, _, _, _ = ls
             p_t, s_t = p + t * dp, s + t * ds
-            r_t, (_, _, _, film_t) = mass(p_t, s_t, guess)
+            r_t, (_, film_t) = mass(p_t, s_t, guess)
             phi_t = comp(p_t, s_t)
             m_t = merit(r_t, phi_t)
             ok = jnp.isfinite(m_t) & (m_t <= (1.0 - 1e-4 * t) * mk)
