@@ -31,7 +31,7 @@ from jaxwear import (
     generate_microstructure,
     lognormal_parameters,
 )
-from jaxwear._microstructure import _extend, _inverse_monte_carlo
+from jaxwear._meso.microstructure import _extend, _inverse_monte_carlo
 
 ROOT = Path(__file__).resolve().parents[1]
 

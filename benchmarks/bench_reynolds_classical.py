@@ -27,10 +27,10 @@ import scipy
 import scipy.sparse.linalg as spla
 
 import jaxwear  # noqa: F401  (float64)
-from jaxwear._fv import diffusion_matrix_scipy
-from jaxwear._geometry import thesis_gap
-from jaxwear._grid import Grid
-from jaxwear._reynolds import classical_system, load, solve_classical_reynolds
+from jaxwear._macro.finite_volume import diffusion_matrix_scipy
+from jaxwear._macro.geometry import thesis_gap
+from jaxwear._macro.grid import Grid
+from jaxwear._macro.reynolds.classical import classical_system, load, solve_classical_reynolds
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = os.path.join(HERE, "results")

@@ -17,10 +17,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 import jaxwear  # noqa: E402,F401
-from jaxwear._geometry import thesis_gap  # noqa: E402
-from jaxwear._grid import Grid  # noqa: E402
-from jaxwear._lubrication import ReynoldsProblem, solve_reynolds  # noqa: E402
-from jaxwear._rheology import Newtonian, Papanastasiou  # noqa: E402
+from jaxwear._macro.geometry import thesis_gap  # noqa: E402
+from jaxwear._macro.grid import Grid  # noqa: E402
+from jaxwear._macro.reynolds.problem import ReynoldsProblem, solve_reynolds  # noqa: E402
+from jaxwear._calibration.rheology import Newtonian, Papanastasiou  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SLURRIES = {"SF 28 %": (13.23, 1.12, 0.58, 2.0), "SF 30 %": (19.79, 2.09, 0.53, 2.0),

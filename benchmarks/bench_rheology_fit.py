@@ -25,8 +25,8 @@ import scipy
 from scipy.optimize import curve_fit as scipy_curve_fit
 
 import jaxwear
-from jaxwear._data import load_flow_curve, load_real_flow_curves
-from jaxwear._rheology_fit import _GUESS, FLOW_CURVE_MODELS, fit_flow_curve
+from jaxwear._calibration.data import load_flow_curve, load_real_flow_curves
+from jaxwear._calibration.flow_curve_fit import _GUESS, FLOW_CURVE_MODELS, fit_flow_curve
 
 RESULTS = Path(__file__).resolve().parent / "results"
 

@@ -227,7 +227,7 @@ def _write(target: Path, payload: dict, figure) -> None:
 
 
 def _rheology(args) -> int:
-    from ._rheology_fit import FLOW_CURVE_MODELS, fit_flow_curve
+    from ._calibration.flow_curve_fit import FLOW_CURVE_MODELS, fit_flow_curve
 
     header, rows = _read_csv(args.file)
     g = _column(args.file, header, rows, "shear_rate", "1/s")
@@ -288,7 +288,7 @@ def _rheology(args) -> int:
 
 
 def _scratch(args) -> int:
-    from ._scratch import fit_scratch_hardness, scratch_hardness
+    from ._calibration.scratch import fit_scratch_hardness, scratch_hardness
 
     header, rows = _read_csv(args.file)
     n = _column(args.file, header, rows, "pass", "-")

@@ -9,8 +9,8 @@ import pytest
 
 import jaxwear as jw
 
-from jaxwear._contact import drive_contact
-from jaxwear._czm import CZMParams, czm_fatigue, czm_fatigue_contacts, czm_initial_state
+from jaxwear._meso.contact.base import drive_contact
+from jaxwear._meso.contact.czm import CZMParams, czm_fatigue, czm_fatigue_contacts, czm_initial_state
 
 K0 = 1e18  # Pa/m, Tab. C-5 (1e6 MPa/um)
 P_LIM = 800e6  # Pa

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from jaxwear._contact import drive_contact
-from jaxwear._contact_fit import fit_czm
-from jaxwear._czm import CZMParams, czm_fatigue, czm_initial_state
+from jaxwear._meso.contact.base import drive_contact
+from jaxwear._meso.contact.fit import fit_czm
+from jaxwear._meso.contact.czm import CZMParams, czm_fatigue, czm_initial_state
 
 
 def _cycles(amps, n_cycles, n=10):

@@ -6,9 +6,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxwear._contact import ExactRelaxation, SmoothRelaxation, drive_contact
-from jaxwear._czm import CZMParams, czm_fatigue, czm_initial_state
-from jaxwear._mohr_coulomb import (
+from jaxwear._meso.contact.base import ExactRelaxation, SmoothRelaxation, drive_contact
+from jaxwear._meso.contact.czm import CZMParams, czm_fatigue, czm_initial_state
+from jaxwear._meso.contact.mohr_coulomb import (
     ImpactMohrCoulombParams,
     MohrCoulombParams,
     impact_mohr_coulomb,

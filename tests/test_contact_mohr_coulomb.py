@@ -5,8 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxwear._contact import drive_contact
-from jaxwear._mohr_coulomb import (
+from jaxwear._meso.contact.base import drive_contact
+from jaxwear._meso.contact.mohr_coulomb import (
     ImpactMohrCoulombParams,
     MohrCoulombParams,
     impact_mohr_coulomb,

@@ -5,8 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxwear._film import FilmQuadrature, film_rheology, film_state, film_profiles, velocity_at
-from jaxwear._rheology import Bingham, Newtonian, Papanastasiou, PowerLaw
+from jaxwear._macro.film import FilmQuadrature, film_rheology, film_state, film_profiles, velocity_at
+from jaxwear._calibration.rheology import Bingham, Newtonian, Papanastasiou, PowerLaw
 
 from _fd import central_difference
 

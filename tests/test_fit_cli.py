@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from jaxwear._data import FIG_B9, data_dir
+from jaxwear._calibration.data import FIG_B9, data_dir
 from jaxwear.fit import main
 
 FLOW = (data_dir() / "flow_curve_sf32.csv").read_text()

@@ -3,7 +3,7 @@
 import jax.numpy as jnp
 import numpy as np
 
-from jaxwear._fv import (
+from jaxwear._macro.finite_volume import (
     apply_diffusion,
     conductances,
     diffusion_diagonal,
@@ -11,7 +11,7 @@ from jaxwear._fv import (
     divergence,
     face_gradients,
 )
-from jaxwear._grid import Grid
+from jaxwear._macro.grid import Grid
 
 
 def _graded(n_scale):

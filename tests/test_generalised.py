@@ -6,13 +6,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxwear._cavitation import NoCavitation
-from jaxwear._generalised import NewtonSettings
-from jaxwear._geometry import thesis_gap
-from jaxwear._grid import Grid
-from jaxwear._lubrication import ReynoldsProblem, solve_reynolds
-from jaxwear._reynolds import solve_classical_reynolds
-from jaxwear._rheology import Newtonian, Papanastasiou
+from jaxwear._macro.cavitation import NoCavitation
+from jaxwear._macro.reynolds.generalised import NewtonSettings
+from jaxwear._macro.geometry import thesis_gap
+from jaxwear._macro.grid import Grid
+from jaxwear._macro.reynolds.problem import ReynoldsProblem, solve_reynolds
+from jaxwear._macro.reynolds.classical import solve_classical_reynolds
+from jaxwear._calibration.rheology import Newtonian, Papanastasiou
 
 from _fd import central_difference
 
@@ -72,7 +72,7 @@ def test_velocity_at_depth_newtonian_closed_form():
     g = GRID
     X, Y = g.meshgrid()
     h = thesis_gap()(X, Y)
-    from jaxwear._fv import _cell_gradient
+    from jaxwear._macro.finite_volume import _cell_gradient
 
     gx = _cell_gradient(g.x_faces, g.x_centres, g.dx, sol.pressure, axis=1)
     z = h - 10e-6
@@ -145,8 +145,8 @@ def test_forced_failure_is_flagged_and_raises():
 
 
 def test_chunked_face_films_and_stencil_jacobian_are_exact(monkeypatch):
-    import jaxwear._generalised as G
-    from jaxwear._geometry import face_gaps
+    import jaxwear._macro.reynolds.generalised as G
+    from jaxwear._macro.geometry import face_gaps
 
     rh = Papanastasiou(*SF32)
     fg = face_gaps(thesis_gap(), GRID, None, 3)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from jaxwear._geometry import (
+from jaxwear._macro.geometry import (
     Gap,
     PyramidDiamond,
     dimensionless_gap,
@@ -15,7 +15,7 @@ from jaxwear._geometry import (
     interpolate_cells,
     thesis_gap,
 )
-from jaxwear._grid import Grid
+from jaxwear._macro.grid import Grid
 
 B = 187.5e-6  # b = L_D / 2 of Tab. B-4, m
 

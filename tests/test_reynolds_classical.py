@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import scipy.sparse.linalg as spla
 
-from jaxwear._fv import diffusion_matrix_scipy
-from jaxwear._geometry import InclinedSlider, thesis_gap
-from jaxwear._grid import Grid, graded_faces
-from jaxwear._reynolds import classical_system, load, solve_classical_reynolds
+from jaxwear._macro.finite_volume import diffusion_matrix_scipy
+from jaxwear._macro.geometry import InclinedSlider, thesis_gap
+from jaxwear._macro.grid import Grid, graded_faces
+from jaxwear._macro.reynolds.classical import classical_system, load, solve_classical_reynolds
 
 B = 187.5e-6  # b = L_D / 2 (Tab. B-4), m
 ETA, U2 = 0.02, 2.67  # Tab. B-4
@@ -165,8 +165,8 @@ def test_gradients_against_finite_differences():
 
 # -- multigrid building blocks ---------------------------------------------------------------
 def test_coarse_conductances_rediscretise_uniform_problem():
-    from jaxwear._fv import conductances
-    from jaxwear._multigrid import coarsen_conductances
+    from jaxwear._macro.finite_volume import conductances
+    from jaxwear._numerics.multigrid import coarsen_conductances
 
     fine = Grid.uniform(0.0, 1.0, 0.0, 0.75, 8, 6)
     coarse = Grid.uniform(0.0, 1.0, 0.0, 0.75, 4, 3)
@@ -179,7 +179,7 @@ def test_coarse_conductances_rediscretise_uniform_problem():
 
 @pytest.mark.parametrize("smoother", ["line", "point"])
 def test_multigrid_preconditioner_is_spd_on_odd_grid(smoother):
-    from jaxwear._multigrid import multigrid_preconditioner
+    from jaxwear._numerics.multigrid import multigrid_preconditioner
 
     rng = np.random.default_rng(3)
     ny, nx = 5, 7  # odd counts: the last three cells merge

@@ -8,13 +8,15 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxwear._rheology import (
+from jaxwear._calibration.rheology import (
     FLUIDITY_STRESS_FLOOR,
     Bingham,
     HerschelBulkley,
     Newtonian,
     Papanastasiou,
     PowerLaw,
+)
+from jaxwear._calibration.rheometry import (
     characteristic_shear_rate,
     cone_plate,
     dimensionless_viscosity,

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.optimize import curve_fit as scipy_curve_fit
 
-from jaxwear._data import (
+from jaxwear._calibration.data import (
     FLOW_CURVE_NOISE,
     FLOW_CURVE_SEED,
     TAB_B2,
@@ -16,9 +16,9 @@ from jaxwear._data import (
     load_flow_curve,
     load_real_flow_curves,
 )
-from jaxwear._lsq import curve_fit, least_squares
-from jaxwear._rheology import HerschelBulkley
-from jaxwear._rheology_fit import (
+from jaxwear._numerics.least_squares import curve_fit, least_squares
+from jaxwear._calibration.rheology import HerschelBulkley
+from jaxwear._calibration.flow_curve_fit import (
     _GUESS,
     FLOW_CURVE_MODELS,
     compare_flow_curve_models,
@@ -102,7 +102,7 @@ def test_unidentifiable_parameter_gets_infinite_stderr_and_positive_subset():
 
 
 def test_fit_does_not_recompile_for_new_data_values():
-    from jaxwear import _lsq
+    from jaxwear._numerics import least_squares as _lsq
 
     before = _lsq._solve._cache_size()
     x = jnp.linspace(0.0, 5.0, 30)

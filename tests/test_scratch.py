@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from scipy.optimize import curve_fit as scipy_curve_fit
 
-from jaxwear._data import FIG_B9, SCRATCH_SEED, generate_scratch_series, load_scratch_series
-from jaxwear._scratch import (
+from jaxwear._calibration.data import FIG_B9, SCRATCH_SEED, generate_scratch_series, load_scratch_series
+from jaxwear._calibration.hertz import hertz_equivalent_load_2d
+from jaxwear._calibration.scratch import (
     attack_angle,
     fit_scratch_hardness,
     hardening_law,
-    hertz_equivalent_load_2d,
     residual_depth_from_hardness,
     scratch_half_width,
     scratch_hardness,

@@ -1,4 +1,4 @@
-"""Cell-centred finite-volume operators on a :class:`~jaxwear._grid.Grid` (p = 0 on the boundary).
+"""Cell-centred finite-volume operators on a :class:`~jaxwear._macro.grid.Grid` (p = 0 on the boundary).
 
 Conventions (shared by the classical and the generalised Reynolds solvers):
 
@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from ._grid import Grid
+from .grid import Grid
 
 __all__ = [
     "FaceGradients",

@@ -9,7 +9,7 @@ quantities that drive wear (and the load the thesis reports) use ``p+``.
 Adams's void-fraction form): the film ruptures where the pressure would fall below the cavity
 pressure, the cavity carries only the liquid the Couette flow brings, and the film re-forms where
 that liquid fills the gap again. It is a complementarity problem in the pressure and the void
-fraction, solved by :mod:`jaxwear._jfo`.
+fraction, solved by :mod:`jaxwear._macro.reynolds.jfo`.
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ class NoCavitation(AbstractCavitation):
 
 
 class JFOCavitation(AbstractCavitation):
-    """Mass-conserving cavitation (JFO / Elrod-Adams complementarity, :mod:`jaxwear._jfo`).
+    """Mass-conserving cavitation (JFO / Elrod-Adams complementarity, :mod:`jaxwear._macro.reynolds.jfo`).
 
     **Arguments:**
 

@@ -1,6 +1,6 @@
 """Calibration of the slurry flow curve: fit HB, power-law, Bingham or HBP laws to (g, tau) data.
 
-Each model is fitted with :func:`jaxwear._lsq.curve_fit` (optax L-BFGS, every parameter kept
+Each model is fitted with :func:`jaxwear._numerics.least_squares.curve_fit` (optax L-BFGS, every parameter kept
 positive by optimising its logarithm), with linear residuals ``tau_model - tau`` (the default,
 as for the R² that Tab. B-2 reports) or log residuals ``log tau_model - log tau`` (relative
 errors, better for data spanning decades of stress). Starting values come from closed-form
@@ -15,8 +15,8 @@ from collections.abc import Sequence
 import jax.numpy as jnp
 import numpy as np
 
-from ._lsq import LeastSquaresResult, curve_fit
-from ._rheology import AbstractRheology, Bingham, HerschelBulkley, Papanastasiou, PowerLaw
+from .._numerics.least_squares import LeastSquaresResult, curve_fit
+from .rheology import AbstractRheology, Bingham, HerschelBulkley, Papanastasiou, PowerLaw
 
 __all__ = ["FLOW_CURVE_MODELS", "FlowCurveFit", "fit_flow_curve", "compare_flow_curve_models"]
 
@@ -147,7 +147,7 @@ def fit_flow_curve(
       ``"hbp"`` (tau_y, C, n, m).
     - ``residual``: ``"linear"`` (Pa) or ``"log"`` (relative).
     - ``p0``: optional starting values (SI); default from closed-form regressions.
-    - ``gtol``: gradient-norm tolerance of the scaled objective (see :mod:`jaxwear._lsq`).
+    - ``gtol``: gradient-norm tolerance of the scaled objective (see :mod:`jaxwear._numerics.least_squares`).
 
     **Returns:** :class:`FlowCurveFit`. Raises ``ValueError`` on bad data and
     ``RuntimeError`` if the optimiser does not converge.

@@ -2,12 +2,12 @@
 
 Unknowns per cell: the pressure ``p`` (Pa, gauge, ``p = 0`` on the boundary and in a cavity) and
 the void fraction ``s = 1 - theta`` (-), ``theta`` the fraction of the gap filled with liquid.
-Mass balance on the finite volumes of the flooded solvers (:mod:`jaxwear._fv`):
+Mass balance on the finite volumes of the flooded solvers (:mod:`jaxwear._macro.finite_volume`):
 
     r(p, s) = divergence(q(p) - s_up U_m mean_f(h) e_x) = 0,        U_m = (u1 + u2) / 2,
 
 ``q(p)`` the flooded film flux (classical ``-h^3/(12 eta) grad p + U_m h e_x`` for a Newtonian
-fluid, the generalised flux of :mod:`jaxwear._film` otherwise) and ``s_up`` the upwind cell value
+fluid, the generalised flux of :mod:`jaxwear._macro.film` otherwise) and ``s_up`` the upwind cell value
 of ``s`` on each x-face (``s = 0`` beyond the inlet face: the film is flooded where the liquid
 enters). In a cavity ``grad p = 0``, so the flux there is ``theta h U_m``, the liquid carried by
 the Couette flow, for any rheology (zero pressure gradient makes the stress uniform across the
@@ -29,7 +29,7 @@ and ``s = 0.1`` where that pressure is below ``p_c``. The Fischer-Burmeister row
 so each step eliminates one unknown per cell: in a *pressure cell* (``dphi/ds >= dphi/da``, the
 full film) ``ds`` is expressed by ``dp``, in a *void cell* (the cavity) ``dp`` by ``ds``; the
 reduced system in one unknown per cell is solved by the restarted GMRES of
-:mod:`jaxwear._generalised`, the Jacobian applied matrix-free (the flooded solver's stencil),
+:mod:`jaxwear._macro.reynolds.generalised`, the Jacobian applied matrix-free (the flooded solver's stencil),
 preconditioned block-wise: a multigrid V-cycle of the (tangent) film conductance on the
 pressure cells, an exact upwind sweep along x (a ``lax.scan``) of the void transport on the
 void cells. Globalisation: backtracking on the merit
@@ -53,9 +53,9 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array
 
-from ._film import FilmQuadrature
-from ._fv import apply_diffusion, conductances, divergence
-from ._generalised import (
+from ..film import FilmQuadrature
+from ..finite_volume import apply_diffusion, conductances, divergence
+from .generalised import (
     NewtonSettings,
     _couette_start,
     _face_tangents,
@@ -67,10 +67,10 @@ from ._generalised import (
     _tangent_conductances,
     generalised_residual,
 )
-from ._geometry import FaceGaps
-from ._grid import Grid
-from ._multigrid import multigrid_preconditioner
-from ._reynolds import linear_solve
+from ..geometry import FaceGaps
+from ..grid import Grid
+from ..._numerics.multigrid import multigrid_preconditioner
+from .classical import linear_solve
 
 __all__ = ["JFOResult", "fischer_burmeister", "solve_jfo"]
 
@@ -424,10 +424,10 @@ def solve_jfo(
 ) -> JFOResult:
     """Solve the film with the mass-conserving JFO cavitation condition (module notes).
 
-    **Arguments:** `grid`; `fg` (:class:`~jaxwear._geometry.FaceGaps`, m); `rheology` (a
+    **Arguments:** `grid`; `fg` (:class:`~jaxwear._macro.geometry.FaceGaps`, m); `rheology` (a
     Newtonian one takes the linear flooded residual, no viscosity iteration); `u1`, `u2` (m/s,
     ``u1 + u2`` nonzero: the Couette flow carries the liquid through a cavity); `quadrature`;
-    `settings` (:class:`~jaxwear._generalised.NewtonSettings`); `cavitation_pressure` (Pa,
+    `settings` (:class:`~jaxwear._macro.reynolds.generalised.NewtonSettings`); `cavitation_pressure` (Pa,
     gauge, <= 0: the pressure inside a cavity, 0 = ambient, the counterpart of the thesis's
     ``p+``; not differentiated); `throw` (raise on failure).
 

@@ -1,9 +1,9 @@
 """Generalised (non-Newtonian) Reynolds equation: inexact Newton-Krylov on the finite volumes.
 
 The unknown is the cell-centred pressure ``p`` (Pa, ``p = 0`` on the boundary). On every face the
-generalised flux of :mod:`jaxwear._film` is evaluated at the Gauss points of the face
-(:func:`~jaxwear._geometry.face_gaps`) with the face's pressure gradient ``(gx, gy)``
-(:func:`~jaxwear._fv.face_gradients`) and averaged with the same weights as the classical solver's
+generalised flux of :mod:`jaxwear._macro.film` is evaluated at the Gauss points of the face
+(:func:`~jaxwear._macro.geometry.face_gaps`) with the face's pressure gradient ``(gx, gy)``
+(:func:`~jaxwear._macro.finite_volume.face_gradients`) and averaged with the same weights as the classical solver's
 face means, so a Newtonian fluid gives back the classical discrete equations exactly. The cell
 residual is ``r(p) = divergence(q(p))`` (m^3/s); for a Newtonian fluid ``r(p) = A p - b`` with
 ``A``, ``b`` the classical system.
@@ -15,7 +15,7 @@ derivatives through the film's wall-stress solve, implicit) applied to the face 
 direction (:func:`_face_tangents`, :func:`_jacobian`). The face films are evaluated in chunks of
 ~65 000 face points (``lax.map`` over ``jax.checkpoint``), so memory does not grow with a record of
 the film solves. GMRES is preconditioned by one multigrid V-cycle
-(:func:`~jaxwear._multigrid.multigrid_preconditioner`) built on the normal part of that stencil,
+(:func:`~jaxwear._numerics.multigrid.multigrid_preconditioner`) built on the normal part of that stencil,
 the tangent conductances ``-dq_x/dg_x`` and ``-dq_y/dg_y`` of the current iterate
 (:func:`_tangent_preconditioner`). The linear tolerance follows the residual (Eisenstat-Walker
 ``min(0.1, sqrt(||r|| / ||r_0||))``, never tighter than the final tolerance needs), and the step is
@@ -46,12 +46,12 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array
 
-from ._film import FilmQuadrature, film_state
-from ._fv import conductances, divergence, face_gradients
-from ._geometry import FaceGaps
-from ._grid import Grid
-from ._multigrid import multigrid_preconditioner
-from ._reynolds import linear_solve
+from ..film import FilmQuadrature, film_state
+from ..finite_volume import conductances, divergence, face_gradients
+from ..geometry import FaceGaps
+from ..grid import Grid
+from ..._numerics.multigrid import multigrid_preconditioner
+from .classical import linear_solve
 
 __all__ = ["GeneralisedSolution", "NewtonSettings", "generalised_residual", "solve_generalised"]
 
@@ -507,7 +507,7 @@ def solve_generalised(
 ) -> GeneralisedSolution:
     """Solve the generalised Reynolds equation on `grid` with face gaps `fg` (see module notes).
 
-    **Arguments:** `grid`; `fg` (:class:`~jaxwear._geometry.FaceGaps`, m); `rheology`;
+    **Arguments:** `grid`; `fg` (:class:`~jaxwear._macro.geometry.FaceGaps`, m); `rheology`;
     `u1`, `u2` (m/s); `quadrature` across the film; `settings`; `throw` (raise on failure).
 
     **Returns:** :class:`GeneralisedSolution`.

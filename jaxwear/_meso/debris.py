@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from ._validation import check_finite, check_nonnegative, check_positive, check_range
+from .._validation import check_finite, check_nonnegative, check_positive, check_range
 
 __all__ = [
     "BimodalSizes",

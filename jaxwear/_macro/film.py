@@ -43,7 +43,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike
 
-from ._rheology import FLUIDITY_STRESS_FLOOR, Papanastasiou
+from .._calibration.rheology import FLUIDITY_STRESS_FLOOR, Papanastasiou
 
 __all__ = [
     "FilmQuadrature",

@@ -6,16 +6,16 @@ the segment (z = h, velocity u2 along +x) (B.13–B.14):
     div q = s,     q = -h^3/(12 eta) grad p + (u1 + u2)/2 h e_x,     p = 0 on the boundary,
 
 with an optional source s (m/s, used by the manufactured-solution tests). On a cell the finite-
-volume balance is the sum of the outward face fluxes (:func:`~jaxwear._fv.divergence`):
+volume balance is the sum of the outward face fluxes (:func:`~jaxwear._macro.finite_volume.divergence`):
 
     x-face:  Q = [-mean_f(h^3)/(12 eta) * g_n + (u1 + u2)/2 * mean_f(h)] * dy,
     y-face:  Q = -mean_f(h^3)/(12 eta) * g_n * dx,
 
-with the face means over Gauss points of the closed-form gap (:func:`~jaxwear._geometry.
+with the face means over Gauss points of the closed-form gap (:func:`~jaxwear._macro.geometry.
 face_gaps`) and g_n the two-point normal gradient. The diffusive part is the SPD operator
-:func:`~jaxwear._fv.apply_diffusion`, so the system ``A p = b`` with
+:func:`~jaxwear._macro.finite_volume.apply_diffusion`, so the system ``A p = b`` with
 ``b = integral of s - div(Couette flux)`` is solved by CG preconditioned with one symmetric
-multigrid V-cycle per iteration (:mod:`jaxwear._multigrid`; red-black point smoothing on
+multigrid V-cycle per iteration (:mod:`jaxwear._numerics.multigrid`; red-black point smoothing on
 grids of near-square cells, alternating line smoothing on stretched ones), to a relative residual
 ``||b - A p||_2 <= rtol ||b||_2`` (default ``rtol = 1e-10``).
 
@@ -33,11 +33,11 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from ._fv import apply_diffusion, conductances, divergence
-from ._geometry import face_gaps, gauss_points
-from ._grid import Grid
-from ._multigrid import multigrid_preconditioner, pcg
-from ._validation import check_finite, check_positive, check_range
+from ..finite_volume import apply_diffusion, conductances, divergence
+from ..geometry import face_gaps, gauss_points
+from ..grid import Grid
+from ..._numerics.multigrid import multigrid_preconditioner, pcg
+from ..._validation import check_finite, check_positive, check_range
 
 __all__ = [
     "ClassicalSolution",
@@ -181,8 +181,8 @@ def solve_classical_reynolds(
 
     **Arguments:**
 
-    - `grid`: the :class:`~jaxwear._grid.Grid` (m).
-    - `gap`: a :class:`~jaxwear._geometry.Gap` (or any module `gap(x, y, worn) -> h`, m).
+    - `grid`: the :class:`~jaxwear._macro.grid.Grid` (m).
+    - `gap`: a :class:`~jaxwear._macro.geometry.Gap` (or any module `gap(x, y, worn) -> h`, m).
     - `eta`: viscosity, Pa s (> 0).
     - `u1`, `u2`: velocities along +x of the workpiece (z = 0) and the segment (z = h), m/s.
     - `worn`: worn depth of the matrix per cell, `(ny, nx)`, m, or None.

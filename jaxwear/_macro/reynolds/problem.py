@@ -2,10 +2,10 @@
 
 ``solve_reynolds`` dispatches statically: a Newtonian rheology (``rheology.is_newtonian``) without
 a mass-conserving cavitation strategy goes to the classical linear solve
-(:func:`~jaxwear._reynolds.solve_classical_reynolds`: no viscosity iteration is compiled); every
-other rheology goes to the generalised Newton-Krylov solve (:mod:`jaxwear._generalised`). A
-mass-conserving strategy (:class:`~jaxwear._cavitation.JFOCavitation`) goes to the JFO
-complementarity solve (:mod:`jaxwear._jfo`), whose flooded flux is linear for a Newtonian fluid
+(:func:`~jaxwear._macro.reynolds.classical.solve_classical_reynolds`: no viscosity iteration is compiled); every
+other rheology goes to the generalised Newton-Krylov solve (:mod:`jaxwear._macro.reynolds.generalised`). A
+mass-conserving strategy (:class:`~jaxwear._macro.cavitation.JFOCavitation`) goes to the JFO
+complementarity solve (:mod:`jaxwear._macro.reynolds.jfo`), whose flooded flux is linear for a Newtonian fluid
 (again no viscosity iteration). All are differentiable (implicit gradients) with respect to the
 gap, the rheology's parameters and the velocities.
 
@@ -28,15 +28,15 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array
 
-from ._cavitation import AbstractCavitation, NoCavitation
-from ._film import FilmQuadrature, film_profiles, film_state, velocity_at
-from ._fv import _cell_gradient
-from ._generalised import NewtonSettings, solve_generalised
-from ._geometry import face_gaps
-from ._grid import Grid
-from ._jfo import solve_jfo
-from ._reynolds import solve_classical_reynolds
-from ._validation import check_finite
+from ..cavitation import AbstractCavitation, NoCavitation
+from ..film import FilmQuadrature, film_profiles, film_state, velocity_at
+from ..finite_volume import _cell_gradient
+from .generalised import NewtonSettings, solve_generalised
+from ..geometry import face_gaps
+from ..grid import Grid
+from .jfo import solve_jfo
+from .classical import solve_classical_reynolds
+from ..._validation import check_finite
 
 __all__ = ["ReynoldsProblem", "ReynoldsSolution", "solve_reynolds"]
 
@@ -46,9 +46,9 @@ class ReynoldsProblem(eqx.Module):
 
     **Arguments:**
 
-    - `grid`: the :class:`~jaxwear._grid.Grid` (m).
-    - `gap`: a :class:`~jaxwear._geometry.Gap` (or any module ``gap(x, y, worn) -> h``, m).
-    - `rheology`: an :class:`~jaxwear._rheology.AbstractRheology`.
+    - `grid`: the :class:`~jaxwear._macro.grid.Grid` (m).
+    - `gap`: a :class:`~jaxwear._macro.geometry.Gap` (or any module ``gap(x, y, worn) -> h``, m).
+    - `rheology`: an :class:`~jaxwear._calibration.rheology.AbstractRheology`.
     - `u1`, `u2`: velocities along +x of the workpiece (z = 0) and the segment (z = h), m/s.
     - `worn`: worn depth of the matrix per cell, ``(ny, nx)``, m (>= 0), or None.
     - `n_quad`: Gauss points per face for the face means (static, default 3).
@@ -169,10 +169,10 @@ def solve_reynolds(
 
     - `problem`: the :class:`ReynoldsProblem`.
     - `cavitation`: the cavitation strategy (default :class:`NoCavitation`, the thesis's; or
-      :class:`~jaxwear._cavitation.JFOCavitation`, mass-conserving, which needs
+      :class:`~jaxwear._macro.cavitation.JFOCavitation`, mass-conserving, which needs
       ``u1 + u2 != 0``).
-    - `quadrature`: the :class:`~jaxwear._film.FilmQuadrature` across the film.
-    - `settings`: :class:`~jaxwear._generalised.NewtonSettings` (its `rtol`, default 1e-10, is
+    - `quadrature`: the :class:`~jaxwear._macro.film.FilmQuadrature` across the film.
+    - `settings`: :class:`~jaxwear._macro.reynolds.generalised.NewtonSettings` (its `rtol`, default 1e-10, is
       also the classical solve's tolerance).
     - `throw`: raise when the solve does not converge (default); else flag it.
 

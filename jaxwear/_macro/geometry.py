@@ -35,8 +35,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from ._grid import Grid
-from ._validation import check_nonnegative, check_positive
+from .grid import Grid
+from .._validation import check_nonnegative, check_positive
 
 __all__ = [
     "PyramidDiamond",
@@ -237,7 +237,7 @@ def face_gaps(gap, grid: Grid, worn_cells=None, n_quad: int = 3) -> FaceGaps:
     **Arguments:**
 
     - `gap`: a :class:`Gap` (or any module `gap(x, y, worn=None) -> h` in m).
-    - `grid`: the :class:`~jaxwear._grid.Grid`.
+    - `grid`: the :class:`~jaxwear._macro.grid.Grid`.
     - `worn_cells`: worn depth of the matrix per cell, shape `(ny, nx)`, m (>= 0), or None.
       At face points it is interpolated bilinearly from the cell centres, then the min of
       B.24 is taken pointwise, so the diamond/matrix border stays sharp.

@@ -1,6 +1,6 @@
 """Geometric multigrid for the cell-centred diffusion operator, and preconditioned CG.
 
-The operator is :func:`~jaxwear._fv.apply_diffusion` with positive face conductances
+The operator is :func:`~jaxwear._macro.finite_volume.apply_diffusion` with positive face conductances
 ``Kx (ny, nx+1)``, ``Ky (ny+1, nx)`` (m^3/(Pa s)) and p = 0 beyond the boundary.
 
 Hierarchy. Cells are agglomerated in pairs along each axis that has more than two cells (the
@@ -40,7 +40,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from ._fv import apply_diffusion, diffusion_diagonal
+from .._macro.finite_volume import apply_diffusion, diffusion_diagonal
 
 __all__ = ["coarsen_conductances", "multigrid_preconditioner", "pcg", "PCGResult"]
 
@@ -231,7 +231,7 @@ def _dense_operator(lev: _Level):
 def multigrid_preconditioner(
     grid, Kx, Ky, *, n_smooth: int = 1, omega: float = 0.8, smoother: str = "line"
 ):
-    """A symmetric V-cycle approximating the inverse of :func:`~jaxwear._fv.apply_diffusion`.
+    """A symmetric V-cycle approximating the inverse of :func:`~jaxwear._macro.finite_volume.apply_diffusion`.
 
     **Arguments:**
 

@@ -26,7 +26,7 @@ import scipy.spatial
 import scipy.stats
 from jaxtyping import Array, Bool, Float, Int
 
-from ._validation import check_positive, check_range
+from .._validation import check_positive, check_range
 
 __all__ = [
     "BASE",

@@ -27,7 +27,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from ._validation import check_positive
+from ..._validation import check_positive
 
 __all__ = [
     "AbstractRelaxation",

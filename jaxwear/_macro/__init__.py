@@ -1,0 +1,7 @@
+"""Macroscale (thesis Part B): the slurry film around a protruding diamond.
+
+``grid`` and ``geometry`` describe the domain and the gap; ``finite_volume`` the discrete
+operators; ``film`` the non-Newtonian film integrals across the gap; ``cavitation`` the choice of
+cavitation condition; ``reynolds/`` the solvers (classical, generalised, JFO) behind the public
+``solve_reynolds``.
+"""
