@@ -10,6 +10,9 @@ _jax.config.update("jax_enable_x64", True)
 
 __version__ = "0.1.0"
 
+from ._compilation_cache import compilation_cache_dir as compilation_cache_dir
+from ._compilation_cache import enable_compilation_cache as enable_compilation_cache
+
 # --- rheology, flow-curve and scratch calibration (foundation) ---
 from ._calibration.rheology import AbstractRheology as AbstractRheology
 from ._calibration.rheology import Bingham as Bingham

@@ -2,6 +2,8 @@
 
 import sys
 
+from .._compilation_cache import enable_compilation_cache
 from . import main
 
+enable_compilation_cache()
 sys.exit(main())
