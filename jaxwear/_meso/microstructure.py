@@ -20,10 +20,6 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import scipy.sparse
-import scipy.sparse.csgraph
-import scipy.spatial
-import scipy.stats
 from jaxtyping import Array, Bool, Float, Int
 
 from .._validation import check_positive, check_range
@@ -61,6 +57,8 @@ def lognormal_parameters(mean: float, cv: float) -> tuple[float, float]:
 
 
 def _target_cdf(d: np.ndarray, mu: float, sigma: float) -> np.ndarray:
+    import scipy.stats
+
     return scipy.stats.norm.cdf((np.log(d) - mu) / sigma)
 
 
@@ -118,6 +116,8 @@ def _dual_areas(points: np.ndarray):
     triangles included (signed areas); meaningless for points on the hull.
 
     Returns (areas, triangles, circumcentres, circumradii, hull point indices)."""
+    import scipy.spatial
+
     delaunay = scipy.spatial.Delaunay(points)
     tri = delaunay.simplices
     a, b, c = points[tri[:, 0]], points[tri[:, 1]], points[tri[:, 2]]
@@ -297,6 +297,10 @@ class _Mesh:
         self.length, self.height = length, height
         n = seeds.shape[0]
         points, _, _, _ = _extend(seeds, length, height, margin)
+        import scipy.sparse
+        import scipy.sparse.csgraph
+        import scipy.spatial
+
         vor = scipy.spatial.Voronoi(points)
         regions = []
         for i in range(n):
@@ -738,6 +742,8 @@ def _assemble(mesh, seeds, mu, sigma, node_spacing, base_thickness, tol, ks0, ks
 
     f = np.sort(_target_cdf(diameter, mu, sigma))
     ks_final = _ks(f)
+    import scipy.stats
+
     pvalue = float(scipy.stats.kstest(diameter, scipy.stats.lognorm(s=sigma, scale=math.exp(mu)).cdf).pvalue)
     report = GenerationReport(
         n_grains=n, ks_initial=float(ks0), ks_imc=float(ks_imc), ks_final=float(ks_final), ks_pvalue=pvalue,
