@@ -121,11 +121,18 @@ def choose_smoother(grid: Grid, smoother: str = "auto") -> str:
     return "point" if aspect <= 3.0 else "line"
 
 
-def linear_solve(grid: Grid, Kx, Ky, rhs, *, rtol=1e-10, max_iter=100, smoother="line"):
+def linear_solve(grid: Grid, Kx, Ky, rhs, *, rtol=1e-10, max_iter=100, smoother="line",
+                 x0=None):
     """Solve `apply_diffusion(grid, Kx, Ky, p) = rhs` by multigrid-preconditioned CG.
 
     Differentiable in `Kx`, `Ky` and `rhs` by implicit differentiation
     (`jax.lax.custom_linear_solve`, symmetric: the adjoint is the same solve).
+
+    `x0` (Pa, `(ny, nx)`, or None): initial guess of CG. No gradient flows through it
+    (`stop_gradient`); the stopping test is the same (`||b - A p|| <= rtol ||b||`), so a warm
+    start changes the answer only within the tolerance. Each solve (the forward one, and the
+    tangent or adjoint solves of a derivative, which reuse this solve) starts from `x0` only if
+    its residual is below ``||b||``, else from 0.
 
     **Returns:** `(p, iterations, relative residual, converged)`.
     """
@@ -134,9 +141,15 @@ def linear_solve(grid: Grid, Kx, Ky, rhs, *, rtol=1e-10, max_iter=100, smoother=
         return apply_diffusion(grid, Kx, Ky, p)
 
     precond = multigrid_preconditioner(grid, Kx, Ky, smoother=smoother)
+    guess = None if x0 is None else jax.lax.stop_gradient(x0)
 
     def solve(mv, b):
-        res = pcg(mv, b, precond, rtol=rtol, max_iter=max_iter)
+        if guess is None:
+            res = pcg(mv, b, precond, rtol=rtol, max_iter=max_iter)
+        else:
+            better = jnp.linalg.norm(b - mv(guess)) < jnp.linalg.norm(b)
+            res = pcg(mv, b, precond, rtol=rtol, max_iter=max_iter,
+                      x0=jnp.where(better, guess, 0.0))
         return res.x, (res.iterations, res.converged)
 
     p, (iters, conv) = jax.lax.custom_linear_solve(matvec, rhs, solve, symmetric=True,
@@ -149,10 +162,10 @@ def linear_solve(grid: Grid, Kx, Ky, rhs, *, rtol=1e-10, max_iter=100, smoother=
 
 
 @eqx.filter_jit
-def _solve(grid, gap, eta, u1, u2, worn, rtol, max_iter, n_quad, source, throw, smoother):
+def _solve(grid, gap, eta, u1, u2, worn, rtol, max_iter, n_quad, source, throw, smoother, x0):
     sys_ = classical_system(grid, gap, eta, u1, u2, worn=worn, n_quad=n_quad, source=source)
     p, iters, rel, conv = linear_solve(grid, sys_.Kx, sys_.Ky, sys_.rhs, rtol=rtol,
-                                       max_iter=max_iter, smoother=smoother)
+                                       max_iter=max_iter, smoother=smoother, x0=x0)
     if throw:
         p = eqx.error_if(
             p, ~conv,
@@ -176,6 +189,7 @@ def solve_classical_reynolds(
     source: Callable | None = None,
     throw: bool = True,
     smoother: str = "auto",
+    initial_pressure=None,
 ) -> ClassicalSolution:
     """Pressure of a Newtonian film, classical Reynolds equation, p = 0 on the boundary.
 
@@ -193,6 +207,9 @@ def solve_classical_reynolds(
     - `throw`: raise (`equinox.error_if`) when the solve fails; else only flag it.
     - `smoother`: multigrid smoother, `"line"`, `"point"` or `"auto"` (point red-black
       Gauss-Seidel when all cells have an aspect ratio <= 3, else alternating line Jacobi).
+    - `initial_pressure`: initial guess of CG, Pa, `(ny, nx)`, e.g. the pressure of a nearby
+      gap (a warm start); None starts from 0. Not differentiated (`stop_gradient`); its values
+      do not recompile.
 
     **Returns:** :class:`ClassicalSolution` (pressure in Pa, shape `(ny, nx)`).
 
@@ -209,9 +226,24 @@ def solve_classical_reynolds(
     if int(max_iter) != max_iter or max_iter < 1:
         raise ValueError(f"max_iter = {max_iter} must be a positive integer (CG iterations)")
     f64 = jnp.float64
+    x0 = check_initial_pressure(grid, initial_pressure)
     return _solve(grid, gap, jnp.asarray(eta, f64), jnp.asarray(u1, f64), jnp.asarray(u2, f64),
                   worn, jnp.asarray(rtol, f64), jnp.asarray(max_iter), int(n_quad), source,
-                  bool(throw), choose_smoother(grid, smoother))
+                  bool(throw), choose_smoother(grid, smoother), x0)
+
+
+def check_initial_pressure(grid: Grid, initial_pressure):
+    """`initial_pressure` as a float64 array of the grid's shape (or None); `ValueError` naming
+    it for a wrong shape or (when concrete) a value that is not finite."""
+    if initial_pressure is None:
+        return None
+    x0 = jnp.asarray(initial_pressure, jnp.float64)
+    if x0.shape != tuple(grid.shape):
+        raise ValueError(
+            f"initial_pressure has shape {x0.shape}; it must be the grid's cell shape "
+            f"(ny, nx) = {tuple(grid.shape)}, in Pa")
+    check_finite("initial_pressure", x0, "Pa")
+    return x0
 
 
 def load(grid: Grid, pressure, *, positive_only: bool = False):

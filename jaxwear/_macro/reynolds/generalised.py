@@ -51,7 +51,7 @@ from ..finite_volume import conductances, divergence, face_gradients
 from ..geometry import FaceGaps
 from ..grid import Grid
 from ..._numerics.multigrid import multigrid_preconditioner
-from .classical import linear_solve
+from .classical import check_initial_pressure, linear_solve
 
 __all__ = ["GeneralisedSolution", "NewtonSettings", "generalised_residual", "solve_generalised"]
 
@@ -380,10 +380,20 @@ def _couette_start(grid, fg, rheology, u1, u2, smoother):
     return jax.lax.stop_gradient(p), jax.lax.stop_gradient(b)
 
 
-def _newton(grid, fg, rheology, u1, u2, quad, settings: NewtonSettings):
+def _couette_rhs(grid, fg, u1, u2):
+    """Couette divergence ``b_ref`` (m^3/s): minus the divergence of ``(u1 + u2)/2 mean_f(h)``."""
+    couette = 0.5 * (u1 + u2) * fg.mean_x(fg.hx)
+    return -divergence(grid, couette, jnp.zeros(fg.hy.shape[1:], couette.dtype))
+
+
+def _newton(grid, fg, rheology, u1, u2, quad, settings: NewtonSettings, p_init=None):
     shape = grid.shape
-    start = _couette_start if settings.start == "couette" else _newtonian_start
-    p0, b = start(grid, fg, rheology, u1, u2, settings.smoother)
+    if p_init is None:
+        start = _couette_start if settings.start == "couette" else _newtonian_start
+        p0, b = start(grid, fg, rheology, u1, u2, settings.smoother)
+    else:  # warm start: Newton from the given pressure, same reference norm
+        p0 = jax.lax.stop_gradient(p_init)
+        b = jax.lax.stop_gradient(_couette_rhs(grid, fg, u1, u2))
     bnorm = jnp.linalg.norm(b)
     bnorm = jnp.where(bnorm > 0, bnorm, 1.0)
 
@@ -408,7 +418,11 @@ def _newton(grid, fg, rheology, u1, u2, quad, settings: NewtonSettings):
         precond = _tangent_preconditioner(grid, tx, ty, settings.smoother)
         # Forcing term: loose while far (superlinear Newton), never tighter than needed to
         # reach the final tolerance from here.
-        eta_k = jnp.clip(jnp.sqrt(nr / n0), 0.5 * settings.rtol * bnorm / nr, 0.1)
+        # From a warm start the residual is already small against ||b_ref||, and the forcing
+        # follows the relative residual itself (quadratic Newton: a small change of the gap
+        # converges in one or two steps instead of creeping at sqrt(||r|| / ||r_0||) = 1).
+        loose = jnp.sqrt(nr / n0) if p_init is None else nr / bnorm
+        eta_k = jnp.clip(loose, 0.5 * settings.rtol * bnorm / nr, 0.1)
         eta_k = jnp.clip(eta_k, 1e-12, 0.1)
         dp, steps = _gmres(jvp, -r, precond, eta_k, settings, shape)
         dp = jnp.where(jnp.isfinite(dp), dp, 0.0)
@@ -453,26 +467,26 @@ def _newton(grid, fg, rheology, u1, u2, quad, settings: NewtonSettings):
 
 
 @eqx.filter_jit
-def _solve_jit(diff, grid, quad, settings):
-    return _solve(diff, grid, quad, settings)
+def _solve_jit(diff, grid, quad, settings, p_init):
+    return _solve(diff, grid, quad, settings, p_init)
 
 
 @eqx.filter_custom_vjp
-def _solve(diff, grid, quad, settings):
+def _solve(diff, grid, quad, settings, p_init):
     fg, rheology, u1, u2 = diff
-    return _newton(grid, fg, rheology, u1, u2, quad, settings)
+    return _newton(grid, fg, rheology, u1, u2, quad, settings, p_init)
 
 
 @_solve.def_fwd
-def _solve_fwd(perturbed, diff, grid, quad, settings):
+def _solve_fwd(perturbed, diff, grid, quad, settings, p_init):
     del perturbed
-    out = _solve(diff, grid, quad, settings)
+    out = _solve(diff, grid, quad, settings, p_init)
     return out, (out[0], out[6])
 
 
 @_solve.def_bwd
-def _solve_bwd(residuals, grad_obj, perturbed, diff, grid, quad, settings):
-    del perturbed
+def _solve_bwd(residuals, grad_obj, perturbed, diff, grid, quad, settings, p_init):
+    del perturbed, p_init
     p, stresses = residuals
     p_bar = grad_obj[0]
     if p_bar is None:
@@ -504,18 +518,25 @@ def solve_generalised(
     quadrature: FilmQuadrature = FilmQuadrature(),
     settings: NewtonSettings = NewtonSettings(),
     throw: bool = True,
+    initial_pressure=None,
 ) -> GeneralisedSolution:
     """Solve the generalised Reynolds equation on `grid` with face gaps `fg` (see module notes).
 
     **Arguments:** `grid`; `fg` (:class:`~jaxwear._macro.geometry.FaceGaps`, m); `rheology`;
-    `u1`, `u2` (m/s); `quadrature` across the film; `settings`; `throw` (raise on failure).
+    `u1`, `u2` (m/s); `quadrature` across the film; `settings`; `throw` (raise on failure);
+    `initial_pressure` (Pa, ``(ny, nx)``, or None): Newton starts from it instead of
+    ``settings.start`` (a warm start, e.g. the pressure of a slightly different gap); not
+    differentiated (``stop_gradient``), and changing its values does not recompile.
 
     **Returns:** :class:`GeneralisedSolution`.
     """
     u1 = jnp.asarray(u1, jnp.float64)
     u2 = jnp.asarray(u2, jnp.float64)
+    p_init = check_initial_pressure(grid, initial_pressure)
+    if p_init is not None:
+        p_init = jax.lax.stop_gradient(p_init)
     p, k, nlin, rel, conv, film_ok, stresses = _solve_jit((fg, rheology, u1, u2), grid,
-                                                          quadrature, settings)
+                                                          quadrature, settings, p_init)
     ok = conv & film_ok
     if throw:
         p = eqx.error_if(

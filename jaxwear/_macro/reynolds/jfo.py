@@ -70,7 +70,7 @@ from .generalised import (
 from ..geometry import FaceGaps
 from ..grid import Grid
 from ..._numerics.multigrid import multigrid_preconditioner
-from .classical import linear_solve
+from .classical import check_initial_pressure, linear_solve
 
 __all__ = ["JFOResult", "fischer_burmeister", "solve_jfo"]
 
@@ -261,7 +261,9 @@ def _block_preconditioner(grid, Kx, Ky, pcell, diag, off, um, smoother, transpos
     return apply
 
 
-def _start(flooded: _Flooded, settings: NewtonSettings):
+def _start(flooded: _Flooded, settings: NewtonSettings, p_init=None):
+    if p_init is not None:  # warm start: no flooded solve
+        return jax.lax.stop_gradient(p_init), None, jnp.asarray(0)
     if flooded.newtonian:
         fg = flooded.fg
         Kx, Ky = flooded.classical(flooded.rheology.eta)
@@ -281,11 +283,11 @@ def _start(flooded: _Flooded, settings: NewtonSettings):
     return p, None, jnp.asarray(0)
 
 
-def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav: float):
+def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav: float, p_init=None):
     grid = flooded.grid
     shape = grid.shape
     n_cells = shape[0] * shape[1]
-    p_fl, guess0, lin0 = _start(flooded, settings)
+    p_fl, guess0, lin0 = _start(flooded, settings, p_init)
     P = jnp.maximum(jnp.max(jnp.abs(p_fl)), 1e-30)
     mass, comp, c, um = _system(flooded, P, p_cav)
     b = divergence(grid, c, jnp.zeros(flooded.fg.hy.shape[1:], c.dtype))
@@ -297,7 +299,12 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav: float):
         return jnp.sqrt((jnp.linalg.norm(r) / bn) ** 2 + jnp.sum(phi**2) / n_cells)
 
     p0 = jnp.maximum(p_fl, p_cav)
-    s0 = jnp.where(p_fl < p_cav, _VOID_START, 0.0)
+    if p_init is None:
+        s0 = jnp.where(p_fl < p_cav, _VOID_START, 0.0)
+    else:
+        # A warm start may be a JFO solution, whose cavity sits at p_c up to the tolerance:
+        # those cells start void too.
+        s0 = jnp.where(p_fl <= p_cav + settings.rtol * P, _VOID_START, 0.0)
     r0, (g0, film0) = mass(p0, s0, guess0)
     phi0 = comp(p0, s0)
     m0 = merit(r0, phi0)
@@ -354,23 +361,25 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav: float):
 
 
 @eqx.filter_custom_vjp
-def _solve(diff, grid, quad, settings, newtonian, p_cav):
+def _solve(diff, grid, quad, settings, newtonian, p_cav, p_init):
     fg, rheology, u1, u2 = diff
-    return _newton(_Flooded(grid, fg, rheology, u1, u2, quad, newtonian), settings, p_cav)[0]
+    return _newton(_Flooded(grid, fg, rheology, u1, u2, quad, newtonian), settings, p_cav,
+                   p_init)[0]
 
 
 @_solve.def_fwd
-def _solve_fwd(perturbed, diff, grid, quad, settings, newtonian, p_cav):
+def _solve_fwd(perturbed, diff, grid, quad, settings, newtonian, p_cav, p_init):
     del perturbed
     fg, rheology, u1, u2 = diff
     out, (P, guess) = _newton(_Flooded(grid, fg, rheology, u1, u2, quad, newtonian), settings,
-                              p_cav)
+                              p_cav, p_init)
     return out, (out.pressure, out.void_fraction, P, guess)
 
 
 @_solve.def_bwd
-def _solve_bwd(residuals, grad_obj, perturbed, diff, grid, quad, settings, newtonian, p_cav):
-    del perturbed
+def _solve_bwd(residuals, grad_obj, perturbed, diff, grid, quad, settings, newtonian, p_cav,
+               p_init):
+    del perturbed, p_init
     p, s, P, guess = residuals
     p_bar = grad_obj.pressure
     s_bar = grad_obj.void_fraction
@@ -406,8 +415,8 @@ def _solve_bwd(residuals, grad_obj, perturbed, diff, grid, quad, settings, newto
 
 
 @eqx.filter_jit
-def _solve_jit(diff, grid, quad, settings, newtonian, p_cav):
-    return _solve(diff, grid, quad, settings, newtonian, p_cav)
+def _solve_jit(diff, grid, quad, settings, newtonian, p_cav, p_init):
+    return _solve(diff, grid, quad, settings, newtonian, p_cav, p_init)
 
 
 def solve_jfo(
@@ -421,6 +430,7 @@ def solve_jfo(
     settings: NewtonSettings = NewtonSettings(),
     cavitation_pressure: float = 0.0,
     throw: bool = True,
+    initial_pressure=None,
 ) -> JFOResult:
     """Solve the film with the mass-conserving JFO cavitation condition (module notes).
 
@@ -429,7 +439,10 @@ def solve_jfo(
     ``u1 + u2`` nonzero: the Couette flow carries the liquid through a cavity); `quadrature`;
     `settings` (:class:`~jaxwear._macro.reynolds.generalised.NewtonSettings`); `cavitation_pressure` (Pa,
     gauge, <= 0: the pressure inside a cavity, 0 = ambient, the counterpart of the thesis's
-    ``p+``; not differentiated); `throw` (raise on failure).
+    ``p+``; not differentiated); `throw` (raise on failure); `initial_pressure` (Pa,
+    ``(ny, nx)``, or None): start of the iteration instead of the flooded solve (a warm start:
+    void fraction 0.1 where it is at or below the cavity pressure, 0 elsewhere); not
+    differentiated (``stop_gradient``), and changing its values does not recompile.
 
     **Returns:** :class:`JFOResult`.
     """
@@ -448,8 +461,11 @@ def solve_jfo(
         raise ValueError(
             f"cavitation_pressure = {cavitation_pressure} Pa must be <= 0 (gauge): the boundary "
             "is at ambient pressure 0, which a cavity pressure above it would cavitate")
+    p_init = check_initial_pressure(grid, initial_pressure)
+    if p_init is not None:
+        p_init = jax.lax.stop_gradient(p_init)
     out = _solve_jit((fg, rheology, u1, u2), grid, quadrature, settings,
-                     bool(getattr(rheology, "is_newtonian", False)), jnp.asarray(p_cav))
+                     bool(getattr(rheology, "is_newtonian", False)), jnp.asarray(p_cav), p_init)
     if throw:
         ok = out.converged & out.film_converged
         p = eqx.error_if(

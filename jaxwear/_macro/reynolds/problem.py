@@ -36,7 +36,7 @@ from ..geometry import face_gaps
 from ..grid import Grid
 from .jfo import solve_jfo
 from .classical import solve_classical_reynolds
-from ..._validation import check_finite
+from ..._validation import check_finite, check_nonnegative
 
 __all__ = ["ReynoldsProblem", "ReynoldsSolution", "solve_reynolds"]
 
@@ -70,7 +70,14 @@ class ReynoldsProblem(eqx.Module):
         self.rheology = rheology
         self.u1 = jnp.asarray(u1, jnp.float64)
         self.u2 = jnp.asarray(u2, jnp.float64)
-        self.worn = None if worn is None else jnp.asarray(worn, jnp.float64)
+        if worn is not None:
+            worn = jnp.asarray(worn, jnp.float64)
+            if worn.shape != tuple(grid.shape):
+                raise ValueError(
+                    f"worn has shape {worn.shape}; it must be the grid's cell shape (ny, nx) = "
+                    f"{tuple(grid.shape)}, worn depth in m, each >= 0")
+            check_nonnegative("worn", worn, "m")  # skipped under tracing (jit, grad, vmap)
+        self.worn = worn
         self.n_quad = int(n_quad)
 
 
@@ -162,6 +169,7 @@ def solve_reynolds(
     quadrature: FilmQuadrature = FilmQuadrature(),
     settings: NewtonSettings = NewtonSettings(),
     throw: bool = True,
+    initial_pressure=None,
 ) -> ReynoldsSolution:
     """Solve the stationary film of `problem` for its pressure (see module notes).
 
@@ -175,6 +183,13 @@ def solve_reynolds(
     - `settings`: :class:`~jaxwear._macro.reynolds.generalised.NewtonSettings` (its `rtol`, default 1e-10, is
       also the classical solve's tolerance).
     - `throw`: raise when the solve does not converge (default); else flag it.
+    - `initial_pressure`: a warm start, Pa, ``(ny, nx)`` (e.g. the pressure of the previous
+      wear step), or None (default: each solver's own start). The classical path takes it as
+      the CG initial guess, the generalised path starts Newton from it instead of
+      ``settings.start``, the JFO path starts from it (void fraction where it is at or below
+      the cavity pressure). The same tolerance applies, so the answer changes only within it.
+      No gradient flows through it (``stop_gradient``); changing its values does not
+      recompile.
 
     **Returns:** :class:`ReynoldsSolution`.
     """
@@ -182,7 +197,7 @@ def solve_reynolds(
     if pr.rheology.is_newtonian and not cavitation.mass_conserving:
         sol = solve_classical_reynolds(pr.grid, pr.gap, pr.rheology.eta, pr.u1, pr.u2,
                                        worn=pr.worn, rtol=settings.rtol, n_quad=pr.n_quad,
-                                       throw=throw)
+                                       throw=throw, initial_pressure=initial_pressure)
         return ReynoldsSolution(pr, cavitation, quadrature, sol.pressure, sol.converged,
                                 sol.residual, jnp.asarray(0), sol.iterations,
                                 jnp.zeros_like(sol.pressure))
@@ -190,13 +205,13 @@ def solve_reynolds(
     if cavitation.mass_conserving:
         sol = solve_jfo(pr.grid, fg, pr.rheology, pr.u1, pr.u2, quadrature=quadrature,
                         settings=settings, cavitation_pressure=cavitation.cavitation_pressure,
-                        throw=throw)
+                        throw=throw, initial_pressure=initial_pressure)
         return ReynoldsSolution(pr, cavitation, quadrature, sol.pressure,
                                 sol.converged & sol.film_converged,
                                 jnp.maximum(sol.residual, sol.complementarity), sol.newton_steps,
                                 sol.linear_steps, sol.void_fraction)
     sol = solve_generalised(pr.grid, fg, pr.rheology, pr.u1, pr.u2, quadrature=quadrature,
-                            settings=settings, throw=throw)
+                            settings=settings, throw=throw, initial_pressure=initial_pressure)
     return ReynoldsSolution(pr, cavitation, quadrature, sol.pressure,
                             sol.converged & sol.film_converged, sol.residual, sol.newton_steps,
                             sol.linear_steps, jnp.zeros_like(sol.pressure))
