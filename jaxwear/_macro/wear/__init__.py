@@ -1,0 +1,15 @@
+"""Wear of the matrix in time (thesis B.3–B.4): wear laws, the transient, protrusion and clearance."""
+
+from .archard import ArchardWearLaw as ArchardWearLaw
+from .base import AbstractWearLaw as AbstractWearLaw
+from .measures import clearance_height as clearance_height
+from .measures import protrusion_height as protrusion_height
+from .measures import wear_rate_per_distance as wear_rate_per_distance
+from .multiscale import MultiscaleWearLaw as MultiscaleWearLaw
+from .transient import RESULTS as RESULTS
+from .transient import WearFields as WearFields
+from .transient import WearSolution as WearSolution
+from .transient import solve_wear as solve_wear
+from .transient import wear_fields as wear_fields
+from .transient import wear_stiffness as wear_stiffness
+from .transient import worn_cap as worn_cap

@@ -1,0 +1,333 @@
+"""The wear transient: worn depth per cell integrated in time with diffrax (B.3.2, Fig. B-24).
+
+State: the worn depth ``w`` of the matrix per cell, ``(ny, nx)``, m. Vector field (quasi-steady,
+B.3.2: the film adapts instantly to the surface): solve the film for the current gap
+(:func:`~jaxwear._macro.reynolds.problem.solve_reynolds`), read the wearing pressure (``p+`` or
+JFO's pressure) and the slip of a debris grain at ``z = h - R_d`` (B.33–B.35), and apply the wear
+law on the exposed matrix (B.44b); zero on the diamond (B.44a). The diamond does not wear: a cell
+whose matrix surface ``h_c0 + w`` reaches the pyramid's surface is exposed diamond from then on,
+so ``w`` is capped per cell at ``cap = max(h_D + delta_D - h_c0, 0)`` (evaluated at the cell
+centre) and the film sees ``min(w, cap)``.
+
+The vector field is a pure, jit-compiled function of ``(problem, law, w)``: gradients flow to
+the rheology, the gap's parameters, the velocities and the wear law's parameters through the
+film's implicit gradients, and through time by diffrax's adjoint (default
+``RecursiveCheckpointAdjoint``, checkpointed reverse mode over the accepted steps).
+
+Solver: the problem is not stiff (see :func:`wear_stiffness` and docs/wear.md: the spectral
+radius of ``d rate / d w`` times the 761 s of the case is of order 1), so the default is
+diffrax's explicit adaptive ``Bosh3`` (3 film solves a step, FSAL) with a PID controller on the
+RMS of the worn depth. An implicit solver would need forward-mode derivatives of the film
+solve, which its implicit gradient (a custom VJP) does not provide.
+
+Failures are reported: a film that does not converge gives a NaN rate, which diffrax rejects
+(the step shrinks); an integration that cannot proceed, or that stops because the diamond is
+exposed beyond ``max_protrusion`` (default half the diamond, ``L_D / 2``: it would be pulled
+out), sets ``result`` and raises with ``throw=True``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import diffrax as dfx
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array
+
+from ..cavitation import AbstractCavitation, NoCavitation
+from ..film import FilmQuadrature
+from ..reynolds.generalised import NewtonSettings
+from ..reynolds.problem import ReynoldsProblem, solve_reynolds
+from ..._validation import check_positive
+from .base import AbstractWearLaw
+from .measures import clearance_height, protrusion_height, wear_rate_per_distance
+
+__all__ = ["RESULTS", "WearFields", "WearSolution", "solve_wear", "wear_fields", "wear_stiffness"]
+
+
+class RESULTS(eqx.Enumeration):
+    """Outcome of :func:`solve_wear`."""
+
+    successful = ""
+    diamond_exposed = ("the matrix receded beyond max_protrusion below the diamond tip (the "
+                       "diamond would be pulled out): the transient stopped there")
+    integration_failed = ("the wear transient failed (a film solve did not converge, max_steps "
+                          "was reached or the step size collapsed); see solution.stats")
+
+
+class WearFields(eqx.Module):
+    """The vector field and what it is made of, at one worn state (arrays ``(ny, nx)``).
+
+    - `rate`: ``dw/dt``, m/s (0 on the diamond; NaN everywhere if the film failed).
+    - `pressure`: the wearing pressure, Pa. `slip_speed`: ``|v_r|`` at ``z = h - R_d``, m/s.
+    - `specific_wear_rate`: ``k_w``, 1/Pa. `attack_angle`: rad (NaN for laws without one).
+    - `matrix`: exposed matrix (wears). `saturated`: attack angle capped at pi/2.
+    - `worn`: the capped worn depth the film saw, m. `film_converged`, `newton_steps`: scalars.
+    """
+
+    rate: Array
+    pressure: Array
+    slip_speed: Array
+    specific_wear_rate: Array
+    attack_angle: Array
+    matrix: Array
+    saturated: Array
+    worn: Array
+    film_converged: Array
+    newton_steps: Array
+
+    def saturated_fraction(self, area) -> Array:
+        """Fraction of the wearing area (matrix, ``p > 0``; `area` in m^2 per cell) saturated."""
+        wearing = self.matrix & (self.pressure > 0.0)
+        total = jnp.sum(jnp.where(wearing, area, 0.0))
+        return jnp.sum(jnp.where(wearing & self.saturated, area, 0.0)) / jnp.where(
+            total > 0, total, 1.0)
+
+
+def worn_cap(problem: ReynoldsProblem) -> Array:
+    """Per-cell cap of the worn depth, ``max(h_D + delta_D - h_c0, 0)`` at cell centres (m)."""
+    X, Y = problem.grid.meshgrid()
+    diamond = problem.gap(X, Y, jnp.ones_like(X))  # the matrix pushed 1 m away: diamonds only
+    return jnp.maximum(diamond - problem.gap.matrix(X, Y), 0.0)
+
+
+def _safe_hypot(a, b):
+    r2 = a * a + b * b
+    pos = r2 > 0.0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, r2, 1.0)), 0.0)
+
+
+def wear_fields(
+    problem: ReynoldsProblem,
+    law: AbstractWearLaw,
+    worn=None,
+    *,
+    cavitation: AbstractCavitation = NoCavitation(),
+    quadrature: FilmQuadrature = FilmQuadrature(),
+    settings: NewtonSettings = NewtonSettings(),
+) -> WearFields:
+    """Film solve + wear law at worn depth `worn` (m, ``(ny, nx)``; default ``problem.worn`` or 0).
+
+    **Arguments:** `problem` (its `gap` must be a :class:`~jaxwear._macro.geometry.Gap`),
+    `law` (:class:`~jaxwear._macro.wear.base.AbstractWearLaw`), `worn`; the film's strategies
+    by keyword as in :func:`~jaxwear._macro.reynolds.problem.solve_reynolds`.
+
+    **Returns:** :class:`WearFields`. Differentiable; never raises on a failed film (the rate
+    is NaN and `film_converged` false).
+    """
+    if worn is None:
+        worn = problem.worn if problem.worn is not None else jnp.zeros(problem.grid.shape)
+    cap = worn_cap(problem)
+    w = jnp.minimum(jnp.maximum(jnp.asarray(worn, jnp.float64), 0.0), cap)
+    film = ReynoldsProblem(problem.grid, problem.gap, problem.rheology, problem.u1, problem.u2,
+                           worn=w, n_quad=problem.n_quad)
+    sol = solve_reynolds(film, cavitation=cavitation, quadrature=quadrature, settings=settings,
+                         throw=False)
+    p = sol.wear_pressure
+    u, v = sol.velocity_at_depth(law.R_d)
+    slip = _safe_hypot(problem.u2 - u, -v)
+    matrix = jnp.asarray(worn) < cap
+    ok = sol.converged & jnp.all(jnp.isfinite(p))
+    rate = jnp.where(matrix, law.rate(p, slip), 0.0)
+    rate = jnp.where(ok, rate, jnp.nan)
+    return WearFields(rate, p, slip, law.specific_wear_rate(p), law.attack_angle(p), matrix,
+                      law.saturated(p), w, ok, sol.newton_steps)
+
+
+def _vector_field(t, worn, args):
+    problem, law, cavitation, quadrature, settings = args
+    return wear_fields(problem, law, worn, cavitation=cavitation, quadrature=quadrature,
+                       settings=settings).rate
+
+
+def _exposed(t, worn, args, **kwargs):
+    problem, limit = args[0], args[5]
+    d = problem.gap.diamonds[0]
+    return problem.gap.h_c0 + jnp.max(worn) - d.delta_D >= limit
+
+
+def _vf_with_limit(t, worn, args):
+    return _vector_field(t, worn, args[:5])
+
+
+class WearSolution(eqx.Module):
+    """Result of :func:`solve_wear`.
+
+    - `ts (n,)`: saved times, s (inf after an early stop). `worn (n, ny, nx)`: worn depth of the
+      matrix, m (capped at the diamond: ``min(w, cap)``).
+    - `result`: a :class:`RESULTS` item. `stats`: diffrax's (``num_steps``,
+      ``num_accepted_steps``, ``num_rejected_steps``).
+    - `problem`, `law`, `cavitation`, `quadrature`, `settings`: what was solved.
+    Methods: `protrusion_height()`, `clearance_height(distance)` (m, per saved time),
+    `pwr(t_m)`, `cwr(t_m, distance)` (m of height per m of sliding), `sliding_distance` (m),
+    `fields(i)` (:class:`WearFields` at saved time i, one film solve).
+    """
+
+    ts: Array
+    worn: Array
+    result: RESULTS
+    stats: dict
+    problem: ReynoldsProblem
+    law: AbstractWearLaw
+    cavitation: AbstractCavitation
+    quadrature: FilmQuadrature
+    settings: NewtonSettings
+
+    @property
+    def sliding_distance(self) -> Array:
+        """``|u2 - u1| t`` at the saved times, m."""
+        return jnp.abs(self.problem.u2 - self.problem.u1) * self.ts
+
+    def protrusion_height(self) -> Array:
+        pr = self.problem
+        return protrusion_height(pr.grid, pr.gap, self.worn, pr.u1, pr.u2)
+
+    def clearance_height(self, distance=None) -> Array:
+        pr = self.problem
+        return clearance_height(pr.grid, pr.gap, self.worn, pr.u1, pr.u2, distance)
+
+    def pwr(self, t_m: float = 367.0) -> float:
+        """Protrusion wear rate, m/m (um/m = 1e-6), between 0 and `t_m` (s, a saved time)."""
+        return wear_rate_per_distance(self.ts, self.protrusion_height(), self.problem.u1,
+                                      self.problem.u2, t_m)
+
+    def cwr(self, t_m: float = 367.0, distance=None) -> float:
+        """Clearance wear rate, m/m, between 0 and `t_m`; clearance read `distance` upstream."""
+        return wear_rate_per_distance(self.ts, self.clearance_height(distance),
+                                      self.problem.u1, self.problem.u2, t_m)
+
+    def fields(self, i: int) -> WearFields:
+        return _fields_jit(self.problem, self.law, self.worn[i], self.cavitation,
+                           self.quadrature, self.settings)
+
+
+@eqx.filter_jit
+def _fields_jit(problem, law, worn, cavitation, quadrature, settings):
+    return wear_fields(problem, law, worn, cavitation=cavitation, quadrature=quadrature,
+                       settings=settings)
+
+
+def solve_wear(
+    problem: ReynoldsProblem,
+    law: AbstractWearLaw,
+    t1,
+    *,
+    save_times=None,
+    cavitation: AbstractCavitation = NoCavitation(),
+    quadrature: FilmQuadrature = FilmQuadrature(),
+    settings: NewtonSettings = NewtonSettings(),
+    solver: dfx.AbstractAdaptiveSolver = dfx.Bosh3(),
+    stepsize_controller: dfx.AbstractStepSizeController | None = None,
+    dt0=None,
+    adjoint: dfx.AbstractAdjoint = dfx.RecursiveCheckpointAdjoint(),
+    max_steps: int = 256,
+    max_protrusion=None,
+    progress_meter: dfx.AbstractProgressMeter = dfx.NoProgressMeter(),
+    throw: bool = True,
+) -> WearSolution:
+    """Integrate the worn depth from 0 to `t1` (see module notes).
+
+    **Arguments:**
+
+    - `problem`: the :class:`~jaxwear._macro.reynolds.problem.ReynoldsProblem` of the unworn
+      (or `problem.worn`-worn) segment; its gap must be a :class:`~jaxwear._macro.geometry.Gap`
+      with at least one diamond (tip of the first one: protrusion, clearance, exposure).
+    - `law`: the wear law (:class:`~jaxwear._macro.wear.multiscale.MultiscaleWearLaw`,
+      :class:`~jaxwear._macro.wear.archard.ArchardWearLaw`).
+    - `t1`: end time, s (> 0).
+    - `save_times`: times to save, s, increasing in [0, t1] (default ``[0, t1]``).
+    - `cavitation`, `quadrature`, `settings`: the film's strategies (as ``solve_reynolds``).
+    - `solver`: a diffrax adaptive solver (default ``Bosh3()``).
+    - `stepsize_controller`: default ``PIDController(rtol=1e-3, atol=1e-8)`` (atol in m of
+      worn depth, RMS norm over the cells).
+    - `dt0`: first step, s (default ``t1 / 64``).
+    - `adjoint`: diffrax adjoint (default ``RecursiveCheckpointAdjoint()``: memory grows with
+      the log of the number of steps per checkpoint level, see diffrax).
+    - `max_steps`: step budget (static).
+    - `max_protrusion`: tip-to-matrix height at which the diamond counts as exposed, m
+      (default the first diamond's ``L_D / 2``); the transient stops there.
+    - `progress_meter`: e.g. ``diffrax.TextProgressMeter()`` for long runs.
+    - `throw`: raise unless the result is successful (default); else flag it in `result`.
+
+    **Returns:** :class:`WearSolution`.
+    """
+    check_positive("t1", t1, "s")
+    if not getattr(problem.gap, "diamonds", ()):
+        raise ValueError("problem.gap must be a Gap with a diamond (PyramidDiamond): the wear "
+                         "transient measures protrusion from its tip")
+    t1 = float(t1)
+    ts = np.asarray([0.0, t1] if save_times is None else save_times, float)
+    if ts.ndim != 1 or ts.size < 1 or np.any(np.diff(ts) <= 0) or ts[0] < 0 or ts[-1] > t1:
+        raise ValueError(f"save_times = {ts.tolist()} s must be strictly increasing in [0, t1 = "
+                         f"{t1}] s")
+    if stepsize_controller is None:
+        stepsize_controller = dfx.PIDController(rtol=1e-3, atol=1e-8)
+    limit = problem.gap.diamonds[0].b if max_protrusion is None else max_protrusion
+    check_positive("max_protrusion", limit, "m")
+    worn0 = problem.worn if problem.worn is not None else jnp.zeros(problem.grid.shape)
+    args = (problem, law, cavitation, quadrature, settings, jnp.asarray(limit, jnp.float64))
+    sol = dfx.diffeqsolve(
+        dfx.ODETerm(_vf_with_limit), solver, t0=0.0, t1=t1,
+        dt0=t1 / 64 if dt0 is None else dt0, y0=worn0, args=args,
+        saveat=dfx.SaveAt(ts=jnp.asarray(ts)), stepsize_controller=stepsize_controller,
+        adjoint=adjoint, max_steps=max_steps, event=dfx.Event(_exposed),
+        progress_meter=progress_meter, throw=False)
+    exposed = jnp.any(sol.event_mask) if sol.event_mask is not None else jnp.asarray(False)
+    ok = sol.result == dfx.RESULTS.successful
+    result = RESULTS.where(exposed, RESULTS.diamond_exposed,
+                           RESULTS.where(ok, RESULTS.successful, RESULTS.integration_failed))
+    if throw:
+        ts_out = result.error_if(sol.ts, result != RESULTS.successful)
+    else:
+        ts_out = sol.ts
+    cap = worn_cap(problem)
+    worn = jnp.where(jnp.isfinite(sol.ys), jnp.minimum(sol.ys, cap), sol.ys)
+    return WearSolution(ts_out, worn, result, dict(sol.stats), problem, law, cavitation,
+                        quadrature, settings)
+
+
+def wear_stiffness(
+    problem: ReynoldsProblem,
+    law: AbstractWearLaw,
+    worn=None,
+    *,
+    n_iter: int = 8,
+    cavitation: AbstractCavitation = NoCavitation(),
+    quadrature: FilmQuadrature = FilmQuadrature(),
+    settings: NewtonSettings = NewtonSettings(),
+    seed: int = 0,
+) -> Array:
+    """Spectral radius of ``J = d rate / d w`` (1/s) by `n_iter` power iterations on ``J^T``.
+
+    ``J^T`` has the eigenvalues of ``J``; each iteration is one vector-Jacobian product
+    through the film's implicit gradient (the film solve has no forward-mode derivative).
+    Multiply by the time span to judge stiffness: a product of order 1-10 is non-stiff for an
+    explicit adaptive solver. **Returns:** the last Rayleigh-type estimate ``|J^T v|`` (1/s).
+    """
+    if worn is None:
+        worn = problem.worn if problem.worn is not None else jnp.zeros(problem.grid.shape)
+    v0 = jax.random.normal(jax.random.PRNGKey(seed), problem.grid.shape)
+    return _stiffness(problem, law, jnp.asarray(worn, jnp.float64), v0, int(n_iter), cavitation,
+                      quadrature, settings)
+
+
+@eqx.filter_jit
+def _stiffness(problem, law, worn, v0, n_iter, cavitation, quadrature, settings):
+    def rate(w):
+        return wear_fields(problem, law, w, cavitation=cavitation, quadrature=quadrature,
+                           settings=settings).rate
+
+    _, vjp = jax.vjp(rate, worn)
+
+    def body(carry, _):
+        v, _ = carry
+        (g,) = vjp(v)
+        n = jnp.linalg.norm(g)
+        return (g / jnp.where(n > 0, n, 1.0), n), n
+
+    v0 = v0 / jnp.linalg.norm(v0)
+    (_, est), _ = jax.lax.scan(body, (v0, jnp.asarray(0.0)), None, length=n_iter)
+    return est
