@@ -14,6 +14,7 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -46,8 +47,9 @@ Calibrate jaxwear's input laws from measured curves. All quantities are SI.
 
 Writes fit.json ({"model", "params", "stderr", "r2", "aic", ...}; with --model all:
 {"model": "all", "models": [one such entry per model], "best_by_aic"}) and fit.png into
-the output folder, and prints a table. Exit code 2 on bad input (nothing written),
-1 if a fit does not converge.
+the output folder, and prints a table. Exit code 2 on bad input or options (one line,
+nothing written), 1 if a fit does not converge within --max-steps L-BFGS steps (one line,
+nothing written).
 """
 
 
@@ -64,22 +66,35 @@ def _positive_float(unit):
     return parse
 
 
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="python -m jaxwear.fit",
-        description=_DESCRIPTION,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    sub = p.add_subparsers(dest="command", required=True, metavar="{rheology,scratch}")
-    out_help = (
-        "output folder for fit.json and fit.png (created if needed; default: a new folder "
-        "FILE-stem_fit beside the input, FILE-stem_fit_2, ... if that exists)"
-    )
-    r = sub.add_parser(
-        "rheology",
-        help="fit a flow curve: columns shear_rate (1/s), shear_stress (Pa)",
-        description="Fit a flow-curve model to columns shear_rate (1/s) and shear_stress (Pa).",
-    )
+def _positive_int(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"cannot parse {text!r} as a whole number")
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{text} must be a whole number >= 1")
+    return v
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose option errors are one line (``error: ...``, exit code 2)
+    instead of argparse's usage block; ``main`` prints them."""
+
+    def error(self, message):
+        raise InputError(f"{message} (see {self.prog} --help)")
+
+
+_OUT_HELP = (
+    "output folder for fit.json and fit.png (created if needed; default: a new folder "
+    "FILE-stem_fit beside the input, FILE-stem_fit_2, ... if that exists)"
+)
+_MAX_STEPS_HELP = (
+    "L-BFGS iteration cap of the least-squares fit (default: 2000); a fit that has not "
+    "converged within it exits with code 1"
+)
+
+
+def _rheology_arguments(r: argparse.ArgumentParser) -> None:
     r.add_argument("file", type=Path, metavar="FILE.csv", help="CSV with a header row")
     r.add_argument(
         "--model",
@@ -96,13 +111,12 @@ def _parser() -> argparse.ArgumentParser:
         help="least-squares residual: linear = model - data stress [Pa], log = log(model) - "
         "log(data) [-] (default: linear)",
     )
-    r.add_argument("--out", type=Path, metavar="DIR", help=out_help)
-    s = sub.add_parser(
-        "scratch",
-        help="fit the multi-pass scratch hardening law: columns pass and residual_depth (m) "
-        "or scratch_hardness (Pa)",
-        description="Fit H_s = H_star + delta_H exp(-kappa n) to multi-pass scratch data.",
-    )
+    r.add_argument("--max-steps", type=_positive_int, default=2000, metavar="N",
+                   help=_MAX_STEPS_HELP)
+    r.add_argument("--out", type=Path, metavar="DIR", help=_OUT_HELP)
+
+
+def _scratch_arguments(s: argparse.ArgumentParser) -> None:
     s.add_argument("file", type=Path, metavar="FILE.csv", help="CSV with a header row")
     s.add_argument("--load", type=_positive_float("N"), required=True, metavar="N",
                    help="normal load F_s of the scratch, N (thesis: 10)")
@@ -110,7 +124,20 @@ def _parser() -> argparse.ArgumentParser:
                    help="indenter tip radius R_s, m (thesis: 100e-6)")
     s.add_argument("--keep-first", action="store_true",
                    help="also fit pass 1 (default: ignored, as in the thesis)")
-    s.add_argument("--out", type=Path, metavar="DIR", help=out_help)
+    s.add_argument("--max-steps", type=_positive_int, default=2000, metavar="N",
+                   help=_MAX_STEPS_HELP)
+    s.add_argument("--out", type=Path, metavar="DIR", help=_OUT_HELP)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(
+        prog="python -m jaxwear.fit",
+        description=_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = p.add_subparsers(dest="command", required=True, metavar="{" + ",".join(_COMMANDS) + "}")
+    for name, cmd in _COMMANDS.items():
+        cmd.arguments(sub.add_parser(name, help=cmd.help, description=cmd.description))
     return p
 
 
@@ -245,7 +272,7 @@ def _rheology(args) -> int:
     for m in models:
         _, names, _, units = FLOW_CURVE_MODELS[m]
         try:
-            f = fit_flow_curve(g, t, m, residual=args.residual)
+            f = fit_flow_curve(g, t, m, residual=args.residual, max_steps=args.max_steps)
         except RuntimeError as exc:
             if args.model != "all":
                 raise
@@ -319,7 +346,8 @@ def _scratch(args) -> int:
             " are fewer than the 3 parameters (H_star, delta_H, kappa)"
         )
     target = _output_dir(args.file, args.out)
-    f = fit_scratch_hardness(n, H, skip_first=not args.keep_first)
+    f = fit_scratch_hardness(n, H, skip_first=not args.keep_first,
+                             max_steps=args.max_steps)
     units = {"H_star": "Pa", "delta_H": "Pa", "kappa": "-"}
     payload = {
         **_entry("exponential_hardening", f.params, f.stderr, units, f.r2, f.aic),
@@ -358,11 +386,46 @@ def _scratch(args) -> int:
     return 0
 
 
+class _Command(NamedTuple):
+    """One subcommand: its one-line help, its description, the function that adds its
+    arguments to its parser and the function that runs it (returns the exit code)."""
+
+    help: str
+    description: str
+    arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+
+
+#: The subcommands, in the order ``--help`` lists them. A new one is one entry here.
+_COMMANDS: dict[str, _Command] = {
+    "rheology": _Command(
+        help="fit a flow curve: columns shear_rate (1/s), shear_stress (Pa)",
+        description="Fit a flow-curve model to columns shear_rate (1/s) and shear_stress (Pa).",
+        arguments=_rheology_arguments,
+        run=_rheology,
+    ),
+    "scratch": _Command(
+        help="fit the multi-pass scratch hardening law: columns pass and residual_depth (m) "
+        "or scratch_hardness (Pa)",
+        description="Fit H_s = H_star + delta_H exp(-kappa n) to multi-pass scratch data.",
+        arguments=_scratch_arguments,
+        run=_scratch,
+    ),
+}
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit code (0 ok, 1 no convergence, 2 bad input)."""
-    args = _parser().parse_args(argv)
+    """Run the command line; returns the exit code (0 ok, 1 no convergence, 2 bad input).
+
+    Every error is one line on stderr, ``error: ...``; ``--help`` exits with code 0.
+    """
     try:
-        return _rheology(args) if args.command == "rheology" else _scratch(args)
+        args = _parser().parse_args(argv)
+    except InputError as exc:  # an option error, from _Parser.error
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        return _COMMANDS[args.command].run(args)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -2,8 +2,10 @@
 
 import hashlib
 import json
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -139,14 +141,136 @@ def test_bad_scratch_file(tmp_path, capsys, case):
     assert _files(tmp_path) == before
 
 
-@pytest.mark.parametrize("opt", [["--load", "-1", "--radius", "1e-4"], ["--load", "10", "--radius", "abc"]])
-def test_bad_options_exit_2(tmp_path, opt):
+@pytest.mark.parametrize(
+    "opt, words",
+    [
+        (["--load", "-1", "--radius", "1e-4"], "argument --load: -1 must be a finite number > 0 (N)"),
+        (["--load", "10", "--radius", "abc"], "argument --radius: cannot parse 'abc' as a number (m)"),
+        (["--radius", "1e-4"], "the following arguments are required: --load"),
+        (["--load", "10", "--radius", "1e-4", "--max-steps", "0"], "must be a whole number >= 1"),
+        (["--load", "10", "--radius", "1e-4", "--bogus"], "unrecognized arguments: --bogus"),
+    ],
+)
+def test_bad_options_one_line_exit_2(tmp_path, capsys, opt, words):
     inp = tmp_path / "s.csv"
     inp.write_text(SCRATCH)
-    with pytest.raises(SystemExit) as exc:
-        main(["scratch", str(inp), *opt])
-    assert exc.value.code == 2
+    assert main(["scratch", str(inp), *opt]) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip()
+    # one line, not argparse's usage block; it points to --help (the subcommand's where the
+    # subcommand's parser found the error; unknown options are found by the top-level one)
+    assert err.count("\n") == 0 and err.startswith("error: ") and words in err, err
+    hint = "" if "--bogus" in opt else " scratch"
+    assert err.endswith(f"(see python -m jaxwear.fit{hint} --help)"), err
+    assert captured.out == ""
     assert _files(tmp_path) == [inp.relative_to(tmp_path)]
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        ([], "the following arguments are required"),
+        (["wearx", "a.csv"], "invalid choice: 'wearx'"),
+        (["rheology", "a.csv", "--model", "casson"], "argument --model: invalid choice: 'casson'"),
+    ],
+)
+def test_bad_command_line_one_line_exit_2(capsys, argv, words):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and err.startswith("error: ") and words in err, err
+
+
+def test_input_folder_is_not_a_regular_file(tmp_path, capsys):
+    folder = tmp_path / "curve.csv"
+    folder.mkdir()
+    assert main(["rheology", str(folder)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"error: {folder}: not a regular file"
+    assert _files(tmp_path) == [folder.relative_to(tmp_path)]
+
+
+def test_unreadable_input(tmp_path, capsys):
+    # A file that exists but cannot be read. chmod 000 does not stop root (CI runs as root):
+    # there, /proc/self/mem is a regular file whose read fails (offset 0 is not mapped).
+    if os.geteuid() != 0:
+        inp = tmp_path / "locked.csv"
+        inp.write_text(FLOW)
+        inp.chmod(0)
+    elif Path("/proc/self/mem").is_file():
+        inp = Path("/proc/self/mem")
+    else:
+        pytest.skip("running as root without /proc/self/mem: no file that root cannot read")
+    before = _files(tmp_path)
+    try:
+        assert main(["rheology", str(inp)]) == 2
+    finally:
+        if inp.parent == tmp_path:
+            inp.chmod(0o644)
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and err.startswith(f"error: {inp}: cannot read as text"), err
+    assert _files(tmp_path) == before
+
+
+def test_input_that_is_not_text(tmp_path, capsys):
+    inp = tmp_path / "curve.csv"
+    inp.write_bytes(b"shear_rate,shear_stress\n1,\xff\xfe\n")  # not UTF-8
+    assert main(["rheology", str(inp)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"error: {inp}: cannot read as text (UnicodeDecodeError)"
+    assert _files(tmp_path) == [inp.relative_to(tmp_path)]
+
+
+@pytest.mark.parametrize("name", ["fit.json", "fit.png"])
+def test_output_that_would_overwrite_the_input(tmp_path, capsys, name):
+    # the input is named like an output file and --out is its own folder
+    inp = tmp_path / name
+    inp.write_text(FLOW)
+    assert main(["rheology", str(inp), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"error: --out {tmp_path}: would overwrite the input file {inp}"
+    assert inp.read_text() == FLOW
+    assert _files(tmp_path) == [Path(name)]
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["rheology", "{inp}", "--max-steps", "2"],
+        ["scratch", "{scratch}", "--load", "10", "--radius", "100e-6", "--max-steps", "2"],
+    ],
+    ids=["rheology", "scratch"],
+)
+def test_fit_that_does_not_converge_exits_1(tmp_path, capsys, argv):
+    # Two L-BFGS steps from the closed-form start are far from the gradient tolerance
+    # (these fits take tens of steps): the failure is reported on one line, nothing is written.
+    (tmp_path / "curve.csv").write_text(FLOW)
+    (tmp_path / "passes.csv").write_text(SCRATCH)
+    before = _files(tmp_path)
+    argv = [a.format(inp=tmp_path / "curve.csv", scratch=tmp_path / "passes.csv") for a in argv]
+    assert main(argv) == 1
+    captured = capsys.readouterr()
+    err = captured.err.strip()
+    assert err.count("\n") == 0, err
+    assert err.startswith(f"error: {argv[1]}: least-squares fit did not converge: "), err
+    assert "after 2 L-BFGS steps" in err, err
+    assert _files(tmp_path) == before
+
+
+def test_all_models_records_the_ones_that_do_not_converge(tmp_path, capsys):
+    # With --model all a model that does not converge is an entry with its error, not a
+    # number; the comparison is over the others. Two steps: hb, power and hbp stop short.
+    inp = tmp_path / "curve.csv"
+    inp.write_text(FLOW)
+    assert main(["rheology", str(inp), "--model", "all", "--max-steps", "2",
+                 "--out", str(tmp_path / "o")]) == 0
+    data = json.loads((tmp_path / "o" / "fit.json").read_text())
+    failed = [e["model"] for e in data["models"] if "error" in e]
+    done = [e["model"] for e in data["models"] if "error" not in e]
+    assert failed and done, data
+    for e in data["models"]:
+        assert ("did not converge" in e["error"]) if "error" in e else ("params" in e)
+    assert data["best_by_aic"] in done
+    assert capsys.readouterr().out.count("not converged") == len(failed)
 
 
 def test_out_must_not_be_a_file(tmp_path, capsys):
@@ -183,3 +307,8 @@ def test_module_entry_point_help_and_error(tmp_path):
     proc = subprocess.run([*run, "rheology", str(bad)], capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "missing column 'shear_stress'" in proc.stderr
+    # an option error from the real command line: one line too, not argparse's usage block
+    proc = subprocess.run([*run, "rheology", str(bad), "--model", "x"], capture_output=True,
+                          text=True)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.strip().count("\n") == 0 and proc.stderr.startswith("error: argument --model")

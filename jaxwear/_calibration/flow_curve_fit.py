@@ -136,6 +136,7 @@ def fit_flow_curve(
     residual: str = "linear",
     p0: dict[str, float] | None = None,
     gtol: float = 1e-11,
+    max_steps: int = 2000,
 ) -> FlowCurveFit:
     """Fit one flow-curve model to rheometer data.
 
@@ -148,6 +149,7 @@ def fit_flow_curve(
     - ``residual``: ``"linear"`` (Pa) or ``"log"`` (relative).
     - ``p0``: optional starting values (SI); default from closed-form regressions.
     - ``gtol``: gradient-norm tolerance of the scaled objective (see :mod:`jaxwear._numerics.least_squares`).
+    - ``max_steps``: L-BFGS iteration cap; not converged within it raises ``RuntimeError``.
 
     **Returns:** :class:`FlowCurveFit`. Raises ``ValueError`` on bad data and
     ``RuntimeError`` if the optimiser does not converge.
@@ -157,7 +159,8 @@ def fit_flow_curve(
     fn, names, cls, _ = FLOW_CURVE_MODELS[model]
     g, t = _check_data(shear_rate, shear_stress, len(names))
     start = _GUESS[model](g, t) if p0 is None else {k: float(p0[k]) for k in names}
-    res = curve_fit(fn, g, t, start, residual=residual, positive=True, gtol=gtol)
+    res = curve_fit(fn, g, t, start, residual=residual, positive=True, gtol=gtol,
+                    max_steps=max_steps)
     params = {k: float(res.params[k]) for k in names}
     return FlowCurveFit(
         model=model,

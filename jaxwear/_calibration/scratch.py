@@ -125,16 +125,17 @@ class ScratchFit:
 
 
 def fit_scratch_hardness(
-    passes: ArrayLike, hardness: ArrayLike, *, skip_first: bool = True
+    passes: ArrayLike, hardness: ArrayLike, *, skip_first: bool = True, max_steps: int = 2000
 ) -> ScratchFit:
     """Fit ``H_s = H* + dH exp(-kappa n)`` (B.7) to the scratch hardness of successive passes.
 
     **Arguments:** ``passes``: pass numbers ``n_s`` (1, 2, ...), shape (N,); ``hardness``:
     ``H_s``, Pa, shape (N,), > 0; ``skip_first``: drop the points of pass 1 (default, as the
-    thesis).
+    thesis); ``max_steps``: L-BFGS iteration cap.
 
     **Returns:** :class:`ScratchFit` (all three parameters kept positive). Raises
-    ``ValueError`` on bad data (non-finite, non-positive, fewer than 3 points used).
+    ``ValueError`` on bad data (non-finite, non-positive, fewer than 3 points used) and
+    ``RuntimeError`` if the fit has not converged within ``max_steps``.
     """
     n = np.asarray(passes, dtype=float)
     H = np.asarray(hardness, dtype=float)
@@ -159,7 +160,8 @@ def fit_scratch_hardness(
     kappa0 = float(np.clip(np.log(d0 / d1) / max(n_s[-1] - n_s[0], 1.0), 1e-3, 5.0))
     dh0 = d0 * np.exp(kappa0 * n_s[0])
     res = curve_fit(
-        hardening_law, n, Hg, {"H_star": h_star0, "delta_H": dh0, "kappa": kappa0}
+        hardening_law, n, Hg, {"H_star": h_star0, "delta_H": dh0, "kappa": kappa0},
+        max_steps=max_steps,
     )
     scale = {"H_star": 1e9, "delta_H": 1e9, "kappa": 1.0}
     return ScratchFit(
