@@ -1,0 +1,149 @@
+"""Broad phase: a periodic cell list of segments and a fixed-capacity node-to-segment list.
+
+Segments (every contour edge of every active body) are binned by their midpoints into cells of
+side ``>= skin + l_max / 2`` (``l_max`` the longest segment), periodic in x, clipped in y to the
+grid ``[y_lo, y_hi]`` (a body outside it lands in the border cells: more candidates, never fewer).
+A debris node looks at the 3 x 3 cells around its own and keeps, nearest first, up to
+``capacity`` segments of *other* bodies within ``skin`` (true point-to-segment distance, minimum
+image in x). A cell with more segments than ``cell_capacity`` or a node with more candidates than
+``capacity`` sets the sticky ``overflow`` flag: some contact may have been missed, and
+:func:`jaxwear.meso_simulate` raises (or reports, with ``throw=False``). Nothing is ever dropped
+silently.
+
+The list is rebuilt when a body may have moved one of its points by half the skin since the last
+build (``|dx| + |dtheta| r_max > skin / 2``), so that no pair can come into contact unseen.
+Contact histories follow their (node, segment) pair across a rebuild.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from ..contact.mohr_coulomb import impact_mohr_coulomb_initial_state
+from .kinematics import min_image, node_positions, segment_world
+
+__all__ = ["build_neighbour_list", "needs_rebuild"]
+
+
+def _point_segment_distance(p, a, b):
+    ab = b - a
+    t = jnp.clip(jnp.sum((p - a) * ab, -1) / jnp.maximum(jnp.sum(ab * ab, -1), 1e-300), 0.0, 1.0)
+    d = p - (a + t[..., None] * ab)
+    return jnp.sqrt(jnp.sum(d * d, -1))
+
+
+def _grid(model, cell_size):
+    L = model.length
+    nx = max(1, int(L // cell_size))
+    ny = max(1, int((model.y_hi - model.y_lo) // cell_size))
+    return nx, ny, L / nx, (model.y_hi - model.y_lo) / ny
+
+
+def _table(model, mid, valid, grid, cap):
+    """Cell table (ncell, cap) of segment indices (-1 empty) and the overflow flag."""
+    nx, ny, cw, ch = grid
+    ncell = nx * ny
+    L = model.length
+    cx = jnp.clip(jnp.floor(jnp.mod(mid[:, 0], L) / cw).astype(jnp.int32), 0, nx - 1)
+    cy = jnp.clip(jnp.floor((mid[:, 1] - model.y_lo) / ch).astype(jnp.int32), 0, ny - 1)
+    cid = jnp.where(valid, cy * nx + cx, ncell)
+    order = jnp.argsort(cid)
+    sorted_cid = cid[order]
+    counts = jnp.bincount(cid, length=ncell + 1)
+    starts = jnp.cumsum(counts) - counts
+    slot = jnp.arange(cid.shape[0]) - starts[sorted_cid]
+    table = jnp.full((ncell + 1, cap), -1, jnp.int32).at[sorted_cid, slot].set(order.astype(jnp.int32), mode="drop")
+    return table[:ncell], jnp.max(counts[:ncell]) > cap, jnp.max(counts[:ncell])
+
+
+def _neighbour_cells(model, p, grid, table):
+    """Segment indices (9 cap,) of the 3 x 3 cells around point p (each cell once)."""
+    nx, ny, cw, ch = grid
+    L = model.length
+    offs = jnp.array([(dx, dy) for dy in (-1, 0, 1) for dx in (-1, 0, 1)], jnp.int32)
+    ncx = jnp.clip(jnp.floor(jnp.mod(p[0], L) / cw).astype(jnp.int32), 0, nx - 1)
+    ncy = jnp.clip(jnp.floor((p[1] - model.y_lo) / ch).astype(jnp.int32), 0, ny - 1)
+    gx = jnp.mod(ncx + offs[:, 0], nx)
+    gy = ncy + offs[:, 1]
+    ok = (gy >= 0) & (gy < ny)
+    cells = jnp.where(ok, gy * nx + gx, 0)
+    if nx < 3:  # the 3 x 3 block wraps onto itself: count each cell once
+        dup = (cells[:, None] == cells[None, :]) & (jnp.arange(9)[:, None] > jnp.arange(9)[None, :]) & ok[None, :]
+        ok = ok & ~jnp.any(dup, axis=1)
+    return jnp.where(ok[:, None], table[cells], -1).reshape(-1)
+
+
+def build_neighbour_list(model, state, old, old_contacts):
+    """Build the node-to-segment list for ``state``'s poses.
+
+    Matrix segments (long, few) and debris segments (short, many) are binned in two cell lists
+    with their own cell sizes (``skin + l_max / 2`` of each class) and capacities.
+
+    **Returns:** ``(NeighbourList, contacts)``: the new list and the contact histories carried
+    over from ``old`` (a pair present in both keeps its history, a new pair starts fresh).
+    """
+    L = model.length
+    K = model.capacity
+    pos, ang = state.position, state.angle
+    A, B, _, _ = segment_world(model, pos, ang)
+    mid = 0.5 * (A + B)
+    seg_body = model.seg_body
+    valid = model.seg_valid & state.active[seg_body]
+    is_matrix = model.kind[seg_body] == 0
+    grids, tables, overflow, fill = [], [], jnp.asarray(False), []
+    for cls, size, cap in ((True, model.cell_size_matrix, model.cell_capacity_matrix),
+                           (False, model.cell_size, model.cell_capacity)):
+        if (cls and model.n_matrix == 0) or (not cls and model.n_debris == 0):
+            continue
+        g = _grid(model, size)
+        t, o, mx = _table(model, mid, valid & (is_matrix == cls), g, cap)
+        grids.append(g), tables.append(t), fill.append(mx)
+        overflow = overflow | o
+
+    P = node_positions(model, pos, ang)
+    nb = model.node_body
+    skin = model.skin
+
+    def one(args):
+        p, body = args
+        cand = jnp.concatenate([_neighbour_cells(model, p, g, t) for g, t in zip(grids, tables)])
+        c = jnp.maximum(cand, 0)
+        a, b = A[c], B[c]
+        d = min_image(p[None, :] - a, L)
+        dist = _point_segment_distance(p[None, :], p[None, :] - d, p[None, :] - d + (b - a))
+        keep = (cand >= 0) & (seg_body[c] != body) & (dist < skin)
+        n_keep = jnp.sum(keep)
+        score = jnp.where(keep, -dist, -jnp.inf)
+        top, idx = jax.lax.top_k(score, K)
+        seg = jnp.where(jnp.isfinite(top), cand[idx], -1)
+        return seg.astype(jnp.int32), n_keep
+
+    seg, n_cand = jax.lax.map(one, (P, nb), batch_size=min(model.node_batch, max(1, P.shape[0])))
+    node_overflow = jnp.max(n_cand) > K
+    cell_overflow = overflow
+
+    # carry the histories of pairs present before and after
+    same = (seg[:, :, None] == old.segment[:, None, :]) & (seg[:, :, None] >= 0)
+    has = jnp.any(same, axis=2)
+    j = jnp.argmax(same, axis=2)
+    fresh = impact_mohr_coulomb_initial_state(seg.shape)
+    take = lambda o, f: jnp.where(has, jnp.take_along_axis(o, j, axis=1), f)  # noqa: E731
+    contacts = jax.tree_util.tree_map(take, old_contacts, fresh)
+
+    new = type(old)(
+        segment=seg, ref_position=pos, ref_angle=ang,
+        overflow=old.overflow | cell_overflow | node_overflow,
+        n_builds=old.n_builds + 1, max_candidates=jnp.maximum(old.max_candidates, jnp.max(n_cand).astype(jnp.int32)),
+        max_cell=jnp.maximum(old.max_cell, jnp.stack(fill + [jnp.asarray(0)] * (2 - len(fill))).astype(jnp.int32)),
+    )
+    return new, contacts
+
+
+def needs_rebuild(model, state):
+    """True when some body point may have moved by more than half the skin since the last build."""
+    nl = state.nlist
+    d = min_image(state.position - nl.ref_position, model.length)
+    move = jnp.sqrt(jnp.sum(d * d, -1)) + jnp.abs(state.angle - nl.ref_angle) * model.radius
+    move = jnp.where(state.active, move, 0.0)
+    return 2.0 * jnp.max(move) > model.skin

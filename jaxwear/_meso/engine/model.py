@@ -1,0 +1,432 @@
+"""The mesoscale model: bodies, segments, contact nodes, bonds and laws as arrays.
+
+Bodies are rigid with three degrees of freedom (x, y, rotation) per unit depth: the matrix
+grains (rigid Voronoi blocks, indices ``0 .. n_matrix - 1``), then the debris grains (indices
+``n_matrix .. n_bodies - 1``). The non-degradable base is a fixed rigid half-plane ``y <= 0``
+(not a body: bonds to it are listed with ``bond_b = -1``); the workpiece is a rigid plane above
+the debris, ``y = workpiece_y``, with its normal pointing down, sliding at the imposed velocity
+and pressed down by the imposed pressure.
+
+Matrix grains are held together by the bond nodes of :class:`jaxwear.Microstructure`: one node
+pair per contact node (one-sided pair formulation: each pair carries the full interface strength,
+traction x tributary length). The elasticity of the matrix therefore lives in the bond stiffness
+``k0``; ``docs/mesoscale_engine.md`` gives the measured effective modulus.
+
+Geometry is assembled on the host (numpy) once; :class:`MesoModel` holds float64 / int32 arrays
+and the static switches and capacities.
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Bool, Float, Int
+
+from ..contact.base import EXACT, AbstractRelaxation
+from ..contact.czm import CZMParams
+from ..contact.mohr_coulomb import ImpactMohrCoulombParams
+from ..debris import DebrisLayer, polygon_properties
+from ..microstructure import Microstructure
+from ..._validation import check_nonnegative, check_positive, check_range
+
+__all__ = ["MesoModel", "build_model", "LawSet"]
+
+MATRIX = 0
+DEBRIS = 1
+
+
+class LawSet(eqx.Module):
+    """Contact laws of a scene (thesis Tab. C-5, C-6).
+
+    **Arguments:**
+
+    - `bond`: :class:`jaxwear.CZMParams` of matrix-matrix and matrix-base bonds.
+    - `debris_matrix`: :class:`jaxwear.ImpactMohrCoulombParams` of debris-matrix contacts;
+      the thesis's plain Mohr-Coulomb law is ``zeta = 1`` (the default), which the impact law
+      reproduces exactly.
+    - `debris_debris`: impact Mohr-Coulomb of debris-debris contacts (``zeta = 0.1``). Each
+      debris-debris interface is detected from both sides (the nodes of each grain against the
+      segments of the other), so the engine uses ``per_side`` halves of it (stiffness and
+      pressures halved).
+    - `debris_workpiece`: impact Mohr-Coulomb of debris-workpiece contacts (``zeta = 0.1``).
+    """
+
+    bond: CZMParams = CZMParams()
+    debris_matrix: ImpactMohrCoulombParams = ImpactMohrCoulombParams(mu=0.3, zeta=1.0)
+    debris_debris: ImpactMohrCoulombParams = ImpactMohrCoulombParams(mu=0.3, zeta=0.1)
+    debris_workpiece: ImpactMohrCoulombParams = ImpactMohrCoulombParams(mu=0.3, zeta=0.1)
+
+
+def _halve(p: ImpactMohrCoulombParams) -> ImpactMohrCoulombParams:
+    return ImpactMohrCoulombParams(k0=p.k0 / 2, mu=p.mu, gamma=p.gamma / 2, p_cut=p.p_cut / 2, zeta=p.zeta)
+
+
+class MesoModel(eqx.Module):
+    """Everything a mesoscale scene needs that does not change during a run.
+
+    Arrays (SI, per unit depth; ``n`` bodies, ``ns`` segments, ``nc`` debris contact nodes,
+    ``nb`` bond nodes):
+
+    - `inv_mass` (n,) 1/(kg/m), `inv_inertia` (n,) 1/(kg m): zero for a body held by
+      `driven` (its velocity is imposed).
+    - `kind` (n,) int: 0 matrix grain, 1 debris grain. `radius` (n,) m: largest distance of a
+      body's vertices from its centroid. `ref_position` (n, 2) m: centroids at t = 0.
+    - `driven` (n,) bool, `driven_velocity` (n, 2) m/s: bodies moved at an imposed velocity
+      (no rotation); `external_force` (n, 2) N/m: constant applied forces.
+    - `seg_body` (ns,), `seg_a`, `seg_b` (ns, 2) m: segment end points in the body frame
+      (about the centroid, counter-clockwise contour, outward normal on the right of a -> b);
+      `seg_bis_a`, `seg_bis_b` (ns, 2): outward bisectors of the contour at the two ends (body
+      frame), which close the thesis's detection box (Fig. C-9); `seg_valid` (ns,) bool.
+    - `node_body` (nc,), `node_local` (nc, 2) m, `node_trib` (nc,) m: debris contour nodes.
+    - `bond_a`, `bond_b` (nb,) (``-1``: base), `bond_ra`, `bond_rb` (nb, 2) m: the node in the
+      frames of a and b (for the base: its world position), `bond_n0`, `bond_t0` (nb, 2): unit
+      normal (a -> b) and tangent at t = 0, `bond_trib` (nb,) m, `bond_shift` (nb,) m: x offset
+      of b seen from a (multiple of the period).
+    - `laws`: :class:`LawSet`; `relaxation`: exact or smooth contact switches.
+    - `pressure` Pa, `velocity` m/s: workpiece loading; `workpiece_mass` kg/m;
+      `bond_damping` Pa s/m: viscous traction per unit relative velocity of a bond node pair
+      (0: none); `dt` s; `ejection_length` m (l_de, C.19).
+
+    Static: `length` (x period, m), `y_lo`, `y_hi` (m, extent of the cell grid), `n_matrix`,
+    `n_debris`, `capacity` (segments kept per node), `cell_capacity`, `cell_size` (m), `skin` (m),
+    `node_batch`, and the switches `has_bonds`, `has_debris`, `has_workpiece`, `fatigue`.
+    """
+
+    inv_mass: Float[Array, " n"]
+    inv_inertia: Float[Array, " n"]
+    mass: Float[Array, " n"]
+    inertia: Float[Array, " n"]
+    kind: Int[Array, " n"]
+    radius: Float[Array, " n"]
+    ref_position: Float[Array, "n 2"]
+    driven: Bool[Array, " n"]
+    driven_velocity: Float[Array, "n 2"]
+    external_force: Float[Array, "n 2"]
+    seg_body: Int[Array, " ns"]
+    seg_a: Float[Array, "ns 2"]
+    seg_b: Float[Array, "ns 2"]
+    seg_bis_a: Float[Array, "ns 2"]
+    seg_bis_b: Float[Array, "ns 2"]
+    seg_valid: Bool[Array, " ns"]
+    node_body: Int[Array, " nc"]
+    node_local: Float[Array, "nc 2"]
+    node_trib: Float[Array, " nc"]
+    bond_a: Int[Array, " nb"]
+    bond_b: Int[Array, " nb"]
+    bond_ra: Float[Array, "nb 2"]
+    bond_rb: Float[Array, "nb 2"]
+    bond_n0: Float[Array, "nb 2"]
+    bond_t0: Float[Array, "nb 2"]
+    bond_trib: Float[Array, " nb"]
+    bond_shift: Float[Array, " nb"]
+    laws: LawSet
+    relaxation: AbstractRelaxation
+    pressure: Float[Array, ""]
+    velocity: Float[Array, ""]
+    workpiece_mass: Float[Array, ""]
+    bond_damping: Float[Array, ""]
+    dt: Float[Array, ""]
+    ejection_length: Float[Array, ""]
+    length: float = eqx.field(static=True)
+    y_lo: float = eqx.field(static=True)
+    y_hi: float = eqx.field(static=True)
+    n_matrix: int = eqx.field(static=True)
+    n_debris: int = eqx.field(static=True)
+    capacity: int = eqx.field(static=True)
+    cell_capacity: int = eqx.field(static=True)
+    cell_size: float = eqx.field(static=True)
+    cell_capacity_matrix: int = eqx.field(static=True)
+    cell_size_matrix: float = eqx.field(static=True)
+    skin: float = eqx.field(static=True)
+    node_batch: int = eqx.field(static=True)
+    has_bonds: bool = eqx.field(static=True)
+    has_debris: bool = eqx.field(static=True)
+    has_workpiece: bool = eqx.field(static=True)
+    fatigue: bool = eqx.field(static=True)
+
+    @property
+    def n_bodies(self) -> int:
+        return self.n_matrix + self.n_debris
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.node_body.shape[0])
+
+    @property
+    def n_bond_nodes(self) -> int:
+        return int(self.bond_a.shape[0])
+
+    @property
+    def n_cells(self) -> tuple[int, int]:
+        nx = max(1, int(math.floor(self.length / self.cell_size)))
+        ny = max(1, int(math.floor((self.y_hi - self.y_lo) / self.cell_size)))
+        return nx, ny
+
+    @property
+    def debris_debris_per_side(self) -> ImpactMohrCoulombParams:
+        return _halve(self.laws.debris_debris)
+
+
+def _bisectors(poly: np.ndarray, nv: int):
+    """Outward unit normals of the edges and outward bisectors at their end points."""
+    p = poly[:nv]
+    q = np.roll(p, -1, axis=0)
+    t = q - p
+    ln = np.linalg.norm(t, axis=1)
+    t = t / np.where(ln > 0, ln, 1.0)[:, None]
+    n = np.c_[t[:, 1], -t[:, 0]]
+    n_prev = np.roll(n, 1, axis=0)
+    b_start = n + n_prev
+    b_start /= np.maximum(np.linalg.norm(b_start, axis=1), 1e-300)[:, None]
+    b_end = np.roll(b_start, -1, axis=0)
+    return p, q, b_start, b_end, ln
+
+
+def _dedupe(poly: np.ndarray, nv: int, tol: float):
+    """Drop consecutive vertices closer than `tol` (zero-length edges)."""
+    keep = [poly[0]]
+    for k in range(1, nv):
+        if np.linalg.norm(poly[k] - keep[-1]) > tol:
+            keep.append(poly[k])
+    while len(keep) > 3 and np.linalg.norm(keep[0] - keep[-1]) <= tol:
+        keep.pop()
+    return np.array(keep)
+
+
+def build_model(
+    micro: Microstructure | None = None,
+    debris: DebrisLayer | None = None,
+    *,
+    laws: LawSet = LawSet(),
+    relaxation: AbstractRelaxation = EXACT,
+    matrix_density: float = 8900.0,
+    debris_density: float = 27.0,
+    mass_scale: float = 1.0,
+    pressure: float = 3.4e6,
+    velocity: float = 50.0,
+    workpiece: bool = True,
+    workpiece_mass: float | None = None,
+    bond_damping_ratio: float = 0.0,
+    dt: float | None = None,
+    dt_safety: float = 0.2,
+    ejection_length: float | None = None,
+    capacity: int = 16,
+    cell_capacity: int = 24,
+    cell_capacity_matrix: int = 64,
+    skin: float | None = None,
+    y_hi: float | None = None,
+    fatigue: bool = True,
+    node_batch: int = 4096,
+    length: float | None = None,
+    driven: np.ndarray | None = None,
+    driven_velocity: np.ndarray | None = None,
+    external_force: np.ndarray | None = None,
+) -> MesoModel:
+    """Assemble a :class:`MesoModel` from a microstructure and/or a debris layer.
+
+    **Arguments:**
+
+    - `micro`: :class:`jaxwear.Microstructure` (matrix grains, bonds) or None (no matrix).
+    - `debris`: :class:`jaxwear.DebrisLayer` (rigid debris) or None (no debris).
+    - `laws`: :class:`LawSet` (Tab. C-5, C-6 defaults).
+    - `relaxation`: :data:`jaxwear.EXACT` (default) or :class:`jaxwear.SmoothRelaxation`
+      (for gradients through the time loop).
+    - `matrix_density`, `debris_density`: kg/m^3 (Tab. C-3: 8900 and 2700 / 100 = 27).
+    - `mass_scale`: factor on every mass and inertia (-), numerical acceleration; the checks of
+      :func:`scene_checks` report what it does to the wave speed and inertial number.
+    - `pressure`: workpiece normal pressure p_n, Pa (Tab. C-3: 3.4 MPa).
+    - `velocity`: workpiece tangential velocity v_t, m/s (Tab. C-3: 50 m/s).
+    - `workpiece`: include the workpiece (only with debris).
+    - `workpiece_mass`: kg/m per unit depth; default the mass of the debris layer.
+    - `bond_damping_ratio`: damping ratio of a viscous dashpot in parallel with each bond node
+      pair, relative to ``2 sqrt(k0 rho d_m / 2)`` (-); 0 (default) adds none.
+    - `dt`: time step, s; default `dt_safety` times the critical step ``2 / omega_max``.
+    - `ejection_length`: l_de, m; default half the mean equivalent diameter of the grains
+      (C.19).
+    - `capacity`: segments kept per debris node (the neighbour list's width).
+    - `cell_capacity`, `cell_capacity_matrix`: debris / matrix segments per cell of the broad
+      phase (two cell lists, each with cells of side ``skin + l_max / 2`` of its class).
+    - `skin`: neighbour-list skin, m; default a quarter of the shortest debris diameter.
+    - `y_hi`: top of the cell grid, m (default: above the debris layer by its thickness).
+    - `fatigue`: False sets the fatigue rates to zero (monotonic CZM).
+    - `node_batch`: nodes per batch of the broad phase (memory bound).
+    - `length`: x period, m (default: the microstructure's or the debris layer's).
+    - `driven`, `driven_velocity`, `external_force`: per body (n,), (n, 2) m/s, (n, 2) N/m.
+
+    **Returns:** a :class:`MesoModel`.
+    """
+    if micro is None and debris is None:
+        raise ValueError("build_model needs a microstructure, a debris layer, or both")
+    check_positive("matrix_density", matrix_density, "kg/m^3")
+    check_positive("debris_density", debris_density, "kg/m^3")
+    check_positive("mass_scale", mass_scale, "(dimensionless)")
+    check_nonnegative("pressure", pressure, "Pa")
+    check_range("velocity", velocity, -1e4, 1e4, unit="m/s")
+    check_range("bond_damping_ratio", bond_damping_ratio, 0.0, 10.0, unit="(dimensionless)")
+    check_range("dt_safety", dt_safety, 0.0, 1.0, unit="(dimensionless)", lo_open=True)
+    check_range("capacity", capacity, 1, 256, unit="segments")
+    check_range("cell_capacity", cell_capacity, 1, 4096, unit="segments")
+    explicit = length is not None
+    if length is None:
+        length = micro.length if micro is not None else debris.length
+    L = float(length)
+    if not explicit and micro is not None and debris is not None and abs(micro.length - debris.length) > 1e-12 * L:
+        raise ValueError(
+            f"debris layer length = {debris.length:.6g} m differs from the microstructure length = "
+            f"{micro.length:.6g} m: generate both with the same period"
+        )
+    masses, inertias, kinds, radii, centroids = [], [], [], [], []
+    seg_body, seg_a, seg_b, bis_a, bis_b, seg_len = [], [], [], [], [], []
+    n_m = 0 if micro is None else micro.n_grains
+    if micro is not None:
+        verts = np.asarray(micro.vertices)
+        nv = np.asarray(micro.n_vertices)
+        cen = np.asarray(micro.centroid)
+        for i in range(n_m):
+            poly = _dedupe(verts[i], int(nv[i]), 1e-12 * L)
+            a, (cx, cy), J = polygon_properties(poly)
+            c = np.array([cx, cy])
+            masses.append(matrix_density * a * mass_scale)
+            inertias.append(matrix_density * J * mass_scale)
+            kinds.append(MATRIX)
+            centroids.append(c)
+            p, q, b0, b1, ln = _bisectors(poly - c, len(poly))
+            radii.append(float(np.linalg.norm(poly - c, axis=1).max()))
+            seg_body += [i] * len(p)
+            seg_a.append(p), seg_b.append(q), bis_a.append(b0), bis_b.append(b1), seg_len.append(ln)
+            if np.linalg.norm(c - cen[i]) > 1e-9 * L:
+                raise RuntimeError(f"grain {i}: centroid mismatch after removing repeated vertices")
+    n_d = 0 if debris is None else int(debris.area.shape[0])
+    node_body, node_local, node_trib = [], [], []
+    if debris is not None:
+        body = np.asarray(debris.vertices_body)
+        pos = np.asarray(debris.position)
+        area = np.asarray(debris.area)
+        polar = np.asarray(debris.polar_moment)
+        for j in range(n_d):
+            b = n_m + j
+            masses.append(debris_density * area[j] * mass_scale)
+            inertias.append(debris_density * polar[j] * mass_scale)
+            kinds.append(DEBRIS)
+            centroids.append(pos[j])
+            poly = body[j]
+            p, q, b0, b1, ln = _bisectors(poly, len(poly))
+            radii.append(float(np.linalg.norm(poly, axis=1).max()))
+            seg_body += [b] * len(p)
+            seg_a.append(p), seg_b.append(q), bis_a.append(b0), bis_b.append(b1), seg_len.append(ln)
+            node_body += [b] * len(p)
+            node_local.append(p)
+            node_trib.append(0.5 * (ln + np.roll(ln, 1)))
+    n = n_m + n_d
+    masses = np.array(masses)
+    inertias = np.array(inertias)
+    centroids = np.array(centroids).reshape(n, 2)
+    seg_len = np.concatenate(seg_len)
+
+    # bonds
+    if micro is not None:
+        nb_bond = np.asarray(micro.node_bond)
+        ba = np.asarray(micro.bond_a)[nb_bond]
+        bb = np.asarray(micro.bond_b)[nb_bond]
+        shift = np.asarray(micro.bond_shift)[nb_bond] * L
+        pos_node = np.asarray(micro.node_position)
+        ra = pos_node - centroids[ba]
+        cb = np.where(bb[:, None] >= 0, centroids[np.maximum(bb, 0)] + np.c_[shift, np.zeros_like(shift)], 0.0)
+        rb = pos_node - cb  # for the base (b = -1): the world position of the node
+        n0 = np.asarray(micro.bond_normal)[nb_bond]
+        t0 = np.asarray(micro.bond_tangent)[nb_bond]
+        trib = np.asarray(micro.node_tributary)
+    else:
+        ba = bb = np.zeros(0, int)
+        shift = trib = np.zeros(0)
+        ra = rb = n0 = t0 = np.zeros((0, 2))
+
+    bond = laws.bond
+    if not fatigue:
+        bond = eqx.tree_at(lambda b: (b.dD_f_n, b.dD_f_t), bond, (bond.dD_f_n * 0.0, bond.dD_f_t * 0.0))
+        laws = eqx.tree_at(lambda s: s.bond, laws, bond)
+
+    # critical time step: translational and rotational stiffness of each body
+    k0b = float(np.max(np.asarray(bond.k0)))
+    k_lin = np.zeros(n)
+    k_rot = np.zeros(n)
+    if micro is not None:
+        np.add.at(k_lin, ba, k0b * trib)
+        np.add.at(k_rot, ba, k0b * trib * (ra**2).sum(1))
+        inner = bb >= 0
+        np.add.at(k_lin, bb[inner], k0b * trib[inner])
+        np.add.at(k_rot, bb[inner], k0b * trib[inner] * (rb[inner] ** 2).sum(1))
+    if debris is not None:
+        kd = max(float(np.max(np.asarray(laws.debris_matrix.k0))), float(np.max(np.asarray(laws.debris_workpiece.k0))))
+        for j in range(n_d):
+            b = n_m + j
+            # a debris grain in contact over a tenth of its perimeter (a few contact patches)
+            per = np.sum(np.asarray(node_trib[j]))
+            k_lin[b] += kd * 0.1 * per
+            k_rot[b] += kd * 0.1 * per * radii[b] ** 2
+    omega = np.sqrt(np.maximum(k_lin / masses, k_rot / np.maximum(inertias, 1e-300)))
+    omega_max = float(np.max(omega)) if n else 0.0
+    if dt is None:
+        if omega_max <= 0:
+            raise ValueError("no stiffness in the scene: pass dt")
+        dt = dt_safety * 2.0 / omega_max
+    check_positive("dt", dt, "s")
+
+    if ejection_length is None:
+        dm = float(np.mean(np.asarray(micro.diameter))) if micro is not None else 0.0
+        ejection_length = 0.5 * dm if dm > 0 else math.inf
+    h_top = micro.thickness if micro is not None else 0.0
+    if debris is not None:
+        top = debris.bottom + debris.thickness
+        y_hi_default = top + debris.thickness
+        y_lo = min(-1e-12, debris.bottom - 0.1 * debris.thickness) if micro is None else -0.05 * micro.thickness
+    else:
+        y_hi_default = h_top * 1.5
+        y_lo = -0.05 * h_top
+    y_hi = float(y_hi_default if y_hi is None else y_hi)
+    if skin is None:
+        skin = 0.25 * float(np.min(np.asarray(debris.diameter))) if debris is not None else 0.1 * L
+        skin = min(skin, 0.5e-6)
+    kinds_seg = np.asarray(kinds)[np.asarray(seg_body, int)] if seg_len.size else np.zeros(0, int)
+    l_deb = float(seg_len[kinds_seg == DEBRIS].max()) if np.any(kinds_seg == DEBRIS) else 0.0
+    l_mat = float(seg_len[kinds_seg == MATRIX].max()) if np.any(kinds_seg == MATRIX) else 0.0
+    cell_size = skin + 0.5 * l_deb + 1e-12
+    cell_size_matrix = skin + 0.5 * l_mat + 1e-12
+    if workpiece_mass is None:
+        workpiece_mass = debris_density * float(np.sum(np.asarray(debris.area))) * mass_scale if debris is not None else 1.0
+    k0_bond = float(np.mean(np.asarray(bond.k0)))
+    dm = float(np.mean(np.asarray(micro.diameter))) if micro is not None else 1.0
+    damping = 2.0 * bond_damping_ratio * math.sqrt(k0_bond * matrix_density * mass_scale * dm / 2.0)
+
+    drv = np.zeros(n, bool) if driven is None else np.asarray(driven, bool)
+    dvel = np.zeros((n, 2)) if driven_velocity is None else np.asarray(driven_velocity, float)
+    fext = np.zeros((n, 2)) if external_force is None else np.asarray(external_force, float)
+    if drv.shape != (n,) or dvel.shape != (n, 2) or fext.shape != (n, 2):
+        raise ValueError(f"driven (n,), driven_velocity and external_force (n, 2) must match the {n} bodies")
+    inv_m = np.where(drv, 0.0, 1.0 / masses)
+    inv_i = np.where(drv, 0.0, 1.0 / np.maximum(inertias, 1e-300))
+
+    f64 = lambda a: jnp.asarray(a, dtype=jnp.float64)  # noqa: E731
+    i32 = lambda a: jnp.asarray(a, dtype=jnp.int32)  # noqa: E731
+    cat2 = lambda xs: np.concatenate(xs) if xs else np.zeros((0, 2))  # noqa: E731
+    return MesoModel(
+        inv_mass=f64(inv_m), inv_inertia=f64(inv_i), mass=f64(masses), inertia=f64(inertias),
+        kind=i32(kinds), radius=f64(radii), ref_position=f64(centroids),
+        driven=jnp.asarray(drv), driven_velocity=f64(dvel), external_force=f64(fext),
+        seg_body=i32(seg_body), seg_a=f64(cat2(seg_a)), seg_b=f64(cat2(seg_b)),
+        seg_bis_a=f64(cat2(bis_a)), seg_bis_b=f64(cat2(bis_b)), seg_valid=jnp.asarray(seg_len > 0),
+        node_body=i32(node_body), node_local=f64(cat2(node_local)),
+        node_trib=f64(np.concatenate(node_trib) if node_trib else np.zeros(0)),
+        bond_a=i32(ba), bond_b=i32(bb), bond_ra=f64(ra), bond_rb=f64(rb), bond_n0=f64(n0), bond_t0=f64(t0),
+        bond_trib=f64(trib), bond_shift=f64(shift), laws=laws, relaxation=relaxation,
+        pressure=f64(pressure), velocity=f64(velocity), workpiece_mass=f64(workpiece_mass),
+        bond_damping=f64(damping), dt=f64(dt), ejection_length=f64(ejection_length),
+        length=L, y_lo=float(y_lo), y_hi=y_hi, n_matrix=int(n_m), n_debris=int(n_d), capacity=int(capacity),
+        cell_capacity=int(cell_capacity), cell_size=float(cell_size),
+        cell_capacity_matrix=int(cell_capacity_matrix), cell_size_matrix=float(cell_size_matrix), skin=float(skin), node_batch=int(node_batch),
+        has_bonds=bool(micro is not None and ba.size > 0), has_debris=bool(n_d > 0),
+        has_workpiece=bool(workpiece and n_d > 0), fatigue=bool(fatigue),
+    )

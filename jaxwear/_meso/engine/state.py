@@ -1,0 +1,119 @@
+"""The state of a mesoscale run: body kinematics, contact histories, neighbour list, counters."""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+from jaxtyping import Array, Bool, Float, Int
+
+from ..contact.czm import CZMState, czm_initial_state
+from ..contact.mohr_coulomb import ImpactMohrCoulombState, impact_mohr_coulomb_initial_state
+
+__all__ = ["NeighbourList", "MesoState", "initial_state"]
+
+
+class NeighbourList(eqx.Module):
+    """Fixed-capacity node-to-segment neighbour list (debris contour nodes against segments).
+
+    - `segment` (nc, K) int: candidate segments of each node, nearest first; -1 empty.
+    - `ref_position` (n, 2) m, `ref_angle` (n,) rad: body poses when the list was built; it is
+      rebuilt once some body point may have moved by half the skin.
+    - `overflow` bool: sticky; True once a node had more candidates than K or a cell more
+      segments than its capacity (some contact could have been missed: the run is invalid).
+    - `n_builds` int: number of builds so far.
+    - `max_candidates` int: the most candidates a node had at a build (to size K).
+    - `max_cell` (2,) int: the most segments a cell held at a build (first table, second).
+    """
+
+    segment: Int[Array, "nc K"]
+    ref_position: Float[Array, "n 2"]
+    ref_angle: Float[Array, " n"]
+    overflow: Bool[Array, ""]
+    n_builds: Int[Array, ""]
+    max_candidates: Int[Array, ""]
+    max_cell: Int[Array, " 2"]
+
+
+class MesoState(eqx.Module):
+    """State of a run after `step` steps.
+
+    - `step` int, `time` s.
+    - `position` (n, 2) m (debris x wrapped into [0, L)), `angle` (n,) rad,
+      `velocity` (n, 2) m/s, `omega` (n,) rad/s.
+    - `workpiece` (3,): x (m, unwrapped), y (m) and vertical velocity (m/s) of the workpiece.
+    - `bonds`: :class:`jaxwear.CZMState` (nb,); `contacts`: impact Mohr-Coulomb state of each
+      (node, slot) (nc, K); `wall`: of each node against the workpiece (nc,).
+    - `nlist`: :class:`NeighbourList`.
+    - `active` (n,) bool: False once a matrix grain is ejected.
+    - `ejected_at` (n,) s: time of ejection (inf if not ejected).
+    - `work` J/m: work done on the system by the workpiece's imposed loads (the drive that
+      keeps its velocity plus the pressure).
+    - `nonfinite` bool: sticky; True once a position or velocity was NaN or inf.
+    """
+
+    step: Int[Array, ""]
+    time: Float[Array, ""]
+    position: Float[Array, "n 2"]
+    angle: Float[Array, " n"]
+    velocity: Float[Array, "n 2"]
+    omega: Float[Array, " n"]
+    workpiece: Float[Array, " 3"]
+    bonds: CZMState
+    contacts: ImpactMohrCoulombState
+    wall: ImpactMohrCoulombState
+    nlist: NeighbourList
+    active: Bool[Array, " n"]
+    ejected_at: Float[Array, " n"]
+    work: Float[Array, ""]
+    nonfinite: Bool[Array, ""]
+
+
+def initial_state(model, *, velocity=None, workpiece_y=None, initial_damage=None) -> MesoState:
+    """State at t = 0: bodies at rest at their reference poses, intact bonds, no contacts.
+
+    **Arguments:**
+
+    - `model`: the :class:`MesoModel`.
+    - `velocity`: optional (n, 2) initial body velocities, m/s.
+    - `workpiece_y`: height of the workpiece plane, m (default: the top of the highest debris
+      grain, so that it just touches).
+    - `initial_damage`: optional (nb,) initial bond damage (-), e.g. 1 for a pre-cut bond.
+
+    **Returns:** a :class:`MesoState` whose neighbour list still has to be built
+    (:func:`jaxwear.meso_simulate` builds it before the first step).
+    """
+    from .detection import build_neighbour_list
+
+    n = model.n_bodies
+    f = jnp.float64
+    pos = model.ref_position
+    vel = jnp.zeros((n, 2), f) if velocity is None else jnp.asarray(velocity, f)
+    if workpiece_y is None:
+        if model.has_debris:
+            from .kinematics import node_positions
+
+            workpiece_y = jnp.max(node_positions(model, pos, jnp.zeros(n, f))[:, 1])
+        else:
+            workpiece_y = model.y_hi
+    nc, K = model.n_nodes, model.capacity
+    nb = model.n_bond_nodes
+    bonds = czm_initial_state(nb)
+    if initial_damage is not None:
+        bonds = eqx.tree_at(lambda s: s.damage, bonds, jnp.broadcast_to(jnp.asarray(initial_damage, f), (nb,)))
+    empty = NeighbourList(
+        segment=-jnp.ones((nc, K), jnp.int32), ref_position=pos, ref_angle=jnp.zeros(n, f),
+        overflow=jnp.asarray(False), n_builds=jnp.asarray(0, jnp.int32), max_candidates=jnp.asarray(0, jnp.int32),
+        max_cell=jnp.zeros(2, jnp.int32),
+    )
+    state = MesoState(
+        step=jnp.asarray(0, jnp.int32), time=jnp.asarray(0.0, f), position=pos, angle=jnp.zeros(n, f),
+        velocity=vel, omega=jnp.zeros(n, f),
+        workpiece=jnp.stack([jnp.asarray(0.0, f), jnp.asarray(workpiece_y, f), jnp.asarray(0.0, f)]),
+        bonds=bonds, contacts=impact_mohr_coulomb_initial_state((nc, K)),
+        wall=impact_mohr_coulomb_initial_state((nc,)), nlist=empty,
+        active=jnp.ones(n, bool), ejected_at=jnp.full((n,), jnp.inf, f), work=jnp.asarray(0.0, f),
+        nonfinite=jnp.asarray(False),
+    )
+    if model.has_debris:
+        state = eqx.tree_at(lambda s: s.nlist, state, build_neighbour_list(model, state, state.nlist, state.contacts)[0])
+    return state

@@ -1,0 +1,209 @@
+"""Mesoscale engine: closed-form checks of the step, detection, bonds, friction, wrap, ejection."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxwear as jw
+from jaxwear._meso.engine.geometry import (
+    debris_from_polygons,
+    rectangle_polygon,
+    regular_polygon,
+    square_grid_microstructure,
+)
+from jaxwear._meso.engine.model import LawSet, build_model
+from jaxwear._meso.engine.run import meso_simulate
+from jaxwear._meso.engine.state import initial_state
+from jaxwear._meso.engine.step import meso_step
+
+K0 = 1e15  # Pa/m: contact stiffness of these small scenes (a softer penalty, larger steps)
+
+
+@eqx.filter_jit
+def _trace(model, state, n):
+    def body(s, _):
+        s, info = meso_step(model, s)
+        return s, (info.body_force, s.position, s.velocity, s.omega)
+
+    return jax.lax.scan(body, state, None, length=n)
+
+
+def _kinetic(model, state):
+    m, inertia = np.asarray(model.mass), np.asarray(model.inertia)
+    v, w = np.asarray(state.velocity), np.asarray(state.omega)
+    return 0.5 * np.sum(m * np.sum(v * v, 1)) + 0.5 * np.sum(inertia * w * w)
+
+
+def _frictionless(zeta=1.0, mu=0.0):
+    p = jw.ImpactMohrCoulombParams(k0=K0, mu=mu, zeta=zeta)
+    return LawSet(bond=jw.CZMParams(k0=K0, p_lim=800e6, delta_res=2.5 * 800e6 / K0), debris_matrix=p,
+                  debris_debris=p, debris_workpiece=p)
+
+
+def test_elastic_collision_conserves_energy_and_momentum():
+    # two equal 64-gons, head on, no friction, no damping (zeta = 1): the contact force derives
+    # from a continuous penalty potential, so symplectic Euler returns the kinetic energy to
+    # O((dt omega)^2) once the grains separate (dt omega = 0.1 here: 1e-3 is a safe bound);
+    # the pair forces are equal and opposite, so momentum is exact to rounding.
+    L = 100e-6
+    d = 8e-6
+    lay = debris_from_polygons([regular_polygon(d), regular_polygon(d)], [[20e-6, 20e-6], [30e-6, 20e-6]], L)
+    model = build_model(None, lay, laws=_frictionless(), workpiece=False, dt_safety=0.05, debris_density=2700.0)
+    v0 = np.zeros((2, 2))
+    v0[0, 0] = 2.0
+    state = initial_state(model, velocity=v0)
+    e0 = _kinetic(model, state)
+    p0 = np.asarray(model.mass) @ v0
+    gap = 2e-6
+    n = int(1.6 * gap / 2.0 / float(model.dt))  # time to close the gap, collide and separate
+    n += int(2 * np.pi / (2 / float(model.dt) * 0.05) / float(model.dt))
+    run = meso_simulate(model, state, 20 * (n // 20 + 1), save_every=n // 20 + 1)
+    s = run.state
+    v = np.asarray(s.velocity)
+    assert v[1, 0] > 1.9  # the collision happened: velocities exchanged
+    np.testing.assert_allclose(_kinetic(model, s), e0, rtol=1e-3)
+    np.testing.assert_allclose(np.asarray(model.mass) @ v, p0, rtol=0, atol=1e-12 * np.abs(p0).max())
+
+
+def test_bonded_pair_breaks_at_peak_and_dissipates_fracture_energy():
+    # two square grains side by side, one held, the other pulled away at a constant velocity:
+    # every node pair opens by the same gap, so the force is p(gap) x bond length: its peak is
+    # p_lim l and the work to full separation G_c l = p_lim delta_res l / 2 (C.14). The gap
+    # grows by delta_res / 2000 per step: the rectangle-rule work is exact to O(1/2000).
+    a = 2e-6
+    micro = square_grid_microstructure(2, 1, a, periodic=False, base=False)
+    p_lim, d_res = 800e6, 2e-9
+    k0 = 1e18
+    laws = LawSet(bond=jw.CZMParams(k0=k0, p_lim=p_lim, delta_res=d_res, dD_f_n=0.0))
+    v = 1.0
+    dt = d_res / 2000 / v
+    model = build_model(micro, None, laws=laws, dt=dt, driven=np.array([True, True]),
+                        driven_velocity=np.array([[0.0, 0.0], [v, 0.0]]))
+    state = initial_state(model)
+    n = 2600
+    _, (force, pos, _, _) = _trace(model, state, n)
+    fx = -np.asarray(force)[:, 1, 0]  # the drive balances the bond's pull on grain 1
+    gap = np.arange(n) * v * dt  # gap at the start of each step (forces are computed there)
+    np.testing.assert_allclose(fx.max(), p_lim * a, rtol=2e-3)
+    np.testing.assert_allclose(gap[np.argmax(fx)], p_lim / k0, atol=2 * v * dt)
+    work = np.sum(fx * v * dt)
+    np.testing.assert_allclose(work, 0.5 * p_lim * d_res * a, rtol=2e-3)
+    assert abs(fx[-1]) < 1e-9 * p_lim * a  # fully broken, no residual cohesion
+
+
+def test_block_sliding_on_plane_reaches_coulomb_force():
+    # a rectangular debris block on the flat top of a held matrix grain, pressed down by N and
+    # pushed sideways by T > mu N: once it slides, the friction force is exactly mu N
+    # (Mohr-Coulomb with Gamma = 0, C.13); the normal bounce is damped by zeta = 0.3.
+    L = 200e-6
+    micro = square_grid_microstructure(1, 1, 100e-6, periodic=False, base=False)
+    w, h = 4e-6, 2e-6
+    lay = debris_from_polygons([rectangle_polygon(w, h, 16)], [[10e-6, 100e-6 + h / 2]], L)
+    mu = 0.3
+    laws = _frictionless(zeta=0.3, mu=mu)
+    N, T = 50.0, 20.0  # N/m
+    fext = np.array([[0.0, 0.0], [T, -N]])
+    model = build_model(micro, lay, laws=laws, workpiece=False, length=L, driven=np.array([True, False]),
+                        external_force=fext, debris_density=2700.0, dt_safety=0.1)
+    state = initial_state(model)
+    m = float(model.mass[1])
+    t_end = np.sqrt(2 * 60e-6 / ((T - mu * N) / m))  # slides 60 um of the 100 um grain
+    n = int(t_end / float(model.dt))
+    _, (force, pos, vel, om) = _trace(model, state, n)
+    contact = np.asarray(force)[:, 1] - fext[1]
+    late = slice(n // 2, None)
+    assert np.all(np.asarray(vel)[late, 1, 0] > 0)  # sliding
+    np.testing.assert_allclose(np.mean(contact[late, 1]), N, rtol=1e-3)
+    np.testing.assert_allclose(np.mean(contact[late, 0]), -mu * N, rtol=1e-3)
+    # the acceleration matches (T - mu N) / m
+    acc = np.diff(np.asarray(vel)[late, 1, 0]) / float(model.dt)
+    np.testing.assert_allclose(np.mean(acc), (T - mu * N) / m, rtol=1e-3)
+
+
+def test_periodic_wrap_carries_the_collision_across_x_equal_L():
+    # grain 0 near x = L moving +x, grain 1 just across the boundary (x ~ 0) at rest: they meet
+    # through the periodic image, velocities exchange (frictionless, elastic) and grain 0's
+    # position stays wrapped in [0, L).
+    L = 40e-6
+    d = 6e-6
+    lay = debris_from_polygons([regular_polygon(d), regular_polygon(d)], [[L - 4e-6, 15e-6], [4e-6, 15e-6]], L)
+    model = build_model(None, lay, laws=_frictionless(), workpiece=False, debris_density=2700.0, dt_safety=0.1)
+    v0 = np.array([[3.0, 0.0], [0.0, 0.0]])
+    state = initial_state(model, velocity=v0)
+    n = int(6e-6 / 3.0 / float(model.dt))
+    run = meso_simulate(model, state, 10 * (n // 10 + 1), save_every=n // 10 + 1)
+    v = np.asarray(run.state.velocity)
+    x = np.asarray(run.state.position)[:, 0]
+    assert v[1, 0] > 2.9 and abs(v[0, 0]) < 0.1
+    assert np.all((x >= 0) & (x < L))
+
+
+def test_ejection_by_mask_at_l_de():
+    # a grain whose bonds are already broken (D = 1, p_res = 0) flies up at 1 m/s: it is
+    # removed once displaced by l_de (to one step), a grain still bonded stays.
+    a = 2e-6
+    micro = square_grid_microstructure(2, 1, a, periodic=False, base=True)
+    laws = LawSet(bond=jw.CZMParams(k0=K0, p_lim=800e6, delta_res=2.5 * 800e6 / K0, dD_f_n=0.0))
+    model = build_model(micro, None, laws=laws, ejection_length=0.5e-6)
+    nb = model.n_bond_nodes
+    broken = np.zeros(nb)
+    ba, bb = np.asarray(model.bond_a), np.asarray(model.bond_b)
+    broken[(ba == 1) | (bb == 1)] = 1.0
+    v0 = np.array([[0.0, 0.0], [0.0, 1.0]])
+    state = initial_state(model, velocity=v0, initial_damage=broken)
+    n = int(0.8e-6 / 1.0 / float(model.dt))
+    run = meso_simulate(model, state, 8 * (n // 8 + 1), save_every=n // 8 + 1)
+    s = run.state
+    assert bool(s.active[0]) and not bool(s.active[1])
+    np.testing.assert_allclose(float(s.ejected_at[1]), 0.5e-6 / 1.0, atol=1.5 * float(model.dt))
+    assert np.isinf(float(s.ejected_at[0]))
+
+
+def test_neighbour_list_overflow_is_reported():
+    # a node touching another grain has several candidate segments within the skin; a capacity
+    # of one cannot hold them: the run raises, or with throw=False stops and says why.
+    L = 100e-6
+    d = 8e-6
+    lay = debris_from_polygons([regular_polygon(d), regular_polygon(d)], [[20e-6, 20e-6], [28.05e-6, 20e-6]], L)
+    model = build_model(None, lay, laws=_frictionless(), workpiece=False, capacity=1)
+    state = initial_state(model)
+    assert bool(state.nlist.overflow) and int(state.nlist.max_candidates) > 1
+    with pytest.raises(RuntimeError, match="overflow"):
+        meso_simulate(model, state, 10)
+    run = meso_simulate(model, state, 10, throw=False)
+    assert not run.ok and "overflow" in run.message
+    ok = build_model(None, lay, laws=_frictionless(), workpiece=False, capacity=16)
+    s = initial_state(ok)
+    assert not bool(s.nlist.overflow)
+    assert int(s.nlist.max_candidates) <= 16
+
+
+def test_neighbour_list_matches_brute_force():
+    # the cell-list candidates equal an all-pairs search (every node-segment pair of different
+    # bodies within the skin), on a random packing over a matrix.
+    micro = jw.generate_microstructure(3, length=30e-6, thickness=6e-6, ks_tolerance=0.15, node_spacing=0.5e-6)
+    lay = jw.generate_debris_layer(4, n_grains=10, length=30e-6, thickness=8e-6, bottom=6.05e-6,
+                                   spectrum=jw.FourierSpectrum(n_nodes=32, cutoff=8))
+    model = build_model(micro, lay, capacity=32)
+    state = initial_state(model)
+    from jaxwear._meso.engine.kinematics import node_positions, segment_world
+
+    P = np.asarray(node_positions(model, state.position, state.angle))
+    A, B, _, _ = (np.asarray(x) for x in segment_world(model, state.position, state.angle))
+    L = model.length
+    d = P[:, None, :] - A[None]
+    d[..., 0] -= L * np.round(d[..., 0] / L)
+    ab = (B - A)[None]
+    t = np.clip(np.sum(d * ab, -1) / np.sum(ab * ab, -1), 0, 1)
+    dist = np.linalg.norm(d - t[..., None] * ab, axis=-1)
+    sb = np.asarray(model.seg_body)
+    ref = (dist < model.skin) & (sb[None, :] != np.asarray(model.node_body)[:, None]) & np.asarray(model.seg_valid)[None]
+    got = np.zeros_like(ref)
+    seg = np.asarray(state.nlist.segment)
+    for i in range(seg.shape[0]):
+        got[i, seg[i][seg[i] >= 0]] = True
+    assert not bool(state.nlist.overflow)
+    assert ref.sum() > 0
+    np.testing.assert_array_equal(got, ref)
