@@ -1,0 +1,82 @@
+"""Mesoscale engine: gradients through the time loop, checkpoint and restart, determinism."""
+
+import os
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jaxwear as jw
+from jaxwear._meso.engine.geometry import square_grid_microstructure
+from jaxwear._meso.engine.model import LawSet, build_model
+from jaxwear._meso.engine.run import load_checkpoint, meso_rollout, meso_simulate
+from jaxwear._meso.engine.state import initial_state
+
+
+def _pair(p_lim, delta_res, temperature=0.05):
+    micro = square_grid_microstructure(2, 1, 2e-6, periodic=False, base=False)
+    laws = LawSet(bond=jw.CZMParams(k0=1e18, p_lim=p_lim, delta_res=delta_res, dD_f_n=0.0))
+    return build_model(micro, None, laws=laws, relaxation=jw.SmoothRelaxation(temperature), dt=1.5e-11,
+                       driven=np.array([True, False]))
+
+
+def test_gradient_through_time_loop_matches_central_differences():
+    # grain 1 leaves its held neighbour at 8 m/s: the bond passes its peak and softens (the
+    # kinetic energy exceeds the elastic energy at the peak, 6.4e-7 J/m, but not G_c l,
+    # 1.6e-6 J/m), so the velocity after 64 steps depends on p_lim and delta_res through the
+    # smoothly relaxed law. Reverse mode through 4 checkpointed blocks of 16 steps against
+    # central differences (relative step 1e-5: truncation ~1e-10, rounding ~1e-11 of the
+    # derivative; 1e-6 relative agreement is asked).
+    v0 = np.array([[0.0, 0.0], [8.0, 0.0]])
+
+    base = _pair(800e6, 2e-9)
+    state = initial_state(base, velocity=v0)
+
+    def final_velocity(p_lim, delta_res):
+        model = eqx.tree_at(lambda m: (m.laws.bond.p_lim, m.laws.bond.delta_res), base, (p_lim, delta_res))
+        return meso_rollout(model, state, 4, 16).velocity[1, 0]
+
+    f = jax.jit(final_velocity)
+    g = jax.jit(jax.grad(final_velocity, argnums=(0, 1)))
+    p0, d0 = jnp.asarray(800e6), jnp.asarray(2e-9)
+    v_end = float(f(p0, d0))
+    assert v_end < 7.0  # the bond pulled it back (softened but not broken)
+    gp, gd = g(p0, d0)
+    hp, hd = 1e-5 * float(p0), 1e-5 * float(d0)
+    fd_p = (float(f(p0 + hp, d0)) - float(f(p0 - hp, d0))) / (2 * hp)
+    fd_d = (float(f(p0, d0 + hd)) - float(f(p0, d0 - hd))) / (2 * hd)
+    assert abs(fd_p) > 0 and abs(fd_d) > 0
+    np.testing.assert_allclose(float(gp), fd_p, rtol=1e-6)
+    np.testing.assert_allclose(float(gd), fd_d, rtol=1e-6)
+
+
+def _small_scene():
+    micro = jw.generate_microstructure(5, length=24e-6, thickness=5e-6, ks_tolerance=0.2, node_spacing=0.5e-6)
+    lay = jw.generate_debris_layer(6, n_grains=6, length=24e-6, thickness=7e-6, bottom=5.1e-6, target_solid_fraction=0.4,
+                                   spectrum=jw.FourierSpectrum(n_nodes=32, cutoff=8))
+    k0 = 2e15
+    laws = LawSet(bond=jw.CZMParams(k0=k0, p_lim=50e6, delta_res=2.5 * 50e6 / k0, p_f=1e6, dD_f_n=1e-6),
+                  debris_matrix=jw.ImpactMohrCoulombParams(k0=k0, mu=0.3, zeta=1.0),
+                  debris_debris=jw.ImpactMohrCoulombParams(k0=k0, mu=0.3, zeta=0.1),
+                  debris_workpiece=jw.ImpactMohrCoulombParams(k0=k0, mu=0.3, zeta=0.1))
+    return build_model(micro, lay, laws=laws, bond_damping_ratio=0.1, workpiece_mass=1e-7)
+
+
+def test_restart_from_checkpoint_equals_uninterrupted_run(tmp_path):
+    model = _small_scene()
+    state = initial_state(model)
+    full = meso_simulate(model, state, 120, save_every=40)
+    path = os.fspath(tmp_path / "run.npz")
+    first = meso_simulate(model, state, 40, save_every=40, checkpoint=path)
+    back = load_checkpoint(path, state)
+    rest = meso_simulate(model, back, 80, save_every=40)
+    for a, b in zip(jax.tree_util.tree_leaves(full.state), jax.tree_util.tree_leaves(rest.state)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert int(rest.state.step) == 120 and first.frames[-1].step == 40
+    # determinism: the same run twice gives the same bits
+    again = meso_simulate(model, state, 120, save_every=40)
+    np.testing.assert_array_equal(np.asarray(again.state.position), np.asarray(full.state.position))
+    # something happened: the workpiece came down onto the debris and the debris moved
+    assert float(full.state.workpiece[2]) != 0.0
+    assert np.max(np.abs(np.asarray(full.state.position - state.position))) > 0
