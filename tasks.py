@@ -1,8 +1,11 @@
-"""Set-up and entry points for jaxwear: ``python3 tasks.py report`` and ``python3 tasks.py test``.
+"""Set-up and entry points for jaxwear: ``python3 tasks.py report``, ``python3 tasks.py test``
+and ``python3 tasks.py lint``.
 
 Each command creates a local virtual environment in ``.venv`` (once), installs jaxwear into it
 with its test extras, and runs the job inside it. Only Python >= 3.11 with ``venv`` and ``pip``
-is needed on the machine.
+is needed on the machine. ``test`` runs pytest (on up to 4 workers, tests that share compiled
+solves kept on one: ``--dist loadgroup``); ``lint`` runs ``ruff check`` on the package, the tests
+and the benchmarks; extra arguments go to pytest or ruff.
 """
 
 from __future__ import annotations
@@ -43,18 +46,27 @@ def ensure_env() -> None:
     STAMP.write_text(digest)
 
 
+LINT_PATHS = ("jaxwear", "tests", "benchmarks")
+COMMANDS = ("report", "test", "lint")
+
+
 def main(argv: list[str]) -> int:
-    if not argv or argv[0] not in {"report", "test"}:
+    if not argv or argv[0] not in COMMANDS:
         print(__doc__)
-        print("usage: python3 tasks.py report [--out DIR] | python3 tasks.py test [pytest args]")
+        print("usage: python3 tasks.py report [--out DIR] | python3 tasks.py test [pytest args]"
+              " | python3 tasks.py lint [ruff args]")
         return 2
     ensure_env()
     cmd, rest = argv[0], argv[1:]
     env = dict(os.environ)
     if cmd == "report":
         return subprocess.call([str(PY), "-m", "jaxwear.report", *rest], cwd=ROOT, env=env)
+    if cmd == "lint":
+        return subprocess.call([str(PY), "-m", "ruff", "check", *LINT_PATHS, *rest], cwd=ROOT,
+                               env=env)
     ncpu = os.cpu_count() or 1
-    workers = ["-n", str(min(ncpu, 4))] if ncpu > 1 and "-n" not in rest else []
+    chosen = any(a.startswith(("-n", "--numprocesses")) or a == "no:xdist" for a in rest)
+    workers = [] if ncpu == 1 or chosen else ["-n", str(min(ncpu, 4)), "--dist", "loadgroup"]
     return subprocess.call([str(PY), "-m", "pytest", *workers, *rest], cwd=ROOT, env=env)
 
 
