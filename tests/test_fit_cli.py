@@ -58,7 +58,9 @@ def test_rheology_all_models_and_out_dir(tmp_path):
     assert set(data["models"][1]["params"]) == {"tau_y", "eta0"}
 
 
-def test_scratch_from_depth_and_from_hardness(tmp_path):
+def test_round_trip_scratch_from_depth_and_from_hardness(tmp_path):
+    """Round trip through the command line: the shipped series is generated from Fig. B-9's
+    law (``generate_scratch_series``), so recovering it checks the fit, not the thesis."""
     inp = tmp_path / "s.csv"
     inp.write_text(SCRATCH)
     assert main(["scratch", str(inp), "--load", "10", "--radius", "100e-6"]) == 0

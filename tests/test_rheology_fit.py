@@ -1,4 +1,6 @@
-"""Flow-curve calibration: generic optax least squares, agreement with scipy, Tab. B-2 recovery, real data."""
+"""Flow-curve calibration: generic optax least squares, agreement with scipy, real data, and
+round trips through the Tab. B-2 reconstruction (data generated from the law it is fitted with:
+they check the fit, not the thesis)."""
 
 from pathlib import Path
 
@@ -16,14 +18,14 @@ from jaxwear._calibration.data import (
     load_flow_curve,
     load_real_flow_curves,
 )
-from jaxwear._numerics.least_squares import curve_fit, least_squares
-from jaxwear._calibration.rheology import HerschelBulkley
 from jaxwear._calibration.flow_curve_fit import (
     _GUESS,
     FLOW_CURVE_MODELS,
     compare_flow_curve_models,
     fit_flow_curve,
 )
+from jaxwear._calibration.rheology import HerschelBulkley
+from jaxwear._numerics.least_squares import curve_fit, least_squares
 
 SHARED_REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "real-flow-curves"
 
@@ -32,7 +34,7 @@ def _scipy_fit(model, g, t, residual, p0):
     fn, names, *_ = FLOW_CURVE_MODELS[model]
 
     def f(x, *p):
-        return np.asarray(fn(dict(zip(names, p)), jnp.asarray(x)))
+        return np.asarray(fn(dict(zip(names, p, strict=True)), jnp.asarray(x)))
 
     start = [p0[k] for k in names]
     kw = dict(p0=start, ftol=1e-15, xtol=1e-15, gtol=1e-15, maxfev=200000)
@@ -40,7 +42,8 @@ def _scipy_fit(model, g, t, residual, p0):
         popt, pcov = scipy_curve_fit(lambda x, *p: np.log(f(x, *p)), g, np.log(t), **kw)
     else:
         popt, pcov = scipy_curve_fit(f, g, t, **kw)
-    return dict(zip(names, popt)), dict(zip(names, np.sqrt(np.diag(pcov))))
+    stderr = np.sqrt(np.diag(pcov))
+    return dict(zip(names, popt, strict=True)), dict(zip(names, stderr, strict=True))
 
 
 # --- the generic fitter -------------------------------------------------------------------
@@ -72,13 +75,15 @@ def test_linear_problem_matches_closed_form_and_stderr():
     rng = np.random.default_rng(5)
     x = np.linspace(0, 1, 40)
     y = 2.0 * x - 0.3 + 0.05 * rng.standard_normal(40)
-    res = least_squares(_affine_residual, {"m": 1.0, "q": 0.0}, (jnp.asarray(x), jnp.asarray(y)), positive=False)
+    res = least_squares(_affine_residual, {"m": 1.0, "q": 0.0}, (jnp.asarray(x), jnp.asarray(y)),
+                        positive=False)
     X = np.stack([x, np.ones_like(x)], axis=1)
     beta, rss, *_ = np.linalg.lstsq(X, y, rcond=None)
     cov = rss[0] / (40 - 2) * np.linalg.inv(X.T @ X)
     assert float(res.params["m"]) == pytest.approx(beta[0], rel=1e-9)
     assert float(res.params["q"]) == pytest.approx(beta[1], rel=1e-8)
-    np.testing.assert_allclose([res.stderr["m"], res.stderr["q"]], np.sqrt(np.diag(cov)), rtol=1e-7)
+    np.testing.assert_allclose([res.stderr["m"], res.stderr["q"]], np.sqrt(np.diag(cov)),
+                               rtol=1e-7)
     # AIC = N ln(RSS/N) + 2P
     assert float(res.aic) == pytest.approx(40 * np.log(rss[0] / 40) + 4, rel=1e-9)
     assert np.isnan(float(res.r2))
@@ -96,7 +101,8 @@ def test_unidentifiable_parameter_gets_infinite_stderr_and_positive_subset():
     assert np.isfinite(float(res.stderr["a"]))
     assert float(res.params["dead"]) == 0.5  # untouched: zero gradient
     # closed form of the one-parameter slope fit through the origin
-    assert float(res.params["a"]) == pytest.approx(float(jnp.sum(x * y) / jnp.sum(x * x)), rel=1e-9)
+    slope = float(jnp.sum(x * y) / jnp.sum(x * x))
+    assert float(res.params["a"]) == pytest.approx(slope, rel=1e-9)
     with pytest.raises(ValueError, match="not parameters"):
         curve_fit(_model_with_dead_parameter, x, y, {"a": 1.0, "dead": 0.5}, positive=("b",))
 
@@ -107,7 +113,8 @@ def test_fit_does_not_recompile_for_new_data_values():
     before = _lsq._solve._cache_size()
     x = jnp.linspace(0.0, 5.0, 30)
     for a in (2.0, 3.0, 4.0):
-        curve_fit(_exp_model, x, _exp_model({"a": a, "b": 0.7, "c": 0.5}, x), {"a": 1.0, "b": 0.2, "c": 1.0})
+        y = _exp_model({"a": a, "b": 0.7, "c": 0.5}, x)
+        curve_fit(_exp_model, x, y, {"a": 1.0, "b": 0.2, "c": 1.0})
     assert _lsq._solve._cache_size() - before <= 1
 
 
@@ -147,7 +154,9 @@ def test_shipped_flow_curves_are_the_documented_generator():
 
 
 @pytest.mark.parametrize("sf", [32, 30, 27])
-def test_hb_fit_recovers_tab_b2(sf):
+def test_round_trip_hb_fit_recovers_tab_b2(sf):
+    """Round trip, not a validation: the curves are generated from Tab. B-2's HB law with 2 %
+    noise (``generate_flow_curves``); the fit must give the generating parameters back."""
     d = load_flow_curve(sf)
     fit = fit_flow_curve(d["shear_rate"], d["shear_stress"], "hb")
     ref = TAB_B2[sf]["hb"]
@@ -157,7 +166,8 @@ def test_hb_fit_recovers_tab_b2(sf):
         assert abs(fit.params[k] - ref[k]) <= 3 * fit.stderr[k], (k, fit.params[k], fit.stderr[k])
 
 
-def test_model_comparison_ranks_hb_first():
+def test_round_trip_model_comparison_ranks_hb_first():
+    """Round trip: on curves generated from an HB law, HB must rank first by AIC."""
     d = load_flow_curve(32)
     fits = compare_flow_curve_models(d["shear_rate"], d["shear_stress"])
     assert list(fits)[0] == "hb"
@@ -174,10 +184,11 @@ def test_agrees_with_scipy_on_reconstructed_data(model, residual):
     fit = fit_flow_curve(g, t, model, residual=residual)
     ref, ref_se = _scipy_fit(model, g, t, residual, _GUESS[model](g, t))
     for k in ref:
-        # the issue's criterion: 1e-4 relative; both optimisers stop far tighter than that.
-        assert fit.params[k] == pytest.approx(ref[k], rel=1e-4)
+        # Measured over these six fits: parameters agree to 1.2e-8 relative at worst (hb, log),
+        # standard errors to 9.9e-8. Tolerances about 10x the worst agreement.
+        assert fit.params[k] == pytest.approx(ref[k], rel=1e-7)
         # same standard-error definition (s^2 (J^T J)^-1): equal up to the optimum's accuracy.
-        assert fit.stderr[k] == pytest.approx(ref_se[k], rel=1e-3)
+        assert fit.stderr[k] == pytest.approx(ref_se[k], rel=1e-6)
 
 
 def test_hbp_fit_tends_to_hb_on_hb_data():
@@ -226,9 +237,12 @@ def test_real_emulsion_hb_fit_agrees_with_scipy(phi, residual):
     d = load_real_flow_curves()[phi]
     g, t = d["shear_rate"], d["shear_stress"]
     fit = fit_flow_curve(g, t, "hb", residual=residual)
-    ref, _ = _scipy_fit("hb", g, t, residual, _GUESS["hb"](g, t))
+    ref, ref_se = _scipy_fit("hb", g, t, residual, _GUESS["hb"](g, t))
     for k in ref:
-        assert fit.params[k] == pytest.approx(ref[k], rel=1e-4)
+        # Measured over these six fits: parameters agree to 8.1e-9 relative at worst, standard
+        # errors to 7.0e-8. Tolerances about 10x the worst agreement.
+        assert fit.params[k] == pytest.approx(ref[k], rel=1e-7)
+        assert fit.stderr[k] == pytest.approx(ref_se[k], rel=1e-6)
     # Herschel–Bulkley describes these yield-stress emulsions well (R² on the stress scale;
     # the log-residual fit weights the low stresses more and scores a little lower on it).
     assert fit.r2 > (0.999 if residual == "linear" else 0.99)
