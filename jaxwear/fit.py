@@ -58,7 +58,9 @@ def _positive_float(unit):
         try:
             v = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"cannot parse {text!r} as a number ({unit})")
+            raise argparse.ArgumentTypeError(
+                f"cannot parse {text!r} as a number ({unit})"
+            ) from None
         if not (math.isfinite(v) and v > 0):
             raise argparse.ArgumentTypeError(f"{text} must be a finite number > 0 ({unit})")
         return v
@@ -70,7 +72,7 @@ def _positive_int(text):
     try:
         v = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"cannot parse {text!r} as a whole number")
+        raise argparse.ArgumentTypeError(f"cannot parse {text!r} as a whole number") from None
     if v < 1:
         raise argparse.ArgumentTypeError(f"{text} must be a whole number >= 1")
     return v
@@ -154,7 +156,7 @@ def _read_csv(path: Path) -> tuple[list[str], list[dict[str, str]]]:
     try:
         text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read as text ({exc.__class__.__name__})")
+        raise InputError(f"{path}: cannot read as text ({exc.__class__.__name__})") from None
     if not text.strip():
         raise InputError(f"{path}: file is empty")
     reader = csv.DictReader(text.splitlines())
@@ -178,9 +180,13 @@ def _column(path, header, rows, name, unit, *, positive=True):
         try:
             v = float(raw)
         except ValueError:
-            raise InputError(f"{path}: line {i}, column {name!r}: cannot parse {raw!r} as a number")
+            raise InputError(
+                f"{path}: line {i}, column {name!r}: cannot parse {raw!r} as a number"
+            ) from None
         if not math.isfinite(v):
-            raise InputError(f"{path}: line {i}, column {name!r}: non-finite value {raw!r} ({unit})")
+            raise InputError(
+                f"{path}: line {i}, column {name!r}: non-finite value {raw!r} ({unit})"
+            )
         if positive and v <= 0:
             raise InputError(
                 f"{path}: line {i}, column {name!r}: non-positive value {raw} {unit} (must be > 0)"
@@ -280,7 +286,7 @@ def _rheology(args) -> int:
             continue
         fits[m] = f
         entries.append(
-            _entry(m, f.params, f.stderr, dict(zip(names, units)), f.r2, f.aic,
+            _entry(m, f.params, f.stderr, dict(zip(names, units, strict=True)), f.r2, f.aic,
                    residual=args.residual, n_data=int(g.size))
         )
     if not fits:
@@ -342,7 +348,8 @@ def _scratch(args) -> int:
     used = n.size if args.keep_first else int(np.sum(n != 1))
     if used < 3:
         raise InputError(
-            f"{args.file}: {used} passes to fit{' after ignoring pass 1' if not args.keep_first else ''}"
+            f"{args.file}: {used} passes to fit"
+            f"{' after ignoring pass 1' if not args.keep_first else ''}"
             " are fewer than the 3 parameters (H_star, delta_H, kappa)"
         )
     target = _output_dir(args.file, args.out)

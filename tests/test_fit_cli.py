@@ -119,13 +119,16 @@ def test_missing_file(tmp_path, capsys):
 
 
 BAD_SCRATCH = {
-    "missing column": ("pass,depth\n1,1e-6\n2,2e-6\n3,3e-6\n4,4e-6\n", "missing column 'residual_depth' or"),
+    "missing column": ("pass,depth\n1,1e-6\n2,2e-6\n3,3e-6\n4,4e-6\n",
+                       "missing column 'residual_depth' or"),
     "missing pass": ("n,residual_depth\n1,1e-6\n", "missing column 'pass'"),
-    "deeper than tip": ("pass,residual_depth\n1,1e-6\n2,2e-4\n3,3e-6\n4,4e-6\n", "not below the tip radius"),
+    "deeper than tip": ("pass,residual_depth\n1,1e-6\n2,2e-4\n3,3e-6\n4,4e-6\n",
+                        "not below the tip radius"),
     "non-positive": ("pass,scratch_hardness\n1,1e9\n2,-2e9\n3,3e9\n4,4e9\n", "non-positive"),
     "nan": ("pass,scratch_hardness\n1,1e9\n2,nan\n3,3e9\n4,4e9\n", "non-finite"),
     "too few": ("pass,scratch_hardness\n1,9e9\n2,8e9\n3,7e9\n", "fewer than the 3 parameters"),
-    "fractional pass": ("pass,scratch_hardness\n1,9e9\n2.5,8e9\n3,7e9\n4,6e9\n", "whole pass numbers"),
+    "fractional pass": ("pass,scratch_hardness\n1,9e9\n2.5,8e9\n3,7e9\n4,6e9\n",
+                        "whole pass numbers"),
     "unparseable": ("pass,scratch_hardness\n1,9e9\n2,x\n3,7e9\n4,6e9\n", "cannot parse 'x'"),
     "empty file": ("", "file is empty"),
 }
@@ -146,8 +149,10 @@ def test_bad_scratch_file(tmp_path, capsys, case):
 @pytest.mark.parametrize(
     "opt, words",
     [
-        (["--load", "-1", "--radius", "1e-4"], "argument --load: -1 must be a finite number > 0 (N)"),
-        (["--load", "10", "--radius", "abc"], "argument --radius: cannot parse 'abc' as a number (m)"),
+        (["--load", "-1", "--radius", "1e-4"],
+         "argument --load: -1 must be a finite number > 0 (N)"),
+        (["--load", "10", "--radius", "abc"],
+         "argument --radius: cannot parse 'abc' as a number (m)"),
         (["--radius", "1e-4"], "the following arguments are required: --load"),
         (["--load", "10", "--radius", "1e-4", "--max-steps", "0"], "must be a whole number >= 1"),
         (["--load", "10", "--radius", "1e-4", "--bogus"], "unrecognized arguments: --bogus"),
@@ -303,7 +308,8 @@ def test_module_entry_point_help_and_error(tmp_path):
     # the real command line: --help documents the columns and units; a bad file exits 2.
     run = [sys.executable, "-m", "jaxwear.fit"]
     top = subprocess.run([*run, "--help"], capture_output=True, text=True, check=True).stdout
-    assert "residual_depth (m)" in top and "scratch_hardness (Pa)" in top and "shear_rate (1/s)" in top
+    for words in ("residual_depth (m)", "scratch_hardness (Pa)", "shear_rate (1/s)", "--max-steps"):
+        assert words in top
     bad = tmp_path / "bad.csv"
     bad.write_text("shear_rate\n1\n")
     proc = subprocess.run([*run, "rheology", str(bad)], capture_output=True, text=True)
@@ -313,4 +319,5 @@ def test_module_entry_point_help_and_error(tmp_path):
     proc = subprocess.run([*run, "rheology", str(bad), "--model", "x"], capture_output=True,
                           text=True)
     assert proc.returncode == 2 and proc.stdout == ""
-    assert proc.stderr.strip().count("\n") == 0 and proc.stderr.startswith("error: argument --model")
+    assert proc.stderr.strip().count("\n") == 0
+    assert proc.stderr.startswith("error: argument --model")
