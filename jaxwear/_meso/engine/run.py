@@ -252,8 +252,9 @@ class SceneChecks:
         ]
 
 
-# E_eff / (k0 d_m) measured by the compression test (tests/test_meso_elastic.py)
-MODULUS_COEFFICIENT = 0.5
+# E_eff / (k0 d_m) measured by the compression test on random Voronoi strips (1.01-1.11 over three
+# strips of 60-134 grains, docs/mesoscale_engine.md; tests/test_meso_elastic.py)
+MODULUS_COEFFICIENT = 1.06
 
 
 def scene_checks(model, *, matrix_density: float, debris_density: float, mean_grain_diameter: float,
