@@ -1,4 +1,5 @@
-"""Execute every notebook in notebooks/ (kernel python3) so the examples cannot rot."""
+"""Execute every notebook in notebooks/ (kernel python3) so the examples cannot rot; their
+assert cells check the key outputs."""
 
 from pathlib import Path
 
@@ -9,10 +10,21 @@ from nbclient import NotebookClient
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
 
 
+def test_notebooks_are_found():
+    names = {p.name for p in NOTEBOOKS}
+    assert {"01_rheology_and_scratch.ipynb", "02_mesoscale_contact_calibration.ipynb"} <= names
+
+
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
 def test_notebook_executes(path, monkeypatch):
     monkeypatch.setenv("MPLBACKEND", "Agg")
     nb = nbformat.read(path, as_version=4)
+    # A notebook that runs is not one that is right: each asserts its key outputs (recovered
+    # parameters within their stated tolerance, the gradient checks) in its own cells.
+    asserts = sum(line.lstrip().startswith("assert ")
+                  for cell in nb.cells if cell.cell_type == "code"
+                  for line in cell.source.splitlines())
+    assert asserts >= 3, f"{path.name}: {asserts} assert statements"
     client = NotebookClient(
         nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}
     )

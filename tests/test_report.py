@@ -27,7 +27,10 @@ def test_unknown_section_is_refused_before_anything_is_written(tmp_path):
     assert not (tmp_path / "r").exists()
 
 
-def test_calibration_sections_reproduce_the_thesis(tmp_path):
+def test_round_trip_calibration_sections(tmp_path):
+    """The calibration sections end to end. The flow-curve and scratch checks are round trips
+    (the shipped curves are generated from Tab. B-2 and Fig. B-9); eta_N from Tab. B-2's
+    parameters and the agreement with scipy on the measured emulsion curves are not."""
     out = tmp_path / "r"
     md = report.build_report(out, quick=True, sections=["rheology", "scratch", "real flow curves"])
     res = json.loads((out / "results.json").read_text())
