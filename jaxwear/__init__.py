@@ -106,3 +106,31 @@ from ._macro.reynolds.generalised import NewtonSettings as NewtonSettings  # noq
 from ._macro.reynolds.problem import ReynoldsProblem as ReynoldsProblem  # noqa: E402
 from ._macro.reynolds.problem import ReynoldsSolution as ReynoldsSolution  # noqa: E402
 from ._macro.reynolds.problem import solve_reynolds as solve_reynolds  # noqa: E402
+
+# --- result codes and strategies of the solvers ---
+from ._numerics.results import RESULTS as RESULTS  # noqa: E402
+from ._numerics.smoother import AbstractSmoother as AbstractSmoother  # noqa: E402
+from ._numerics.smoother import LineSmoother as LineSmoother  # noqa: E402
+from ._numerics.smoother import PointSmoother as PointSmoother  # noqa: E402
+from ._numerics.linear_solver import AbstractLinearSolver as AbstractLinearSolver  # noqa: E402
+from ._numerics.linear_solver import CG as CG  # noqa: E402
+from ._numerics.linear_solver import GMRES as GMRES  # noqa: E402
+from ._macro.geometry import AbstractGap as AbstractGap  # noqa: E402
+from ._macro.geometry import InclinedSlider as InclinedSlider  # noqa: E402
+from ._macro.reynolds.start import AbstractStart as AbstractStart  # noqa: E402
+from ._macro.reynolds.start import B30Start as B30Start  # noqa: E402
+from ._macro.reynolds.start import CouetteStart as CouetteStart  # noqa: E402
+from ._macro.reynolds.start import WarmStart as WarmStart  # noqa: E402
+
+# --- macroscale: wear in time ---
+from ._macro.wear import AbstractWearLaw as AbstractWearLaw  # noqa: E402
+from ._macro.wear import ArchardWearLaw as ArchardWearLaw  # noqa: E402
+from ._macro.wear import MultiscaleWearLaw as MultiscaleWearLaw  # noqa: E402
+from ._macro.wear import RESULTS as WEAR_RESULTS  # noqa: E402
+from ._macro.wear import WearFields as WearFields  # noqa: E402
+from ._macro.wear import WearSolution as WearSolution  # noqa: E402
+from ._macro.wear import clearance_height as clearance_height  # noqa: E402
+from ._macro.wear import protrusion_height as protrusion_height  # noqa: E402
+from ._macro.wear import solve_wear as solve_wear  # noqa: E402
+from ._macro.wear import wear_fields as wear_fields  # noqa: E402
+from ._macro.wear import wear_stiffness as wear_stiffness  # noqa: E402

@@ -12,6 +12,7 @@ from jaxwear._macro.reynolds.generalised import NewtonSettings
 from jaxwear._macro.geometry import thesis_gap
 from jaxwear._macro.grid import Grid
 from jaxwear._macro.reynolds.jfo import fischer_burmeister
+from jaxwear._numerics.results import RESULTS
 from jaxwear._macro.reynolds.problem import ReynoldsProblem, solve_reynolds
 from jaxwear._calibration.rheology import Newtonian, Papanastasiou
 
@@ -154,6 +155,7 @@ def test_bad_input_and_failure_are_reported():
     one_step = NewtonSettings(rtol=1e-12, max_newton=1)
     sol = _solve(Newtonian(0.02), settings=one_step, throw=False)
     assert not bool(sol.converged)
+    assert sol.result == RESULTS.max_steps_reached
     assert int(sol.newton_steps) == 1
     with pytest.raises(eqx.EquinoxRuntimeError):
         jax.block_until_ready(_solve(Newtonian(0.02), settings=one_step).pressure)

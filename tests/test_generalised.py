@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from jaxwear._macro.cavitation import NoCavitation
+from jaxwear._numerics.results import RESULTS
 from jaxwear._macro.reynolds.generalised import NewtonSettings
 from jaxwear._macro.geometry import thesis_gap
 from jaxwear._macro.grid import Grid
@@ -138,6 +139,7 @@ def test_forced_failure_is_flagged_and_raises():
     one = NewtonSettings(max_newton=1)
     sol = _solve_tiny(one, throw=False)
     assert not bool(sol.converged)
+    assert sol.result == RESULTS.max_steps_reached
     assert int(sol.newton_steps) == 1
     assert float(sol.residual) > 1e-10
     with pytest.raises(eqx.EquinoxRuntimeError):
@@ -145,7 +147,8 @@ def test_forced_failure_is_flagged_and_raises():
 
 
 def test_chunked_face_films_and_stencil_jacobian_are_exact(monkeypatch):
-    import jaxwear._macro.reynolds.generalised as G
+    import jaxwear._macro.reynolds.flux as G
+    from jaxwear._macro.film import FilmQuadrature
     from jaxwear._macro.geometry import face_gaps
 
     rh = Papanastasiou(*SF32)
@@ -165,10 +168,10 @@ def test_chunked_face_films_and_stencil_jacobian_are_exact(monkeypatch):
     flux = float(jnp.max(fg.hx)) * 2.67 / 2 * float(jnp.max(GRID.dy))
     np.testing.assert_allclose(r_chunk, r_full, rtol=0, atol=1e-12 * flux)
     # The face-tangent stencil is the exact Jacobian: compare with jax.jvp of the residual.
-    tang = jax.jit(lambda q: G._face_tangents(GRID, fg, rh, 0.0, 2.67, q, G.FilmQuadrature(),
+    tang = jax.jit(lambda q: G.face_tangents(GRID, fg, rh, 0.0, 2.67, q, FilmQuadrature(),
                                               None)[1:])
     tx, ty = tang(p)
     v = jnp.sin(jnp.arange(p.size).reshape(p.shape)) * float(jnp.abs(p).max())
     _, jv = jax.jvp(residual(), (p,), (v,))
-    np.testing.assert_allclose(G._jacobian(GRID, tx, ty)(v), jv, rtol=0,
+    np.testing.assert_allclose(G.jacobian_stencil(GRID, tx, ty)(v), jv, rtol=0,
                                atol=1e-10 * float(jnp.abs(jv).max()))

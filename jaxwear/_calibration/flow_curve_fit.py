@@ -15,7 +15,10 @@ from collections.abc import Sequence
 import jax.numpy as jnp
 import numpy as np
 
+from jaxtyping import ArrayLike, Float
+
 from .._numerics.least_squares import LeastSquaresResult, curve_fit
+from .._numerics.results import RESULTS
 from .rheology import AbstractRheology, Bingham, HerschelBulkley, Papanastasiou, PowerLaw
 
 __all__ = ["FLOW_CURVE_MODELS", "FlowCurveFit", "fit_flow_curve", "compare_flow_curve_models"]
@@ -66,6 +69,16 @@ class FlowCurveFit:
     residual: str
     n_data: int
     lsq: LeastSquaresResult
+
+    @property
+    def result(self) -> RESULTS:
+        """The fit's :class:`~jaxwear.RESULTS` code (that of `lsq`)."""
+        return self.lsq.result
+
+    @property
+    def converged(self) -> bool:
+        """Whether the fit converged (``result == RESULTS.successful``)."""
+        return bool(self.lsq.result == RESULTS.successful)
 
     def predict(self, shear_rate) -> np.ndarray:
         """Shear stress (Pa) of the fitted law at ``shear_rate`` (1/s)."""
@@ -129,9 +142,9 @@ def _check_data(g, t, n_params):
 
 
 def fit_flow_curve(
-    shear_rate,
-    shear_stress,
-    model: str = "hb",
+    shear_rate: Float[ArrayLike, " N"],
+    shear_stress: Float[ArrayLike, " N"],
+    model: str | type[AbstractRheology] = "hb",
     *,
     residual: str = "linear",
     p0: dict[str, float] | None = None,
@@ -144,8 +157,10 @@ def fit_flow_curve(
 
     - ``shear_rate``: shear rates, 1/s, shape (N,), > 0.
     - ``shear_stress``: shear stresses, Pa, shape (N,), > 0.
-    - ``model``: ``"hb"`` (tau_y, C, n), ``"power"`` (C, n), ``"bingham"`` (tau_y, eta0) or
-      ``"hbp"`` (tau_y, C, n, m).
+    - ``model``: the rheology class, :class:`~jaxwear.HerschelBulkley` (tau_y, C, n),
+      :class:`~jaxwear.PowerLaw` (C, n), :class:`~jaxwear.Bingham` (tau_y, eta0) or
+      :class:`~jaxwear.Papanastasiou` (tau_y, C, n, m); or its key ``"hb"``, ``"power"``,
+      ``"bingham"``, ``"hbp"``.
     - ``residual``: ``"linear"`` (Pa) or ``"log"`` (relative).
     - ``p0``: optional starting values (SI); default from closed-form regressions.
     - ``gtol``: gradient-norm tolerance of the scaled objective (see :mod:`jaxwear._numerics.least_squares`).
@@ -154,6 +169,14 @@ def fit_flow_curve(
     **Returns:** :class:`FlowCurveFit`. Raises ``ValueError`` on bad data and
     ``RuntimeError`` if the optimiser does not converge.
     """
+    if isinstance(model, type):
+        by_class = {v[2]: k for k, v in FLOW_CURVE_MODELS.items()}
+        if model not in by_class:
+            raise ValueError(
+                f"model = {model.__name__}: choose one of "
+                f"{[v[2].__name__ for v in FLOW_CURVE_MODELS.values()]} or their keys "
+                f"{sorted(FLOW_CURVE_MODELS)}")
+        model = by_class[model]
     if model not in FLOW_CURVE_MODELS:
         raise ValueError(f"model = {model!r}: choose one of {sorted(FLOW_CURVE_MODELS)}")
     fn, names, cls, _ = FLOW_CURVE_MODELS[model]

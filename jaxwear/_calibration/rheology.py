@@ -220,6 +220,19 @@ def _hbp_bracket(t, tau_y, C, n, m):
     return a - widen, b + widen
 
 
+class _InverseState(eqx.Module):
+    """Loop state of the safeguarded Newton inverse of the Papanastasiou law (elementwise)."""
+
+    log_g: Array  # iterate s = log g
+    lo: Array  # bracket [lo, hi] of s
+    hi: Array
+    dx_old: Array  # previous step (rtsafe's bisection test)
+    phi: Array  # residual at s
+    dphi: Array  # its derivative
+    it: Array  # steps taken
+    done: Array  # converged entries
+
+
 def _hbp_solve(t, tau_y, C, n, m):
     """Safeguarded Newton (rtsafe) on s = log g; elementwise over broadcast arrays, t > 0."""
     a, b = _hbp_bracket(t, tau_y, C, n, m)
@@ -228,12 +241,12 @@ def _hbp_solve(t, tau_y, C, n, m):
     a = jnp.where(phi0 < 0, s0, a)
     b = jnp.where(phi0 >= 0, s0, b)
 
-    def cond(state):
-        *_, it, done = state
-        return (it < _NEWTON_MAX_STEPS) & ~jnp.all(done)
+    def cond(st: _InverseState):
+        return (st.it < _NEWTON_MAX_STEPS) & ~jnp.all(st.done)
 
-    def body(state):
-        s, a, b, dx_old, phi, dphi, it, done = state
+    def body(st: _InverseState):
+        s, a, b, dx_old, phi, dphi, it, done = (st.log_g, st.lo, st.hi, st.dx_old, st.phi,
+                                                st.dphi, st.it, st.done)
         dphi_s = jnp.where(dphi > 0, dphi, 1.0)
         newton = s - phi / dphi_s
         bisect = (
@@ -254,20 +267,22 @@ def _hbp_solve(t, tau_y, C, n, m):
             | ((b_new - a_new) <= 4e-16 * scale)
         )
         keep = done
-        return (
-            jnp.where(keep, s, s_new),
-            jnp.where(keep, a, a_new),
-            jnp.where(keep, b, b_new),
-            jnp.where(keep, dx_old, dx),
-            jnp.where(keep, phi, phi_new),
-            jnp.where(keep, dphi, dphi_new),
-            it + 1,
-            done | conv,
+        return _InverseState(
+            log_g=jnp.where(keep, s, s_new),
+            lo=jnp.where(keep, a, a_new),
+            hi=jnp.where(keep, b, b_new),
+            dx_old=jnp.where(keep, dx_old, dx),
+            phi=jnp.where(keep, phi, phi_new),
+            dphi=jnp.where(keep, dphi, dphi_new),
+            it=it + 1,
+            done=done | conv,
         )
 
     done0 = jnp.abs(phi0) <= 2e-15
-    state = (s0, a, b, b - a, phi0, dphi0, jnp.asarray(0), done0)
-    s, *_, done = lax.while_loop(cond, body, state)
+    state = _InverseState(log_g=s0, lo=a, hi=b, dx_old=b - a, phi=phi0, dphi=dphi0,
+                          it=jnp.asarray(0), done=done0)
+    final = lax.while_loop(cond, body, state)
+    s, done = final.log_g, final.done
     s = eqx.error_if(
         s, ~done, "Papanastasiou inverse flow curve: Newton iteration did not converge"
     )

@@ -23,6 +23,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from .._numerics.least_squares import LeastSquaresResult, curve_fit
+from .._numerics.results import RESULTS
 from .._validation import check_positive, check_range
 
 __all__ = [
@@ -118,6 +119,16 @@ class ScratchFit:
     hardness: np.ndarray
     skip_first: bool
     lsq: LeastSquaresResult
+
+    @property
+    def result(self) -> RESULTS:
+        """The fit's :class:`~jaxwear.RESULTS` code (that of `lsq`)."""
+        return self.lsq.result
+
+    @property
+    def converged(self) -> bool:
+        """Whether the fit converged (``result == RESULTS.successful``)."""
+        return bool(self.lsq.result == RESULTS.successful)
 
     def predict(self, n_pass) -> np.ndarray:
         """Scratch hardness (Pa) of the fitted law at pass numbers ``n_pass``."""

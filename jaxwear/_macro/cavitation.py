@@ -15,13 +15,14 @@ fraction, solved by :mod:`jaxwear._macro.reynolds.jfo`.
 from __future__ import annotations
 
 import abc
-import math
-
 from typing import ClassVar
 
 import equinox as eqx
 import jax.numpy as jnp
-from jaxtyping import Array
+import numpy as np
+from jaxtyping import Array, Float
+
+from .._validation import is_concrete
 
 __all__ = ["AbstractCavitation", "JFOCavitation", "NoCavitation"]
 
@@ -51,22 +52,26 @@ class JFOCavitation(AbstractCavitation):
 
     **Arguments:**
 
-    - `cavitation_pressure`: gauge pressure in a cavity, Pa, <= 0 (static, default 0: the
-      ambient pressure of the domain boundary, the same threshold as the thesis's ``p+``).
+    - `cavitation_pressure`: gauge pressure in a cavity, Pa, <= 0 (default 0: the ambient
+      pressure of the domain boundary, the same threshold as the thesis's ``p+``). An array:
+      the solve is differentiable with respect to it, and changing it does not recompile.
 
     The solution carries a void fraction ``1 - theta``; loads and wear use ``max(p, 0)`` (the
     pressure is >= `cavitation_pressure` everywhere).
     """
 
     mass_conserving: ClassVar[bool] = True
-    cavitation_pressure: float = eqx.field(static=True, default=0.0)
+    cavitation_pressure: Float[Array, ""]
 
-    def __check_init__(self):
-        p = self.cavitation_pressure
-        if not (isinstance(p, (int, float)) and math.isfinite(p) and p <= 0.0):
-            raise ValueError(
-                f"cavitation_pressure = {p!r} Pa must be a finite float <= 0 (gauge pressure "
-                "in a cavity; the domain boundary is at the ambient pressure 0)")
+    def __init__(self, cavitation_pressure=0.0):
+        p = cavitation_pressure
+        if is_concrete(p):
+            ok = np.ndim(p) == 0 and np.isfinite(float(p)) and float(p) <= 0.0
+            if not ok:
+                raise ValueError(
+                    f"cavitation_pressure = {p!r} Pa must be a finite scalar <= 0 (gauge "
+                    "pressure in a cavity; the domain boundary is at the ambient pressure 0)")
+        self.cavitation_pressure = jnp.asarray(p, jnp.float64)
 
     def wear_pressure(self, pressure: Array) -> Array:
         return jnp.maximum(pressure, 0.0)

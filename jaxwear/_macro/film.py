@@ -41,9 +41,10 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, ArrayLike
+from jaxtyping import Array, ArrayLike, Float
 
 from .._calibration.rheology import FLUIDITY_STRESS_FLOOR, Papanastasiou
+from .._numerics.newton import backtracking
 
 __all__ = [
     "FilmQuadrature",
@@ -66,6 +67,27 @@ __all__ = [
 # respect to (|tau|, tau_y, C, n, m) is the implicit-function derivative exactly.
 _TAB_LOG_TAU = np.linspace(np.log(1e-12), np.log(1e12), 4097)
 _POLISH_MAX = 40
+
+
+class _PolishState(eqx.Module):
+    """Loop state of the Newton-bisection polish of the tabulated inverse."""
+
+    k: Any  # steps taken
+    log_g: Array  # iterate, log of the shear rate
+    lo: Array  # bracket of log g
+    hi: Array
+    res: Array  # log F(g) - log |tau|
+    slope: Array  # d log F / d log g
+
+
+class _FilmNewtonState(eqx.Module):
+    """Loop state of the pointwise Newton solve for the wall stresses."""
+
+    k: Any  # steps taken
+    a: tuple[Array, Array]  # wall stresses (tau_x0, tau_y0), Pa
+    r: tuple[Array, Array]  # their residual, m/s
+    scale: Array  # residual scale of each point
+    done: Array  # points converged
 
 
 class _TabulatedPapanastasiou(eqx.Module):
@@ -126,25 +148,26 @@ class _TabulatedPapanastasiou(eqx.Module):
             dF = (nc * pw + tyc * mc * g * jnp.exp(-mc * g)) / F
             return jnp.log(F) - lt, dF
 
-        def cond(state):
-            k, _, _, _, res, _ = state
-            return (k < _POLISH_MAX) & jnp.any(jnp.abs(res) > 1e-13)
+        def cond(st: _PolishState):
+            return (st.k < _POLISH_MAX) & jnp.any(jnp.abs(st.res) > 1e-13)
 
-        def body(state):
-            k, s, lo, hi, res, dF = state
-            lo = jnp.where(res < 0, s, lo)
-            hi = jnp.where(res >= 0, s, hi)
-            newton = s - res / dF
+        def body(st: _PolishState):
+            s, res = st.log_g, st.res
+            lo = jnp.where(res < 0, s, st.lo)
+            hi = jnp.where(res >= 0, s, st.hi)
+            newton = s - res / st.slope
             finite = jnp.isfinite(lo) & jnp.isfinite(hi)
             bad = finite & ~((newton >= lo) & (newton <= hi))
             s_new = jnp.where(bad, 0.5 * (lo + hi), newton)
             s_new = jnp.where(jnp.abs(res) > 1e-15, s_new, s)
             res_new, dF_new = residual(s_new)
-            return k + 1, s_new, lo, hi, res_new, dF_new
+            return _PolishState(k=st.k + 1, log_g=s_new, lo=lo, hi=hi, res=res_new,
+                                slope=dF_new)
 
         res, dF = residual(s)
-        state = body((0, s, lo, hi, res, dF))  # one step always (Hermite start: ~1e-10)
-        _, s, _, _, _, _ = jax.lax.while_loop(cond, body, state)
+        # one step always (Hermite start: ~1e-10)
+        state = body(_PolishState(k=0, log_g=s, lo=lo, hi=hi, res=res, slope=dF))
+        s = jax.lax.while_loop(cond, body, state).log_g
         g0 = sg(jnp.exp(s))
         gn = g0**n
         F = C * gn - tau_y * jnp.expm1(-m * g0)
@@ -336,13 +359,13 @@ def _initial_guess(rheology, h, gx, gy, du):
 
 def film_state(
     rheology: Any,
-    h: ArrayLike,
-    gx: ArrayLike,
-    gy: ArrayLike,
-    u1: ArrayLike,
-    u2: ArrayLike,
+    h: Float[ArrayLike, "*shape"],
+    gx: Float[ArrayLike, "*shape"],
+    gy: Float[ArrayLike, "*shape"],
+    u1: Float[ArrayLike, ""],
+    u2: Float[ArrayLike, ""],
     quadrature: FilmQuadrature = FilmQuadrature(),
-    guess: tuple[Array, Array] | None = None,
+    guess: tuple[Float[Array, "*shape"], Float[Array, "*shape"]] | None = None,
 ) -> FilmState:
     """Solve the film at every point: wall stress, film integrals and flux.
 
@@ -385,52 +408,38 @@ def film_state(
     def solve(fun, a0):
         del fun  # the same residual, evaluated with its analytic Jacobian below
 
-        def cond(state):
-            k, _, _, _, done = state
-            return (k < quadrature.max_steps) & ~jnp.all(done)
+        def cond(st: _FilmNewtonState):
+            return (st.k < quadrature.max_steps) & ~jnp.all(st.done)
 
-        def body(state):
-            k, a, _, _, done = state
+        def body(st: _FilmNewtonState):
+            a, done = st.a, st.done
             r, _, jac = _evaluate(rheology, h, gx, gy, du, a, xi, wi, split, jacobian=True)
             d = _solve2(jac, r)
             d = (-d[0], -d[1])
             m0 = r[0] ** 2 + r[1] ** 2
 
-            # Backtracking (Armijo on |R|^2, whose slope along the Newton step is -2|R|^2).
-            def ls_cond(ls):
-                j, _, _, _, _, ok = ls
-                return (j < 50) & ~jnp.all(ok)
-
-            def ls_body(ls):
-                j, t, a_new, r_new, sc_new, ok = ls
+            # Backtracking, point by point (Armijo on |R|^2, whose slope along the Newton step
+            # is -2|R|^2); a point without an accepted trial keeps its iterate.
+            def evaluate(t):
                 trial = (a[0] + t * d[0], a[1] + t * d[1])
-                rt, st = _evaluate(rheology, h, gx, gy, du, trial, xi, wi, split)
-                mt = rt[0] ** 2 + rt[1] ** 2
-                good = ((mt <= (1.0 - 1e-4 * t) * m0) | (m0 == 0)) & jnp.isfinite(mt)
-                take = good & ~ok
-                a_new = tuple(jnp.where(take, q, p) for q, p in zip(trial, a_new))
-                r_new = tuple(jnp.where(take, q, p) for q, p in zip(rt, r_new))
-                sc_new = jnp.where(take, st, sc_new)
-                ok = ok | good
-                t = jnp.where(ok, t, 0.5 * t)
-                return j + 1, t, a_new, r_new, sc_new, ok
+                rt, sc_t = _evaluate(rheology, h, gx, gy, du, trial, xi, wi, split)
+                return rt[0] ** 2 + rt[1] ** 2, (trial, rt, sc_t)
 
-            t0 = jnp.ones(h.shape, h.dtype)
-            sc0 = jnp.ones(h.shape, h.dtype)
-            _, _, a_new, r_new, sc_new, _ = jax.lax.while_loop(
-                ls_cond, ls_body, (0, t0, a, r, sc0, done)
-            )
+            keep = (a, r, jnp.ones(h.shape, h.dtype))
+            ls = backtracking(evaluate, m0, keep, max_trials=50, accepted=done)
+            a_new, r_new, sc_new = jax.tree_util.tree_map(
+                lambda q, p: jnp.where(ls.accepted, q, p), ls.out, keep)
             rel = jnp.sqrt(r_new[0] ** 2 + r_new[1] ** 2) / jnp.where(sc_new > 0, sc_new, 1.0)
             step = jnp.sqrt((a_new[0] - a[0]) ** 2 + (a_new[1] - a[1]) ** 2)
             size = jnp.sqrt(a_new[0] ** 2 + a_new[1] ** 2)
             done_new = done | (rel <= rtol) | (step <= 1e-15 * size)
-            return k + 1, a_new, r_new, sc_new, done_new
+            return _FilmNewtonState(k=st.k + 1, a=a_new, r=r_new, scale=sc_new, done=done_new)
 
         r0, sc0 = _evaluate(rheology, h, gx, gy, du, a0, xi, wi, split)
         rel0 = jnp.sqrt(r0[0] ** 2 + r0[1] ** 2) / jnp.where(sc0 > 0, sc0, 1.0)
         done0 = rel0 <= rtol
-        _, a, _, _, _ = jax.lax.while_loop(cond, body, (0, a0, r0, sc0, done0))
-        return a
+        init = _FilmNewtonState(k=0, a=a0, r=r0, scale=sc0, done=done0)
+        return jax.lax.while_loop(cond, body, init).a
 
     def tangent_solve(lin, y):
         jac = _jacobian_blocks(lin, h.shape, h.dtype)

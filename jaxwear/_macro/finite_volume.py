@@ -36,6 +36,9 @@ __all__ = [
     "apply_diffusion",
     "diffusion_diagonal",
     "diffusion_matrix_scipy",
+    "classical_conductances",
+    "couette_flux",
+    "couette_rhs",
 ]
 
 
@@ -192,3 +195,25 @@ def diffusion_matrix_scipy(Kx, Ky):
     return sp.csr_matrix(
         (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
     )
+
+
+def classical_conductances(grid: Grid, fg, eta):
+    """Classical face conductances ``(Kx, Ky)`` (m^3/(Pa s)) of a Newtonian film: the film
+    conductivity ``mean_f(h^3) / (12 eta)`` over the Gauss points of each face (`fg`, a
+    :class:`~jaxwear._macro.geometry.FaceGaps`, m; `eta` in Pa s) through
+    :func:`conductances`."""
+    return conductances(grid, fg.mean_x(fg.hx**3) / (12.0 * eta),
+                        fg.mean_y(fg.hy**3) / (12.0 * eta))
+
+
+def couette_flux(fg, u1, u2):
+    """Couette flux per unit width on the x-faces, ``(u1 + u2)/2 mean_f(h)``, m^2/s,
+    ``(ny, nx + 1)`` (`fg` the face gaps, m; `u1`, `u2` in m/s)."""
+    return 0.5 * (u1 + u2) * fg.mean_x(fg.hx)
+
+
+def couette_rhs(grid: Grid, fg, u1, u2):
+    """Right-hand side ``b = -divergence(Couette flux)`` of the classical system, m^3/s,
+    ``(ny, nx)``; also the reference ``b_ref`` of the generalised and JFO convergence tests."""
+    return -divergence(grid, couette_flux(fg, u1, u2), jnp.zeros(fg.hy.shape[1:],
+                                                                  fg.hx.dtype))

@@ -28,6 +28,7 @@ averages instead mix the thin tip gap with the thick matrix gap and are only fir
 
 from __future__ import annotations
 
+import abc
 from collections.abc import Sequence
 
 import equinox as eqx
@@ -39,6 +40,7 @@ from .grid import Grid
 from .._validation import check_nonnegative, check_positive
 
 __all__ = [
+    "AbstractGap",
     "PyramidDiamond",
     "Gap",
     "InclinedSlider",
@@ -51,6 +53,17 @@ __all__ = [
 
 def _arr(v):
     return jnp.asarray(v, dtype=jnp.float64)
+
+
+class AbstractGap(eqx.Module):
+    """A film thickness: ``gap(x, y, worn) -> h`` (m) at points ``(x, y)`` (m, broadcastable
+    shapes), with the worn depth of the matrix `worn` (m, >= 0, broadcastable; None for none).
+    Subclasses: :class:`Gap` (the thesis's diamond segment), :class:`InclinedSlider`; any module
+    with this call can be a ``ReynoldsProblem``'s gap."""
+
+    @abc.abstractmethod
+    def __call__(self, x, y, worn=None) -> Array:
+        """Gap h at `(x, y)`, m."""
 
 
 class PyramidDiamond(eqx.Module):
@@ -107,7 +120,7 @@ class PyramidDiamond(eqx.Module):
         return (jnp.abs(xl) + jnp.abs(yl)) * self.tan_beta + self.delta_D
 
 
-class Gap(eqx.Module):
+class Gap(AbstractGap):
     """Film thickness `h = min(h_c0 + w, min_k h_D,k + delta_D,k)` (B.24), m.
 
     **Arguments:**
@@ -141,7 +154,7 @@ class Gap(eqx.Module):
         return h
 
 
-class InclinedSlider(eqx.Module):
+class InclinedSlider(AbstractGap):
     """A plane slider, `h` linear in x from `h_in` at `x_in` to `h_out` at `x_out` (m).
 
     Used for validation against the closed-form infinitely wide slider; `worn` adds to h.

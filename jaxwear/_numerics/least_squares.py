@@ -38,7 +38,9 @@ import numpy as np
 import optax
 import optax.tree_utils as otu
 from jax import lax
-from jaxtyping import Array, Float
+from jaxtyping import Array, ArrayLike, Bool, Float
+
+from .results import RESULTS, first_failure
 
 __all__ = ["LeastSquaresResult", "least_squares", "curve_fit"]
 
@@ -49,7 +51,9 @@ class LeastSquaresResult(eqx.Module):
     Fields: ``params`` / ``stderr`` (dicts name -> scalar array), ``covariance`` (P x P, in
     the order of ``names``), ``names``, ``residuals`` (N), ``rss``, ``n_data``, ``n_params``,
     ``r2`` (NaN when not defined, e.g. from :func:`least_squares`), ``aic``, ``steps``,
-    ``grad_norm`` (of the scaled objective at the end), ``converged``.
+    ``grad_norm`` (of the scaled objective at the end), ``result``
+    (:class:`~jaxwear._numerics.results.RESULTS`: ``successful``, ``nonfinite`` or
+    ``max_steps_reached``). Property ``converged`` (``result == RESULTS.successful``).
     """
 
     params: dict[str, Array]
@@ -64,7 +68,19 @@ class LeastSquaresResult(eqx.Module):
     aic: Float[Array, ""]
     steps: Array
     grad_norm: Float[Array, ""]
-    converged: Array
+    result: RESULTS
+
+    @property
+    def converged(self) -> Bool[Array, ""]:
+        """Whether the gradient norm fell below ``gtol`` (``result == RESULTS.successful``)."""
+        return self.result == RESULTS.successful
+
+
+class _FitState(eqx.Module):
+    """Loop state of the L-BFGS iteration."""
+
+    theta: Array  # optimised variables (log p for the positive parameters)
+    opt_state: Any  # optax's L-BFGS state (history, line search, step count, gradient)
 
 
 def _to_theta(p: Array, positive: tuple[bool, ...]) -> Array:
@@ -122,23 +138,23 @@ def _solve(residual_fn, names, positive, p0, data, gtol, n_eff, max_steps, memor
     value_and_grad = optax.value_and_grad_from_state(objective)
     theta0 = _to_theta(p0, positive)
 
-    def step(carry):
-        theta, state = carry
+    def step(carry: _FitState):
+        theta, state = carry.theta, carry.opt_state
         value, grad = value_and_grad(theta, state=state)
         updates, state = opt.update(
             grad, state, theta, value=value, grad=grad, value_fn=objective
         )
-        return optax.apply_updates(theta, updates), state
+        return _FitState(theta=optax.apply_updates(theta, updates), opt_state=state)
 
     def gnorm(state):
         return otu.tree_norm(otu.tree_get(state, "grad"))
 
-    def cond(carry):
-        _, state = carry
-        k = otu.tree_get(state, "count")
-        return (k == 0) | ((k < max_steps) & (gnorm(state) >= gtol))
+    def cond(carry: _FitState):
+        k = otu.tree_get(carry.opt_state, "count")
+        return (k == 0) | ((k < max_steps) & (gnorm(carry.opt_state) >= gtol))
 
-    theta, state = lax.while_loop(cond, step, (theta0, opt.init(theta0)))
+    final = lax.while_loop(cond, step, _FitState(theta=theta0, opt_state=opt.init(theta0)))
+    theta, state = final.theta, final.opt_state
     g = jax.grad(objective)(theta)
     gn = jnp.linalg.norm(g)
     value = objective(theta)
@@ -157,7 +173,7 @@ def _solve(residual_fn, names, positive, p0, data, gtol, n_eff, max_steps, memor
 
 
 def least_squares(
-    residual_fn: Callable[[dict[str, Array], Any], Array],
+    residual_fn: Callable[[dict[str, Array], Any], Float[Array, " N"]],
     p0: Mapping[str, float],
     data: Any,
     *,
@@ -219,10 +235,14 @@ def least_squares(
     )
     p, se, r, rss, cov, aic, steps, gn, conv = jax.device_get(out)
     k = len(names)
+    finite = bool(np.isfinite(gn) and np.all(np.isfinite(p)))
+    result = first_failure((bool(conv), RESULTS.successful), (not finite, RESULTS.nonfinite),
+                           (True, RESULTS.max_steps_reached))
     if throw and not bool(conv):
         raise RuntimeError(
             f"least-squares fit did not converge: gradient norm {float(gn):.3g} >= gtol {gtol:.3g} "
-            f"after {int(steps)} L-BFGS steps (parameters {dict(zip(names, p))})"
+            f"after {int(steps)} L-BFGS steps (parameters {dict(zip(names, p))}; "
+            f"{'nonfinite' if not finite else 'max_steps_reached'})"
         )
     return LeastSquaresResult(
         params={kk: p[i] for i, kk in enumerate(names)},
@@ -237,7 +257,7 @@ def least_squares(
         aic=aic,
         steps=steps,
         grad_norm=gn,
-        converged=conv,
+        result=result,
     )
 
 
@@ -268,8 +288,8 @@ def _bucket(n: int) -> int:
 
 def curve_fit(
     model_fn: Callable[[dict[str, Array], Array], Array],
-    x: Array,
-    y: Array,
+    x: Float[ArrayLike, " N"],
+    y: Float[ArrayLike, " N"],
     p0: Mapping[str, float],
     *,
     residual: str = "linear",

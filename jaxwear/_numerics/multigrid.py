@@ -1,4 +1,5 @@
-"""Geometric multigrid for the cell-centred diffusion operator, and preconditioned CG.
+"""Geometric multigrid for the cell-centred diffusion operator (the preconditioner of every CG
+and GMRES solve; CG itself is :mod:`jaxwear._numerics.cg`).
 
 The operator is :func:`~jaxwear._macro.finite_volume.apply_diffusion` with positive face conductances
 ``Kx (ny, nx+1)``, ``Ky (ny+1, nx)`` (m^3/(Pa s)) and p = 0 beyond the boundary.
@@ -25,7 +26,8 @@ step along x (every row solved as a tridiagonal system with the other rows lagge
 along y; the post-smoother runs them in reverse order (y, then x), which makes the V-cycle a
 symmetric positive definite preconditioner for CG (damping omega = 0.8 < 1 keeps every
 step a contraction). Each line block is factored once per preconditioner (Thomas algorithm,
-vectorised across lines in a `lax.scan`; 3.5x faster than LAPACK's batched gtsv here).
+vectorised across lines in a `lax.scan`; docs/reynolds_classical.md compares it with LAPACK's
+batched gtsv).
 Line Jacobi rather than zebra line Gauss-Seidel: a few more CG
 iterations (18-22 against 14-18 on graded grids) but half the compiled program, so compile
 time stays low. The coarsest level (at most 2 x 2 cells) is solved exactly.
@@ -33,16 +35,16 @@ time stays low. The coarsest level (at most 2 x 2 cells) is solved exactly.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jax import lax
 
 from .._macro.finite_volume import apply_diffusion, diffusion_diagonal
+from .cg import PCGResult, pcg  # noqa: F401  (former home of the CG solver)
+from .smoother import AbstractSmoother, as_smoother
 
-__all__ = ["coarsen_conductances", "multigrid_preconditioner", "pcg", "PCGResult"]
+__all__ = ["coarsen_conductances", "multigrid_preconditioner"]
 
 def _n_coarse(n: int) -> int:
     """Cells after one coarsening of an axis of n cells (pairs; the last three merge when n
@@ -206,12 +208,6 @@ def _sweeps(lev, r, z, order, omega):
     return z
 
 
-_ORDERS = {  # (pre-smoothing, post-smoothing = the reverse: symmetric V-cycle)
-    "line": (("x", "y"), ("y", "x")),
-    "point": ((0, 1), (1, 0)),  # red-black Gauss-Seidel
-}
-
-
 def _restrict(r):
     return _restrict_axis(_restrict_axis(r, 0), 1)
 
@@ -229,7 +225,8 @@ def _dense_operator(lev: _Level):
 
 
 def multigrid_preconditioner(
-    grid, Kx, Ky, *, n_smooth: int = 1, omega: float = 0.8, smoother: str = "line"
+    grid, Kx, Ky, *, n_smooth: int = 1, omega: float = 0.8,
+    smoother: AbstractSmoother | str = "line",
 ):
     """A symmetric V-cycle approximating the inverse of :func:`~jaxwear._macro.finite_volume.apply_diffusion`.
 
@@ -241,15 +238,16 @@ def multigrid_preconditioner(
       Gradients are not propagated through the preconditioner (`stop_gradient`).
     - `n_smooth`: smoothing steps before and after each coarse correction.
     - `omega`: damping of the line-Jacobi steps, in (0, 1].
-    - `smoother`: `"line"` (alternating-direction line Jacobi, robust on stretched cells) or
-      `"point"` (red-black Gauss-Seidel, cheaper, for cells of aspect ratio near 1).
+    - `smoother`: :class:`~jaxwear._numerics.smoother.LineSmoother` (``"line"``,
+      alternating-direction line Jacobi, robust on stretched cells) or
+      :class:`~jaxwear._numerics.smoother.PointSmoother` (``"point"``, red-black Gauss-Seidel,
+      cheaper, for cells of aspect ratio near 1).
 
     **Returns:** a function `r (ny, nx) [m^3/s] -> z (ny, nx) [Pa]`, linear, SPD.
     """
     del grid
-    if smoother not in _ORDERS:
-        raise ValueError(f"smoother = {smoother!r} must be one of {sorted(_ORDERS)}")
-    pre, post = _ORDERS[smoother]
+    smoother = as_smoother(smoother)
+    pre, post = smoother.pre, smoother.post
     Kx, Ky = lax.stop_gradient(Kx), lax.stop_gradient(Ky)
     levels = _build_levels(Kx, Ky)
     coarse_inv = jnp.linalg.inv(_dense_operator(levels[-1]))  # at most 2 x 2 cells
@@ -271,48 +269,3 @@ def multigrid_preconditioner(
         return z
 
     return lambda r: vcycle(0, r)
-
-
-class PCGResult(eqx.Module):
-    """Result of :func:`pcg`: `x`, `iterations`, `residual` (relative, 2-norm), `converged`."""
-
-    x: jax.Array
-    iterations: jax.Array
-    residual: jax.Array
-    converged: jax.Array
-
-
-def pcg(
-    matvec: Callable, b, precond: Callable, *, rtol: float = 1e-10, atol: float = 0.0,
-    max_iter: int = 200, x0=None,
-) -> PCGResult:
-    """Preconditioned conjugate gradients in a `lax.while_loop`.
-
-    Stops when `||b - A x||_2 <= max(rtol ||b||_2, atol)` (the recursively updated residual;
-    callers re-check the true residual) or after `max_iter` iterations.
-    """
-    x = jnp.zeros_like(b) if x0 is None else x0
-    r = b - matvec(x) if x0 is not None else b
-    bnorm = jnp.linalg.norm(b)
-    tol = jnp.maximum(rtol * bnorm, atol)
-
-    # the preconditioner appears once in the loop body (and nowhere else), which halves the
-    # size of the compiled program: the first iteration starts from d = 0, beta = 0
-    def cond(state):
-        _, r, _, _, k = state
-        return (jnp.linalg.norm(r) > tol) & (k < max_iter)
-
-    def body(state):
-        x, r, d, rz_old, k = state
-        z = precond(r)
-        rz = jnp.vdot(r, z)
-        beta = jnp.where(k > 0, rz / jnp.where(k > 0, rz_old, 1.0), 0.0)
-        d = z + beta * d
-        Ad = matvec(d)
-        alpha = rz / jnp.vdot(d, Ad)
-        return x + alpha * d, r - alpha * Ad, d, rz, k + 1
-
-    init = (x, r, jnp.zeros_like(b), jnp.ones((), b.dtype), jnp.asarray(0))
-    x, r, _, _, k = lax.while_loop(cond, body, init)
-    rel = jnp.linalg.norm(r) / jnp.where(bnorm > 0, bnorm, 1.0)
-    return PCGResult(x=x, iterations=k, residual=rel, converged=jnp.linalg.norm(r) <= tol)

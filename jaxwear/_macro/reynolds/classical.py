@@ -31,12 +31,15 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
+from jaxtyping import Array, Bool, Float, Int
 
-from ..finite_volume import apply_diffusion, conductances, divergence
+from ..finite_volume import apply_diffusion, classical_conductances, couette_flux, couette_rhs
 from ..geometry import face_gaps, gauss_points
 from ..grid import Grid
-from ..._numerics.multigrid import multigrid_preconditioner, pcg
+from ..._numerics.cg import pcg
+from ..._numerics.multigrid import multigrid_preconditioner
+from ..._numerics.smoother import AbstractSmoother
+from ..._numerics.results import RESULTS, first_failure, raise_if_failed
 from ..._validation import check_finite, check_positive, check_range
 
 __all__ = [
@@ -69,13 +72,20 @@ class ClassicalSolution(eqx.Module):
     - `pressure (ny, nx)`: cell-centred pressure, Pa.
     - `iterations`: CG iterations (each with one V-cycle).
     - `residual`: relative residual `||b - A p||_2 / ||b||_2` of the returned pressure.
-    - `converged`: whether the tolerance was met within `max_iter`.
+    - `result`: :class:`~jaxwear._numerics.results.RESULTS`: ``successful``, ``nonfinite``
+      or ``linear_solve_failed`` (rtol not met within `max_iter`).
+    Property: `converged` (``result == RESULTS.successful``).
     """
 
     pressure: Float[Array, "ny nx"]
-    iterations: Array
-    residual: Array
-    converged: Array
+    iterations: Int[Array, ""]
+    residual: Float[Array, ""]
+    result: RESULTS
+
+    @property
+    def converged(self) -> Bool[Array, ""]:
+        """Whether the tolerance was met within `max_iter` (``result`` is successful)."""
+        return self.result == RESULTS.successful
 
 
 def _cell_integral(grid: Grid, f: Callable, n_quad: int):
@@ -99,11 +109,9 @@ def classical_system(
     **Returns:** :class:`ClassicalSystem`.
     """
     fg = face_gaps(gap, grid, worn, n_quad)
-    kx = fg.mean_x(fg.hx**3) / (12.0 * eta)
-    ky = fg.mean_y(fg.hy**3) / (12.0 * eta)
-    Kx, Ky = conductances(grid, kx, ky)
-    couette = 0.5 * (u1 + u2) * fg.mean_x(fg.hx)
-    rhs = -divergence(grid, couette, jnp.zeros_like(ky))
+    Kx, Ky = classical_conductances(grid, fg, eta)
+    couette = couette_flux(fg, u1, u2)
+    rhs = couette_rhs(grid, fg, u1, u2)
     if source is not None:
         rhs = rhs + _cell_integral(grid, source, n_quad)
     return ClassicalSystem(Kx=Kx, Ky=Ky, rhs=rhs, couette_x=couette)
@@ -161,35 +169,37 @@ def linear_solve(grid: Grid, Kx, Ky, rhs, *, rtol=1e-10, max_iter=100, smoother=
     return p, iters, rel, conv
 
 
+def _classical_result(rel, conv):
+    return first_failure((conv, RESULTS.successful), (~jnp.isfinite(rel), RESULTS.nonfinite),
+                         (True, RESULTS.linear_solve_failed))
+
+
 @eqx.filter_jit
 def _solve(grid, gap, eta, u1, u2, worn, rtol, max_iter, n_quad, source, throw, smoother, x0):
     sys_ = classical_system(grid, gap, eta, u1, u2, worn=worn, n_quad=n_quad, source=source)
     p, iters, rel, conv = linear_solve(grid, sys_.Kx, sys_.Ky, sys_.rhs, rtol=rtol,
                                        max_iter=max_iter, smoother=smoother, x0=x0)
+    result = _classical_result(rel, conv)
     if throw:
-        p = eqx.error_if(
-            p, ~conv,
-            "solve_classical_reynolds did not converge (CG with multigrid did not reach rtol "
-            "within max_iter, or produced NaN); pass throw=False to inspect the flag",
-        )
-    return ClassicalSolution(pressure=p, iterations=iters, residual=rel, converged=conv)
+        p = raise_if_failed(p, result, "solve_classical_reynolds")
+    return ClassicalSolution(pressure=p, iterations=iters, residual=rel, result=result)
 
 
 def solve_classical_reynolds(
     grid: Grid,
-    gap,
-    eta,
-    u1,
-    u2,
+    gap: Callable,
+    eta: Float[Array, ""] | float,
+    u1: Float[Array, ""] | float,
+    u2: Float[Array, ""] | float,
     *,
-    worn=None,
+    worn: Float[Array, "ny nx"] | None = None,
     rtol: float = 1e-10,
     max_iter: int = 100,
     n_quad: int = 3,
     source: Callable | None = None,
     throw: bool = True,
-    smoother: str = "auto",
-    initial_pressure=None,
+    smoother: str | AbstractSmoother = "auto",
+    initial_pressure: Float[Array, "ny nx"] | None = None,
 ) -> ClassicalSolution:
     """Pressure of a Newtonian film, classical Reynolds equation, p = 0 on the boundary.
 
@@ -205,8 +215,10 @@ def solve_classical_reynolds(
     - `n_quad`: Gauss points per face for the face means of h and h^3 (static).
     - `source`: optional `s(x, y)` in m/s (right-hand side of div q = s); None for Reynolds.
     - `throw`: raise (`equinox.error_if`) when the solve fails; else only flag it.
-    - `smoother`: multigrid smoother, `"line"`, `"point"` or `"auto"` (point red-black
-      Gauss-Seidel when all cells have an aspect ratio <= 3, else alternating line Jacobi).
+    - `smoother`: multigrid smoother, :class:`~jaxwear._numerics.smoother.LineSmoother`
+      (`"line"`), :class:`~jaxwear._numerics.smoother.PointSmoother` (`"point"`) or `"auto"`
+      (point red-black Gauss-Seidel when all cells have an aspect ratio <= 3, else alternating
+      line Jacobi).
     - `initial_pressure`: initial guess of CG, Pa, `(ny, nx)`, e.g. the pressure of a nearby
       gap (a warm start); None starts from 0. Not differentiated (`stop_gradient`); its values
       do not recompile.

@@ -12,23 +12,29 @@ Solve: Newton on ``r(p) = 0``. Each step solves ``J dp = -r`` with right-precond
 flux of a face depends on ``p`` only through that face's gradient ``(gx, gy)``, a linear function
 of ``p``, so the Jacobian is a stencil: the face means of ``dq_n/dgx``, ``dq_n/dgy`` (forward
 derivatives through the film's wall-stress solve, implicit) applied to the face gradients of the
-direction (:func:`_face_tangents`, :func:`_jacobian`). The face films are evaluated in chunks of
+direction (:func:`~jaxwear._macro.reynolds.flux.face_tangents`,
+:func:`~jaxwear._macro.reynolds.flux.jacobian_stencil`). The face films are evaluated in chunks of
 ~65 000 face points (``lax.map`` over ``jax.checkpoint``), so memory does not grow with a record of
 the film solves. GMRES is preconditioned by one multigrid V-cycle
 (:func:`~jaxwear._numerics.multigrid.multigrid_preconditioner`) built on the normal part of that stencil,
 the tangent conductances ``-dq_x/dg_x`` and ``-dq_y/dg_y`` of the current iterate
-(:func:`_tangent_preconditioner`). The linear tolerance follows the residual (Eisenstat-Walker
+(:func:`~jaxwear._macro.reynolds.flux.tangent_preconditioner`). The linear tolerance follows the residual (Eisenstat-Walker
 ``min(0.1, sqrt(||r|| / ||r_0||))``, never tighter than the final tolerance needs), and the step is
-globalised by a backtracking line search on ``||r||_2`` (Armijo, halving). Starting point
-(`NewtonSettings.start`): by default one Newton step from ``p = 0``, i.e. the classical solve with
+globalised by a backtracking line search on ``||r||_2`` (Armijo, halving;
+:func:`~jaxwear._numerics.newton.backtracking`). Starting point (`NewtonSettings.start`, a
+strategy of :mod:`~jaxwear._macro.reynolds.start`): by default one Newton step from ``p = 0``, i.e. the classical solve with
 the conductances of the film linearised about pure Couette flow at every face point (tangent
-viscosity along the sliding direction, secant across it; :func:`_couette_start`); ``"b30"`` gives
+viscosity along the sliding direction, secant across it; :class:`~jaxwear._macro.reynolds.start.
+CouetteStart`); :class:`~jaxwear._macro.reynolds.start.B30Start` (``"b30"``) gives
 the former start, the classical solution with the single viscosity of the rheology at ``|u2 - u1| /
 (h_c / 2)`` (B.30's ``eta_N``), ``h_c`` the largest gap, which starts a shear-thinning yield-stress
 film far above its solution. Converged when ``||r||_2 <= rtol ||b_ref||_2`` with ``b_ref`` the
 Couette divergence (the classical ``b``, the same for both starts). The film wall stresses of the
 accepted line-search trial warm-start the next film solve. Newton stops, flagged, after `max_stall`
-consecutive steps that do not halve the residual, or when a line search fails.
+consecutive steps that do not halve the residual (:func:`~jaxwear._numerics.newton.stall_update`),
+or when a line search fails; the solution's `result` (:class:`~jaxwear._numerics.results.RESULTS`)
+says which. A warm start (``initial_pressure``, :class:`~jaxwear._macro.reynolds.start.WarmStart`)
+starts Newton from a given pressure.
 
 Gradients: implicit function theorem, ``equinox.filter_custom_vjp``: the backward pass solves ``J^T
 lam = p_bar`` (GMRES on the transposed stencil, same preconditioner) and pulls ``-lam`` back
@@ -36,7 +42,6 @@ through ``r`` with respect to the gap, the rheology and the velocities; the Newt
 never differentiated. A solve that does not converge raises (``throw=True``, default) or is
 flagged.
 """
-
 from __future__ import annotations
 
 from typing import Any
@@ -44,14 +49,26 @@ from typing import Any
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array
+from jaxtyping import Array, Bool, Float, Int
 
-from ..film import FilmQuadrature, film_state
-from ..finite_volume import conductances, divergence, face_gradients
+from ..film import FilmQuadrature
+from ..finite_volume import couette_rhs
 from ..geometry import FaceGaps
 from ..grid import Grid
-from ..._numerics.multigrid import multigrid_preconditioner
-from .classical import check_initial_pressure, linear_solve
+from ..._numerics.linear_solver import GMRES, AbstractLinearSolver
+from ..._numerics.newton import backtracking, stall_update
+from ..._numerics.results import RESULTS, first_failure, raise_if_failed
+from ..._numerics.smoother import AbstractSmoother, as_smoother
+from .classical import check_initial_pressure
+from .flux import (
+    face_tangents,
+    film_stresses,
+    films_converged,
+    generalised_residual,
+    jacobian_stencil,
+    tangent_preconditioner,
+)
+from .start import AbstractStart, WarmStart, as_start
 
 __all__ = ["GeneralisedSolution", "NewtonSettings", "generalised_residual", "solve_generalised"]
 
@@ -61,16 +78,24 @@ class NewtonSettings(eqx.Module):
 
     - `rtol`: relative residual tolerance ``||r|| <= rtol ||b_ref||`` (default 1e-10).
     - `max_newton`: most Newton steps (default 40).
-    - `max_linear`: most GMRES steps per Newton step (default 200), `restart` (default 40).
+    - `max_linear`: most GMRES steps per Newton step (default 200), `restart` (default 40):
+      the default linear solver ``GMRES(restart, max_linear)``.
     - `max_backtracks`: most step halvings of the line search (default 30).
-    - `smoother`: multigrid smoother of the preconditioner, ``"line"`` or ``"point"``.
-    - `start`: starting pressure, ``"couette"`` (default: one Newton step from ``p = 0``, the
-      film linearised about pure Couette flow at every face point, see :func:`_couette_start`)
-      or ``"b30"`` (the classical solution with B.30's single viscosity ``eta_N``,
-      :func:`_newtonian_start`).
-    - `max_stall`: stop (not converged, flagged) once this many consecutive Newton steps have
-      failed to halve the residual (default 8): a solve that creeps is reported quickly instead
-      of running out its `max_newton` steps of line searches.
+    - `smoother`: multigrid smoother of the preconditioner,
+      :class:`~jaxwear._numerics.smoother.LineSmoother` (default; or ``"line"``) or
+      :class:`~jaxwear._numerics.smoother.PointSmoother` (``"point"``).
+    - `start`: the starting pressure, :class:`~jaxwear._macro.reynolds.start.CouetteStart`
+      (default; or ``"couette"``: one Newton step from ``p = 0``, the film linearised about
+      pure Couette flow at every face point) or
+      :class:`~jaxwear._macro.reynolds.start.B30Start` (``"b30"``: the classical solution
+      with B.30's single viscosity ``eta_N``). A given pressure is passed to the solve as
+      ``initial_pressure``.
+    - `max_stall`: stop (not converged, ``RESULTS.stalled``) once this many consecutive Newton
+      steps have failed to halve the residual (default 8): a solve that creeps is reported
+      quickly instead of running out its `max_newton` steps of line searches.
+    - `linear_solver`: the Krylov solver of a Newton step
+      (:class:`~jaxwear._numerics.linear_solver.AbstractLinearSolver`); default None:
+      ``GMRES(restart, max_linear)``.
     """
 
     rtol: float = eqx.field(static=True, default=1e-10)
@@ -78,13 +103,16 @@ class NewtonSettings(eqx.Module):
     max_linear: int = eqx.field(static=True, default=200)
     restart: int = eqx.field(static=True, default=40)
     max_backtracks: int = eqx.field(static=True, default=30)
-    smoother: str = eqx.field(static=True, default="line")
-    start: str = eqx.field(static=True, default="couette")
+    smoother: AbstractSmoother = eqx.field(static=True, default="line", converter=as_smoother)
+    start: AbstractStart = eqx.field(static=True, default="couette", converter=as_start)
     max_stall: int = eqx.field(static=True, default=8)
+    linear_solver: AbstractLinearSolver | None = eqx.field(static=True, default=None)
 
     def __check_init__(self):
-        if self.start not in ("couette", "b30"):
-            raise ValueError(f"NewtonSettings.start = {self.start!r}; valid: 'couette', 'b30'")
+        if isinstance(self.start, WarmStart):
+            raise ValueError(
+                "NewtonSettings.start = WarmStart(...): settings are static (compiled in); pass "
+                "the pressure as solve_reynolds(..., initial_pressure=p) instead")
         if not 0.0 < self.rtol < 1.0:
             raise ValueError(f"NewtonSettings.rtol = {self.rtol} must lie in (0, 1)")
         for name in ("max_newton", "max_linear", "restart", "max_stall"):
@@ -94,308 +122,84 @@ class NewtonSettings(eqx.Module):
         if int(self.max_backtracks) != self.max_backtracks or self.max_backtracks < 0:
             raise ValueError(
                 f"NewtonSettings.max_backtracks = {self.max_backtracks} must be an integer >= 0")
+        if self.linear_solver is not None and not isinstance(self.linear_solver,
+                                                             AbstractLinearSolver):
+            raise ValueError(
+                f"NewtonSettings.linear_solver = {self.linear_solver!r} must be an "
+                "AbstractLinearSolver (e.g. GMRES(restart=40, max_steps=200)) or None")
+
+    @property
+    def krylov(self) -> AbstractLinearSolver:
+        """The linear solver of a Newton step (`linear_solver`, or ``GMRES(restart,
+        max_linear)``)."""
+        if self.linear_solver is not None:
+            return self.linear_solver
+        return GMRES(restart=self.restart, max_steps=self.max_linear)
 
 
 class GeneralisedSolution(eqx.Module):
     """Result of :func:`solve_generalised`.
 
     - `pressure (ny, nx)`: Pa.
-    - `newton_steps`, `linear_steps` (total GMRES steps), `residual` (``||r||/||b_ref||``),
-      `converged` (bool), `film_converged` (every face film solve converged).
+    - `newton_steps`, `linear_steps` (total GMRES steps), `residual` (``||r||/||b_ref||``).
+    - `result`: :class:`~jaxwear._numerics.results.RESULTS` (``successful``, or why not, the
+      first that holds: ``nonfinite``, ``film_failed`` (a face film stress solve of the final
+      iterate did not converge), ``line_search_failed``, ``stalled``, ``max_steps_reached``).
     - `stress_x`, `stress_y`: film wall stresses ``(tau_x0, tau_y0)`` (Pa) on the x-faces
       ``(q, ny, nx+1)`` and the y-faces ``(q, ny+1, nx)`` (two tuples).
+    Properties: `converged` (``result == RESULTS.successful``), `film_converged` (``result !=
+    RESULTS.film_failed``).
     """
 
-    pressure: Array
-    newton_steps: Array
-    linear_steps: Array
-    residual: Array
-    converged: Array
-    film_converged: Array
+    pressure: Float[Array, "ny nx"]
+    newton_steps: Int[Array, ""]
+    linear_steps: Int[Array, ""]
+    residual: Float[Array, ""]
+    result: RESULTS
     stress_x: tuple[Array, Array]
     stress_y: tuple[Array, Array]
 
+    @property
+    def converged(self) -> Bool[Array, ""]:
+        """Whether the solve succeeded (``result == RESULTS.successful``: the Newton residual
+        met ``rtol`` and every film stress solve converged)."""
+        return self.result == RESULTS.successful
 
-# Face films are evaluated in chunks of about this many face points (rows of x-faces, columns of
-# y-faces; `lax.map` over `jax.checkpoint`), so that neither the Newton iteration nor the
-# backward pass holds the film's quadrature-node arrays of a whole large grid at once.
-_CHUNK_POINTS = 1 << 16
-
-
-def _map_faces(fn, arrays, axis):
-    """``fn(*arrays)`` for a pointwise `fn` of face arrays ``(q, a, b)``, evaluated chunk by
-    chunk along `axis` (1 or 2) when the arrays hold more than ``_CHUNK_POINTS`` points."""
-    shape = arrays[0].shape
-    n = shape[axis]
-    total = 1
-    for d in shape:
-        total *= d
-    chunks = min(n, -(-total // _CHUNK_POINTS))
-    if chunks <= 1:
-        return fn(*arrays)
-    rows = -(-n // chunks)
-    chunks = -(-n // rows)
-    pad = rows * chunks - n
-
-    def split(a):
-        a = jnp.moveaxis(a, axis, 0)
-        if pad:  # repeat the last row: valid inputs, dropped after the map
-            a = jnp.concatenate([a, jnp.repeat(a[-1:], pad, axis=0)], axis=0)
-        return a.reshape((chunks, rows) + a.shape[1:])
-
-    def merge(o):
-        o = o.reshape((chunks * rows,) + o.shape[2:])[:n]
-        return jnp.moveaxis(o, 0, axis)
-
-    out = jax.lax.map(jax.checkpoint(lambda xs: fn(*xs)), [split(a) for a in arrays])
-    return jax.tree_util.tree_map(merge, out)
+    @property
+    def film_converged(self) -> Bool[Array, ""]:
+        """Whether no film stress solve failure was reported (``result != film_failed``)."""
+        return self.result != RESULTS.film_failed
 
 
-def _face_inputs(grid, fg: FaceGaps, p, guess):
-    grads = face_gradients(grid, p)
-    q = fg.hx.shape[0]
-    bx = lambda a: jnp.broadcast_to(a, (q,) + a.shape)  # noqa: E731
-    gx_guess, gy_guess = ((), ()) if guess is None else (tuple(guess[0]), tuple(guess[1]))
-    x_in = (fg.hx, bx(grads.xface_gx), bx(grads.xface_gy)) + gx_guess
-    y_in = (fg.hy, bx(grads.yface_gx), bx(grads.yface_gy)) + gy_guess
-    return x_in, y_in
+class _NewtonState(eqx.Module):
+    """Loop state of the generalised Newton iteration."""
+
+    k: Int[Array, ""]  # Newton steps taken
+    p: Float[Array, "ny nx"]  # iterate, Pa
+    r: Float[Array, "ny nx"]  # its residual, m^3/s
+    nr: Float[Array, ""]  # ||r||
+    guess: Any  # film wall stresses of the iterate (warm start of the next film solves)
+    linear_steps: Int[Array, ""]
+    ok: Bool[Array, ""]  # last line search accepted a step (and the start was finite)
+    mark: Float[Array, ""]  # ||r|| at the last halving (stall stop)
+    stall: Int[Array, ""]  # steps since the last halving
+    film_ok: Bool[Array, ""]  # the iterate's film solves converged
 
 
-def _face_films(grid, fg: FaceGaps, rheology, u1, u2, p, quad, guess):
-    def film(h, gx, gy, *g):
-        return film_state(rheology, h, gx, gy, u1, u2, quad, g if g else None)
-
-    x_in, y_in = _face_inputs(grid, fg, p, guess)
-    return _map_faces(film, x_in, 1), _map_faces(film, y_in, 2)
-
-
-def _face_tangents(grid, fg: FaceGaps, rheology, u1, u2, p, quad, guess):
-    """Face films at `p` and the face means of the derivatives of the normal flux with respect
-    to the face's pressure gradient: ``((dqx/dgx, dqx/dgy) on x-faces, (dqy/dgx, dqy/dgy) on
-    y-faces)``, m^3/(Pa s). The flux of a face depends on ``p`` only through that face's
-    ``(gx, gy)``, a linear function of ``p``, so these coefficients are the exact Jacobian
-    (:func:`_jacobian`): a stencil, with no `jax.linearize` record of the film solves."""
-
-    def tangents(normal):
-        def fn(h, gx, gy, *g):
-            one = jnp.ones_like(gx)
-            st, d_gx = jax.jvp(lambda a: film_state(rheology, h, a, gy, u1, u2, quad,
-                                                    g if g else None), (gx,), (one,))
-            warm = (st.tau_x0, st.tau_y0)
-            _, d_gy = jax.jvp(lambda b: film_state(rheology, h, gx, b, u1, u2, quad, warm),
-                              (gy,), (one,))
-            return st, getattr(d_gx, normal), getattr(d_gy, normal)
-
-        return fn
-
-    x_in, y_in = _face_inputs(grid, fg, p, guess)
-    fx, axx, axy = _map_faces(tangents("qx"), x_in, 1)
-    fy, ayx, ayy = _map_faces(tangents("qy"), y_in, 2)
-    return (fx, fy), (fg.mean_x(axx), fg.mean_x(axy)), (fg.mean_y(ayx), fg.mean_y(ayy))
+class _Trial(eqx.Module):
+    p: Float[Array, "ny nx"]
+    r: Float[Array, "ny nx"]
+    nr: Float[Array, ""]
+    guess: Any
+    film_ok: Bool[Array, ""]
 
 
-def _jacobian(grid, tx, ty):
-    """``J v`` of the generalised residual from the face tangents of :func:`_face_tangents`."""
-
-    def apply(v):
-        g = face_gradients(grid, v)
-        return divergence(grid, tx[0] * g.xface_gx + tx[1] * g.xface_gy,
-                          ty[0] * g.yface_gx + ty[1] * g.yface_gy)
-
-    return apply
-
-
-def generalised_residual(grid: Grid, fg: FaceGaps, rheology, u1, u2, p, quad=FilmQuadrature(),
-                         guess=None):
-    """Cell residual ``divergence(q(p))`` (m^3/s, ``(ny, nx)``) of the generalised equation.
-
-    **Returns:** ``(r, (film_x, film_y))`` with the face `FilmState`s.
-    """
-    fx, fy = _face_films(grid, fg, rheology, u1, u2, p, quad, guess)
-    qx = fg.mean_x(fx.qx)
-    qy = fg.mean_y(fy.qy)
-    return divergence(grid, qx, qy), (fx, fy)
-
-
-def _stresses(films):
-    fx, fy = films
-    return ((fx.tau_x0, fx.tau_y0), (fy.tau_x0, fy.tau_y0))
-
-
-def _films_ok(films):
-    return jnp.all(films[0].converged) & jnp.all(films[1].converged)
-
-
-def _tangent_conductances(grid, tx, ty):
-    """Face conductances (m^3/(Pa s)) of the normal part of the Jacobian stencil:
-    conductivities ``-dq_x/dg_x`` on the x-faces and ``-dq_y/dg_y`` on the y-faces (positive for
-    a monotone flow curve; floored at 1e-30 m^3/(Pa s))."""
-    return conductances(grid, jnp.maximum(-tx[0], 1e-30), jnp.maximum(-ty[1], 1e-30))
-
-
-def _tangent_preconditioner(grid, tx, ty, smoother):
-    """Multigrid V-cycle on :func:`_tangent_conductances`. Measured against the former secant
-    conductance ``S``: 13-15 instead of 19-22 GMRES steps on the slurry's 32^2-64^2 solves, 72
-    instead of 1173 on the yield-stress corner of the stress sweep (tau_y = 500 Pa, n = 0.2,
-    graded 64^2)."""
-    Kx, Ky = _tangent_conductances(grid, tx, ty)
-    return multigrid_preconditioner(grid, Kx, Ky, smoother=smoother)
-
-
-def _gmres(matvec, b, precond, rtol, settings, shape):
-    """Right-preconditioned restarted GMRES on ``matvec x = b`` from ``x = 0``.
-
-    Stops as soon as ``||b - A x||_2 <= rtol ||b||_2`` (checked after every Arnoldi step through
-    the Givens-rotated least-squares residual, and confirmed with a true residual at the end of
-    each restart cycle), or after ``settings.max_linear`` Arnoldi steps. Returns ``(x, steps)``
-    with `steps` the number of Arnoldi steps (operator applications, besides one per cycle).
-
-    (lineax's GMRES checks convergence only once per restart cycle, always runs the full
-    `restart` Arnoldi steps, and tests the preconditioned residual elementwise against
-    ``rtol |b|``, which with ``atol = 0`` is rarely met: it ran ~40 matvecs per counted step and
-    ~1500 matvecs per Newton step where 3 to 20 suffice.)
-    """
-    n = b.size
-    m = min(settings.restart, n)
-    max_steps = settings.max_linear
-    bf = b.reshape(-1)
-    dtype = bf.dtype
-    A = lambda v: matvec(v.reshape(shape)).reshape(-1)  # noqa: E731
-    M = lambda v: precond(v.reshape(shape)).reshape(-1)  # noqa: E731
-    bnorm = jnp.linalg.norm(bf)
-    tol = rtol * bnorm
-
-    def cycle(x, r, beta, total):
-        V = jnp.zeros((m + 1, n), dtype).at[0].set(r / jnp.where(beta > 0, beta, 1.0))
-        H = jnp.zeros((m + 1, m), dtype)
-        cs = jnp.zeros((m,), dtype)
-        sn = jnp.zeros((m,), dtype)
-        g = jnp.zeros((m + 1,), dtype).at[0].set(beta)
-
-        def cond(st):
-            j, _, _, _, _, g, tot = st
-            return (j < m) & (jnp.abs(g[j]) > tol) & (tot < max_steps)
-
-        def body(st):
-            j, V, H, cs, sn, g, tot = st
-            w = A(M(V[j]))
-            mask = (jnp.arange(m + 1) <= j).astype(dtype)
-            h = (V @ w) * mask  # classical Gram-Schmidt, applied twice
-            w = w - h @ V
-            h2 = (V @ w) * mask
-            w = w - h2 @ V
-            h = h + h2
-            hn = jnp.linalg.norm(w)
-            V = V.at[j + 1].set(w / jnp.where(hn > 0, hn, 1.0))
-            col = h.at[j + 1].set(hn)
-
-            def rot(i, c):
-                a, bb = c[i], c[i + 1]
-                rotated = c.at[i].set(cs[i] * a + sn[i] * bb).at[i + 1].set(-sn[i] * a + cs[i] * bb)
-                return jnp.where(i < j, rotated, c)
-
-            col = jax.lax.fori_loop(0, m, rot, col)
-            a, bb = col[j], col[j + 1]
-            den = jnp.sqrt(a * a + bb * bb)
-            safe = jnp.where(den > 0, den, 1.0)
-            c_j = jnp.where(den > 0, a / safe, 1.0)
-            s_j = jnp.where(den > 0, bb / safe, 0.0)
-            col = col.at[j].set(den).at[j + 1].set(0.0)
-            cs = cs.at[j].set(c_j)
-            sn = sn.at[j].set(s_j)
-            gj = g[j]
-            g = g.at[j].set(c_j * gj).at[j + 1].set(-s_j * gj)
-            H = H.at[:, j].set(col)
-            return j + 1, V, H, cs, sn, g, tot + 1
-
-        j, V, H, _, _, g, total = jax.lax.while_loop(cond, body, (0, V, H, cs, sn, g, total))
-        act = jnp.arange(m) < j
-        R = jnp.where(act[:, None] & act[None, :], H[:m, :m], jnp.eye(m, dtype=dtype))
-        y = jax.scipy.linalg.solve_triangular(R, jnp.where(act, g[:m], 0.0), lower=False)
-        x = x + M(y @ V[:m])
-        r = bf - A(x)
-        return x, r, total
-
-    def outer_cond(st):
-        _, _, beta, total, k = st
-        return (beta > tol) & (total < max_steps) & (k < max_steps)
-
-    def outer_body(st):
-        x, r, beta, total, k = st
-        x, r, total = cycle(x, r, beta, total)
-        return x, r, jnp.linalg.norm(r), total, k + 1
-
-    init = (jnp.zeros_like(bf), bf, bnorm, jnp.asarray(0), jnp.asarray(0))
-    x, _, _, total, _ = jax.lax.while_loop(outer_cond, outer_body, init)
-    return x.reshape(shape), total
-
-
-def _newtonian_start(grid, fg, rheology, u1, u2, smoother):
-    """Classical solution with eta_N = tau(g*)/g*, g* = |u2 - u1| / (h_c / 2)."""
-    h_c = jnp.max(fg.h)
-    rate = jnp.maximum(jnp.abs(u2 - u1) / (0.5 * h_c), 1e-3)
-    eta = rheology.stress(rate) / rate
-    kx = fg.mean_x(fg.hx**3) / (12.0 * eta)
-    ky = fg.mean_y(fg.hy**3) / (12.0 * eta)
-    Kx, Ky = conductances(grid, kx, ky)
-    couette = 0.5 * (u1 + u2) * fg.mean_x(fg.hx)
-    b = -divergence(grid, couette, jnp.zeros_like(ky))
-    p, _, _, _ = linear_solve(grid, Kx, Ky, b, rtol=1e-8, max_iter=100, smoother=smoother)
-    return jax.lax.stop_gradient(p), jax.lax.stop_gradient(b)
-
-
-def _couette_start(grid, fg, rheology, u1, u2, smoother):
-    """One Newton step from ``p = 0``: the film linearised about pure Couette flow.
-
-    At ``p = 0`` every film is in simple shear at ``g_c = |u2 - u1| / h`` and carries the Couette
-    flux ``h (u1 + u2) / 2`` whatever the fluid. A small pressure gradient along the sliding
-    direction changes the shear rate to first order and meets the tangent viscosity
-    ``eta_t = dtau/dg (g_c)``; one across it only turns the stress and meets the secant viscosity
-    ``eta_s = tau(g_c) / g_c``. So the exact Jacobian of the flux at ``p = 0`` is
-    ``dq_x/dg_x = -h^3 / (12 eta_t)``, ``dq_y/dg_y = -h^3 / (12 eta_s)`` point by point, and the
-    start is the classical solve with those conductances (for a Newtonian fluid: the classical
-    solution). B.30's single secant ``eta_N`` overestimates the pressure of a shear-thinning,
-    yield-stress film by ``eta_s / eta_t`` (~55x for n = 0.2, tau_y = 500 Pa), and Newton then
-    creeps down the ``q ~ g^(1/n)`` flux law from far above.
-    """
-    du = jnp.abs(u2 - u1)
-
-    def rate(h):
-        return jnp.maximum(du / h, 1e-3)
-
-    def tangent(h):
-        g = rate(h)
-        return jax.jvp(rheology.stress, (g,), (jnp.ones_like(g),))[1]
-
-    def secant(h):
-        g = rate(h)
-        return rheology.stress(g) / g
-
-    kx = fg.mean_x(fg.hx**3 / (12.0 * tangent(fg.hx)))
-    ky = fg.mean_y(fg.hy**3 / (12.0 * secant(fg.hy)))
-    Kx, Ky = conductances(grid, kx, ky)
-    couette = 0.5 * (u1 + u2) * fg.mean_x(fg.hx)
-    b = -divergence(grid, couette, jnp.zeros_like(ky))
-    p, _, _, _ = linear_solve(grid, Kx, Ky, b, rtol=1e-8, max_iter=100, smoother=smoother)
-    return jax.lax.stop_gradient(p), jax.lax.stop_gradient(b)
-
-
-def _couette_rhs(grid, fg, u1, u2):
-    """Couette divergence ``b_ref`` (m^3/s): minus the divergence of ``(u1 + u2)/2 mean_f(h)``."""
-    couette = 0.5 * (u1 + u2) * fg.mean_x(fg.hx)
-    return -divergence(grid, couette, jnp.zeros(fg.hy.shape[1:], couette.dtype))
-
-
-def _newton(grid, fg, rheology, u1, u2, quad, settings: NewtonSettings, p_init=None):
-    shape = grid.shape
-    if p_init is None:
-        start = _couette_start if settings.start == "couette" else _newtonian_start
-        p0, b = start(grid, fg, rheology, u1, u2, settings.smoother)
-    else:  # warm start: Newton from the given pressure, same reference norm
-        p0 = jax.lax.stop_gradient(p_init)
-        b = jax.lax.stop_gradient(_couette_rhs(grid, fg, u1, u2))
+def _newton(grid, fg, rheology, u1, u2, quad, settings: NewtonSettings, start: AbstractStart):
+    p0 = jax.lax.stop_gradient(start.pressure(grid, fg, rheology, u1, u2, settings.smoother))
+    b = jax.lax.stop_gradient(couette_rhs(grid, fg, u1, u2))
     bnorm = jnp.linalg.norm(b)
     bnorm = jnp.where(bnorm > 0, bnorm, 1.0)
+    krylov = settings.krylov
 
     def res(p, guess):
         r, films = generalised_residual(grid, fg, rheology, u1, u2, p, quad, guess)
@@ -404,91 +208,89 @@ def _newton(grid, fg, rheology, u1, u2, quad, settings: NewtonSettings, p_init=N
     r0, films0 = res(p0, None)
     n0 = jnp.linalg.norm(r0)
 
-    def cond(st):
-        k, _, _, nr, _, _, ok, _, stall, _ = st
-        return ((k < settings.max_newton) & (nr > settings.rtol * bnorm) & ok
-                & (stall < settings.max_stall))
+    def cond(st: _NewtonState):
+        return ((st.k < settings.max_newton) & (st.nr > settings.rtol * bnorm) & st.ok
+                & (st.stall < settings.max_stall))
 
-    def body(st):
-        k, p, r, nr, guess, nlin, _, n_mark, stall, film_ok = st
-
-        films_p, tx, ty = _face_tangents(grid, fg, rheology, u1, u2, p, quad, guess)
-        guess = _stresses(films_p)
-        jvp = _jacobian(grid, tx, ty)
-        precond = _tangent_preconditioner(grid, tx, ty, settings.smoother)
+    def body(st: _NewtonState):
+        p, r, nr = st.p, st.r, st.nr
+        films_p, tx, ty = face_tangents(grid, fg, rheology, u1, u2, p, quad, st.guess)
+        guess = film_stresses(films_p)
+        jvp = jacobian_stencil(grid, tx, ty)
+        precond = tangent_preconditioner(grid, tx, ty, settings.smoother)
         # Forcing term: loose while far (superlinear Newton), never tighter than needed to
-        # reach the final tolerance from here.
-        # From a warm start the residual is already small against ||b_ref||, and the forcing
-        # follows the relative residual itself (quadratic Newton: a small change of the gap
-        # converges in one or two steps instead of creeping at sqrt(||r|| / ||r_0||) = 1).
-        loose = jnp.sqrt(nr / n0) if p_init is None else nr / bnorm
-        eta_k = jnp.clip(loose, 0.5 * settings.rtol * bnorm / nr, 0.1)
+        # reach the final tolerance from here. From a warm start the residual is already small
+        # against ||b_ref||, and the forcing follows the relative residual itself (quadratic
+        # Newton: a small change of the gap converges in one or two steps).
+        eta_k = jnp.clip(start.forcing(nr, n0, bnorm), 0.5 * settings.rtol * bnorm / nr, 0.1)
         eta_k = jnp.clip(eta_k, 1e-12, 0.1)
-        dp, steps = _gmres(jvp, -r, precond, eta_k, settings, shape)
-        dp = jnp.where(jnp.isfinite(dp), dp, 0.0)
+        lin = krylov.solve(jvp, -r, precond, eta_k)
+        dp = jnp.where(jnp.isfinite(lin.x), lin.x, 0.0)
 
         # Backtracking line search; the accepted trial's film wall stresses are carried out
         # and warm-start the next step's film solve (already converged there: no film steps).
-        def ls_cond(ls):
-            j, t, _, _, _, _, _, ok = ls
-            return (j <= settings.max_backtracks) & ~ok
-
-        def ls_body(ls):
-            j, t, _, _, _, _, _, _ = ls
+        def evaluate(t):
             p_try = p + t * dp
             r_try, films_try = res(p_try, guess)
             n_try = jnp.linalg.norm(r_try)
-            ok = jnp.isfinite(n_try) & (n_try <= (1.0 - 1e-4 * t) * nr)
-            return (j + 1, jnp.where(ok, t, 0.5 * t), p_try, r_try, n_try, _stresses(films_try),
-                    _films_ok(films_try), ok)
+            return n_try, _Trial(p_try, r_try, n_try, film_stresses(films_try),
+                                 films_converged(films_try))
 
-        _, _, p_new, r_new, n_new, guess_new, fok_new, ok = jax.lax.while_loop(
-            ls_cond, ls_body, (0, jnp.asarray(1.0), p, r, nr, guess, film_ok, jnp.asarray(False))
-        )
+        ls = backtracking(evaluate, nr, _Trial(p, r, nr, guess, st.film_ok),
+                          max_trials=settings.max_backtracks + 1)
+        ok = ls.accepted
         # A failed line search keeps the last iterate (its residual is what is reported).
-        p_new = jnp.where(ok, p_new, p)
-        r_new = jnp.where(ok, r_new, r)
-        n_new = jnp.where(ok, n_new, nr)
-        guess_new = jax.tree_util.tree_map(lambda a, b_: jnp.where(ok, a, b_), guess_new, guess)
-        fok_new = jnp.where(ok, fok_new, film_ok)
-        halved = n_new <= 0.5 * n_mark
-        n_mark = jnp.where(halved, n_new, n_mark)
-        stall = jnp.where(halved, 0, stall + 1)
-        return k + 1, p_new, r_new, n_new, guess_new, nlin + steps, ok, n_mark, stall, fok_new
+        new = jax.tree_util.tree_map(lambda a, b_: jnp.where(ok, a, b_), ls.out,
+                                     _Trial(p, r, nr, guess, st.film_ok))
+        mark, stall = stall_update(new.nr, st.mark, st.stall)
+        return _NewtonState(k=st.k + 1, p=new.p, r=new.r, nr=new.nr, guess=new.guess,
+                            linear_steps=st.linear_steps + lin.steps, ok=ok, mark=mark,
+                            stall=stall, film_ok=new.film_ok)
 
     # The loop carries the accepted iterate's film wall stresses and film flags, so the final
     # iterate needs no further film solve.
-    init = (jnp.asarray(0), p0, r0, n0, _stresses(films0), jnp.asarray(0), jnp.isfinite(n0), n0,
-            jnp.asarray(0), _films_ok(films0))
-    k, p, r, nr, stresses, nlin, ok, _, _, film_ok = jax.lax.while_loop(cond, body, init)
-    rel = nr / bnorm
-    converged = jnp.isfinite(rel) & (rel <= settings.rtol)
-    return p, k, nlin, rel, converged, film_ok, stresses
+    init = _NewtonState(k=jnp.asarray(0), p=p0, r=r0, nr=n0, guess=film_stresses(films0),
+                        linear_steps=jnp.asarray(0), ok=jnp.isfinite(n0), mark=n0,
+                        stall=jnp.asarray(0), film_ok=films_converged(films0))
+    st = jax.lax.while_loop(cond, body, init)
+    rel = st.nr / bnorm
+    finite = jnp.isfinite(rel) & jnp.all(jnp.isfinite(st.p))
+    converged = finite & (rel <= settings.rtol)
+    result = first_failure(
+        (converged & st.film_ok, RESULTS.successful),
+        (~finite, RESULTS.nonfinite),
+        (~st.film_ok, RESULTS.film_failed),
+        (~st.ok, RESULTS.line_search_failed),
+        (st.stall >= settings.max_stall, RESULTS.stalled),
+        (True, RESULTS.max_steps_reached),
+    )
+    return GeneralisedSolution(st.p, st.k, st.linear_steps, rel, result, st.guess[0],
+                               st.guess[1])
 
 
 @eqx.filter_jit
-def _solve_jit(diff, grid, quad, settings, p_init):
-    return _solve(diff, grid, quad, settings, p_init)
+def _solve_jit(diff, grid, quad, settings, start):
+    return _solve(diff, grid, quad, settings, start)
 
 
 @eqx.filter_custom_vjp
-def _solve(diff, grid, quad, settings, p_init):
+def _solve(diff, grid, quad, settings, start):
     fg, rheology, u1, u2 = diff
-    return _newton(grid, fg, rheology, u1, u2, quad, settings, p_init)
+    return _newton(grid, fg, rheology, u1, u2, quad, settings, start)
 
 
 @_solve.def_fwd
-def _solve_fwd(perturbed, diff, grid, quad, settings, p_init):
+def _solve_fwd(perturbed, diff, grid, quad, settings, start):
     del perturbed
-    out = _solve(diff, grid, quad, settings, p_init)
-    return out, (out[0], out[6])
+    out = _solve(diff, grid, quad, settings, start)
+    return out, (out.pressure, (out.stress_x, out.stress_y))
 
 
 @_solve.def_bwd
-def _solve_bwd(residuals, grad_obj, perturbed, diff, grid, quad, settings, p_init):
-    del perturbed, p_init
+def _solve_bwd(residuals, grad_obj, perturbed, diff, grid, quad, settings, start):
+    del perturbed, start
     p, stresses = residuals
-    p_bar = grad_obj[0]
+    p_bar = grad_obj.pressure
     if p_bar is None:
         return jax.tree_util.tree_map(lambda _: None, diff)
     fg, rheology, u1, u2 = diff
@@ -497,11 +299,10 @@ def _solve_bwd(residuals, grad_obj, perturbed, diff, grid, quad, settings, p_ini
         fg_, rh_, u1_, u2_ = d
         return generalised_residual(grid, fg_, rh_, u1_, u2_, q, quad, stresses)[0]
 
-    films, tx, ty = _face_tangents(grid, fg, rheology, u1, u2, p, quad, stresses)
-    del films
-    jac_t = jax.linear_transpose(_jacobian(grid, tx, ty), p)
-    precond = _tangent_preconditioner(grid, tx, ty, settings.smoother)
-    lam, _ = _gmres(lambda v: jac_t(v)[0], p_bar, precond, 1e-10, settings, grid.shape)
+    _, tx, ty = face_tangents(grid, fg, rheology, u1, u2, p, quad, stresses)
+    jac_t = jax.linear_transpose(jacobian_stencil(grid, tx, ty), p)
+    precond = tangent_preconditioner(grid, tx, ty, settings.smoother)
+    lam = settings.krylov.solve(lambda v: jac_t(v)[0], p_bar, precond, 1e-10).x
     diff_arrays, diff_static = eqx.partition(diff, eqx.is_inexact_array)
     _, vjp_d = jax.vjp(lambda da: r_of(eqx.combine(da, diff_static), p), diff_arrays)
     (g,) = vjp_d(-lam)
@@ -512,36 +313,40 @@ def solve_generalised(
     grid: Grid,
     fg: FaceGaps,
     rheology: Any,
-    u1,
-    u2,
+    u1: Float[Array, ""] | float,
+    u2: Float[Array, ""] | float,
     *,
     quadrature: FilmQuadrature = FilmQuadrature(),
     settings: NewtonSettings = NewtonSettings(),
     throw: bool = True,
-    initial_pressure=None,
+    initial_pressure: Float[Array, "ny nx"] | None = None,
 ) -> GeneralisedSolution:
     """Solve the generalised Reynolds equation on `grid` with face gaps `fg` (see module notes).
 
-    **Arguments:** `grid`; `fg` (:class:`~jaxwear._macro.geometry.FaceGaps`, m); `rheology`;
-    `u1`, `u2` (m/s); `quadrature` across the film; `settings`; `throw` (raise on failure);
-    `initial_pressure` (Pa, ``(ny, nx)``, or None): Newton starts from it instead of
-    ``settings.start`` (a warm start, e.g. the pressure of a slightly different gap); not
-    differentiated (``stop_gradient``), and changing its values does not recompile.
+    **Arguments:**
+
+    - `grid`: the :class:`~jaxwear._macro.grid.Grid` (m).
+    - `fg`: the :class:`~jaxwear._macro.geometry.FaceGaps` (m).
+    - `rheology`: an :class:`~jaxwear._calibration.rheology.AbstractRheology`.
+    - `u1`, `u2`: velocities along +x of the workpiece (z = 0) and the segment (z = h), m/s.
+    - `quadrature`: the :class:`~jaxwear._macro.film.FilmQuadrature` across the film.
+    - `settings`: :class:`NewtonSettings`.
+    - `throw`: raise (with the message of the solution's `result`) when the solve fails;
+      else only report it in `result`.
+    - `initial_pressure`: Pa, ``(ny, nx)``, or None: Newton starts from it instead of
+      ``settings.start`` (a warm start, e.g. the pressure of a slightly different gap); not
+      differentiated (``stop_gradient``), and changing its values does not recompile.
 
     **Returns:** :class:`GeneralisedSolution`.
     """
     u1 = jnp.asarray(u1, jnp.float64)
     u2 = jnp.asarray(u2, jnp.float64)
     p_init = check_initial_pressure(grid, initial_pressure)
-    if p_init is not None:
-        p_init = jax.lax.stop_gradient(p_init)
-    p, k, nlin, rel, conv, film_ok, stresses = _solve_jit((fg, rheology, u1, u2), grid,
-                                                          quadrature, settings, p_init)
-    ok = conv & film_ok
+    start = settings.start if p_init is None else WarmStart(p_init)
+    sol = _solve_jit((fg, rheology, u1, u2), grid, quadrature, settings, start)
     if throw:
-        p = eqx.error_if(
-            p, ~ok,
-            "generalised Reynolds solve did not converge (Newton residual above rtol, a film "
-            "stress solve failed, or NaN); pass throw=False to inspect the flags",
-        )
-    return GeneralisedSolution(p, k, nlin, rel, conv, film_ok, stresses[0], stresses[1])
+        p = raise_if_failed(sol.pressure, sol.result, "generalised Reynolds solve")
+        sol = eqx.tree_at(lambda s: s.pressure, sol, p)
+    return sol
+
+

@@ -28,49 +28,54 @@ non-Newtonian fluid the generalised solver's start, ``NewtonSettings.start``): `
 and ``s = 0.1`` where that pressure is below ``p_c``. The Fischer-Burmeister rows are diagonal,
 so each step eliminates one unknown per cell: in a *pressure cell* (``dphi/ds >= dphi/da``, the
 full film) ``ds`` is expressed by ``dp``, in a *void cell* (the cavity) ``dp`` by ``ds``; the
-reduced system in one unknown per cell is solved by the restarted GMRES of
-:mod:`jaxwear._macro.reynolds.generalised`, the Jacobian applied matrix-free (the flooded solver's stencil),
+reduced system in one unknown per cell is solved by the Krylov solver of the settings
+(restarted GMRES, :mod:`jaxwear._numerics.gmres`), the Jacobian applied matrix-free (the flooded solver's stencil),
 preconditioned block-wise: a multigrid V-cycle of the (tangent) film conductance on the
 pressure cells, an exact upwind sweep along x (a ``lax.scan``) of the void transport on the
-void cells. Globalisation: backtracking on the merit
+void cells. Globalisation: backtracking (:func:`~jaxwear._numerics.newton.backtracking`) on the merit
 ``sqrt((||r|| / ||b||)^2 + ||phi||^2 / N)``, ``b`` the Couette divergence of the flooded
 problem. Converged when ``||r|| <= rtol ||b||`` and ``||phi|| / sqrt(N) <= rtol`` and
 ``-1e-6 <= s <= 1 + 1e-6`` (a liquid fraction in [0, 1]).
 
 Gradients: implicit function theorem (``equinox.filter_custom_vjp``). The backward pass solves the
 transposed reduced system (the same elimination) for the mass-balance multiplier ``lam`` and pulls
-``-lam`` back through ``r`` with respect to the gap, the rheology and the velocities. Where a cell
+``-lam`` back through ``r`` with respect to the gap, the rheology and the velocities; the
+multiplier of the complementarity rows follows from ``lam`` cell by cell, ``mu = (s_bar - J_s^T
+lam) / dphi_s`` on pressure cells and ``mu = P (p_bar - J_p^T lam) / dphi_a`` on void cells, and
+gives the gradient with respect to the cavity pressure, ``sum mu dphi_a / P``. Where a cell
 sits exactly on the cavity border (``p = s = 0``) the solution is not differentiable; the
 gradient then uses the derivative ``(1, 1)`` of ``phi`` there (a one-sided choice).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array
+from jaxtyping import Array, Bool, Float, Int
 
 from ..film import FilmQuadrature
-from ..finite_volume import apply_diffusion, conductances, divergence
-from .generalised import (
-    NewtonSettings,
-    _couette_start,
-    _face_tangents,
-    _films_ok,
-    _gmres,
-    _jacobian,
-    _newtonian_start,
-    _stresses,
-    _tangent_conductances,
-    generalised_residual,
-)
+from ..finite_volume import apply_diffusion, classical_conductances, couette_flux, divergence
 from ..geometry import FaceGaps
 from ..grid import Grid
 from ..._numerics.multigrid import multigrid_preconditioner
+from ..._numerics.newton import backtracking
+from ..._numerics.results import RESULTS, first_failure, raise_if_failed
+from ..._validation import is_concrete
 from .classical import check_initial_pressure, linear_solve
+from .flux import (
+    face_tangents,
+    film_stresses,
+    films_converged,
+    generalised_residual,
+    jacobian_stencil,
+    tangent_conductances,
+)
+from .generalised import NewtonSettings
+from .start import AbstractStart, WarmStart
 
 __all__ = ["JFOResult", "fischer_burmeister", "solve_jfo"]
 
@@ -152,10 +157,7 @@ class _Flooded(eqx.Module):
     newtonian: bool = eqx.field(static=True)
 
     def classical(self, eta):
-        fg = self.fg
-        Kx, Ky = conductances(self.grid, fg.mean_x(fg.hx**3) / (12.0 * eta),
-                              fg.mean_y(fg.hy**3) / (12.0 * eta))
-        return Kx, Ky
+        return classical_conductances(self.grid, self.fg, eta)
 
     def linear(self, p, guess):
         """``(guess, Kx, Ky, J)``: the flooded residual's Jacobian at `p` as a function
@@ -165,10 +167,10 @@ class _Flooded(eqx.Module):
         if self.newtonian:
             Kx, Ky = self.classical(self.rheology.eta)
             return guess, Kx, Ky, lambda v: apply_diffusion(self.grid, Kx, Ky, v)
-        films, tx, ty = _face_tangents(self.grid, self.fg, self.rheology, self.u1, self.u2, p,
-                                       self.quad, guess)
-        Kx, Ky = _tangent_conductances(self.grid, tx, ty)
-        return _stresses(films), Kx, Ky, _jacobian(self.grid, tx, ty)
+        films, tx, ty = face_tangents(self.grid, self.fg, self.rheology, self.u1, self.u2, p,
+                                      self.quad, guess)
+        Kx, Ky = tangent_conductances(self.grid, tx, ty)
+        return film_stresses(films), Kx, Ky, jacobian_stencil(self.grid, tx, ty)
 
     def residual(self, p, guess):
         """``(r, (guess, film_ok))``: residual (m^3/s), next film warm start, whether every
@@ -176,13 +178,13 @@ class _Flooded(eqx.Module):
         fg = self.fg
         if self.newtonian:
             Kx, Ky = self.classical(self.rheology.eta)
-            couette = 0.5 * (self.u1 + self.u2) * fg.mean_x(fg.hx)
+            couette = couette_flux(fg, self.u1, self.u2)
             r = apply_diffusion(self.grid, Kx, Ky, p) + divergence(
                 self.grid, couette, jnp.zeros(fg.hy.shape[1:], p.dtype))
             return r, (guess, jnp.asarray(True))
         r, films = generalised_residual(self.grid, fg, self.rheology, self.u1, self.u2, p,
                                         self.quad, guess)
-        return r, (_stresses(films), _films_ok(films))
+        return r, (film_stresses(films), films_converged(films))
 
 
 class JFOResult(eqx.Module):
@@ -191,27 +193,42 @@ class JFOResult(eqx.Module):
     - `pressure (ny, nx)`: Pa (>= ``p_c`` up to the tolerance); `void_fraction (ny, nx)`:
       ``1 - theta``.
     - `start_pressure (ny, nx)`: the start of the iteration, Pa: the flooded classical solution
-      (for a non-Newtonian fluid the generalised solver's start, ``NewtonSettings.start``).
+      (for a non-Newtonian fluid the generalised solver's start, ``NewtonSettings.start``; or
+      the given ``initial_pressure``).
     - `newton_steps`, `linear_steps` (GMRES steps in all, the start's CG steps included);
-      `residual` (``||r|| / ||b||``), `complementarity` (``||phi|| / sqrt(N)``); `converged`;
-      `film_converged`.
+      `residual` (``||r|| / ||b||``), `complementarity` (``||phi|| / sqrt(N)``).
+    - `result`: :class:`~jaxwear._numerics.results.RESULTS` (``successful``, or why not, the
+      first that holds: ``nonfinite``, ``film_failed``, ``outside_bounds`` (a void fraction
+      outside [0, 1]), ``line_search_failed``, ``max_steps_reached``).
+    Properties: `converged`, `film_converged` (as :class:`~jaxwear._macro.reynolds.generalised.
+    GeneralisedSolution`'s).
     """
 
-    pressure: Array
-    void_fraction: Array
-    start_pressure: Array
-    newton_steps: Array
-    linear_steps: Array
-    residual: Array
-    complementarity: Array
-    converged: Array
-    film_converged: Array
+    pressure: Float[Array, "ny nx"]
+    void_fraction: Float[Array, "ny nx"]
+    start_pressure: Float[Array, "ny nx"]
+    newton_steps: Int[Array, ""]
+    linear_steps: Int[Array, ""]
+    residual: Float[Array, ""]
+    complementarity: Float[Array, ""]
+    result: RESULTS
+
+    @property
+    def converged(self) -> Bool[Array, ""]:
+        """Whether the solve succeeded (``result == RESULTS.successful``: mass residual and
+        complementarity met ``rtol`` with a void fraction in [0, 1], films converged)."""
+        return self.result == RESULTS.successful
+
+    @property
+    def film_converged(self) -> Bool[Array, ""]:
+        """Whether no film stress solve failure was reported (``result != film_failed``)."""
+        return self.result != RESULTS.film_failed
 
 
 def _system(flooded: _Flooded, P, p_cav):
     grid, fg = flooded.grid, flooded.fg
     um = 0.5 * (flooded.u1 + flooded.u2)
-    c = um * fg.mean_x(fg.hx)  # Couette flux per unit width on the x-faces, m^2/s
+    c = couette_flux(fg, flooded.u1, flooded.u2)  # Couette flux per unit width, m^2/s
     zero_y = jnp.zeros(fg.hy.shape[1:], c.dtype)
 
     def mass(p, s, guess):
@@ -261,33 +278,56 @@ def _block_preconditioner(grid, Kx, Ky, pcell, diag, off, um, smoother, transpos
     return apply
 
 
-def _start(flooded: _Flooded, settings: NewtonSettings, p_init=None):
-    if p_init is not None:  # warm start: no flooded solve
-        return jax.lax.stop_gradient(p_init), None, jnp.asarray(0)
+def _start(flooded: _Flooded, settings: NewtonSettings, start: AbstractStart):
+    if start.warm:  # a given pressure: no flooded solve
+        return start.pressure(flooded.grid, flooded.fg, flooded.rheology, flooded.u1,
+                              flooded.u2, settings.smoother), None, jnp.asarray(0)
     if flooded.newtonian:
-        fg = flooded.fg
         Kx, Ky = flooded.classical(flooded.rheology.eta)
-        couette = 0.5 * (flooded.u1 + flooded.u2) * fg.mean_x(fg.hx)
-        b = -divergence(flooded.grid, couette, jnp.zeros(fg.hy.shape[1:], Kx.dtype))
+        b = -divergence(flooded.grid, couette_flux(flooded.fg, flooded.u1, flooded.u2),
+                        jnp.zeros(flooded.fg.hy.shape[1:], Kx.dtype))
         p, iters, _, _ = linear_solve(flooded.grid, Kx, Ky, b, rtol=settings.rtol,
                                       max_iter=200, smoother=settings.smoother)
         return jax.lax.stop_gradient(p), None, iters
     # A non-Newtonian fluid starts as the generalised solver does (`settings.start`): a
     # classical film with a viscosity of the rheology. One Newton iteration then resolves the
-    # rheology and the cavity together. Starting from the converged flooded slurry film instead
-    # compiled 2.4x longer and ran 1.7-1.9x longer for the same solution (40^2 and 80^2 thesis
-    # grids).
-    start = _couette_start if settings.start == "couette" else _newtonian_start
-    p, _ = start(flooded.grid, flooded.fg, flooded.rheology, flooded.u1, flooded.u2,
-                 settings.smoother)
+    # rheology and the cavity together (docs/cavitation.md: starting from the converged flooded
+    # film instead compiled and ran longer for the same solution).
+    p = start.pressure(flooded.grid, flooded.fg, flooded.rheology, flooded.u1, flooded.u2,
+                       settings.smoother)
     return p, None, jnp.asarray(0)
 
 
-def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav: float, p_init=None):
+class _JFOState(eqx.Module):
+    """Loop state of the semismooth Newton iteration."""
+
+    k: Int[Array, ""]  # Newton steps taken
+    p: Float[Array, "ny nx"]  # pressure, Pa
+    s: Float[Array, "ny nx"]  # void fraction
+    r: Float[Array, "ny nx"]  # mass residual, m^3/s
+    phi: Float[Array, "ny nx"]  # Fischer-Burmeister residual
+    merit: Float[Array, ""]
+    guess: Any  # film wall stresses (warm start of the film solves), or None
+    linear_steps: Int[Array, ""]
+    film_ok: Bool[Array, ""]
+    ok: Bool[Array, ""]  # last line search accepted a step (and the start was finite)
+
+
+class _JFOTrial(eqx.Module):
+    p: Float[Array, "ny nx"]
+    s: Float[Array, "ny nx"]
+    r: Float[Array, "ny nx"]
+    phi: Float[Array, "ny nx"]
+    merit: Float[Array, ""]
+    film_ok: Bool[Array, ""]
+
+
+def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractStart):
     grid = flooded.grid
     shape = grid.shape
     n_cells = shape[0] * shape[1]
-    p_fl, guess0, lin0 = _start(flooded, settings, p_init)
+    krylov = settings.krylov
+    p_fl, guess0, lin0 = _start(flooded, settings, start)
     P = jnp.maximum(jnp.max(jnp.abs(p_fl)), 1e-30)
     mass, comp, c, um = _system(flooded, P, p_cav)
     b = divergence(grid, c, jnp.zeros(flooded.fg.hy.shape[1:], c.dtype))
@@ -299,12 +339,12 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav: float, p_init=No
         return jnp.sqrt((jnp.linalg.norm(r) / bn) ** 2 + jnp.sum(phi**2) / n_cells)
 
     p0 = jnp.maximum(p_fl, p_cav)
-    if p_init is None:
-        s0 = jnp.where(p_fl < p_cav, _VOID_START, 0.0)
-    else:
+    if start.warm:
         # A warm start may be a JFO solution, whose cavity sits at p_c up to the tolerance:
         # those cells start void too.
         s0 = jnp.where(p_fl <= p_cav + settings.rtol * P, _VOID_START, 0.0)
+    else:
+        s0 = jnp.where(p_fl < p_cav, _VOID_START, 0.0)
     r0, (g0, film0) = mass(p0, s0, guess0)
     phi0 = comp(p0, s0)
     m0 = merit(r0, phi0)
@@ -313,88 +353,94 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav: float, p_init=No
         return (jnp.linalg.norm(r) <= settings.rtol * bn) & (
             jnp.sqrt(jnp.sum(phi**2) / n_cells) <= settings.rtol)
 
-    def cond(st):
-        k, _, _, r, phi, _, _, _, _, ok = st
-        return (k < settings.max_newton) & ~done(r, phi) & ok
+    def cond(st: _JFOState):
+        return (st.k < settings.max_newton) & ~done(st.r, st.phi) & st.ok
 
-    def body(st):
-        k, p, s, r, phi, mk, guess, nlin, film_k, _ = st
-        guess, Kx, Ky, jp = flooded.linear(p, guess)
+    def body(st: _JFOState):
+        p, s, mk = st.p, st.s, st.merit
+        guess, Kx, Ky, jp = flooded.linear(p, st.guess)
         jvp = _mass_jacobian(grid, jp, c, um)
-        pcell, Dp, ep, Ds, es = _elimination(p, s, phi, P, p_cav)
+        pcell, Dp, ep, Ds, es = _elimination(p, s, st.phi, P, p_cav)
         precond = _block_preconditioner(grid, Kx, Ky, pcell, diag, off, um, settings.smoother,
                                         transpose=False)
-        rhs = -r - jvp(ep, es)
-        eta_k = jnp.clip(jnp.sqrt(mk / m0), 0.5 * settings.rtol / mk, 0.1)
+        rhs = -st.r - jvp(ep, es)
+        eta_k = jnp.clip(start.forcing(mk, m0, 1.0), 0.5 * settings.rtol / mk, 0.1)
         eta_k = jnp.clip(eta_k, 1e-12, 0.1)
-        y, steps = _gmres(lambda v: jvp(Dp * v, Ds * v), rhs, precond, eta_k, settings, shape)
-        y = jnp.where(jnp.isfinite(y), y, 0.0)
+        lin = krylov.solve(lambda v: jvp(Dp * v, Ds * v), rhs, precond, eta_k)
+        y = jnp.where(jnp.isfinite(lin.x), lin.x, 0.0)
         dp, ds = Dp * y + ep, Ds * y + es
 
-        def ls_cond(ls):
-            j, _, _, _, _, _, _, _, ok = ls
-            return (j < settings.max_backtracks) & ~ok
-
-        def ls_body(ls):
-            j, t, _, _, _, _, _, _, _ = ls
+        def evaluate(t):
             p_t, s_t = p + t * dp, s + t * ds
             r_t, (_, film_t) = mass(p_t, s_t, guess)
             phi_t = comp(p_t, s_t)
             m_t = merit(r_t, phi_t)
-            ok = jnp.isfinite(m_t) & (m_t <= (1.0 - 1e-4 * t) * mk)
-            return j + 1, jnp.where(ok, t, 0.5 * t), p_t, s_t, r_t, phi_t, m_t, film_t, ok
+            return m_t, _JFOTrial(p_t, s_t, r_t, phi_t, m_t, film_t)
 
-        _, _, p_n, s_n, r_n, phi_n, m_n, film_n, ok = jax.lax.while_loop(
-            ls_cond, ls_body,
-            (0, jnp.asarray(1.0), p, s, r, phi, mk, film_k, jnp.asarray(False)))
-        return k + 1, p_n, s_n, r_n, phi_n, m_n, guess, nlin + steps, film_n, ok
+        # a failed line search ends the iteration at its last trial
+        ls = backtracking(evaluate, mk, _JFOTrial(p, s, st.r, st.phi, mk, st.film_ok),
+                          max_trials=settings.max_backtracks)
+        new = ls.out
+        return _JFOState(k=st.k + 1, p=new.p, s=new.s, r=new.r, phi=new.phi, merit=new.merit,
+                         guess=guess, linear_steps=st.linear_steps + lin.steps,
+                         film_ok=new.film_ok, ok=ls.accepted)
 
-    init = (jnp.asarray(0), p0, s0, r0, phi0, m0, g0, jnp.asarray(lin0), film0,
-            jnp.isfinite(m0))
-    k, p, s, r, phi, _, guess, nlin, film_ok, _ = jax.lax.while_loop(cond, body, init)
+    init = _JFOState(k=jnp.asarray(0), p=p0, s=s0, r=r0, phi=phi0, merit=m0, guess=g0,
+                     linear_steps=jnp.asarray(lin0), film_ok=film0, ok=jnp.isfinite(m0))
+    st = jax.lax.while_loop(cond, body, init)
+    p, s, r, phi = st.p, st.s, st.r, st.phi
     rel = jnp.linalg.norm(r) / bn
     crms = jnp.sqrt(jnp.sum(phi**2) / n_cells)
     physical = jnp.all((s >= -_VOID_SLACK) & (s <= 1.0 + _VOID_SLACK))
-    converged = jnp.isfinite(rel) & jnp.isfinite(crms) & done(r, phi) & physical
-    out = JFOResult(p, s, p_fl, k, nlin, rel, crms, converged, film_ok)
-    return out, (P, guess)
+    finite = jnp.isfinite(rel) & jnp.isfinite(crms)
+    met = finite & done(r, phi)
+    converged = met & physical
+    result = first_failure(
+        (converged & st.film_ok, RESULTS.successful),
+        (~finite, RESULTS.nonfinite),
+        (~st.film_ok, RESULTS.film_failed),
+        (met, RESULTS.outside_bounds),
+        (~st.ok, RESULTS.line_search_failed),
+        (True, RESULTS.max_steps_reached),
+    )
+    out = JFOResult(p, s, p_fl, st.k, st.linear_steps, rel, crms, result)
+    return out, (P, st.guess)
 
 
 @eqx.filter_custom_vjp
-def _solve(diff, grid, quad, settings, newtonian, p_cav, p_init):
-    fg, rheology, u1, u2 = diff
+def _solve(diff, grid, quad, settings, newtonian, start):
+    fg, rheology, u1, u2, p_cav = diff
     return _newton(_Flooded(grid, fg, rheology, u1, u2, quad, newtonian), settings, p_cav,
-                   p_init)[0]
+                   start)[0]
 
 
 @_solve.def_fwd
-def _solve_fwd(perturbed, diff, grid, quad, settings, newtonian, p_cav, p_init):
+def _solve_fwd(perturbed, diff, grid, quad, settings, newtonian, start):
     del perturbed
-    fg, rheology, u1, u2 = diff
+    fg, rheology, u1, u2, p_cav = diff
     out, (P, guess) = _newton(_Flooded(grid, fg, rheology, u1, u2, quad, newtonian), settings,
-                              p_cav, p_init)
+                              p_cav, start)
     return out, (out.pressure, out.void_fraction, P, guess)
 
 
 @_solve.def_bwd
-def _solve_bwd(residuals, grad_obj, perturbed, diff, grid, quad, settings, newtonian, p_cav,
-               p_init):
-    del perturbed, p_init
+def _solve_bwd(residuals, grad_obj, perturbed, diff, grid, quad, settings, newtonian, start):
+    del perturbed, start
     p, s, P, guess = residuals
     p_bar = grad_obj.pressure
     s_bar = grad_obj.void_fraction
     zeros = jnp.zeros_like(p)
     p_bar = zeros if p_bar is None else p_bar
     s_bar = zeros if s_bar is None else s_bar
+    fg, rheology, u1, u2, p_cav = diff
 
     def mass_of(d, q, v):
         fg_, rh_, u1_, u2_ = d
         mass, _, _, _ = _system(_Flooded(grid, fg_, rh_, u1_, u2_, quad, newtonian), P, p_cav)
         return mass(q, v, guess)
 
-    fg, rheology, u1, u2 = diff
     um = 0.5 * (u1 + u2)
-    c = um * fg.mean_x(fg.hx)
+    c = couette_flux(fg, u1, u2)
     _, Kx, Ky, jp = _Flooded(grid, fg, rheology, u1, u2, quad, newtonian).linear(p, guess)
     jt = jax.linear_transpose(_mass_jacobian(grid, jp, c, um), p, s)
     phi = fischer_burmeister((p - p_cav) / P, s)
@@ -407,71 +453,84 @@ def _solve_bwd(residuals, grad_obj, perturbed, diff, grid, quad, settings, newto
         gp, gs = jt(v)
         return Dp * gp + Ds * gs
 
-    lam, _ = _gmres(kt, Dp * p_bar + Ds * s_bar, precond, 1e-10, settings, grid.shape)
-    diff_arrays, diff_static = eqx.partition(diff, eqx.is_inexact_array)
+    lam = settings.krylov.solve(kt, Dp * p_bar + Ds * s_bar, precond, 1e-10).x
+    flow = (fg, rheology, u1, u2)
+    diff_arrays, diff_static = eqx.partition(flow, eqx.is_inexact_array)
     _, vjp_d = jax.vjp(lambda da: mass_of(eqx.combine(da, diff_static), p, s)[0], diff_arrays)
     (g,) = vjp_d(-lam)
-    return g
+    # Complementarity multiplier (module notes) and the cavity pressure's gradient.
+    gp, gs = jt(lam)
+    da, db = _fb_partials((p - p_cav) / P, s)
+    mu = jnp.where(pcell, (s_bar - gs) / jnp.where(pcell, db, 1.0),
+                   P * (p_bar - gp) / jnp.where(pcell, 1.0, da))
+    g_cav = jnp.sum(mu * da) / P
+    return g + (g_cav if eqx.is_inexact_array(p_cav) else None,)
 
 
 @eqx.filter_jit
-def _solve_jit(diff, grid, quad, settings, newtonian, p_cav, p_init):
-    return _solve(diff, grid, quad, settings, newtonian, p_cav, p_init)
+def _solve_jit(diff, grid, quad, settings, newtonian, start):
+    return _solve(diff, grid, quad, settings, newtonian, start)
 
 
 def solve_jfo(
     grid: Grid,
     fg: FaceGaps,
     rheology: Any,
-    u1,
-    u2,
+    u1: Float[Array, ""] | float,
+    u2: Float[Array, ""] | float,
     *,
     quadrature: FilmQuadrature = FilmQuadrature(),
     settings: NewtonSettings = NewtonSettings(),
-    cavitation_pressure: float = 0.0,
+    cavitation_pressure: Float[Array, ""] | float = 0.0,
     throw: bool = True,
-    initial_pressure=None,
+    initial_pressure: Float[Array, "ny nx"] | None = None,
 ) -> JFOResult:
     """Solve the film with the mass-conserving JFO cavitation condition (module notes).
 
-    **Arguments:** `grid`; `fg` (:class:`~jaxwear._macro.geometry.FaceGaps`, m); `rheology` (a
-    Newtonian one takes the linear flooded residual, no viscosity iteration); `u1`, `u2` (m/s,
-    ``u1 + u2`` nonzero: the Couette flow carries the liquid through a cavity); `quadrature`;
-    `settings` (:class:`~jaxwear._macro.reynolds.generalised.NewtonSettings`); `cavitation_pressure` (Pa,
-    gauge, <= 0: the pressure inside a cavity, 0 = ambient, the counterpart of the thesis's
-    ``p+``; not differentiated); `throw` (raise on failure); `initial_pressure` (Pa,
-    ``(ny, nx)``, or None): start of the iteration instead of the flooded solve (a warm start:
-    void fraction 0.1 where it is at or below the cavity pressure, 0 elsewhere); not
-    differentiated (``stop_gradient``), and changing its values does not recompile.
+    **Arguments:**
+
+    - `grid`: the :class:`~jaxwear._macro.grid.Grid` (m).
+    - `fg`: the :class:`~jaxwear._macro.geometry.FaceGaps` (m).
+    - `rheology`: a Newtonian one takes the linear flooded residual (no viscosity iteration).
+    - `u1`, `u2`: velocities along +x, m/s, ``u1 + u2`` nonzero (the Couette flow carries the
+      liquid through a cavity).
+    - `quadrature`: the :class:`~jaxwear._macro.film.FilmQuadrature` across the film.
+    - `settings`: :class:`~jaxwear._macro.reynolds.generalised.NewtonSettings`.
+    - `cavitation_pressure`: Pa, gauge, <= 0: the pressure inside a cavity (0 = ambient, the
+      counterpart of the thesis's ``p+``); differentiable, and its values do not recompile.
+    - `throw`: raise (with the message of the solution's `result`) on failure.
+    - `initial_pressure`: Pa, ``(ny, nx)``, or None: start of the iteration instead of the
+      flooded solve (a warm start: void fraction 0.1 where it is at or below the cavity
+      pressure, 0 elsewhere); not differentiated (``stop_gradient``), and changing its values
+      does not recompile.
 
     **Returns:** :class:`JFOResult`.
     """
     u1 = jnp.asarray(u1, jnp.float64)
     u2 = jnp.asarray(u2, jnp.float64)
-    try:
-        um = float(u1 + u2)
-    except (TypeError, jax.errors.ConcretizationTypeError):
-        um = None
-    if um is not None and um == 0.0:
+    if is_concrete((u1, u2)) and float(u1 + u2) == 0.0:
         raise ValueError(
-            f"mass-conserving cavitation needs a Couette flow: u1 + u2 = {um} m/s must be "
-            "nonzero (the liquid in a cavity is carried by (u1 + u2)/2)")
-    p_cav = float(cavitation_pressure)
-    if not (p_cav <= 0.0):
-        raise ValueError(
-            f"cavitation_pressure = {cavitation_pressure} Pa must be <= 0 (gauge): the boundary "
-            "is at ambient pressure 0, which a cavity pressure above it would cavitate")
+            f"mass-conserving cavitation needs a Couette flow: u1 + u2 = {float(u1 + u2)} m/s "
+            "must be nonzero (the liquid in a cavity is carried by (u1 + u2)/2)")
+    p_cav = jnp.asarray(cavitation_pressure, jnp.float64)
+    check_cavitation_pressure(p_cav)
     p_init = check_initial_pressure(grid, initial_pressure)
-    if p_init is not None:
-        p_init = jax.lax.stop_gradient(p_init)
-    out = _solve_jit((fg, rheology, u1, u2), grid, quadrature, settings,
-                     bool(getattr(rheology, "is_newtonian", False)), jnp.asarray(p_cav), p_init)
+    start = settings.start if p_init is None else WarmStart(p_init)
+    out = _solve_jit((fg, rheology, u1, u2, p_cav), grid, quadrature, settings,
+                     bool(getattr(rheology, "is_newtonian", False)), start)
     if throw:
-        ok = out.converged & out.film_converged
-        p = eqx.error_if(
-            out.pressure, ~ok,
-            "mass-conserving (JFO) Reynolds solve did not converge (mass residual or "
-            "complementarity above rtol, a void fraction outside [0, 1], a film stress solve "
-            "failed, or NaN); pass throw=False to inspect the flags")
+        p = raise_if_failed(out.pressure, out.result, "mass-conserving (JFO) Reynolds solve")
         out = eqx.tree_at(lambda o: o.pressure, out, p)
     return out
+
+
+def check_cavitation_pressure(value) -> None:
+    """``ValueError`` unless the (concrete) cavity pressure is a finite scalar <= 0 Pa."""
+    if jnp.ndim(value) != 0:
+        raise ValueError(f"cavitation_pressure has shape {jnp.shape(value)}; it must be a "
+                         "scalar gauge pressure in Pa, <= 0")
+    if is_concrete(value) and not (float(value) <= 0.0 and math.isfinite(float(value))):
+        raise ValueError(
+            f"cavitation_pressure = {float(value)!r} Pa must be finite and <= 0 (gauge "
+            "pressure in a cavity; the domain boundary is at the ambient pressure 0, which a "
+            "cavity pressure above it would cavitate)")

@@ -22,20 +22,20 @@ Example::
 
 from __future__ import annotations
 
-from typing import Any
-
 import equinox as eqx
 import jax.numpy as jnp
-from jaxtyping import Array
+from jaxtyping import Array, Bool, Float, Int
 
 from ..cavitation import AbstractCavitation, NoCavitation
 from ..film import FilmQuadrature, film_profiles, film_state, velocity_at
 from ..finite_volume import _cell_gradient
 from .generalised import NewtonSettings, solve_generalised
-from ..geometry import face_gaps
+from ..geometry import AbstractGap, face_gaps
+from ..._calibration.rheology import AbstractRheology
 from ..grid import Grid
 from .jfo import solve_jfo
 from .classical import solve_classical_reynolds
+from ..._numerics.results import RESULTS
 from ..._validation import check_finite, check_nonnegative
 
 __all__ = ["ReynoldsProblem", "ReynoldsSolution", "solve_reynolds"]
@@ -47,7 +47,8 @@ class ReynoldsProblem(eqx.Module):
     **Arguments:**
 
     - `grid`: the :class:`~jaxwear._macro.grid.Grid` (m).
-    - `gap`: a :class:`~jaxwear._macro.geometry.Gap` (or any module ``gap(x, y, worn) -> h``, m).
+    - `gap`: an :class:`~jaxwear._macro.geometry.AbstractGap` (:class:`~jaxwear._macro.geometry.Gap`,
+      or any module ``gap(x, y, worn) -> h``, m).
     - `rheology`: an :class:`~jaxwear._calibration.rheology.AbstractRheology`.
     - `u1`, `u2`: velocities along +x of the workpiece (z = 0) and the segment (z = h), m/s.
     - `worn`: worn depth of the matrix per cell, ``(ny, nx)``, m (>= 0), or None.
@@ -55,11 +56,11 @@ class ReynoldsProblem(eqx.Module):
     """
 
     grid: Grid
-    gap: Any
-    rheology: Any
-    u1: Array
-    u2: Array
-    worn: Array | None = None
+    gap: AbstractGap
+    rheology: AbstractRheology
+    u1: Float[Array, ""]
+    u2: Float[Array, ""]
+    worn: Float[Array, "ny nx"] | None = None
     n_quad: int = eqx.field(static=True, default=3)
 
     def __init__(self, grid, gap, rheology, u1, u2, worn=None, n_quad: int = 3):
@@ -88,11 +89,13 @@ class ReynoldsSolution(eqx.Module):
       cavity pressure with `JFOCavitation`).
     - `void_fraction (ny, nx)`: ``1 - theta``, the part of the gap not filled with liquid (-);
       zeros with `NoCavitation`.
-    - `converged`, `residual` (relative; with `JFOCavitation` the larger of the mass residual
+    - `result`: :class:`~jaxwear._numerics.results.RESULTS` of the solve (``successful`` or
+      the failure), `residual` (relative; with `JFOCavitation` the larger of the mass residual
       and the complementarity RMS), `newton_steps` (0 for the classical path), `linear_steps`
       (CG or GMRES steps in all).
-    Properties: `wear_pressure` (Pa), `peak_pressure` (Pa), `load` (N, of `wear_pressure`),
-    `fill_fraction` (theta), `cavity_area` (m^2, cells with a void fraction above 1e-9).
+    Properties: `converged` (``result == RESULTS.successful``), `wear_pressure` (Pa),
+    `peak_pressure` (Pa), `load` (N, of `wear_pressure`), `fill_fraction` (theta),
+    `cavity_area` (m^2, cells with a void fraction above 1e-9).
     Velocities and profiles are those of the liquid (in a cavity: the Couette profile).
     Methods: `velocity_at(z)`, `velocity_at_depth(d)` and `film_profiles()` at cell centres.
     """
@@ -100,12 +103,17 @@ class ReynoldsSolution(eqx.Module):
     problem: ReynoldsProblem
     cavitation: AbstractCavitation
     quadrature: FilmQuadrature
-    pressure: Array
-    converged: Array
-    residual: Array
-    newton_steps: Array
-    linear_steps: Array
-    void_fraction: Array
+    pressure: Float[Array, "ny nx"]
+    result: RESULTS
+    residual: Float[Array, ""]
+    newton_steps: Int[Array, ""]
+    linear_steps: Int[Array, ""]
+    void_fraction: Float[Array, "ny nx"]
+
+    @property
+    def converged(self) -> Bool[Array, ""]:
+        """Whether the solve met its tolerances (``result == RESULTS.successful``)."""
+        return self.result == RESULTS.successful
 
     @property
     def fill_fraction(self) -> Array:
@@ -169,7 +177,7 @@ def solve_reynolds(
     quadrature: FilmQuadrature = FilmQuadrature(),
     settings: NewtonSettings = NewtonSettings(),
     throw: bool = True,
-    initial_pressure=None,
+    initial_pressure: Float[Array, "ny nx"] | None = None,
 ) -> ReynoldsSolution:
     """Solve the stationary film of `problem` for its pressure (see module notes).
 
@@ -198,7 +206,7 @@ def solve_reynolds(
         sol = solve_classical_reynolds(pr.grid, pr.gap, pr.rheology.eta, pr.u1, pr.u2,
                                        worn=pr.worn, rtol=settings.rtol, n_quad=pr.n_quad,
                                        throw=throw, initial_pressure=initial_pressure)
-        return ReynoldsSolution(pr, cavitation, quadrature, sol.pressure, sol.converged,
+        return ReynoldsSolution(pr, cavitation, quadrature, sol.pressure, sol.result,
                                 sol.residual, jnp.asarray(0), sol.iterations,
                                 jnp.zeros_like(sol.pressure))
     fg = face_gaps(pr.gap, pr.grid, pr.worn, pr.n_quad)
@@ -206,12 +214,10 @@ def solve_reynolds(
         sol = solve_jfo(pr.grid, fg, pr.rheology, pr.u1, pr.u2, quadrature=quadrature,
                         settings=settings, cavitation_pressure=cavitation.cavitation_pressure,
                         throw=throw, initial_pressure=initial_pressure)
-        return ReynoldsSolution(pr, cavitation, quadrature, sol.pressure,
-                                sol.converged & sol.film_converged,
+        return ReynoldsSolution(pr, cavitation, quadrature, sol.pressure, sol.result,
                                 jnp.maximum(sol.residual, sol.complementarity), sol.newton_steps,
                                 sol.linear_steps, sol.void_fraction)
     sol = solve_generalised(pr.grid, fg, pr.rheology, pr.u1, pr.u2, quadrature=quadrature,
                             settings=settings, throw=throw, initial_pressure=initial_pressure)
-    return ReynoldsSolution(pr, cavitation, quadrature, sol.pressure,
-                            sol.converged & sol.film_converged, sol.residual, sol.newton_steps,
-                            sol.linear_steps, jnp.zeros_like(sol.pressure))
+    return ReynoldsSolution(pr, cavitation, quadrature, sol.pressure, sol.result, sol.residual,
+                            sol.newton_steps, sol.linear_steps, jnp.zeros_like(sol.pressure))

@@ -188,13 +188,21 @@ def drive_contact(
     return _drive(law, params, state, jnp.stack([gaps_n, gaps_t], axis=1), relaxation)
 
 
+class _DriveStep(eqx.Module):
+    """Per-step output of the gap-history scan (the carry is the law's own state module)."""
+
+    traction_n: Array  # Pa
+    traction_t: Array  # Pa
+    state: Any  # the law's state after the step
+
+
 @eqx.filter_jit
 def _drive(law, params, state, gaps, relaxation):
     # Compiled once per (law, shapes): the law is a static Python function, everything else
     # traced, so new parameter values or histories of the same length do not recompile.
     def step(s, g):
         pn, pt, s_new = law(params, s, g[0], g[1], relaxation)
-        return s_new, (pn, pt, s_new)
+        return s_new, _DriveStep(traction_n=pn, traction_t=pt, state=s_new)
 
-    _, (pn, pt, states) = jax.lax.scan(step, state, gaps)
-    return pn, pt, states
+    _, out = jax.lax.scan(step, state, gaps)
+    return out.traction_n, out.traction_t, out.state

@@ -22,6 +22,7 @@ from jaxtyping import Array, ArrayLike, Float
 from .base import EXACT, SmoothRelaxation, drive_contact
 from .czm import CZMParams, czm_fatigue, czm_initial_state
 from ..._numerics.least_squares import LeastSquaresResult, least_squares
+from ..._numerics.results import RESULTS
 from ..._validation import check_positive
 
 __all__ = ["CZMFit", "fit_czm"]
@@ -44,6 +45,17 @@ class CZMFit(eqx.Module):
     params: CZMParams
     result: LeastSquaresResult
     stage_rss: Float[Array, " stages"]
+
+    @property
+    def code(self) -> RESULTS:
+        """The :class:`~jaxwear.RESULTS` code of the exact-law fit (``result.result``; the
+        field name `result` already holds the least-squares result)."""
+        return self.result.result
+
+    @property
+    def converged(self):
+        """Whether the exact-law fit converged (``code == RESULTS.successful``)."""
+        return self.result.result == RESULTS.successful
 
 
 def _residuals(free: dict[str, Array], data) -> Array:
