@@ -8,8 +8,10 @@ Narrow phase (thesis Fig. C-9, stage III): a debris node P and a segment A -> B 
 (outward normal n on the right of A -> B, tangent t) are in contact when P lies in the segment's
 detection box: between the two outward bisectors of the contour at A and B (the half-open
 condition ``cross(b_A, P - A) >= 0 > cross(b_B, P - B)`` assigns a node at a convex corner to
-exactly one segment) and inside the band ``-l / 10 < gap_n`` (the thesis's inward depth), with
-``gap_n = (P - A) . n``. The tangential gap is the relative tangential displacement accumulated
+exactly one segment) and inside the band ``-l / 2 < gap_n < skin``, with ``gap_n = (P - A) . n``.
+The thesis's box reaches ``l / 10`` inwards; jaxwear reaches ``l / 2``, so that a node pushed
+deeper by an impact (soft penalties of a reduced scene) is still pushed back instead of falling
+through the grain. The tangential gap is the relative tangential displacement accumulated
 since the pair came into contact (``dt v_rel . t`` per step); a pair that leaves the box starts
 afresh.
 """
@@ -96,7 +98,7 @@ def _debris_segment_forces(model, state, nlist, contacts):
     tt = ab / jnp.maximum(ln, 1e-300)[..., None]
     nn = jnp.stack([tt[..., 1], -tt[..., 0]], -1)
     gap_n = jnp.sum(d * nn, -1)
-    inbox = (cross(bA, d) >= 0) & (cross(bB, d - ab) < 0) & (gap_n > -0.1 * ln) & (gap_n < model.skin)
+    inbox = (cross(bA, d) >= 0) & (cross(bB, d - ab) < 0) & (gap_n > -0.5 * ln) & (gap_n < model.skin)
     engaged = (seg >= 0) & state.active[sb] & inbox
     # relative velocity of P against the material point of the segment under it
     # the projection Q = P - gap_n n, from the image of the segment body's centroid nearest P
