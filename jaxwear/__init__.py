@@ -89,6 +89,27 @@ from ._meso.contact.mohr_coulomb import mohr_coulomb_initial_state as mohr_coulo
 from ._meso.contact.fit import CZMFit as CZMFit
 from ._meso.contact.fit import fit_czm as fit_czm
 
+# --- mesoscale: the engine (bodies, detection, explicit steps, runs, RVE scene) ---
+from ._meso.engine.elastic import ElasticConstants as ElasticConstants
+from ._meso.engine.elastic import compression_test as compression_test
+from ._meso.engine.geometry import debris_from_polygons as debris_from_polygons
+from ._meso.engine.geometry import square_grid_microstructure as square_grid_microstructure
+from ._meso.engine.model import LawSet as LawSet
+from ._meso.engine.model import MesoModel as MesoModel
+from ._meso.engine.model import build_model as build_meso_model
+from ._meso.engine.outputs import WearHistory as WearHistory
+from ._meso.engine.outputs import wear_history as wear_history
+from ._meso.engine.run import MesoRun as MesoRun
+from ._meso.engine.run import load_checkpoint as load_meso_checkpoint
+from ._meso.engine.run import meso_rollout as meso_rollout
+from ._meso.engine.run import meso_simulate as meso_simulate
+from ._meso.engine.run import scene_checks as meso_scene_checks
+from ._meso.engine.scene import build_scene as build_meso_scene
+from ._meso.engine.scene import load_scene as load_meso_scene
+from ._meso.engine.state import MesoState as MesoState
+from ._meso.engine.state import initial_state as meso_initial_state
+from ._meso.engine.step import meso_step as meso_step
+
 # --- macroscale: grid, geometry, classical Reynolds ---
 from ._macro.geometry import Gap as Gap
 from ._macro.geometry import PyramidDiamond as PyramidDiamond
