@@ -13,7 +13,10 @@
 4. the core-drill film: pressure around the protruding diamond of Tab. B-4 for the Newtonian fluid
    and the SF 32 % slurry, with the thesis's 10.98 kPa for comparison;
 5. cavitation: the thesis's p+ against the mass-conserving JFO condition on the same case;
-6. the mesoscale matrix: a Voronoi microstructure and the cohesive-zone law.
+6. the mesoscale matrix: a Voronoi microstructure and the cohesive-zone law;
+7. wear in time: the multiscale wear law integrated with diffrax on the core-drill case, PWR
+   and CWR against Tab. B-10 (both readings of B.38), maps at 0, 367 and 761 s; also writes
+   ``DIR/results/core_drill/summary.json``. ``--converged`` selects its converged resolution.
 
 Units inside are SI; the report converts only for display (um, kPa, GPa).
 A folder that exists and was not written by this job is never written into.
@@ -35,6 +38,7 @@ from .mesoscale import _section_mesoscale
 from .real_flow_curves import _section_real
 from .rheology import _section_rheology
 from .scratch import _section_scratch
+from .wear import _section_wear
 
 __all__ = ["main", "build_report", "SECTIONS"]
 
@@ -46,11 +50,13 @@ SECTIONS: list[tuple[str, Callable[[_Report], None]]] = [
     ("core-drill film", _section_film),
     ("cavitation", _section_cavitation),
     ("mesoscale", _section_mesoscale),
+    ("wear", _section_wear),
 ]
 
 
 def build_report(
-    out: str | Path = "report", *, quick: bool = False, sections: list[str] | None = None
+    out: str | Path = "report", *, quick: bool = False, sections: list[str] | None = None,
+    converged: bool = False,
 ) -> Path:
     """Run the sections and write the report.
 
@@ -69,6 +75,7 @@ def build_report(
     _prepare_out(out)
     rep = _Report(out)
     rep.quick = quick  # type: ignore[attr-defined]
+    rep.converged = converged and not quick  # type: ignore[attr-defined]
     rep.md(
         "# jaxwear report: calibration and core-drill inputs of the thesis case",
         "",
@@ -102,9 +109,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="output folder (default: report/); never an existing foreign folder")
     parser.add_argument("--quick", action="store_true",
                         help="coarser grids for a fast smoke run (numbers less converged)")
+    parser.add_argument("--converged", action="store_true",
+                        help="the wear section on its converged (finer, slower) resolution")
     args = parser.parse_args(argv)
     try:
-        path = build_report(args.out, quick=args.quick)
+        path = build_report(args.out, quick=args.quick, converged=args.converged)
     except FileExistsError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

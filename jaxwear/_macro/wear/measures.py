@@ -39,8 +39,8 @@ def _tip(gap):
     return gap.diamonds[0]
 
 
-def _upstream(u1, u2) -> float:
-    return -1.0 if float(u1) + float(u2) >= 0.0 else 1.0
+def _upstream(u1, u2) -> Array:
+    return jnp.where(jnp.asarray(u1) + jnp.asarray(u2) >= 0.0, -1.0, 1.0)
 
 
 def clearance_height(grid, gap, worn, u1, u2, distance=None) -> Array:
@@ -69,7 +69,7 @@ def protrusion_height(grid, gap, worn, u1, u2, n_samples: int = 2001) -> Array:
     """
     d = _tip(gap)
     up = _upstream(u1, u2)
-    edge = grid.x_faces[0] if up < 0 else grid.x_faces[-1]
+    edge = jnp.where(up < 0, grid.x_faces[0], grid.x_faces[-1])
     xs = d.x0 + (edge - d.x0) * jnp.linspace(0.0, 1.0, int(n_samples))
     ys = jnp.full_like(xs, d.y0)
     surface = gap(xs, ys, jnp.full_like(xs, 1.0))  # diamonds only (matrix pushed 1 m away)

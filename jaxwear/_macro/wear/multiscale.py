@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import math
 
-import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array
 
@@ -60,13 +59,15 @@ class MultiscaleWearLaw(AbstractWearLaw):
     - `r_d`: radius of the characteristic asperity ``r_d*``, m (> 0; default 0.073 um).
     - `R_d`: debris radius, m (> 0; default 10 um, Tab. B-9's mean diameter 20 um).
     - `attack_angle_law`: ``"consistent"`` (default, ``a_d / r_d*``) or ``"printed"``
-      (B.38 as printed, ``a_d / r_d*^2`` in um); static.
+      (B.38 as printed, ``a_d / r_d*^2`` in um). Held as data (a 0/1 array, `printed`), not as
+      a static switch: both readings share one compiled transient (a recompilation of the
+      film-in-time program costs minutes).
     """
 
     H_star: Array
     r_d: Array
     R_d: Array
-    attack_angle_law: str = eqx.field(static=True, default="consistent")
+    printed: Array
 
     def __init__(self, H_star=6.39e9, r_d=0.073e-6, R_d=10e-6, attack_angle_law="consistent"):
         check_positive("H_star", H_star, "Pa")
@@ -79,7 +80,16 @@ class MultiscaleWearLaw(AbstractWearLaw):
         self.H_star = jnp.asarray(H_star, jnp.float64)
         self.r_d = jnp.asarray(r_d, jnp.float64)
         self.R_d = jnp.asarray(R_d, jnp.float64)
-        self.attack_angle_law = attack_angle_law
+        self.printed = jnp.asarray(attack_angle_law == "printed")
+
+    @property
+    def attack_angle_law(self) -> str:
+        """``"consistent"`` or ``"printed"`` (needs a concrete `printed`)."""
+        return "printed" if bool(self.printed) else "consistent"
+
+    def _length(self) -> Array:
+        # sin theta = a_d L / r_d*^2 with L = r_d* (consistent) or 1 um (printed)
+        return jnp.where(self.printed, _MICROMETRE, self.r_d)
 
     def contact_half_width(self, pressure: Array) -> Array:
         """``a_d`` (m) from B.39–B.40 at `pressure` (Pa; 0 where ``p <= 0``)."""
@@ -90,15 +100,12 @@ class MultiscaleWearLaw(AbstractWearLaw):
 
     def sine_attack_angle(self, pressure: Array) -> Array:
         """``sin theta_d`` before the cap at 1 (dimensionless; > 1 where saturated)."""
-        a = self.contact_half_width(pressure)
-        if self.attack_angle_law == "consistent":
-            return a / self.r_d
-        return a * _MICROMETRE / self.r_d**2
+        return self.contact_half_width(pressure) * self._length() / self.r_d**2
 
     def saturation_pressure(self) -> Array:
         """Pressure above which ``theta_d = pi/2`` (Pa)."""
-        scale = 1.0 if self.attack_angle_law == "consistent" else self.r_d / _MICROMETRE
-        return math.pi * self.H_star * (self.r_d * scale) ** 2 / (8.0 * self.R_d**2)
+        a_sat = self.r_d**2 / self._length()
+        return math.pi * self.H_star * a_sat**2 / (8.0 * self.R_d**2)
 
     def saturated(self, pressure: Array) -> Array:
         return self.sine_attack_angle(pressure) >= 1.0

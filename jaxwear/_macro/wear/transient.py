@@ -20,6 +20,16 @@ diffrax's explicit adaptive ``Bosh3`` (3 film solves a step, FSAL) with a PID co
 RMS of the worn depth. An implicit solver would need forward-mode derivatives of the film
 solve, which its implicit gradient (a custom VJP) does not provide.
 
+Warm start (``warm_start=True``, default): each step's film solves start from the pressure of
+the previous accepted step (``solve_reynolds(initial_pressure=...)``). diffrax's vector field is
+a pure function of ``(t, y, args)``, so the pressure travels with the state: ``y = (w, aux)``
+and the field returns ``(rate, p)``; :class:`_WarmStarted` wraps the Runge–Kutta solver, reads
+``(aux1 - aux0) / dt`` after a step (the step's weighted mean stage pressure), hands it to the
+next step's stages through ``args``, and zeroes ``aux``'s error so that the step control sees
+the worn depth only. The first step starts from ``p = 0`` (Newton's first step from there is
+the Couette start). No gradient flows through a start (it only changes the iterate, not the
+converged pressure, within the film's tolerance).
+
 Failures are reported: a film that does not converge gives a NaN rate, which diffrax rejects
 (the step shrinks); an integration that cannot proceed, or that stops because the diamond is
 exposed beyond ``max_protrusion`` (default half the diamond, ``L_D / 2``: it would be pulled
@@ -108,12 +118,14 @@ def wear_fields(
     cavitation: AbstractCavitation = NoCavitation(),
     quadrature: FilmQuadrature = FilmQuadrature(),
     settings: NewtonSettings = NewtonSettings(),
+    initial_pressure=None,
 ) -> WearFields:
     """Film solve + wear law at worn depth `worn` (m, ``(ny, nx)``; default ``problem.worn`` or 0).
 
     **Arguments:** `problem` (its `gap` must be a :class:`~jaxwear._macro.geometry.Gap`),
     `law` (:class:`~jaxwear._macro.wear.base.AbstractWearLaw`), `worn`; the film's strategies
-    by keyword as in :func:`~jaxwear._macro.reynolds.problem.solve_reynolds`.
+    by keyword as in :func:`~jaxwear._macro.reynolds.problem.solve_reynolds`, including its
+    warm start `initial_pressure` (Pa, ``(ny, nx)``, or None).
 
     **Returns:** :class:`WearFields`. Differentiable; never raises on a failed film (the rate
     is NaN and `film_converged` false).
@@ -125,7 +137,7 @@ def wear_fields(
     film = ReynoldsProblem(problem.grid, problem.gap, problem.rheology, problem.u1, problem.u2,
                            worn=w, n_quad=problem.n_quad)
     sol = solve_reynolds(film, cavitation=cavitation, quadrature=quadrature, settings=settings,
-                         throw=False)
+                         throw=False, initial_pressure=initial_pressure)
     p = sol.wear_pressure
     u, v = sol.velocity_at_depth(law.R_d)
     slip = _safe_hypot(problem.u2 - u, -v)
@@ -137,20 +149,67 @@ def wear_fields(
                       law.saturated(p), w, ok, sol.newton_steps)
 
 
-def _vector_field(t, worn, args):
-    problem, law, cavitation, quadrature, settings = args
-    return wear_fields(problem, law, worn, cavitation=cavitation, quadrature=quadrature,
-                       settings=settings).rate
+def _vector_field(t, y, args):
+    if len(args) == 2:  # from _WarmStarted: (args, warm pressure)
+        args, p_start = args
+    else:  # diffrax's own calls (term checks) with the plain args
+        p_start = jnp.zeros_like(y[0])
+    problem, law, cavitation, quadrature, settings, _limit, warm = args
+    f = wear_fields(problem, law, y[0], cavitation=cavitation, quadrature=quadrature,
+                    settings=settings, initial_pressure=p_start if warm else None)
+    return f.rate, jnp.where(jnp.isfinite(f.pressure), f.pressure, 0.0)
 
 
-def _exposed(t, worn, args, **kwargs):
+def _exposed(t, y, args, **kwargs):
     problem, limit = args[0], args[5]
     d = problem.gap.diamonds[0]
-    return problem.gap.h_c0 + jnp.max(worn) - d.delta_D >= limit
+    return problem.gap.h_c0 + jnp.max(y[0]) - d.delta_D >= limit
 
 
-def _vf_with_limit(t, worn, args):
-    return _vector_field(t, worn, args[:5])
+def _worn_rms(scaled_error):
+    """RMS of the worn depth's scaled error (the ``aux`` pressure carrier is not controlled)."""
+    e = scaled_error[0]
+    return jnp.sqrt(jnp.mean(e * e))
+
+
+class _WarmStarted(dfx.AbstractAdaptiveSolver, dfx.AbstractWrappedSolver):
+    """Carries the last step's mean stage pressure to the next step's film solves (notes)."""
+
+    solver: dfx.AbstractSolver
+
+    @property
+    def term_structure(self):
+        return self.solver.term_structure
+
+    @property
+    def interpolation_cls(self):  # pyright: ignore
+        return self.solver.interpolation_cls
+
+    @property
+    def term_compatible_contr_kwargs(self):
+        return self.solver.term_compatible_contr_kwargs
+
+    def order(self, terms):
+        return self.solver.order(terms)
+
+    def error_order(self, terms):
+        return self.solver.error_order(terms)
+
+    def init(self, terms, t0, t1, y0, args):
+        p0 = jnp.zeros_like(y0[0])
+        return self.solver.init(terms, t0, t1, y0, (args, p0)), p0
+
+    def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
+        inner, p_start = solver_state
+        y1, err, dense, inner, result = self.solver.step(terms, t0, t1, y0, (args, p_start),
+                                                         inner, made_jump)
+        dt = jnp.where(t1 > t0, t1 - t0, 1.0)
+        p_next = jax.lax.stop_gradient((y1[1] - y0[1]) / dt)
+        err = None if err is None else (err[0], jnp.zeros_like(err[1]))
+        return y1, err, dense, (inner, p_next), result
+
+    def func(self, terms, t0, y0, args):
+        return self.solver.func(terms, t0, y0, (args, jnp.zeros_like(y0[0])))
 
 
 class WearSolution(eqx.Module):
@@ -226,6 +285,7 @@ def solve_wear(
     max_steps: int = 256,
     max_protrusion=None,
     progress_meter: dfx.AbstractProgressMeter = dfx.NoProgressMeter(),
+    warm_start: bool = True,
     throw: bool = True,
 ) -> WearSolution:
     """Integrate the worn depth from 0 to `t1` (see module notes).
@@ -241,8 +301,10 @@ def solve_wear(
     - `save_times`: times to save, s, increasing in [0, t1] (default ``[0, t1]``).
     - `cavitation`, `quadrature`, `settings`: the film's strategies (as ``solve_reynolds``).
     - `solver`: a diffrax adaptive solver (default ``Bosh3()``).
-    - `stepsize_controller`: default ``PIDController(rtol=1e-3, atol=1e-8)`` (atol in m of
-      worn depth, RMS norm over the cells).
+    - `stepsize_controller`: default ``PIDController(rtol=1e-3, atol=1e-8, norm=...)`` (atol
+      in m of worn depth, RMS over the cells of the worn depth only); wrapped so that steps
+      land on `save_times`. A controller of your own sees the state ``(w, aux)``: give it
+      ``norm=jaxwear._macro.wear.transient._worn_rms`` to control the worn depth only.
     - `dt0`: first step, s (default ``t1 / 64``).
     - `adjoint`: diffrax adjoint (default ``RecursiveCheckpointAdjoint()``: memory grows with
       the log of the number of steps per checkpoint level, see diffrax).
@@ -250,6 +312,8 @@ def solve_wear(
     - `max_protrusion`: tip-to-matrix height at which the diamond counts as exposed, m
       (default the first diamond's ``L_D / 2``); the transient stops there.
     - `progress_meter`: e.g. ``diffrax.TextProgressMeter()`` for long runs.
+    - `warm_start`: start each step's film solves from the previous step's pressure (static;
+      default True; False: every film solve from its own default start).
     - `throw`: raise unless the result is successful (default); else flag it in `result`.
 
     **Returns:** :class:`WearSolution`.
@@ -264,15 +328,20 @@ def solve_wear(
         raise ValueError(f"save_times = {ts.tolist()} s must be strictly increasing in [0, t1 = "
                          f"{t1}] s")
     if stepsize_controller is None:
-        stepsize_controller = dfx.PIDController(rtol=1e-3, atol=1e-8)
+        stepsize_controller = dfx.PIDController(rtol=1e-3, atol=1e-8, norm=_worn_rms)
+    # steps land on the save times, so saved depths are step values, never a dense-output
+    # interpolant (which can dip between two steps where a cell reaches its cap)
+    controller = dfx.ClipStepSizeController(stepsize_controller, step_ts=jnp.asarray(ts))
     limit = problem.gap.diamonds[0].b if max_protrusion is None else max_protrusion
     check_positive("max_protrusion", limit, "m")
     worn0 = problem.worn if problem.worn is not None else jnp.zeros(problem.grid.shape)
-    args = (problem, law, cavitation, quadrature, settings, jnp.asarray(limit, jnp.float64))
+    args = (problem, law, cavitation, quadrature, settings, jnp.asarray(limit, jnp.float64),
+            bool(warm_start))
+    y0 = (jnp.asarray(worn0, jnp.float64), jnp.zeros(problem.grid.shape))
     sol = dfx.diffeqsolve(
-        dfx.ODETerm(_vf_with_limit), solver, t0=0.0, t1=t1,
-        dt0=t1 / 64 if dt0 is None else dt0, y0=worn0, args=args,
-        saveat=dfx.SaveAt(ts=jnp.asarray(ts)), stepsize_controller=stepsize_controller,
+        dfx.ODETerm(_vector_field), _WarmStarted(solver), t0=0.0, t1=t1,
+        dt0=t1 / 64 if dt0 is None else dt0, y0=y0, args=args,
+        saveat=dfx.SaveAt(ts=jnp.asarray(ts), fn=_save_worn), stepsize_controller=controller,
         adjoint=adjoint, max_steps=max_steps, event=dfx.Event(_exposed),
         progress_meter=progress_meter, throw=False)
     exposed = jnp.any(sol.event_mask) if sol.event_mask is not None else jnp.asarray(False)
@@ -287,6 +356,10 @@ def solve_wear(
     worn = jnp.where(jnp.isfinite(sol.ys), jnp.minimum(sol.ys, cap), sol.ys)
     return WearSolution(ts_out, worn, result, dict(sol.stats), problem, law, cavitation,
                         quadrature, settings)
+
+
+def _save_worn(t, y, args):
+    return y[0]
 
 
 def wear_stiffness(
@@ -305,7 +378,9 @@ def wear_stiffness(
     ``J^T`` has the eigenvalues of ``J``; each iteration is one vector-Jacobian product
     through the film's implicit gradient (the film solve has no forward-mode derivative).
     Multiply by the time span to judge stiffness: a product of order 1-10 is non-stiff for an
-    explicit adaptive solver. **Returns:** the last Rayleigh-type estimate ``|J^T v|`` (1/s).
+    explicit adaptive solver. **Returns:** ``|J^T v|`` after the last iteration (1/s): for this
+    strongly non-normal ``J`` an estimate between ``|lambda_max|`` and ``||J||_2`` (test: 1.6
+    ``|lambda_max|`` after 30 iterations on the coarse case), i.e. on the safe side.
     """
     if worn is None:
         worn = problem.worn if problem.worn is not None else jnp.zeros(problem.grid.shape)

@@ -1,0 +1,193 @@
+"""Section 7: wear in time on the core-drill case (B.3–B.4, Tab. B-10, Fig. B-32 to B-36)."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+import jaxwear as jw  # noqa: E402
+
+from ._document import _Report
+
+_B = 187.5e-6  # b = L_D / 2 of Tab. B-4, m
+_U2 = 2.67  # Tab. B-8 linear drilling speed, m/s
+_T_POLISH, _T_END = 367.0, 761.0  # s, end of polishing and the last map of Fig. B-32 to B-35
+THESIS = {"PWR": 0.04, "CWR": 0.017, "ratio": 2.35}  # Tab. B-10, model, um/m
+EXPERIMENT = {"PWR": (0.043, 0.003), "CWR": (0.020, 0.002), "ratio": (2.11, 0.08)}  # Tab. B-10
+
+
+def _resolution(rep: _Report):
+    """(fluid label, rheology, grid, cavitations) for --quick / default / --converged."""
+    half = 8 * _B
+    fit = rep.results.get("rheology", {}).get("sf32", {}).get("hb", {}).get("params")
+    src = "fitted in section 1" if fit else "Tab. B-2"
+    hb = fit or jw.TAB_B2[32]["hb"]
+    slurry = jw.Papanastasiou(hb["tau_y"], hb["C"], hb["n"], 2.0)
+    if getattr(rep, "quick", False):
+        eta = float(jw.newtonian_equivalent_viscosity(slurry, 0.0, _U2, 80e-6))
+        grid = jw.Grid.graded(-half, half, -half, half, h_min=8e-6, growth=1.4, h_max=half / 5,
+                              multiple=8)
+        return (f"Newtonian equivalent of the SF 32 % slurry (B.30, eta_N = {eta:.4f} Pa s; "
+                "--quick)", jw.Newtonian(eta), grid, (jw.NoCavitation(),))
+    label = f"SF 32 % slurry, HBP (tau_y, C, n {src}, m = 2 s)"
+    if getattr(rep, "converged", False):
+        grid = jw.Grid.graded(-half, half, -half, half, h_min=1e-6, growth=1.15, h_max=half / 16)
+        return label, slurry, grid, (jw.NoCavitation(), jw.JFOCavitation())
+    grid = jw.Grid.graded(-half, half, -half, half, h_min=2e-6, growth=1.3, h_max=half / 8)
+    return label, slurry, grid, (jw.NoCavitation(),)
+
+
+def _section_wear(rep: _Report) -> None:
+    t_start = time.perf_counter()
+    label, rheology, grid, cavitations = _resolution(rep)
+    problem = jw.ReynoldsProblem(grid, jw.thesis_gap(), rheology, 0.0, _U2)
+    save = np.sort(np.r_[np.linspace(0.0, _T_END, 9), _T_POLISH])
+    rep.md(
+        "## 7. Wear in time on the core-drill case (B.3–B.4, Tab. B-10)",
+        "",
+        f"Fluid: {label}. Tab. B-4 geometry, u2 = {_U2} m/s, {grid.nx} x {grid.ny} graded grid "
+        f"on a {2 * 8 * _B * 1e3:.0f} mm square. Wear law B.43 with H* = 6.39 GPa, "
+        "r_d* = 0.073 um, R_d = 10 um; only the wearing pressure wears, the diamond does not "
+        "wear and is exposed as the matrix recedes. Time integration: diffrax Bosh3 (explicit "
+        "adaptive; the problem is not stiff, docs/wear.md), PID rtol 1e-3, atol 10 nm. "
+        "Protrusion h_p: deepest exposed matrix on the upstream centre line; clearance h_c: "
+        "the matrix one diamond length (L_D = 375 um) upstream of the tip; both from the tip "
+        "(B.45–B.46). PWR and CWR: growth between 0 and 367 s per metre of sliding.",
+        "",
+    )
+    runs = {}
+    for cav in cavitations:
+        for reading in ("consistent", "printed"):
+            law = jw.MultiscaleWearLaw(attack_angle_law=reading)
+            t0 = time.perf_counter()
+            sol = jw.solve_wear(problem, law, _T_END, save_times=save, cavitation=cav)
+            sol.worn.block_until_ready()
+            wall = time.perf_counter() - t0
+            f0 = sol.fields(0)
+            runs[(type(cav).__name__, reading)] = dict(
+                sol=sol, wall=wall, pwr=sol.pwr(_T_POLISH) * 1e6, cwr=sol.cwr(_T_POLISH) * 1e6,
+                sat=float(f0.saturated_fraction(grid.cell_area)),
+                p_sat=float(law.saturation_pressure()), peak=float(np.max(f0.pressure)),
+                steps=int(sol.stats["num_steps"]), f0=f0)
+    rows = [["thesis model (Tab. B-10)", f"{THESIS['PWR']}", f"{THESIS['CWR']}",
+             f"{THESIS['ratio']}", "", "", ""],
+            ["experiment (Tab. B-10)", "0.043 ± 0.003", "0.020 ± 0.002", "2.11 ± 0.08", "",
+             "", ""]]
+    for (cav, reading), r in runs.items():
+        rows.append([f"jaxwear, {reading} B.38, {cav}", f"{r['pwr']:.4f}", f"{r['cwr']:.4f}",
+                     f"{r['pwr'] / r['cwr']:.2f}", f"{100 * r['sat']:.1f} % (p > "
+                     f"{r['p_sat']:.4g} Pa)", str(r["steps"]), f"{r['wall']:.0f}"])
+    rep.table(["", "PWR (um/m)", "CWR (um/m)", "PWR/CWR", "saturated part of the wearing "
+               "area at t = 0", "steps", "wall (s, incl. compile)"], rows)
+    rc, rp = runs[("NoCavitation", "consistent")], runs[("NoCavitation", "printed")]
+    rep.md(
+        "Neither reading is tuned. The consistent reading (sin theta_d = a_d / r_d*) leaves the "
+        f"attack angle small everywhere (peak pressure {rc['peak'] / 1e3:.2f} kPa against "
+        f"saturation at {rc['p_sat'] / 1e3:.0f} kPa): k_w ~ 4 theta_d / (3 pi H*) and the wear "
+        f"rates come out {THESIS['CWR'] / rc['cwr']:.0f}x (CWR) and "
+        f"{THESIS['PWR'] / rc['pwr']:.0f}x (PWR) below the thesis's. B.38 as printed "
+        f"saturates wherever p > {rp['p_sat']:.0f} Pa, so k_w = 1/H* over the loaded zone "
+        "around the diamond: that reading gives rates of the thesis's and the experiment's "
+        "order, which suggests the thesis computed with it (it does not say). The ratio "
+        "PWR/CWR depends on where the clearance is read (table below): the thesis does not say "
+        "where, and the pressure that drives CWR decays with the distance to the diamond.",
+        "",
+    )
+    dists = (1.5 * _B, 2 * _B, 3 * _B, 4 * _B)
+    srows = []
+    for (cav, reading), r in runs.items():
+        cw = [r["sol"].cwr(_T_POLISH, d) * 1e6 for d in dists]
+        srows.append([f"{reading}, {cav}"] + [f"{c:.4f} ({r['pwr'] / c:.2f})" for c in cw])
+        r["cwr_by_distance"] = dict(zip([f"{d / _B:.1f}b" for d in dists], cw))
+    rep.md("**CWR (um/m) and PWR/CWR against where the clearance is read** (upstream of the "
+           "tip on the centre line, in b = L_D/2):", "")
+    rep.table(["run"] + [f"{d / _B:.1f} b = {d * 1e6:.0f} um" for d in dists], srows)
+    _figures(rep, rp, rc)
+    wall = time.perf_counter() - t_start
+    out = rep.out / "results" / "core_drill"
+    out.mkdir(parents=True, exist_ok=True)
+    summary = {
+        "PWR_um_per_m": rc["pwr"], "CWR_um_per_m": rc["cwr"], "PWR_over_CWR": rc["pwr"] / rc["cwr"],
+        "attack_angle_law": "consistent", "cavitation": "NoCavitation",
+        "peak_pressure_Pa": rc["peak"], "grid": [grid.ny, grid.nx],
+        "domain_m": [float(grid.x_faces[0]), float(grid.x_faces[-1]), float(grid.y_faces[0]),
+                     float(grid.y_faces[-1])],
+        "fluid": label, "t_polish_s": _T_POLISH, "t_end_s": _T_END, "wall_time_s": wall,
+        "runs": {f"{reading}/{cav}": {"PWR_um_per_m": r["pwr"], "CWR_um_per_m": r["cwr"],
+                                      "PWR_over_CWR": r["pwr"] / r["cwr"],
+                                      "saturated_fraction_t0": r["sat"],
+                                      "saturation_pressure_Pa": r["p_sat"],
+                                      "steps": r["steps"], "wall_time_s": r["wall"],
+                                      "CWR_by_clearance_distance_um_per_m": r["cwr_by_distance"],
+                                      "h_p_um": (np.asarray(r["sol"].protrusion_height())
+                                                 * 1e6).tolist(),
+                                      "h_c_um": (np.asarray(r["sol"].clearance_height())
+                                                 * 1e6).tolist()}
+                 for (cav, reading), r in runs.items()},
+        "save_times_s": save.tolist(),
+        "thesis_model": THESIS, "experiment": {k: list(v) for k, v in EXPERIMENT.items()},
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    rep.results["wear"] = {k: v for k, v in summary.items()}
+    rep.md(f"Numbers in `results/core_drill/summary.json`; section wall time {wall:.0f} s.", "")
+
+
+def _figures(rep: _Report, rp, rc) -> None:
+    um = 1e6
+    sol = rp["sol"]
+    grid = sol.problem.grid
+    X, Y = (np.asarray(a) * um for a in grid.meshgrid())
+    idx = [int(np.argmin(np.abs(np.asarray(sol.ts) - t))) for t in (0.0, _T_POLISH, _T_END)]
+    fields = [rp["f0"] if i == 0 else sol.fields(i) for i in idx]
+    fig, axes = plt.subplots(4, 3, figsize=(13, 15), layout="constrained")
+    rows = [("worn depth (um)", lambda f, i: np.asarray(sol.worn[i]) * um, "viridis"),
+            ("k_w (1/GPa)", lambda f, i: np.where(np.asarray(f.matrix),
+                                                   np.asarray(f.specific_wear_rate) * 1e9,
+                                                   np.nan), "magma"),
+            ("wearing pressure on the matrix (kPa)", lambda f, i: np.where(
+                np.asarray(f.matrix), np.asarray(f.pressure) / 1e3, np.nan), "inferno"),
+            ("|v_r| at h - R_d (m/s)", lambda f, i: np.asarray(f.slip_speed), "cividis")]
+    for r, (name, get, cmap) in enumerate(rows):
+        vals = [get(f, i) for f, i in zip(fields, idx)]
+        vmax = max(float(np.nanmax(v)) for v in vals) or 1.0
+        for c, (v, i) in enumerate(zip(vals, idx)):
+            ax = axes[r, c]
+            pc = ax.pcolormesh(X, Y, v, cmap=cmap, shading="auto", vmin=0.0, vmax=vmax)
+            ax.set_xlim(-3 * _B * um, 1.5 * _B * um)
+            ax.set_ylim(-2 * _B * um, 2 * _B * um)
+            ax.set_aspect("equal")
+            ax.set_title(f"{name}, t = {float(sol.ts[i]):.0f} s", fontsize=9)
+            ax.set_xlabel("x (um), sliding +x")
+            ax.set_ylabel("y (um)")
+        fig.colorbar(pc, ax=axes[r, :], shrink=0.8, label=name)
+    rep.figure(fig, "wear_maps.png", "Worn depth, k_w, wearing pressure and slip speed at 0, "
+               "367 and 761 s (B.38 as printed; analogues of Fig. B-32 to B-35; white on "
+               "k_w: exposed diamond)")
+    fig, ax = plt.subplots(figsize=(7.5, 4.6), layout="constrained")
+    h0 = 80.0 - 0.8
+    for r, ls in ((rp, "-"), (rc, "--")):
+        s = np.asarray(r["sol"].sliding_distance)
+        reading = "printed" if r is rp else "consistent"
+        ax.plot(s, np.asarray(r["sol"].protrusion_height()) * um, "C0" + ls, marker="o", ms=3,
+                label=f"h_p, {reading} B.38")
+        ax.plot(s, np.asarray(r["sol"].clearance_height()) * um, "C1" + ls, marker="o", ms=3,
+                label=f"h_c, {reading} B.38")
+    s = np.linspace(0.0, _U2 * _T_POLISH, 2)
+    for key, col in (("PWR", "C0"), ("CWR", "C1")):
+        m, e = EXPERIMENT[key]
+        ax.fill_between(s, h0 + (m - e) * s, h0 + (m + e) * s, color=col, alpha=0.2,
+                        label=f"experiment {key} = {m} ± {e} um/m (Tab. B-10)")
+    ax.axvline(_U2 * _T_POLISH, color="k", lw=0.8, ls=":")
+    ax.set_xlabel("sliding distance (m)")
+    ax.set_ylabel("height below the diamond tip (um)")
+    ax.legend(fontsize=7)
+    rep.figure(fig, "wear_heights.png", "Protrusion and clearance heights against sliding "
+               "distance; the experiment's bands are Tab. B-10's rates from h_c0 - delta_D at "
+               "t = 0 (the thesis gives S1D2's curve only as a figure, Fig. B-36), drawn up to "
+               "the end of polishing (dotted, 367 s)")

@@ -1,0 +1,34 @@
+"""The main job's wear section (--quick): it runs end to end and writes summary.json."""
+
+import json
+
+import pytest
+
+from jaxwear import report
+
+
+def test_wear_section_writes_the_summary(tmp_path):
+    out = tmp_path / "r"
+    md = report.build_report(out, quick=True, sections=["wear"])
+    s = json.loads((out / "results" / "core_drill" / "summary.json").read_text())
+    for key in ("PWR_um_per_m", "CWR_um_per_m", "PWR_over_CWR", "peak_pressure_Pa", "grid",
+                "domain_m", "attack_angle_law", "wall_time_s"):
+        assert key in s
+    assert s["attack_angle_law"] == "consistent"
+    assert s["domain_m"] == pytest.approx([-1.5e-3, 1.5e-3, -1.5e-3, 1.5e-3], rel=1e-12)
+    assert s["PWR_over_CWR"] == pytest.approx(s["PWR_um_per_m"] / s["CWR_um_per_m"], rel=1e-12)
+    runs = s["runs"]
+    c, p = runs["consistent/NoCavitation"], runs["printed/NoCavitation"]
+    # the printed B.38 saturates above 713 Pa (k_w = 1/H*), the consistent one above 134 kPa:
+    # the printed reading wears faster everywhere, by an order of magnitude on this case
+    assert p["saturation_pressure_Pa"] == pytest.approx(713.2, rel=1e-3)
+    assert c["saturated_fraction_t0"] == 0.0 < p["saturated_fraction_t0"]
+    assert p["PWR_um_per_m"] > 5 * c["PWR_um_per_m"] > 0
+    # the crater in front of the diamond wears faster than the clearance, for both readings
+    for r in (c, p):
+        assert r["PWR_over_CWR"] > 1
+        assert all(b >= a for a, b in zip(r["h_p_um"], r["h_p_um"][1:]))
+    text = md.read_text()
+    assert "Tab. B-10" in text
+    for fig in ("wear_maps.png", "wear_heights.png"):
+        assert (out / "figures" / fig).stat().st_size > 10_000
