@@ -5,7 +5,8 @@
 Writes into a new folder (default ``SCENE_meso/`` beside the file; an existing folder is never
 written into): ``checks.txt`` (the C.1.1.4 numerical-acceleration checks), ``history.csv``
 (t, z_w, z_d, Q_d, Q_w, Ra, Rq, Rsk, Rku, work per unit depth; SI), ``summary.json``,
-``wear.png`` (levels, counts, roughness), ``frames.png`` (damage maps), ``checkpoint.npz``
+``wear.png`` (levels, counts, roughness), ``frames.png`` (damage maps), ``trajectory.npz``
+(body poses, ejection mask, bond damage and workpiece at every saved frame), ``checkpoint.npz``
 (the final state, to go on with ``--restart``). Bad input: a one-line message on stderr, exit
 code 2, nothing written.
 """
@@ -80,6 +81,12 @@ def main(argv=None) -> int:
     cols = ["time", "wear_level", "damage_level", "damaged_fraction", "ejected_fraction", "ra", "rq", "rsk", "rku", "work"]
     data = np.c_[tuple(getattr(hist, c) for c in cols)]
     np.savetxt(os.path.join(out, "history.csv"), data, delimiter=",", header=",".join(cols), comments="")
+    if run.frames:
+        fr = run.frames
+        np.savez_compressed(os.path.join(out, "trajectory.npz"), time=np.array([f.time for f in fr]),
+                            position=np.stack([f.position for f in fr]), angle=np.stack([f.angle for f in fr]),
+                            active=np.stack([f.active for f in fr]), damage=np.stack([f.damage for f in fr]),
+                            workpiece=np.stack([f.workpiece for f in fr]))
     plot_wear(hist, os.path.join(out, "wear.png"))
     if run.frames:
         dv = np.asarray(debris.vertices_body) if debris is not None else None

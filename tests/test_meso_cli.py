@@ -55,13 +55,15 @@ def test_scene_runs_and_writes_its_outputs(tmp_path):
     r = subprocess.run([sys.executable, "-m", "jaxwear.meso", scene, "--no-progress"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     out = tmp_path / "s_meso"
-    for f in ("checks.txt", "history.csv", "summary.json", "wear.png", "frames.png", "checkpoint.npz"):
+    for f in ("checks.txt", "history.csv", "summary.json", "wear.png", "frames.png", "checkpoint.npz", "trajectory.npz"):
         assert (out / f).is_file()
     s = json.loads((out / "summary.json").read_text())
     assert s["ok"] and s["steps"] == 200
     hist = np.loadtxt(out / "history.csv", delimiter=",", skiprows=1)
     assert hist.shape == (3, 10) and hist[0, 1] == 0.0
     assert "inertial number" in (out / "checks.txt").read_text()
+    traj = np.load(out / "trajectory.npz")
+    assert traj["position"].shape[0] == 2 and traj["damage"].shape[0] == 2
     assert main([scene, "--out", os.fspath(tmp_path / "more"), "--restart", os.fspath(out / "checkpoint.npz"),
                  "--no-progress"]) == 0
     s2 = json.loads((tmp_path / "more" / "summary.json").read_text())
