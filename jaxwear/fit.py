@@ -393,6 +393,105 @@ def _scratch(args) -> int:
     return 0
 
 
+def _wear_arguments(w: argparse.ArgumentParser) -> None:
+    w.add_argument("file", type=Path, metavar="FILE.csv", help="CSV with a header row")
+    w.add_argument("--reading", choices=("consistent", "printed"), default="consistent",
+                   help="attack-angle reading of B.38: a_d/r_d* (default) or as printed")
+    w.add_argument("--fluid", choices=("newtonian", "slurry"), default="newtonian",
+                   help="film: Newtonian equivalent of the SF 32 %% slurry (B.30, default, fast) "
+                   "or the HBP slurry itself (generalised film, minutes)")
+    w.add_argument("--max-steps", type=_positive_int, default=30, metavar="N",
+                   help="L-BFGS iteration cap (default: 30)")
+    w.add_argument("--out", type=Path, metavar="DIR", help=_OUT_HELP)
+
+
+def _wear(args) -> int:
+    """Fit H_star and r_d of the multiscale wear law to measured protrusion and clearance."""
+    header, rows = _read_csv(args.file)
+    s = _column(args.file, header, rows, "sliding_distance_m", "m", positive=False)
+    hp = _column(args.file, header, rows, "protrusion_um", "um")
+    hc = _column(args.file, header, rows, "clearance_um", "um")
+    if np.any(s < 0) or np.any(np.diff(s) <= 0):
+        raise InputError(f"{args.file}: column 'sliding_distance_m' must be >= 0 and strictly "
+                         "increasing (m)")
+    if s.size < 3:
+        raise InputError(f"{args.file}: {s.size} rows; at least 3 are needed (two rates and "
+                         "their standard errors from the straight-line fits)")
+    target = _output_dir(args.file, args.out)
+    rates = {}
+    for name, h in (("PWR", hp * 1e-6), ("CWR", hc * 1e-6)):
+        A = np.vstack([s, np.ones_like(s)]).T
+        coef, res, *_ = np.linalg.lstsq(A, h, rcond=None)
+        r = h - A @ coef
+        s2 = float(r @ r) / max(s.size - 2, 1)
+        se = math.sqrt(s2 * np.linalg.inv(A.T @ A)[0, 0])
+        if not coef[0] > 0:
+            raise InputError(f"{args.file}: the {name} column does not grow with the sliding "
+                             f"distance (slope {coef[0]:.3g} m/m); nothing to fit")
+        rates[name] = (float(coef[0]), max(se, 1e-3 * float(coef[0])))
+    import jaxwear as jw
+    from ._macro.wear.calibration import fit_wear_law
+
+    b = 187.5e-6
+    half = 6 * b
+    grid = jw.Grid.graded(-half, half, -half, half, h_min=8e-6, growth=1.4, h_max=half / 5,
+                          multiple=8)
+    slurry = jw.Papanastasiou(61.01, 5.26, 0.48, 2.0)
+    rheology = slurry if args.fluid == "slurry" else jw.Newtonian(
+        float(jw.newtonian_equivalent_viscosity(slurry, 0.0, 2.67, 80e-6)))
+    problem = jw.ReynoldsProblem(grid, jw.thesis_gap(), rheology, 0.0, 2.67)
+    t_m = float(s[-1]) / 2.67
+    law = jw.MultiscaleWearLaw(attack_angle_law=args.reading)
+    f = fit_wear_law(problem, law, rates["PWR"][0], rates["CWR"][0],
+                     sigma_pwr=rates["PWR"][1], sigma_cwr=rates["CWR"][1], t_m=t_m,
+                     max_steps=args.max_steps)
+    if not f.converged:
+        raise RuntimeError(f"the wear-law fit did not converge within {args.max_steps} L-BFGS "
+                           "steps (see --max-steps)")
+    sol = jw.solve_wear(problem, f.law, t_m, save_times=np.linspace(0.0, t_m, 9))
+    ss = np.asarray(sol.sliding_distance)
+    payload = {
+        "model": "multiscale_wear",
+        "params": {k: float(v) for k, v in f.params.items()},
+        "stderr": {k: _finite_or_none(v) for k, v in f.stderr.items()},
+        "units": {"H_star": "Pa", "r_d": "m"},
+        "attack_angle_law": args.reading,
+        "measured": {k: {"value": v[0], "stderr": v[1], "unit": "m/m"} for k, v in rates.items()},
+        "fitted_rates": f.model,
+        "film": f"{args.fluid}, {grid.nx}x{grid.ny} graded grid, Tab. B-4 geometry, 2.67 m/s",
+        "steps": int(f.steps),
+        "input": str(args.file),
+    }
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    ax.plot(s, hp, "o", color="C0", label="protrusion (data)")
+    ax.plot(s, hc, "s", color="C1", label="clearance (data)")
+    h0 = np.interp(0.0, s, hp) if s[0] > 0 else hp[0]
+    ax.plot(ss, h0 + (np.asarray(sol.protrusion_height()) - float(sol.protrusion_height()[0]))
+            * 1e6, "-", color="C0", label="fitted model")
+    h0c = np.interp(0.0, s, hc) if s[0] > 0 else hc[0]
+    ax.plot(ss, h0c + (np.asarray(sol.clearance_height()) - float(sol.clearance_height()[0]))
+            * 1e6, "-", color="C1")
+    ax.set_xlabel("sliding distance (m)")
+    ax.set_ylabel("height below the diamond tip (um)")
+    ax.set_title(f"{args.file.name}: H* = {f.params['H_star'] / 1e9:.3g} GPa, "
+                 f"r_d* = {f.params['r_d'] * 1e6:.3g} um ({args.reading} B.38)", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    _write(target, payload, fig)
+    plt.close(fig)
+    for k, v in payload["params"].items():
+        se = payload["stderr"][k]
+        print(f"{k:<8}{v:14.6g}{se if se is not None else float('inf'):14.5g}  "
+              f"{payload['units'][k]}")
+    print(f"wrote {target / 'fit.json'} and {target / 'fit.png'}")
+    return 0
+
+
 class _Command(NamedTuple):
     """One subcommand: its one-line help, its description, the function that adds its
     arguments to its parser and the function that runs it (returns the exit code)."""
@@ -417,6 +516,14 @@ _COMMANDS: dict[str, _Command] = {
         description="Fit H_s = H_star + delta_H exp(-kappa n) to multi-pass scratch data.",
         arguments=_scratch_arguments,
         run=_scratch,
+    ),
+    "wear": _Command(
+        help="fit H_star and r_d of the multiscale wear law through the core-drill transient: "
+        "columns sliding_distance_m, protrusion_um, clearance_um",
+        description="Fit the wear law's H_star (Pa) and r_d (m) to measured protrusion and "
+        "clearance heights (um) against sliding distance (m), through the wear transient.",
+        arguments=_wear_arguments,
+        run=_wear,
     ),
 }
 

@@ -3,11 +3,14 @@
 The model values are the transient's PWR and CWR over ``[0, t_m]`` (measures.py definitions);
 the residuals are ``(model - measured) / sigma`` with the measurement's standard deviations, so
 the fit's covariance ``(J^T J)^-1`` propagates the experimental uncertainty (no rescaling by the
-residual variance: with as many residuals as parameters that variance is undefined). The fit
-runs optax L-BFGS (zoom line search) on ``0.5 |r|^2`` in log-parameters (the parameters stay
-positive); each loss evaluation is one transient, each gradient one reverse pass through it
-(diffrax's checkpointed adjoint around the film's implicit gradients). Standard errors from the
-reverse-mode Jacobian of the residuals at the optimum (delta method from the log-parameters).
+residual variance: with as many residuals as parameters that variance is undefined). The fit is
+Levenberg–Marquardt (Gauss–Newton with adaptive damping) in log-parameters (they stay positive):
+each iteration one compiled program, the residuals (one transient) and their Jacobian by reverse
+mode (one backward pass per residual through diffrax's checkpointed adjoint around the film's
+implicit gradients). optax's L-BFGS was tried first: its zoom line search inlines several
+transients into its compiled step, which took 4 min to compile on the loaded 2-core machine;
+with two residuals and two parameters Gauss–Newton needs a handful of iterations. Standard
+errors from the Jacobian at the optimum (delta method from the log-parameters).
 """
 
 from __future__ import annotations
@@ -18,7 +21,6 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from ..._validation import check_positive
 from .measures import clearance_height, protrusion_height
@@ -30,7 +32,7 @@ __all__ = ["WearFit", "fit_wear_law"]
 class WearFit(eqx.Module):
     """Result of :func:`fit_wear_law`: `params`, `stderr` (SI, dicts by name), `model` (the
     fitted PWR and CWR, m/m), `residual` (dimensionless, in sigmas), `law` (the fitted law),
-    `steps` (L-BFGS steps), `converged` (gradient norm below `gtol`)."""
+    `steps` (iterations), `converged` (gradient norm below `gtol`)."""
 
     params: dict
     stderr: dict
@@ -76,8 +78,8 @@ def fit_wear_law(
     - `names`: the law's positive fields to fit (default H* and r_d*).
     - `t_m`: end of the measured stage, s (default 367). `clearance_distance`: m upstream of
       the tip where clearance is read (default the diamond's L_D).
-    - `max_steps`: L-BFGS steps (default 30); `gtol`: tolerance on the gradient of
-      ``0.5 |r|^2`` in log-parameters.
+    - `max_steps`: Levenberg–Marquardt iterations (default 30); `gtol`: tolerance on the
+      gradient ``J^T r`` of ``0.5 |r|^2`` in log-parameters.
 
     **Returns:** :class:`WearFit`.
     """
@@ -94,29 +96,28 @@ def fit_wear_law(
     def residual(theta):
         return (_model(problem, law, names, theta, t_m, clearance_distance) - target) / sigma
 
-    def loss(theta):
-        r = residual(theta)
-        return 0.5 * jnp.sum(r * r)
-
-    opt = optax.lbfgs()
-    value_and_grad = optax.value_and_grad_from_state(loss)
-
     @jax.jit
-    def step(theta, state):
-        value, grad = value_and_grad(theta, state=state)
-        updates, state = opt.update(grad, state, theta, value=value, grad=grad, value_fn=loss)
-        return optax.apply_updates(theta, updates), state, jnp.linalg.norm(grad)
+    def residual_and_jacobian(theta):
+        return residual(theta), jax.jacrev(residual)(theta)
 
     theta = jnp.log(jnp.asarray([getattr(law, n) for n in names], jnp.float64))
-    state = opt.init(theta)
-    steps, gnorm = 0, np.inf
-    for steps in range(1, int(max_steps) + 1):  # host loop over one compiled step
-        theta, state, g = step(theta, state)
-        gnorm = float(g)
-        if gnorm <= gtol:
+    lam, steps, converged = 1e-3, 0, False
+    r, jac = (np.asarray(a) for a in residual_and_jacobian(theta))
+    for steps in range(1, int(max_steps) + 1):  # host loop over one compiled residual + Jacobian
+        g = jac.T @ r
+        if np.linalg.norm(g) <= gtol:
+            converged = True
             break
-    jac = np.asarray(jax.jacrev(residual)(theta))
-    r = np.asarray(residual(theta))
+        a = jac.T @ jac
+        step_ = np.linalg.solve(a + lam * np.diag(np.diag(a) + 1e-12), -g)
+        trial = theta + jnp.asarray(step_)
+        r_t, jac_t = (np.asarray(a_) for a_ in residual_and_jacobian(trial))
+        if np.all(np.isfinite(r_t)) and r_t @ r_t < r @ r:
+            theta, r, jac, lam = trial, r_t, jac_t, max(lam / 10, 1e-9)
+        else:
+            lam *= 10
+    gnorm = float(np.linalg.norm(jac.T @ r))
+    converged = converged or gnorm <= gtol
     p = np.exp(np.asarray(theta))
     try:
         cov = np.linalg.inv(jac.T @ jac)
@@ -128,4 +129,4 @@ def fit_wear_law(
                          [jnp.asarray(v) for v in p])
     return WearFit(dict(zip(names, p.tolist())), dict(zip(names, se.tolist())),
                    {"PWR": float(model[0]), "CWR": float(model[1])}, r, fitted, steps,
-                   gnorm <= gtol)
+                   converged)
