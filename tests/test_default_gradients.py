@@ -10,9 +10,11 @@ the same checks run on the cheapest grids where they mean something:
   compiled solve, same xdist worker), d load / d eta.
 
 Step and tolerance. Central differences with relative step h = 1e-4: truncation O(h^2)
-(measured on these grids: 5.5e-6 at h = 1e-3 and 5.5e-8 at h = 1e-4 for the worst parameter, n;
-1e-11 to 5e-11 for tau_y and C), rounding and solver noise ~ rtol / h = 1e-12 / 1e-4 = 1e-8.
-1e-6 relative is 15x the worst measured difference.
+(measured on the 16^2 grid, generalised solve: 5.5e-6 at h = 1e-3 and 5.5e-8 at h = 1e-4 for
+the worst parameter, n; 1e-11 to 5e-11 for tau_y and C; JFO slurry: 2.7e-11 and 1.1e-11 for
+tau_y and C), rounding and solver noise ~ rtol / h = 1e-12 / 1e-4 = 1e-8. 1e-6 relative is 15x
+the worst measured difference. The Newtonian JFO load is linear in eta, so there only the noise
+remains.
 """
 
 import jax
