@@ -44,6 +44,10 @@ Calibrate jaxwear's input laws from measured curves. All quantities are SI.
             with columns pass and either residual_depth (m) or scratch_hardness (Pa); the
             hardness is computed from the depth by H_s = F_s / (pi a^2 / 2),
             a = sqrt(2 R h - h^2), with --load F_s and --radius R.
+  wear:     fit H_star [Pa] and r_d [m] of the multiscale wear law (B.37-B.41) through the
+            core-drill wear transient to a CSV with columns sliding_distance_m (m),
+            protrusion_um and clearance_um (um, from the diamond tip); the measured PWR and CWR
+            are the slopes of straight lines through them (>= 3 rows).
 
 Writes fit.json ({"model", "params", "stderr", "r2", "aic", ...}; with --model all:
 {"model": "all", "models": [one such entry per model], "best_by_aic"}) and fit.png into
