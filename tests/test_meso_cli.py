@@ -2,8 +2,6 @@
 
 import json
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -46,14 +44,14 @@ def test_existing_output_folder_is_never_written(tmp_path, capsys):
     assert os.listdir(tmp_path / "s_meso") == ["mine.txt"]
 
 
+@pytest.mark.slow  # 30 s: scene generation and two compilations
 def test_scene_runs_and_writes_its_outputs(tmp_path):
-    # a tiny scene, end to end in a subprocess (as a user runs it); then restarted from its
-    # checkpoint for as many steps again
+    # a tiny scene, end to end (the CLI's main, as `python -m jaxwear.meso` calls it); then
+    # restarted from its checkpoint for as many steps again
     scene = _write(tmp_path / "s.toml", "[scene]\nsteps = 200\nsave_every = 100\n[matrix]\nlength = 20e-6\n"
                    "thickness = 4e-6\nks_tolerance = 0.2\nnode_spacing = 0.5e-6\n[debris]\nn_grains = 3\n"
                    "thickness = 6e-6\nmean_diameter = 4e-6\nstd = 1e-6\nn_nodes = 32\ncutoff = 8\nsolid_fraction = 0.4\n")
-    r = subprocess.run([sys.executable, "-m", "jaxwear.meso", scene, "--no-progress"], capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
+    assert main([scene, "--no-progress"]) == 0
     out = tmp_path / "s_meso"
     for f in ("checks.txt", "history.csv", "summary.json", "wear.png", "frames.png", "checkpoint.npz", "trajectory.npz"):
         assert (out / f).is_file()

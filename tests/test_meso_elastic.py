@@ -1,6 +1,7 @@
 """Compression test of the bonded matrix: effective modulus and Poisson ratio (plane strain)."""
 
 import numpy as np
+import pytest
 
 import jaxwear as jw
 from jaxwear._meso.engine.elastic import compression_test
@@ -17,6 +18,7 @@ def test_square_grid_has_closed_form_modulus():
     assert abs(r.poisson_ratio) < 1e-8
 
 
+@pytest.mark.slow  # 30 s: microstructure generation and the stiffness of 180 dof
 def test_voronoi_matrix_stress_recovery_and_constants():
     # a random Voronoi strip: the average stress recovered from the bond forces (the formula that
     # gives sigma_xx and so nu) returns sigma_yy = -p to rounding; with tangential = normal bond
