@@ -434,6 +434,7 @@ def _wear(args) -> int:
                              f"distance (slope {coef[0]:.3g} m/m); nothing to fit")
         rates[name] = (float(coef[0]), max(se, 1e-3 * float(coef[0])))
     import jaxwear as jw
+
     from ._macro.wear.calibration import fit_wear_law
 
     b = 187.5e-6
