@@ -100,6 +100,7 @@ from ._meso.engine.model import build_model as build_meso_model
 from ._meso.engine.outputs import WearHistory as WearHistory
 from ._meso.engine.outputs import wear_history as wear_history
 from ._meso.engine.run import MesoRun as MesoRun
+from ._meso.engine.run import frame_of as meso_frame
 from ._meso.engine.run import load_checkpoint as load_meso_checkpoint
 from ._meso.engine.run import meso_rollout as meso_rollout
 from ._meso.engine.run import meso_simulate as meso_simulate

@@ -51,7 +51,7 @@ def main(argv=None) -> int:
 
             _validate(cfg.values)
         from ._meso.engine.outputs import plot_frames, plot_wear, wear_history
-        from ._meso.engine.run import _frame, load_checkpoint, meso_simulate
+        from ._meso.engine.run import frame_of, load_checkpoint, meso_simulate
         from ._meso.engine.scene import build_scene
         from ._meso.engine.state import initial_state
 
@@ -72,11 +72,7 @@ def main(argv=None) -> int:
     run = meso_simulate(model, state, int(sc["steps"]), save_every=int(sc["save_every"]),
                         checkpoint=os.path.join(out, "checkpoint.npz"), progress=not args.no_progress, throw=False)
 
-    class _Info:
-        workpiece_force = np.zeros(2)
-        n_contacts = 0
-
-    init = _frame(state, _Info())
+    init = frame_of(state)
     hist = wear_history(micro, model, run.frames, init)
     cols = ["time", "wear_level", "damage_level", "damaged_fraction", "ejected_fraction", "ra", "rq", "rsk", "rku", "work"]
     data = np.c_[tuple(getattr(hist, c) for c in cols)]

@@ -26,7 +26,7 @@ import numpy as np
 
 from .step import meso_step
 
-__all__ = ["Frame", "MesoRun", "meso_simulate", "meso_rollout", "save_checkpoint", "load_checkpoint", "SceneChecks",
+__all__ = ["Frame", "frame_of", "MesoRun", "meso_simulate", "meso_rollout", "save_checkpoint", "load_checkpoint", "SceneChecks",
            "scene_checks"]
 
 
@@ -73,6 +73,17 @@ class MesoRun:
     evaluations_per_second: float
     ok: bool
     message: str
+
+
+def frame_of(state) -> Frame:
+    """A :class:`Frame` of a state (e.g. the initial one, the reference of :func:`wear_history`);
+    the per-step fields (`workpiece_force`, `n_contacts`) are zero."""
+
+    class _NoInfo:
+        workpiece_force = np.zeros(2)
+        n_contacts = 0
+
+    return _frame(state, _NoInfo())
 
 
 def _frame(state, info) -> Frame:
