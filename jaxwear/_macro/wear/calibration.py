@@ -65,7 +65,7 @@ def fit_wear_law(
     t_m: float = 367.0,
     clearance_distance=None,
     max_steps: int = 30,
-    gtol: float = 1e-6,
+    gtol: float = 1e-2,
 ) -> WearFit:
     """Fit the wear law's parameters `names` to a measured PWR and CWR.
 
@@ -79,7 +79,9 @@ def fit_wear_law(
     - `t_m`: end of the measured stage, s (default 367). `clearance_distance`: m upstream of
       the tip where clearance is read (default the diamond's L_D).
     - `max_steps`: Levenberg–Marquardt iterations (default 30); `gtol`: tolerance on the
-      gradient ``J^T r`` of ``0.5 |r|^2`` in log-parameters.
+      gradient ``J^T r`` of ``0.5 |r|^2`` in log-parameters (default 1e-2: the adaptive
+      transient's own tolerance makes the residuals noisy at ~1e-3 sigma, measured in the
+      notebook's recovery, so a tighter test only spends iterations).
 
     **Returns:** :class:`WearFit`.
     """
