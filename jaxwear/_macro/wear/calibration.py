@@ -66,6 +66,7 @@ def fit_wear_law(
     clearance_distance=None,
     max_steps: int = 30,
     gtol: float = 1e-2,
+    rtol: float = 1e-2,
 ) -> WearFit:
     """Fit the wear law's parameters `names` to a measured PWR and CWR.
 
@@ -81,7 +82,10 @@ def fit_wear_law(
     - `max_steps`: Levenberg–Marquardt iterations (default 30); `gtol`: tolerance on the
       gradient ``J^T r`` of ``0.5 |r|^2`` in log-parameters (default 1e-2: the adaptive
       transient's own tolerance makes the residuals noisy at ~1e-3 sigma, measured in the
-      notebook's recovery, so a tighter test only spends iterations).
+      notebook's recovery, so a tighter test only spends iterations); `rtol`: or stop when
+      every residual is within `rtol` sigma (default 1e-2; the data are matched far inside
+      their uncertainty, and the adaptive transient's noise, ~2e-3 sigma at 5 % sigma, sets a
+      floor under the gradient).
 
     **Returns:** :class:`WearFit`.
     """
@@ -107,7 +111,7 @@ def fit_wear_law(
     r, jac = (np.asarray(a) for a in residual_and_jacobian(theta))
     for steps in range(1, int(max_steps) + 1):  # host loop over one compiled residual + Jacobian
         g = jac.T @ r
-        if np.linalg.norm(g) <= gtol:
+        if np.linalg.norm(g) <= gtol or np.max(np.abs(r)) <= rtol:
             converged = True
             break
         a = jac.T @ jac
@@ -119,7 +123,7 @@ def fit_wear_law(
         else:
             lam *= 10
     gnorm = float(np.linalg.norm(jac.T @ r))
-    converged = converged or gnorm <= gtol
+    converged = converged or gnorm <= gtol or float(np.max(np.abs(r))) <= rtol
     p = np.exp(np.asarray(theta))
     try:
         cov = np.linalg.inv(jac.T @ jac)
