@@ -27,18 +27,24 @@ def _fail(msg: str) -> int:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m jaxwear.meso", description="Run a mesoscale wear scene (TOML, SI units).")
+    ap = argparse.ArgumentParser(
+        prog="python -m jaxwear.meso", description="Run a mesoscale wear scene (TOML, SI units)."
+    )
     ap.add_argument("scene", help="scene file (.toml)")
     ap.add_argument("--out", help="output folder (must not exist)")
     ap.add_argument("--steps", type=int, help="override [scene] steps")
-    ap.add_argument("--restart", help="checkpoint.npz of an earlier run of the same scene to continue from")
+    ap.add_argument(
+        "--restart", help="checkpoint.npz of an earlier run of the same scene to continue from"
+    )
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
     if not os.path.isfile(args.scene):
         return _fail(f"scene file {args.scene} does not exist")
     out = args.out or os.path.splitext(args.scene)[0] + "_meso"
     if os.path.exists(out):
-        return _fail(f"output folder {out} exists: choose another with --out (files are never overwritten)")
+        return _fail(
+            f"output folder {out} exists: choose another with --out (files are never overwritten)"
+        )
     if args.restart is not None and not os.path.isfile(args.restart):
         return _fail(f"checkpoint {args.restart} does not exist")
     try:
@@ -69,36 +75,74 @@ def main(argv=None) -> int:
     for line in checks.lines():
         print(line)
     sc = cfg["scene"]
-    run = meso_simulate(model, state, int(sc["steps"]), save_every=int(sc["save_every"]),
-                        checkpoint=os.path.join(out, "checkpoint.npz"), progress=not args.no_progress, throw=False)
+    run = meso_simulate(
+        model,
+        state,
+        int(sc["steps"]),
+        save_every=int(sc["save_every"]),
+        checkpoint=os.path.join(out, "checkpoint.npz"),
+        progress=not args.no_progress,
+        throw=False,
+    )
 
     init = frame_of(state)
     hist = wear_history(micro, model, run.frames, init)
-    cols = ["time", "wear_level", "damage_level", "damaged_fraction", "ejected_fraction", "ra", "rq", "rsk", "rku", "work"]
+    cols = [
+        "time",
+        "wear_level",
+        "damage_level",
+        "damaged_fraction",
+        "ejected_fraction",
+        "ra",
+        "rq",
+        "rsk",
+        "rku",
+        "work",
+    ]
     data = np.c_[tuple(getattr(hist, c) for c in cols)]
-    np.savetxt(os.path.join(out, "history.csv"), data, delimiter=",", header=",".join(cols), comments="")
+    np.savetxt(
+        os.path.join(out, "history.csv"), data, delimiter=",", header=",".join(cols), comments=""
+    )
     if run.frames:
         fr = run.frames
-        np.savez_compressed(os.path.join(out, "trajectory.npz"), time=np.array([f.time for f in fr]),
-                            position=np.stack([f.position for f in fr]), angle=np.stack([f.angle for f in fr]),
-                            active=np.stack([f.active for f in fr]), damage=np.stack([f.damage for f in fr]),
-                            workpiece=np.stack([f.workpiece for f in fr]))
+        np.savez_compressed(
+            os.path.join(out, "trajectory.npz"),
+            time=np.array([f.time for f in fr]),
+            position=np.stack([f.position for f in fr]),
+            angle=np.stack([f.angle for f in fr]),
+            active=np.stack([f.active for f in fr]),
+            damage=np.stack([f.damage for f in fr]),
+            workpiece=np.stack([f.workpiece for f in fr]),
+        )
     plot_wear(hist, os.path.join(out, "wear.png"))
     if run.frames:
         dv = np.asarray(debris.vertices_body) if debris is not None else None
         plot_frames(micro, model, run.frames, os.path.join(out, "frames.png"), debris_vertices=dv)
     summary = {
-        "ok": run.ok, "message": run.message, "steps": int(run.state.step), "time_s": float(run.state.time),
-        "compile_s": run.compile_seconds, "run_s": run.run_seconds, "steps_per_s": run.steps_per_second,
-        "evaluations_per_s": run.evaluations_per_second, "n_grains": micro.n_grains, "n_debris": model.n_debris,
-        "k0_Pa_per_m": info["k0"], "delta_res_m": info["delta_res"], "dt_s": float(model.dt),
-        "wear_level_m": float(hist.wear_level[-1]), "damage_level_m": float(hist.damage_level[-1]),
-        "steady_wear_rate_m_per_s": hist.steady_rate(), "checks": checks.lines(),
+        "ok": run.ok,
+        "message": run.message,
+        "steps": int(run.state.step),
+        "time_s": float(run.state.time),
+        "compile_s": run.compile_seconds,
+        "run_s": run.run_seconds,
+        "steps_per_s": run.steps_per_second,
+        "evaluations_per_s": run.evaluations_per_second,
+        "n_grains": micro.n_grains,
+        "n_debris": model.n_debris,
+        "k0_Pa_per_m": info["k0"],
+        "delta_res_m": info["delta_res"],
+        "dt_s": float(model.dt),
+        "wear_level_m": float(hist.wear_level[-1]),
+        "damage_level_m": float(hist.damage_level[-1]),
+        "steady_wear_rate_m_per_s": hist.steady_rate(),
+        "checks": checks.lines(),
     }
     with open(os.path.join(out, "summary.json"), "w") as fh:
         json.dump(summary, fh, indent=1)
-    print(f"wrote {out}: {int(run.state.step)} steps, wear level {hist.wear_level[-1] * 1e6:.3g} um, "
-          f"{run.steps_per_second:.0f} steps/s" + ("" if run.ok else f"; stopped: {run.message}"))
+    print(
+        f"wrote {out}: {int(run.state.step)} steps, wear level {hist.wear_level[-1] * 1e6:.3g} um, "
+        f"{run.steps_per_second:.0f} steps/s" + ("" if run.ok else f"; stopped: {run.message}")
+    )
     return 0 if run.ok else 1
 
 

@@ -1,4 +1,4 @@
-"""python -m jaxwear.meso: a scene from a TOML file; bad input refused with exit 2, nothing written."""
+"""python -m jaxwear.meso: a scene from a TOML file; bad input: exit 2, nothing written."""
 
 import json
 import os
@@ -48,12 +48,24 @@ def test_existing_output_folder_is_never_written(tmp_path, capsys):
 def test_scene_runs_and_writes_its_outputs(tmp_path):
     # a tiny scene, end to end (the CLI's main, as `python -m jaxwear.meso` calls it); then
     # restarted from its checkpoint for as many steps again
-    scene = _write(tmp_path / "s.toml", "[scene]\nsteps = 200\nsave_every = 100\n[matrix]\nlength = 20e-6\n"
-                   "thickness = 4e-6\nks_tolerance = 0.2\nnode_spacing = 0.5e-6\n[debris]\nn_grains = 3\n"
-                   "thickness = 6e-6\nmean_diameter = 4e-6\nstd = 1e-6\nn_nodes = 32\ncutoff = 8\nsolid_fraction = 0.4\n")
+    scene = _write(
+        tmp_path / "s.toml",
+        "[scene]\nsteps = 200\nsave_every = 100\n[matrix]\nlength = 20e-6\n"
+        "thickness = 4e-6\nks_tolerance = 0.2\nnode_spacing = 0.5e-6\n[debris]\nn_grains = 3\n"
+        "thickness = 6e-6\nmean_diameter = 4e-6\nstd = 1e-6\nn_nodes = 32\ncutoff = 8\n"
+        "solid_fraction = 0.4\n",
+    )
     assert main([scene, "--no-progress"]) == 0
     out = tmp_path / "s_meso"
-    for f in ("checks.txt", "history.csv", "summary.json", "wear.png", "frames.png", "checkpoint.npz", "trajectory.npz"):
+    for f in (
+        "checks.txt",
+        "history.csv",
+        "summary.json",
+        "wear.png",
+        "frames.png",
+        "checkpoint.npz",
+        "trajectory.npz",
+    ):
         assert (out / f).is_file()
     s = json.loads((out / "summary.json").read_text())
     assert s["ok"] and s["steps"] == 200
@@ -62,8 +74,19 @@ def test_scene_runs_and_writes_its_outputs(tmp_path):
     assert "inertial number" in (out / "checks.txt").read_text()
     traj = np.load(out / "trajectory.npz")
     assert traj["position"].shape[0] == 2 and traj["damage"].shape[0] == 2
-    assert main([scene, "--out", os.fspath(tmp_path / "more"), "--restart", os.fspath(out / "checkpoint.npz"),
-                 "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                scene,
+                "--out",
+                os.fspath(tmp_path / "more"),
+                "--restart",
+                os.fspath(out / "checkpoint.npz"),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     s2 = json.loads((tmp_path / "more" / "summary.json").read_text())
     assert s2["steps"] == 400
 

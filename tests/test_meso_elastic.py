@@ -25,7 +25,9 @@ def test_voronoi_matrix_stress_recovery_and_constants():
     # stiffness the Poisson ratio is ~0 (the 2D lattice result nu = (1 - kt/kn) / (4 + kt/kn) is
     # 0 at kt = kn), and E / (k0 d_m) is the constant the scene checks use (1.06 over three strips,
     # spread 1.01-1.11: 10 %).
-    micro = jw.generate_microstructure(1, length=40e-6, thickness=8e-6, ks_tolerance=0.1, node_spacing=0.25e-6)
+    micro = jw.generate_microstructure(
+        1, length=40e-6, thickness=8e-6, ks_tolerance=0.1, node_spacing=0.25e-6
+    )
     r = compression_test(micro, 1e18)
     np.testing.assert_allclose(r.stress_yy, -r.pressure, rtol=1e-8)
     assert abs(r.poisson_ratio) < 0.05

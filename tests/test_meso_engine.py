@@ -2,7 +2,6 @@
 
 import equinox as eqx
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -38,8 +37,12 @@ def _kinetic(model, state):
 
 def _frictionless(zeta=1.0, mu=0.0):
     p = jw.ImpactMohrCoulombParams(k0=K0, mu=mu, zeta=zeta)
-    return LawSet(bond=jw.CZMParams(k0=K0, p_lim=800e6, delta_res=2.5 * 800e6 / K0), debris_matrix=p,
-                  debris_debris=p, debris_workpiece=p)
+    return LawSet(
+        bond=jw.CZMParams(k0=K0, p_lim=800e6, delta_res=2.5 * 800e6 / K0),
+        debris_matrix=p,
+        debris_debris=p,
+        debris_workpiece=p,
+    )
 
 
 def test_elastic_collision_conserves_energy_and_momentum():
@@ -49,8 +52,12 @@ def test_elastic_collision_conserves_energy_and_momentum():
     # the pair forces are equal and opposite, so momentum is exact to rounding.
     L = 100e-6
     d = 8e-6
-    lay = debris_from_polygons([regular_polygon(d), regular_polygon(d)], [[20e-6, 20e-6], [30e-6, 20e-6]], L)
-    model = build_model(None, lay, laws=_frictionless(), workpiece=False, dt_safety=0.05, debris_density=2700.0)
+    lay = debris_from_polygons(
+        [regular_polygon(d), regular_polygon(d)], [[20e-6, 20e-6], [30e-6, 20e-6]], L
+    )
+    model = build_model(
+        None, lay, laws=_frictionless(), workpiece=False, dt_safety=0.05, debris_density=2700.0
+    )
     v0 = np.zeros((2, 2))
     v0[0, 0] = 2.0
     state = initial_state(model, velocity=v0)
@@ -64,7 +71,9 @@ def test_elastic_collision_conserves_energy_and_momentum():
     v = np.asarray(s.velocity)
     assert v[1, 0] > 1.9  # the collision happened: velocities exchanged
     np.testing.assert_allclose(_kinetic(model, s), e0, rtol=1e-3)
-    np.testing.assert_allclose(np.asarray(model.mass) @ v, p0, rtol=0, atol=1e-12 * np.abs(p0).max())
+    np.testing.assert_allclose(
+        np.asarray(model.mass) @ v, p0, rtol=0, atol=1e-12 * np.abs(p0).max()
+    )
 
 
 def test_bonded_pair_breaks_at_peak_and_dissipates_fracture_energy():
@@ -79,8 +88,14 @@ def test_bonded_pair_breaks_at_peak_and_dissipates_fracture_energy():
     laws = LawSet(bond=jw.CZMParams(k0=k0, p_lim=p_lim, delta_res=d_res, dD_f_n=0.0))
     v = 1.0
     dt = d_res / 2000 / v
-    model = build_model(micro, None, laws=laws, dt=dt, driven=np.array([True, True]),
-                        driven_velocity=np.array([[0.0, 0.0], [v, 0.0]]))
+    model = build_model(
+        micro,
+        None,
+        laws=laws,
+        dt=dt,
+        driven=np.array([True, True]),
+        driven_velocity=np.array([[0.0, 0.0], [v, 0.0]]),
+    )
     state = initial_state(model)
     n = 2600
     _, (force, pos, _, _) = _trace(model, state, n)
@@ -105,8 +120,17 @@ def test_block_sliding_on_plane_reaches_coulomb_force():
     laws = _frictionless(zeta=0.3, mu=mu)
     N, T = 50.0, 20.0  # N/m
     fext = np.array([[0.0, 0.0], [T, -N]])
-    model = build_model(micro, lay, laws=laws, workpiece=False, length=L, driven=np.array([True, False]),
-                        external_force=fext, debris_density=2700.0, dt_safety=0.1)
+    model = build_model(
+        micro,
+        lay,
+        laws=laws,
+        workpiece=False,
+        length=L,
+        driven=np.array([True, False]),
+        external_force=fext,
+        debris_density=2700.0,
+        dt_safety=0.1,
+    )
     state = initial_state(model)
     m = float(model.mass[1])
     t_end = np.sqrt(2 * 60e-6 / ((T - mu * N) / m))  # slides 60 um of the 100 um grain
@@ -128,8 +152,12 @@ def test_periodic_wrap_carries_the_collision_across_x_equal_L():
     # position stays wrapped in [0, L).
     L = 40e-6
     d = 6e-6
-    lay = debris_from_polygons([regular_polygon(d), regular_polygon(d)], [[L - 4e-6, 15e-6], [4e-6, 15e-6]], L)
-    model = build_model(None, lay, laws=_frictionless(), workpiece=False, debris_density=2700.0, dt_safety=0.1)
+    lay = debris_from_polygons(
+        [regular_polygon(d), regular_polygon(d)], [[L - 4e-6, 15e-6], [4e-6, 15e-6]], L
+    )
+    model = build_model(
+        None, lay, laws=_frictionless(), workpiece=False, debris_density=2700.0, dt_safety=0.1
+    )
     v0 = np.array([[3.0, 0.0], [0.0, 0.0]])
     state = initial_state(model, velocity=v0)
     n = int(6e-6 / 3.0 / float(model.dt))
@@ -166,7 +194,9 @@ def test_neighbour_list_overflow_is_reported():
     # of one cannot hold them: the run raises, or with throw=False stops and says why.
     L = 100e-6
     d = 8e-6
-    lay = debris_from_polygons([regular_polygon(d), regular_polygon(d)], [[20e-6, 20e-6], [28.05e-6, 20e-6]], L)
+    lay = debris_from_polygons(
+        [regular_polygon(d), regular_polygon(d)], [[20e-6, 20e-6], [28.05e-6, 20e-6]], L
+    )
     model = build_model(None, lay, laws=_frictionless(), workpiece=False, capacity=1)
     state = initial_state(model)
     assert bool(state.nlist.overflow) and int(state.nlist.max_candidates) > 1
@@ -183,9 +213,17 @@ def test_neighbour_list_overflow_is_reported():
 def test_neighbour_list_matches_brute_force():
     # the cell-list candidates equal an all-pairs search (every node-segment pair of different
     # bodies within the skin), on a random packing over a matrix.
-    micro = jw.generate_microstructure(3, length=30e-6, thickness=6e-6, ks_tolerance=0.15, node_spacing=0.5e-6)
-    lay = jw.generate_debris_layer(4, n_grains=10, length=30e-6, thickness=8e-6, bottom=6.05e-6,
-                                   spectrum=jw.FourierSpectrum(n_nodes=32, cutoff=8))
+    micro = jw.generate_microstructure(
+        3, length=30e-6, thickness=6e-6, ks_tolerance=0.15, node_spacing=0.5e-6
+    )
+    lay = jw.generate_debris_layer(
+        4,
+        n_grains=10,
+        length=30e-6,
+        thickness=8e-6,
+        bottom=6.05e-6,
+        spectrum=jw.FourierSpectrum(n_nodes=32, cutoff=8),
+    )
     model = build_model(micro, lay, capacity=32)
     state = initial_state(model)
     from jaxwear._meso.engine.kinematics import node_positions, segment_world
@@ -199,7 +237,11 @@ def test_neighbour_list_matches_brute_force():
     t = np.clip(np.sum(d * ab, -1) / np.sum(ab * ab, -1), 0, 1)
     dist = np.linalg.norm(d - t[..., None] * ab, axis=-1)
     sb = np.asarray(model.seg_body)
-    ref = (dist < model.skin) & (sb[None, :] != np.asarray(model.node_body)[:, None]) & np.asarray(model.seg_valid)[None]
+    ref = (
+        (dist < model.skin)
+        & (sb[None, :] != np.asarray(model.node_body)[:, None])
+        & np.asarray(model.seg_valid)[None]
+    )
     got = np.zeros_like(ref)
     seg = np.asarray(state.nlist.segment)
     for i in range(seg.shape[0]):

@@ -10,9 +10,19 @@ from jaxwear._meso.engine.run import Frame
 
 def _frame(model, active, damage, t):
     n = model.n_bodies
-    return Frame(step=0, time=t, position=np.asarray(model.ref_position), angle=np.zeros(n), active=active,
-                 damage=damage, workpiece=np.zeros(3), work=0.0, workpiece_force=np.zeros(2), n_contacts=0,
-                 n_builds=0)
+    return Frame(
+        step=0,
+        time=t,
+        position=np.asarray(model.ref_position),
+        angle=np.zeros(n),
+        active=active,
+        damage=damage,
+        workpiece=np.zeros(3),
+        work=0.0,
+        workpiece_force=np.zeros(2),
+        n_contacts=0,
+        n_builds=0,
+    )
 
 
 def test_levels_counts_and_roughness_of_a_square_matrix():
@@ -37,7 +47,7 @@ def test_levels_counts_and_roughness_of_a_square_matrix():
     np.testing.assert_allclose(h.damage_level, [0.0, a / 2], atol=1e-18)
     np.testing.assert_allclose(h.damaged_fraction, [0.0, 2 / 8])
     np.testing.assert_allclose(h.ejected_fraction, [0.0, 1 / 8])
-    # profile: height a on 1/4 of the samples, 2a on 3/4 -> deviations -3a/4 (p = 1/4), +a/4 (p = 3/4)
+    # profile: height a on 1/4 of the samples, 2a on 3/4: deviations -3a/4 (p = 1/4), +a/4 (3/4)
     p, q = 0.25, 0.75
     dev = np.array([-0.75 * a, 0.25 * a])
     w = np.array([p, q])

@@ -17,8 +17,14 @@ from jaxwear._meso.engine.state import initial_state
 def _pair(p_lim, delta_res, temperature=0.05):
     micro = square_grid_microstructure(2, 1, 2e-6, periodic=False, base=False)
     laws = LawSet(bond=jw.CZMParams(k0=1e18, p_lim=p_lim, delta_res=delta_res, dD_f_n=0.0))
-    return build_model(micro, None, laws=laws, relaxation=jw.SmoothRelaxation(temperature), dt=1.5e-11,
-                       driven=np.array([True, False]))
+    return build_model(
+        micro,
+        None,
+        laws=laws,
+        relaxation=jw.SmoothRelaxation(temperature),
+        dt=1.5e-11,
+        driven=np.array([True, False]),
+    )
 
 
 def test_gradient_through_time_loop_matches_central_differences():
@@ -34,7 +40,9 @@ def test_gradient_through_time_loop_matches_central_differences():
     state = initial_state(base, velocity=v0)
 
     def final_velocity(p_lim, delta_res):
-        model = eqx.tree_at(lambda m: (m.laws.bond.p_lim, m.laws.bond.delta_res), base, (p_lim, delta_res))
+        model = eqx.tree_at(
+            lambda m: (m.laws.bond.p_lim, m.laws.bond.delta_res), base, (p_lim, delta_res)
+        )
         return meso_rollout(model, state, 4, 16).velocity[1, 0]
 
     f = jax.jit(final_velocity)
@@ -52,14 +60,25 @@ def test_gradient_through_time_loop_matches_central_differences():
 
 
 def _small_scene():
-    micro = jw.generate_microstructure(5, length=24e-6, thickness=5e-6, ks_tolerance=0.2, node_spacing=0.5e-6)
-    lay = jw.generate_debris_layer(6, n_grains=6, length=24e-6, thickness=7e-6, bottom=5.1e-6, target_solid_fraction=0.4,
-                                   spectrum=jw.FourierSpectrum(n_nodes=32, cutoff=8))
+    micro = jw.generate_microstructure(
+        5, length=24e-6, thickness=5e-6, ks_tolerance=0.2, node_spacing=0.5e-6
+    )
+    lay = jw.generate_debris_layer(
+        6,
+        n_grains=6,
+        length=24e-6,
+        thickness=7e-6,
+        bottom=5.1e-6,
+        target_solid_fraction=0.4,
+        spectrum=jw.FourierSpectrum(n_nodes=32, cutoff=8),
+    )
     k0 = 2e15
-    laws = LawSet(bond=jw.CZMParams(k0=k0, p_lim=50e6, delta_res=2.5 * 50e6 / k0, p_f=1e6, dD_f_n=1e-6),
-                  debris_matrix=jw.ImpactMohrCoulombParams(k0=k0, mu=0.3, zeta=1.0),
-                  debris_debris=jw.ImpactMohrCoulombParams(k0=k0, mu=0.3, zeta=0.1),
-                  debris_workpiece=jw.ImpactMohrCoulombParams(k0=k0, mu=0.3, zeta=0.1))
+    laws = LawSet(
+        bond=jw.CZMParams(k0=k0, p_lim=50e6, delta_res=2.5 * 50e6 / k0, p_f=1e6, dD_f_n=1e-6),
+        debris_matrix=jw.ImpactMohrCoulombParams(k0=k0, mu=0.3, zeta=1.0),
+        debris_debris=jw.ImpactMohrCoulombParams(k0=k0, mu=0.3, zeta=0.1),
+        debris_workpiece=jw.ImpactMohrCoulombParams(k0=k0, mu=0.3, zeta=0.1),
+    )
     return build_model(micro, lay, laws=laws, bond_damping_ratio=0.1, workpiece_mass=1e-7)
 
 
@@ -71,7 +90,9 @@ def test_restart_from_checkpoint_equals_uninterrupted_run(tmp_path):
     first = meso_simulate(model, state, 40, save_every=40, checkpoint=path)
     back = load_checkpoint(path, state)
     rest = meso_simulate(model, back, 80, save_every=40)
-    for a, b in zip(jax.tree_util.tree_leaves(full.state), jax.tree_util.tree_leaves(rest.state)):
+    for a, b in zip(
+        jax.tree_util.tree_leaves(full.state), jax.tree_util.tree_leaves(rest.state), strict=True
+    ):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     assert int(rest.state.step) == 120 and first.frames[-1].step == 40
     # determinism: the same run twice gives the same bits

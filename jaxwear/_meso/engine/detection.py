@@ -53,7 +53,11 @@ def _table(model, mid, valid, grid, cap):
     counts = jnp.bincount(cid, length=ncell + 1)
     starts = jnp.cumsum(counts) - counts
     slot = jnp.arange(cid.shape[0]) - starts[sorted_cid]
-    table = jnp.full((ncell + 1, cap), -1, jnp.int32).at[sorted_cid, slot].set(order.astype(jnp.int32), mode="drop")
+    table = (
+        jnp.full((ncell + 1, cap), -1, jnp.int32)
+        .at[sorted_cid, slot]
+        .set(order.astype(jnp.int32), mode="drop")
+    )
     return table[:ncell], jnp.max(counts[:ncell]) > cap, jnp.max(counts[:ncell])
 
 
@@ -69,7 +73,11 @@ def _neighbour_cells(model, p, grid, table):
     ok = (gy >= 0) & (gy < ny)
     cells = jnp.where(ok, gy * nx + gx, 0)
     if nx < 3:  # the 3 x 3 block wraps onto itself: count each cell once
-        dup = (cells[:, None] == cells[None, :]) & (jnp.arange(9)[:, None] > jnp.arange(9)[None, :]) & ok[None, :]
+        dup = (
+            (cells[:, None] == cells[None, :])
+            & (jnp.arange(9)[:, None] > jnp.arange(9)[None, :])
+            & ok[None, :]
+        )
         ok = ok & ~jnp.any(dup, axis=1)
     return jnp.where(ok[:, None], table[cells], -1).reshape(-1)
 
@@ -92,8 +100,10 @@ def build_neighbour_list(model, state, old, old_contacts):
     valid = model.seg_valid & state.active[seg_body]
     is_matrix = model.kind[seg_body] == 0
     grids, tables, overflow, fill = [], [], jnp.asarray(False), []
-    for cls, size, cap in ((True, model.cell_size_matrix, model.cell_capacity_matrix),
-                           (False, model.cell_size, model.cell_capacity)):
+    for cls, size, cap in (
+        (True, model.cell_size_matrix, model.cell_capacity_matrix),
+        (False, model.cell_size, model.cell_capacity),
+    ):
         if (cls and model.n_matrix == 0) or (not cls and model.n_debris == 0):
             continue
         g = _grid(model, size)
@@ -107,7 +117,9 @@ def build_neighbour_list(model, state, old, old_contacts):
 
     def one(args):
         p, body = args
-        cand = jnp.concatenate([_neighbour_cells(model, p, g, t) for g, t in zip(grids, tables)])
+        cand = jnp.concatenate(
+            [_neighbour_cells(model, p, g, t) for g, t in zip(grids, tables, strict=True)]
+        )
         c = jnp.maximum(cand, 0)
         a, b = A[c], B[c]
         d = min_image(p[None, :] - a, L)
@@ -132,10 +144,15 @@ def build_neighbour_list(model, state, old, old_contacts):
     contacts = jax.tree_util.tree_map(take, old_contacts, fresh)
 
     new = type(old)(
-        segment=seg, ref_position=pos, ref_angle=ang,
+        segment=seg,
+        ref_position=pos,
+        ref_angle=ang,
         overflow=old.overflow | cell_overflow | node_overflow,
-        n_builds=old.n_builds + 1, max_candidates=jnp.maximum(old.max_candidates, jnp.max(n_cand).astype(jnp.int32)),
-        max_cell=jnp.maximum(old.max_cell, jnp.stack(fill + [jnp.asarray(0)] * (2 - len(fill))).astype(jnp.int32)),
+        n_builds=old.n_builds + 1,
+        max_candidates=jnp.maximum(old.max_candidates, jnp.max(n_cand).astype(jnp.int32)),
+        max_cell=jnp.maximum(
+            old.max_cell, jnp.stack(fill + [jnp.asarray(0)] * (2 - len(fill))).astype(jnp.int32)
+        ),
     )
     return new, contacts
 

@@ -37,7 +37,8 @@ class ElasticConstants:
     """Outcome of :func:`compression_test` (plane strain, SI).
 
     `youngs_modulus` Pa, `poisson_ratio` -, `oedometric_modulus` M Pa, `k0` Pa/m,
-    `mean_diameter` m, `coefficient` = ``E / (k0 d_m)`` (-), `strain` eps_yy (-) under `pressure` Pa,
+    `mean_diameter` m, `coefficient` = ``E / (k0 d_m)`` (-), `strain` eps_yy (-) under
+    `pressure` Pa,
     `stress_yy` Pa: sigma_yy recovered from the bond forces and loads (equals ``-pressure``
     when the stress recovery that gives sigma_xx is right).
     """
@@ -71,7 +72,9 @@ def _surface_edges(micro: Microstructure):
     return length, xmid
 
 
-def compression_test(micro: Microstructure, k0: float = 1e18, *, pressure: float = 1e6) -> ElasticConstants:
+def compression_test(
+    micro: Microstructure, k0: float = 1e18, *, pressure: float = 1e6
+) -> ElasticConstants:
     """Effective elastic constants of the bonded matrix by a static oedometric compression.
 
     **Arguments:**
@@ -87,8 +90,14 @@ def compression_test(micro: Microstructure, k0: float = 1e18, *, pressure: float
     p_lim = 1e-3 * k0 * 2e-9
     from ..contact.czm import CZMParams
 
-    laws = LawSet(bond=CZMParams(k0=k0, p_lim=max(p_lim, 1e3 * pressure), delta_res=2.5 * max(p_lim, 1e3 * pressure) / k0,
-                                 dD_f_n=0.0))
+    laws = LawSet(
+        bond=CZMParams(
+            k0=k0,
+            p_lim=max(p_lim, 1e3 * pressure),
+            delta_res=2.5 * max(p_lim, 1e3 * pressure) / k0,
+            dD_f_n=0.0,
+        )
+    )
     model = build_model(micro, None, laws=laws, dt=1.0)
     state = initial_state(model)
     n = micro.n_grains
@@ -140,5 +149,14 @@ def compression_test(micro: Microstructure, k0: float = 1e18, *, pressure: float
     M = syy / eps
     E = M * (1 + nu) * (1 - 2 * nu) / (1 - nu)
     dm = float(np.mean(np.asarray(micro.diameter)))
-    return ElasticConstants(youngs_modulus=E, poisson_ratio=nu, oedometric_modulus=M, k0=float(k0), mean_diameter=dm,
-                            coefficient=E / (k0 * dm), strain=eps, pressure=float(pressure), stress_yy=syy_check)
+    return ElasticConstants(
+        youngs_modulus=E,
+        poisson_ratio=nu,
+        oedometric_modulus=M,
+        k0=float(k0),
+        mean_diameter=dm,
+        coefficient=E / (k0 * dm),
+        strain=eps,
+        pressure=float(pressure),
+        stress_yy=syy_check,
+    )

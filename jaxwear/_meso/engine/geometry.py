@@ -14,11 +14,16 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
+from ..._validation import check_positive, check_range
 from ..debris import DebrisLayer, PackingReport, polygon_properties
 from ..microstructure import BASE, GenerationReport, Microstructure
-from ..._validation import check_positive, check_range
 
-__all__ = ["square_grid_microstructure", "debris_from_polygons", "regular_polygon", "rectangle_polygon"]
+__all__ = [
+    "square_grid_microstructure",
+    "debris_from_polygons",
+    "regular_polygon",
+    "rectangle_polygon",
+]
 
 
 def regular_polygon(diameter: float, n_nodes: int = 64) -> np.ndarray:
@@ -33,12 +38,18 @@ def rectangle_polygon(width: float, height: float, nodes_per_side: int = 8) -> n
     """Counter-clockwise rectangle about the origin with `nodes_per_side` nodes on each side (m)."""
     t = np.arange(nodes_per_side) / nodes_per_side
     w, h = 0.5 * width, 0.5 * height
-    sides = [np.c_[-w + 2 * w * t, -h + 0 * t], np.c_[w + 0 * t, -h + 2 * h * t],
-             np.c_[w - 2 * w * t, h + 0 * t], np.c_[-w + 0 * t, h - 2 * h * t]]
+    sides = [
+        np.c_[-w + 2 * w * t, -h + 0 * t],
+        np.c_[w + 0 * t, -h + 2 * h * t],
+        np.c_[w - 2 * w * t, h + 0 * t],
+        np.c_[-w + 0 * t, h - 2 * h * t],
+    ]
     return np.concatenate(sides)
 
 
-def debris_from_polygons(polygons, centres, length: float, *, bottom: float = 0.0, thickness: float | None = None) -> DebrisLayer:
+def debris_from_polygons(
+    polygons, centres, length: float, *, bottom: float = 0.0, thickness: float | None = None
+) -> DebrisLayer:
     """A :class:`jaxwear.DebrisLayer` of the given polygons placed at `centres`.
 
     **Arguments:**
@@ -49,24 +60,50 @@ def debris_from_polygons(polygons, centres, length: float, *, bottom: float = 0.
     """
     polys = [np.asarray(p, float) for p in polygons]
     area, cen, polar = polygon_properties(np.stack(polys))
-    body = np.stack([p - c for p, c in zip(polys, cen)])
+    body = np.stack([p - c for p, c in zip(polys, cen, strict=True)])
     centres = np.asarray(centres, float).reshape(-1, 2)
     verts = body + centres[:, None, :]
     radii = np.linalg.norm(body, axis=2)
     d = np.sqrt(4 * area / np.pi)
     top = float(verts[..., 1].max())
     thickness = top - bottom if thickness is None else thickness
-    rep = PackingReport(target_solid_fraction=float("nan"), solid_fraction=float(area.sum() / (length * max(thickness, 1e-300))),
-                        n_requested=len(polys), n_placed=len(polys), mean_diameter=float(d.mean()),
-                        cv=float(d.std() / d.mean()), uniformity=float("nan"), size_scale=1.0, attempts=0)
+    rep = PackingReport(
+        target_solid_fraction=float("nan"),
+        solid_fraction=float(area.sum() / (length * max(thickness, 1e-300))),
+        n_requested=len(polys),
+        n_placed=len(polys),
+        mean_diameter=float(d.mean()),
+        cv=float(d.std() / d.mean()),
+        uniformity=float("nan"),
+        size_scale=1.0,
+        attempts=0,
+    )
     f = lambda a: jnp.asarray(a, dtype=jnp.float64)  # noqa: E731
-    return DebrisLayer(vertices=f(verts), vertices_body=f(body), radii=f(radii), position=f(centres), area=f(area),
-                       diameter=f(d), polar_moment=f(polar), length=float(length), thickness=float(thickness),
-                       bottom=float(bottom), report=rep)
+    return DebrisLayer(
+        vertices=f(verts),
+        vertices_body=f(body),
+        radii=f(radii),
+        position=f(centres),
+        area=f(area),
+        diameter=f(d),
+        polar_moment=f(polar),
+        length=float(length),
+        thickness=float(thickness),
+        bottom=float(bottom),
+        report=rep,
+    )
 
 
-def square_grid_microstructure(nx: int, ny: int, side: float, *, node_spacing: float | None = None,
-                               periodic: bool = True, base: bool = True, base_thickness: float = 30e-6) -> Microstructure:
+def square_grid_microstructure(
+    nx: int,
+    ny: int,
+    side: float,
+    *,
+    node_spacing: float | None = None,
+    periodic: bool = True,
+    base: bool = True,
+    base_thickness: float = 30e-6,
+) -> Microstructure:
     """A matrix of ``nx * ny`` square grains of side `side` (m) on the base.
 
     Grain ``i + nx j`` occupies ``[i a, (i + 1) a] x [j a, (j + 1) a]``. Bonds join horizontal
@@ -111,17 +148,48 @@ def square_grid_microstructure(nx: int, ny: int, side: float, *, node_spacing: f
     frac = (np.arange(node_bond.size) - first + 0.5) / counts[node_bond]
     node_pos = st[node_bond] + frac[:, None] * vec[node_bond]
     trib = bl[node_bond] / counts[node_bond]
-    rep = GenerationReport(n_grains=n, ks_initial=float("nan"), ks_imc=float("nan"), ks_final=float("nan"),
-                           ks_pvalue=float("nan"), ks_tolerance=float("nan"), converged=True, n_moves=0, n_accepted=0,
-                           n_edges_collapsed=0, n_angles_opened=0, n_angles_left=0, min_edge_length=a, min_angle=90.0)
+    rep = GenerationReport(
+        n_grains=n,
+        ks_initial=float("nan"),
+        ks_imc=float("nan"),
+        ks_final=float("nan"),
+        ks_pvalue=float("nan"),
+        ks_tolerance=float("nan"),
+        converged=True,
+        n_moves=0,
+        n_accepted=0,
+        n_edges_collapsed=0,
+        n_angles_opened=0,
+        n_angles_left=0,
+        min_edge_length=a,
+        min_angle=90.0,
+    )
     f = lambda x: jnp.asarray(x, dtype=jnp.float64)  # noqa: E731
     i32 = lambda x: jnp.asarray(x, dtype=jnp.int32)  # noqa: E731
     rows = np.repeat(np.arange(ny), nx)
     return Microstructure(
-        seeds=f(cen), vertices=f(verts), n_vertices=i32(np.full(n, 4)), area=f(np.full(n, a * a)), centroid=f(cen),
-        diameter=f(np.full(n, math.sqrt(4 * a * a / math.pi))), on_base=jnp.asarray(rows == 0),
-        on_surface=jnp.asarray(rows == ny - 1), bond_a=i32(ba), bond_b=i32(bb), bond_shift=i32(sh), bond_start=f(st),
-        bond_end=f(en), bond_length=f(bl), bond_normal=f(nor), bond_tangent=f(tan), node_position=f(node_pos),
-        node_bond=i32(node_bond), node_tributary=f(trib), length=float(L), thickness=float(ny * a),
-        base_thickness=float(base_thickness), node_spacing=float(node_spacing), report=rep,
+        seeds=f(cen),
+        vertices=f(verts),
+        n_vertices=i32(np.full(n, 4)),
+        area=f(np.full(n, a * a)),
+        centroid=f(cen),
+        diameter=f(np.full(n, math.sqrt(4 * a * a / math.pi))),
+        on_base=jnp.asarray(rows == 0),
+        on_surface=jnp.asarray(rows == ny - 1),
+        bond_a=i32(ba),
+        bond_b=i32(bb),
+        bond_shift=i32(sh),
+        bond_start=f(st),
+        bond_end=f(en),
+        bond_length=f(bl),
+        bond_normal=f(nor),
+        bond_tangent=f(tan),
+        node_position=f(node_pos),
+        node_bond=i32(node_bond),
+        node_tributary=f(trib),
+        length=float(L),
+        thickness=float(ny * a),
+        base_thickness=float(base_thickness),
+        node_spacing=float(node_spacing),
+        report=rep,
     )

@@ -1,4 +1,4 @@
-"""Rigid-body kinematics in 2D: rotations, world positions of nodes and segments, periodic images."""
+"""Rigid-body kinematics in 2D: rotations, world positions of nodes and segments, images."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ def cross(a, b):
 
 
 def perp_velocity(omega, r):
-    """Velocity ``omega x r`` of a point at offset ``r`` (..., 2) of a body spinning at ``omega``."""
+    """Velocity ``omega x r`` of a point at offset ``r`` (..., 2) of a body spinning at omega."""
     return jnp.stack([-omega * r[..., 1], omega * r[..., 0]], axis=-1)
 
 
@@ -41,5 +41,9 @@ def segment_world(model, position, angle, idx=None):
     b = model.seg_body[idx]
     th = angle[b]
     c = position[b]
-    return (c + rotate(model.seg_a[idx], th), c + rotate(model.seg_b[idx], th),
-            rotate(model.seg_bis_a[idx], th), rotate(model.seg_bis_b[idx], th))
+    return (
+        c + rotate(model.seg_a[idx], th),
+        c + rotate(model.seg_b[idx], th),
+        rotate(model.seg_bis_a[idx], th),
+        rotate(model.seg_bis_b[idx], th),
+    )

@@ -25,12 +25,12 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
+from ..._validation import check_nonnegative, check_positive, check_range
 from ..contact.base import EXACT, AbstractRelaxation
 from ..contact.czm import CZMParams
 from ..contact.mohr_coulomb import ImpactMohrCoulombParams
 from ..debris import DebrisLayer, polygon_properties
 from ..microstructure import Microstructure
-from ..._validation import check_nonnegative, check_positive, check_range
 
 __all__ = ["MesoModel", "build_model", "LawSet"]
 
@@ -61,7 +61,9 @@ class LawSet(eqx.Module):
 
 
 def _halve(p: ImpactMohrCoulombParams) -> ImpactMohrCoulombParams:
-    return ImpactMohrCoulombParams(k0=p.k0 / 2, mu=p.mu, gamma=p.gamma / 2, p_cut=p.p_cut / 2, zeta=p.zeta)
+    return ImpactMohrCoulombParams(
+        k0=p.k0 / 2, mu=p.mu, gamma=p.gamma / 2, p_cut=p.p_cut / 2, zeta=p.zeta
+    )
 
 
 class MesoModel(eqx.Module):
@@ -273,7 +275,12 @@ def build_model(
     if length is None:
         length = micro.length if micro is not None else debris.length
     L = float(length)
-    if not explicit and micro is not None and debris is not None and abs(micro.length - debris.length) > 1e-12 * L:
+    if (
+        not explicit
+        and micro is not None
+        and debris is not None
+        and abs(micro.length - debris.length) > 1e-12 * L
+    ):
         raise ValueError(
             f"debris layer length = {debris.length:.6g} m differs from the microstructure length = "
             f"{micro.length:.6g} m: generate both with the same period"
@@ -334,7 +341,9 @@ def build_model(
         shift = np.asarray(micro.bond_shift)[nb_bond] * L
         pos_node = np.asarray(micro.node_position)
         ra = pos_node - centroids[ba]
-        cb = np.where(bb[:, None] >= 0, centroids[np.maximum(bb, 0)] + np.c_[shift, np.zeros_like(shift)], 0.0)
+        cb = np.where(
+            bb[:, None] >= 0, centroids[np.maximum(bb, 0)] + np.c_[shift, np.zeros_like(shift)], 0.0
+        )
         rb = pos_node - cb  # for the base (b = -1): the world position of the node
         n0 = np.asarray(micro.bond_normal)[nb_bond]
         t0 = np.asarray(micro.bond_tangent)[nb_bond]
@@ -346,7 +355,9 @@ def build_model(
 
     bond = laws.bond
     if not fatigue:
-        bond = eqx.tree_at(lambda b: (b.dD_f_n, b.dD_f_t), bond, (bond.dD_f_n * 0.0, bond.dD_f_t * 0.0))
+        bond = eqx.tree_at(
+            lambda b: (b.dD_f_n, b.dD_f_t), bond, (bond.dD_f_n * 0.0, bond.dD_f_t * 0.0)
+        )
         laws = eqx.tree_at(lambda s: s.bond, laws, bond)
 
     # critical time step: translational and rotational stiffness of each body
@@ -360,7 +371,10 @@ def build_model(
         np.add.at(k_lin, bb[inner], k0b * trib[inner])
         np.add.at(k_rot, bb[inner], k0b * trib[inner] * (rb[inner] ** 2).sum(1))
     if debris is not None:
-        kd = max(float(np.max(np.asarray(laws.debris_matrix.k0))), float(np.max(np.asarray(laws.debris_workpiece.k0))))
+        kd = max(
+            float(np.max(np.asarray(laws.debris_matrix.k0))),
+            float(np.max(np.asarray(laws.debris_workpiece.k0))),
+        )
         for j in range(n_d):
             b = n_m + j
             # a debris grain in contact over a tenth of its perimeter (a few contact patches)
@@ -382,7 +396,11 @@ def build_model(
     if debris is not None:
         top = debris.bottom + debris.thickness
         y_hi_default = top + debris.thickness
-        y_lo = min(-1e-12, debris.bottom - 0.1 * debris.thickness) if micro is None else -0.05 * micro.thickness
+        y_lo = (
+            min(-1e-12, debris.bottom - 0.1 * debris.thickness)
+            if micro is None
+            else -0.05 * micro.thickness
+        )
     else:
         y_hi_default = h_top * 1.5
         y_lo = -0.05 * h_top
@@ -396,7 +414,11 @@ def build_model(
     cell_size = skin + 0.5 * l_deb + 1e-12
     cell_size_matrix = skin + 0.5 * l_mat + 1e-12
     if workpiece_mass is None:
-        workpiece_mass = debris_density * float(np.sum(np.asarray(debris.area))) * mass_scale if debris is not None else 1.0
+        workpiece_mass = (
+            debris_density * float(np.sum(np.asarray(debris.area))) * mass_scale
+            if debris is not None
+            else 1.0
+        )
     k0_bond = float(np.mean(np.asarray(bond.k0)))
     dm = float(np.mean(np.asarray(micro.diameter))) if micro is not None else 1.0
     damping = 2.0 * bond_damping_ratio * math.sqrt(k0_bond * matrix_density * mass_scale * dm / 2.0)
@@ -405,7 +427,9 @@ def build_model(
     dvel = np.zeros((n, 2)) if driven_velocity is None else np.asarray(driven_velocity, float)
     fext = np.zeros((n, 2)) if external_force is None else np.asarray(external_force, float)
     if drv.shape != (n,) or dvel.shape != (n, 2) or fext.shape != (n, 2):
-        raise ValueError(f"driven (n,), driven_velocity and external_force (n, 2) must match the {n} bodies")
+        raise ValueError(
+            f"driven (n,), driven_velocity and external_force (n, 2) must match the {n} bodies"
+        )
     inv_m = np.where(drv, 0.0, 1.0 / masses)
     inv_i = np.where(drv, 0.0, 1.0 / np.maximum(inertias, 1e-300))
 
@@ -413,20 +437,55 @@ def build_model(
     i32 = lambda a: jnp.asarray(a, dtype=jnp.int32)  # noqa: E731
     cat2 = lambda xs: np.concatenate(xs) if xs else np.zeros((0, 2))  # noqa: E731
     return MesoModel(
-        inv_mass=f64(inv_m), inv_inertia=f64(inv_i), mass=f64(masses), inertia=f64(inertias),
-        kind=i32(kinds), radius=f64(radii), ref_position=f64(centroids),
-        driven=jnp.asarray(drv), driven_velocity=f64(dvel), external_force=f64(fext),
-        seg_body=i32(seg_body), seg_a=f64(cat2(seg_a)), seg_b=f64(cat2(seg_b)),
-        seg_bis_a=f64(cat2(bis_a)), seg_bis_b=f64(cat2(bis_b)), seg_valid=jnp.asarray(seg_len > 0),
-        node_body=i32(node_body), node_local=f64(cat2(node_local)),
+        inv_mass=f64(inv_m),
+        inv_inertia=f64(inv_i),
+        mass=f64(masses),
+        inertia=f64(inertias),
+        kind=i32(kinds),
+        radius=f64(radii),
+        ref_position=f64(centroids),
+        driven=jnp.asarray(drv),
+        driven_velocity=f64(dvel),
+        external_force=f64(fext),
+        seg_body=i32(seg_body),
+        seg_a=f64(cat2(seg_a)),
+        seg_b=f64(cat2(seg_b)),
+        seg_bis_a=f64(cat2(bis_a)),
+        seg_bis_b=f64(cat2(bis_b)),
+        seg_valid=jnp.asarray(seg_len > 0),
+        node_body=i32(node_body),
+        node_local=f64(cat2(node_local)),
         node_trib=f64(np.concatenate(node_trib) if node_trib else np.zeros(0)),
-        bond_a=i32(ba), bond_b=i32(bb), bond_ra=f64(ra), bond_rb=f64(rb), bond_n0=f64(n0), bond_t0=f64(t0),
-        bond_trib=f64(trib), bond_shift=f64(shift), laws=laws, relaxation=relaxation,
-        pressure=f64(pressure), velocity=f64(velocity), workpiece_mass=f64(workpiece_mass),
-        bond_damping=f64(damping), dt=f64(dt), ejection_length=f64(ejection_length),
-        length=L, y_lo=float(y_lo), y_hi=y_hi, n_matrix=int(n_m), n_debris=int(n_d), capacity=int(capacity),
-        cell_capacity=int(cell_capacity), cell_size=float(cell_size),
-        cell_capacity_matrix=int(cell_capacity_matrix), cell_size_matrix=float(cell_size_matrix), skin=float(skin), node_batch=int(node_batch),
-        has_bonds=bool(micro is not None and ba.size > 0), has_debris=bool(n_d > 0),
-        has_workpiece=bool(workpiece and n_d > 0), fatigue=bool(fatigue),
+        bond_a=i32(ba),
+        bond_b=i32(bb),
+        bond_ra=f64(ra),
+        bond_rb=f64(rb),
+        bond_n0=f64(n0),
+        bond_t0=f64(t0),
+        bond_trib=f64(trib),
+        bond_shift=f64(shift),
+        laws=laws,
+        relaxation=relaxation,
+        pressure=f64(pressure),
+        velocity=f64(velocity),
+        workpiece_mass=f64(workpiece_mass),
+        bond_damping=f64(damping),
+        dt=f64(dt),
+        ejection_length=f64(ejection_length),
+        length=L,
+        y_lo=float(y_lo),
+        y_hi=y_hi,
+        n_matrix=int(n_m),
+        n_debris=int(n_d),
+        capacity=int(capacity),
+        cell_capacity=int(cell_capacity),
+        cell_size=float(cell_size),
+        cell_capacity_matrix=int(cell_capacity_matrix),
+        cell_size_matrix=float(cell_size_matrix),
+        skin=float(skin),
+        node_batch=int(node_batch),
+        has_bonds=bool(micro is not None and ba.size > 0),
+        has_debris=bool(n_d > 0),
+        has_workpiece=bool(workpiece and n_d > 0),
+        fatigue=bool(fatigue),
     )

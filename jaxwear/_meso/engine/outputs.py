@@ -21,7 +21,14 @@ import dataclasses
 
 import numpy as np
 
-__all__ = ["WearHistory", "wear_history", "grain_damage", "grain_polygons", "plot_wear", "plot_frames"]
+__all__ = [
+    "WearHistory",
+    "wear_history",
+    "grain_damage",
+    "grain_polygons",
+    "plot_wear",
+    "plot_frames",
+]
 
 
 def grain_damage(model, damage):
@@ -95,7 +102,7 @@ class WearHistory:
     profiles: np.ndarray
 
     def steady_rate(self, start: float = 0.3) -> float:
-        """Least-squares slope of the wear level (m/s) over the frames after `start` x the duration."""
+        """Least-squares slope (m/s) of the wear level over the frames after `start` x duration."""
         t = self.time
         sel = t >= start * t[-1]
         if sel.sum() < 2:
@@ -109,7 +116,12 @@ def _roughness(z):
     if m2 <= (16 * np.finfo(float).eps * np.max(np.abs(z))) ** 2:
         return 0.0, 0.0, float("nan"), float("nan")
     rq = np.sqrt(m2)
-    return float(np.mean(np.abs(zp))), float(rq), float(np.mean(zp**3) / rq**3), float(np.mean(zp**4) / rq**4)
+    return (
+        float(np.mean(np.abs(zp))),
+        float(rq),
+        float(np.mean(zp**3) / rq**3),
+        float(np.mean(zp**4) / rq**4),
+    )
 
 
 def wear_history(micro, model, frames, initial, *, n_samples: int = 400) -> WearHistory:
@@ -121,20 +133,41 @@ def wear_history(micro, model, frames, initial, *, n_samples: int = 400) -> Wear
     all_frames = [initial] + list(frames)
     rows = []
     profiles = []
-    for k, f in enumerate(all_frames):
+    for f in all_frames:
         polys = grain_polygons(micro, f)
         _, broken = grain_damage(model, f.damage)
         present = f.active[:nm]
         h_all = _profile(polys, nv, present, x, micro.length)
         h_int = _profile(polys, nv, present & ~broken, x, micro.length)
         profiles.append(h_all)
-        rows.append((f.time, h_all.mean(), h_int.mean(), broken.sum(), (~present).sum(), *_roughness(h_all), f.work))
+        rows.append(
+            (
+                f.time,
+                h_all.mean(),
+                h_int.mean(),
+                broken.sum(),
+                (~present).sum(),
+                *_roughness(h_all),
+                f.work,
+            )
+        )
     r = np.array(rows)
     h0 = r[0, 1]
     return WearHistory(
-        time=r[:, 0], wear_level=h0 - r[:, 1], damage_level=h0 - r[:, 2], damaged_fraction=r[:, 3] / nm,
-        ejected_fraction=r[:, 4] / nm, ra=r[:, 5], rq=r[:, 6], rsk=r[:, 7], rku=r[:, 8], work=r[:, 9],
-        n_damaged=r[:, 3].astype(int), n_ejected=r[:, 4].astype(int), x=x, profiles=np.array(profiles),
+        time=r[:, 0],
+        wear_level=h0 - r[:, 1],
+        damage_level=h0 - r[:, 2],
+        damaged_fraction=r[:, 3] / nm,
+        ejected_fraction=r[:, 4] / nm,
+        ra=r[:, 5],
+        rq=r[:, 6],
+        rsk=r[:, 7],
+        rku=r[:, 8],
+        work=r[:, 9],
+        n_damaged=r[:, 3].astype(int),
+        n_ejected=r[:, 4].astype(int),
+        x=x,
+        profiles=np.array(profiles),
     )
 
 
@@ -182,26 +215,42 @@ def plot_frames(micro, model, frames, path: str, *, n: int = 4, debris_vertices=
     idx = np.unique(np.linspace(0, len(frames) - 1, n).round().astype(int))
     nm = model.n_matrix
     nv = np.asarray(micro.n_vertices)
-    fig, axes = plt.subplots(len(idx), 1, figsize=(7.5, 2.0 * len(idx) + 0.6), squeeze=False, layout="constrained")
-    for ax, k in zip(axes[:, 0], idx):
+    fig, axes = plt.subplots(
+        len(idx), 1, figsize=(7.5, 2.0 * len(idx) + 0.6), squeeze=False, layout="constrained"
+    )
+    for ax, k in zip(axes[:, 0], idx, strict=True):
         f = frames[k]
         polys = grain_polygons(micro, f)
         dmg, _ = grain_damage(model, f.damage)
         keep = f.active[:nm]
         sel = np.nonzero(keep)[0]
         L6 = micro.length * 1e6
-        pc = PolyCollection([polys[i, : nv[i]] * 1e6 + [sh, 0] for sh in (-L6, 0.0, L6) for i in sel],
-                            array=np.tile(dmg[keep], 3), cmap="inferno_r", edgecolors="k", linewidths=0.2)
+        pc = PolyCollection(
+            [polys[i, : nv[i]] * 1e6 + [sh, 0] for sh in (-L6, 0.0, L6) for i in sel],
+            array=np.tile(dmg[keep], 3),
+            cmap="inferno_r",
+            edgecolors="k",
+            linewidths=0.2,
+        )
         pc.set_clim(0, 1)
         ax.add_collection(pc)
         if debris_vertices is not None and model.n_debris:
             th = f.angle[nm:]
             c, s = np.cos(th)[:, None], np.sin(th)[:, None]
             r = debris_vertices
-            dv = np.stack([c * r[..., 0] - s * r[..., 1], s * r[..., 0] + c * r[..., 1]], -1) + f.position[nm:, None, :]
+            dv = (
+                np.stack([c * r[..., 0] - s * r[..., 1], s * r[..., 0] + c * r[..., 1]], -1)
+                + f.position[nm:, None, :]
+            )
             for sh in (-micro.length, 0.0, micro.length):
-                ax.add_collection(PolyCollection([p * 1e6 + [sh * 1e6, 0] for p in dv], facecolors="0.75",
-                                                 edgecolors="0.4", linewidths=0.2))
+                ax.add_collection(
+                    PolyCollection(
+                        [p * 1e6 + [sh * 1e6, 0] for p in dv],
+                        facecolors="0.75",
+                        edgecolors="0.4",
+                        linewidths=0.2,
+                    )
+                )
             ax.axhline(f.workpiece[1] * 1e6, color="tab:blue", lw=1)
         ax.set_xlim(0, micro.length * 1e6)
         ax.set_ylim(-1, (f.workpiece[1] if model.has_workpiece else micro.thickness) * 1e6 + 1)
@@ -209,6 +258,8 @@ def plot_frames(micro, model, frames, path: str, *, n: int = 4, debris_vertices=
         ax.set_title(f"t = {f.time * 1e6:.3g} µs", fontsize=9)
         ax.set_ylabel("y (µm)")
     axes[-1, 0].set_xlabel("x (µm)")
-    fig.colorbar(pc, ax=axes[:, 0].tolist(), label="grain damage D (mean over its bonds)", shrink=0.8)
+    fig.colorbar(
+        pc, ax=axes[:, 0].tolist(), label="grain damage D (mean over its bonds)", shrink=0.8
+    )
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -26,8 +26,17 @@ import numpy as np
 
 from .step import meso_step
 
-__all__ = ["Frame", "frame_of", "MesoRun", "meso_simulate", "meso_rollout", "save_checkpoint", "load_checkpoint", "SceneChecks",
-           "scene_checks"]
+__all__ = [
+    "Frame",
+    "frame_of",
+    "MesoRun",
+    "meso_simulate",
+    "meso_rollout",
+    "save_checkpoint",
+    "load_checkpoint",
+    "SceneChecks",
+    "scene_checks",
+]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,10 +98,16 @@ def frame_of(state) -> Frame:
 def _frame(state, info) -> Frame:
     h = jax.device_get
     return Frame(
-        step=int(state.step), time=float(state.time), position=np.asarray(h(state.position)),
-        angle=np.asarray(h(state.angle)), active=np.asarray(h(state.active)),
-        damage=np.asarray(h(state.bonds.damage)), workpiece=np.asarray(h(state.workpiece)), work=float(state.work),
-        workpiece_force=np.asarray(h(info.workpiece_force)), n_contacts=int(info.n_contacts),
+        step=int(state.step),
+        time=float(state.time),
+        position=np.asarray(h(state.position)),
+        angle=np.asarray(h(state.angle)),
+        active=np.asarray(h(state.active)),
+        damage=np.asarray(h(state.bonds.damage)),
+        workpiece=np.asarray(h(state.workpiece)),
+        work=float(state.work),
+        workpiece_force=np.asarray(h(info.workpiece_force)),
+        n_contacts=int(info.n_contacts),
         n_builds=int(state.nlist.n_builds),
     )
 
@@ -110,9 +125,12 @@ def _chunk(model, state, n: int):
 
 def _status(state):
     if bool(state.nlist.overflow):
-        return (f"neighbour list overflow at step {int(state.step)}: a node had up to "
-                f"{int(state.nlist.max_candidates)} candidate segments (capacity) and a cell up to "
-                f"{np.asarray(state.nlist.max_cell).tolist()} segments (cell capacities); raise the one exceeded")
+        return (
+            f"neighbour list overflow at step {int(state.step)}: a node had up to "
+            f"{int(state.nlist.max_candidates)} candidate segments (capacity) and a cell up to "
+            f"{np.asarray(state.nlist.max_cell).tolist()} segments (cell capacities); "
+            "raise the one exceeded"
+        )
     if bool(state.nonfinite):
         return f"non-finite position or velocity at step {int(state.step)}: lower dt"
     return ""
@@ -133,10 +151,16 @@ def load_checkpoint(path: str, like):
     leaves, tree = jax.tree_util.tree_flatten(like)
     with np.load(path) as z:
         arrs = [z[f"arr_{i}"] for i in range(len(leaves))]
-    for a, b in zip(arrs, leaves):
+    for a, b in zip(arrs, leaves, strict=True):
         if a.shape != np.shape(b):
-            raise ValueError(f"checkpoint {path} does not match this scene (array of shape {a.shape}, expected {np.shape(b)})")
-    return jax.tree_util.tree_unflatten(tree, [jnp.asarray(a, dtype=jnp.asarray(b).dtype) for a, b in zip(arrs, leaves)])
+            raise ValueError(
+                f"checkpoint {path} does not match this scene (array of shape {a.shape}, "
+                f"expected {np.shape(b)})"
+            )
+    return jax.tree_util.tree_unflatten(
+        tree,
+        [jnp.asarray(a, dtype=jnp.asarray(b).dtype) for a, b in zip(arrs, leaves, strict=True)],
+    )
 
 
 def _bar(done, total, t0, stream):
@@ -144,14 +168,25 @@ def _bar(done, total, t0, stream):
     w = 30
     el = _time.perf_counter() - t0
     eta = el / frac - el if frac > 0 else math.nan
-    stream.write(f"\r[{'#' * int(w * frac):<{w}}] {done}/{total} steps, {el:.1f} s, eta {eta:.1f} s")
+    stream.write(
+        f"\r[{'#' * int(w * frac):<{w}}] {done}/{total} steps, {el:.1f} s, eta {eta:.1f} s"
+    )
     stream.flush()
     if done >= total:
         stream.write("\n")
 
 
-def meso_simulate(model, state, n_steps: int, *, save_every: int | None = None, checkpoint: str | None = None,
-                  progress: bool = False, throw: bool = True, stream=None) -> MesoRun:
+def meso_simulate(
+    model,
+    state,
+    n_steps: int,
+    *,
+    save_every: int | None = None,
+    checkpoint: str | None = None,
+    progress: bool = False,
+    throw: bool = True,
+    stream=None,
+) -> MesoRun:
     """Advance ``state`` by ``n_steps`` steps of ``model.dt``.
 
     **Arguments:**
@@ -171,7 +206,9 @@ def meso_simulate(model, state, n_steps: int, *, save_every: int | None = None, 
     n_steps = int(n_steps)
     save_every = n_steps if save_every is None else int(save_every)
     if save_every < 1 or n_steps < 1 or n_steps % save_every:
-        raise ValueError(f"n_steps = {n_steps} must be a positive multiple of save_every = {save_every} (steps)")
+        raise ValueError(
+            f"n_steps = {n_steps} must be a positive multiple of save_every = {save_every} (steps)"
+        )
     stream = sys.stderr if stream is None else stream
     msg = _status(state)
     if msg:
@@ -179,9 +216,15 @@ def meso_simulate(model, state, n_steps: int, *, save_every: int | None = None, 
             raise RuntimeError(msg)
         return MesoRun(state, [], 0.0, 0.0, 0.0, 0.0, False, msg)
     t0 = _time.perf_counter()
-    compiled = _chunk.lower(model, state, save_every).compile() if hasattr(_chunk, "lower") else None
+    compiled = (
+        _chunk.lower(model, state, save_every).compile() if hasattr(_chunk, "lower") else None
+    )
     t_compile = _time.perf_counter() - t0
-    run = (lambda m, s: compiled(m, s, save_every)) if compiled is not None else (lambda m, s: _chunk(m, s, save_every))
+    run = (
+        (lambda m, s: compiled(m, s, save_every))
+        if compiled is not None
+        else (lambda m, s: _chunk(m, s, save_every))
+    )
     frames = []
     t0 = _time.perf_counter()
     evals = 0
@@ -204,8 +247,16 @@ def meso_simulate(model, state, n_steps: int, *, save_every: int | None = None, 
             break
     el = _time.perf_counter() - t0
     done = len(frames) * save_every
-    return MesoRun(state, frames, t_compile, el, done / el if el > 0 else math.inf, evals / el if el > 0 else math.inf,
-                   ok, msg)
+    return MesoRun(
+        state,
+        frames,
+        t_compile,
+        el,
+        done / el if el > 0 else math.inf,
+        evals / el if el > 0 else math.inf,
+        ok,
+        msg,
+    )
 
 
 def meso_rollout(model, state, n_blocks: int, block: int):
@@ -255,8 +306,10 @@ class SceneChecks:
 
     def lines(self) -> list[str]:
         return [
-            f"time step {self.dt:.3e} s, critical {self.dt_critical:.3e} s, dt*omega_max = {self.stability:.3f} (stable < 2)",
-            f"E_eff {self.youngs_modulus:.3e} Pa, rho_m {self.matrix_density:.4g} kg/m^3, v_waves {self.wave_speed:.4g} m/s, "
+            f"time step {self.dt:.3e} s, critical {self.dt_critical:.3e} s, "
+            f"dt*omega_max = {self.stability:.3f} (stable < 2)",
+            f"E_eff {self.youngs_modulus:.3e} Pa, rho_m {self.matrix_density:.4g} kg/m^3, "
+            f"v_waves {self.wave_speed:.4g} m/s, "
             f"v_t/v_waves = {self.velocity_ratio:.3g}",
             f"shear rate {self.shear_rate:.3e} 1/s, inertial number I = {self.inertial_number:.3g} "
             f"({'dense flow' if self.dense_flow else 'outside the dense-flow range 1e-3..1e-1'})",
@@ -268,9 +321,17 @@ class SceneChecks:
 MODULUS_COEFFICIENT = 1.06
 
 
-def scene_checks(model, *, matrix_density: float, debris_density: float, mean_grain_diameter: float,
-                 debris_diameter: float, layer_thickness: float, mass_scale: float = 1.0,
-                 modulus_coefficient: float = None) -> SceneChecks:
+def scene_checks(
+    model,
+    *,
+    matrix_density: float,
+    debris_density: float,
+    mean_grain_diameter: float,
+    debris_diameter: float,
+    layer_thickness: float,
+    mass_scale: float = 1.0,
+    modulus_coefficient: float = None,
+) -> SceneChecks:
     """Compute the C.1.1.4 checks of a scene (see :class:`SceneChecks`; arguments in SI:
     densities kg/m^3 before mass scaling, diameters and the debris-layer thickness h_TB in m)."""
     c = MODULUS_COEFFICIENT if modulus_coefficient is None else modulus_coefficient
@@ -283,10 +344,21 @@ def scene_checks(model, *, matrix_density: float, debris_density: float, mean_gr
     v = abs(float(model.velocity))
     gdot = v / layer_thickness
     p = float(model.pressure)
-    I = gdot * debris_diameter / math.sqrt(p / (debris_density * mass_scale)) if p > 0 else math.inf
-    return SceneChecks(dt=dt, dt_critical=2.0 / om, stability=dt * om, youngs_modulus=E, matrix_density=rho,
-                       wave_speed=vw, velocity_ratio=v / vw, shear_rate=gdot, inertial_number=I,
-                       dense_flow=bool(1e-3 <= I <= 1e-1))
+    inum = (
+        gdot * debris_diameter / math.sqrt(p / (debris_density * mass_scale)) if p > 0 else math.inf
+    )
+    return SceneChecks(
+        dt=dt,
+        dt_critical=2.0 / om,
+        stability=dt * om,
+        youngs_modulus=E,
+        matrix_density=rho,
+        wave_speed=vw,
+        velocity_ratio=v / vw,
+        shear_rate=gdot,
+        inertial_number=inum,
+        dense_flow=bool(1e-3 <= inum <= 1e-1),
+    )
 
 
 def _omega_max(model) -> float:
@@ -294,7 +366,7 @@ def _omega_max(model) -> float:
     inv_m = np.asarray(model.inv_mass)
     inv_i = np.asarray(model.inv_inertia)
     m = np.asarray(model.mass)
-    I = np.asarray(model.inertia)
+    inertia = np.asarray(model.inertia)
     n = m.size
     k_lin = np.zeros(n)
     k_rot = np.zeros(n)
@@ -317,6 +389,6 @@ def _omega_max(model) -> float:
         k_lin += kd * 0.1 * per
         k_rot += kd * 0.1 * per * r**2
     free = (inv_m > 0) | (inv_i > 0)
-    om = np.sqrt(np.maximum(k_lin / m, k_rot / np.maximum(I, 1e-300)))
+    om = np.sqrt(np.maximum(k_lin / m, k_rot / np.maximum(inertia, 1e-300)))
     om = om[free] if free.any() else om
     return float(np.max(om))

@@ -21,19 +21,67 @@ __all__ = ["SceneConfig", "load_scene", "build_scene", "DEFAULTS"]
 
 DEFAULTS: dict[str, dict[str, float | int]] = {
     "scene": {"seed": 1, "steps": 20000, "save_every": 1000},
-    "matrix": {"length": 40e-6, "thickness": 8e-6, "base_thickness": 30e-6, "mean_diameter": 2.3e-6, "cv": 0.54,
-               "node_spacing": 0.25e-6, "density": 8900.0, "ks_tolerance": 0.1},
-    "debris": {"n_grains": 10, "thickness": 12e-6, "mean_diameter": 10e-6, "std": 2.7e-6, "n_nodes": 64,
-               "cutoff": 16, "density": 27.0, "solid_fraction": 0.5, "gap": 0.2e-6},
-    "bond": {"youngs_modulus": 2.11e9, "k0": 0.0, "p_lim": 800e6, "delta_ratio": 2.5, "p_res": 0.0, "p_f": 10e6,
-             "dD_f": 1e-7, "nt_ratio": 1.0, "damping_ratio": 0.1},
+    "matrix": {
+        "length": 40e-6,
+        "thickness": 8e-6,
+        "base_thickness": 30e-6,
+        "mean_diameter": 2.3e-6,
+        "cv": 0.54,
+        "node_spacing": 0.25e-6,
+        "density": 8900.0,
+        "ks_tolerance": 0.1,
+    },
+    "debris": {
+        "n_grains": 10,
+        "thickness": 12e-6,
+        "mean_diameter": 10e-6,
+        "std": 2.7e-6,
+        "n_nodes": 64,
+        "cutoff": 16,
+        "density": 27.0,
+        "solid_fraction": 0.5,
+        "gap": 0.2e-6,
+    },
+    "bond": {
+        "youngs_modulus": 2.11e9,
+        "k0": 0.0,
+        "p_lim": 800e6,
+        "delta_ratio": 2.5,
+        "p_res": 0.0,
+        "p_f": 10e6,
+        "dD_f": 1e-7,
+        "nt_ratio": 1.0,
+        "damping_ratio": 0.1,
+    },
     "friction": {"k0": 0.0, "mu_matrix": 0.3, "mu_debris": 0.3, "zeta": 0.1},
     "loading": {"pressure": 3.4e6, "velocity": 50.0, "workpiece_mass": 0.0},
-    "numerics": {"dt_safety": 0.2, "mass_scale": 1.0, "capacity": 24, "cell_capacity": 24, "cell_capacity_matrix": 64},
+    "numerics": {
+        "dt_safety": 0.2,
+        "mass_scale": 1.0,
+        "capacity": 24,
+        "cell_capacity": 24,
+        "cell_capacity_matrix": 64,
+    },
 }
-_UNITS = {"length": "m", "thickness": "m", "base_thickness": "m", "mean_diameter": "m", "node_spacing": "m",
-          "density": "kg/m^3", "std": "m", "gap": "m", "youngs_modulus": "Pa", "k0": "Pa/m", "p_lim": "Pa",
-          "p_res": "Pa", "p_f": "Pa", "dD_f": "1/Pa", "pressure": "Pa", "velocity": "m/s", "workpiece_mass": "kg/m"}
+_UNITS = {
+    "length": "m",
+    "thickness": "m",
+    "base_thickness": "m",
+    "mean_diameter": "m",
+    "node_spacing": "m",
+    "density": "kg/m^3",
+    "std": "m",
+    "gap": "m",
+    "youngs_modulus": "Pa",
+    "k0": "Pa/m",
+    "p_lim": "Pa",
+    "p_res": "Pa",
+    "p_f": "Pa",
+    "dD_f": "1/Pa",
+    "pressure": "Pa",
+    "velocity": "m/s",
+    "workpiece_mass": "kg/m",
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,10 +110,14 @@ def load_scene(source: str | dict) -> SceneConfig:
     values = {s: dict(d) for s, d in DEFAULTS.items()}
     for sec, d in raw.items():
         if sec not in DEFAULTS or not isinstance(d, dict):
-            raise ValueError(f"unknown section [{sec}] in the scene: valid sections are {', '.join(DEFAULTS)}")
+            raise ValueError(
+                f"unknown section [{sec}] in the scene: valid sections are {', '.join(DEFAULTS)}"
+            )
         for k, v in d.items():
             if k not in DEFAULTS[sec]:
-                raise ValueError(f"unknown key {k} in [{sec}]: valid keys are {', '.join(DEFAULTS[sec])}")
+                raise ValueError(
+                    f"unknown key {k} in [{sec}]: valid keys are {', '.join(DEFAULTS[sec])}"
+                )
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise ValueError(f"[{sec}] {k} = {v!r} must be a number")
             values[sec][k] = v
@@ -77,21 +129,44 @@ def _validate(v):
     def name(sec, k):
         return f"[{sec}] {k}"
 
-    for sec, k in [("matrix", "length"), ("matrix", "thickness"), ("matrix", "base_thickness"),
-                   ("matrix", "mean_diameter"), ("matrix", "node_spacing"), ("matrix", "density"),
-                   ("debris", "thickness"), ("debris", "mean_diameter"), ("debris", "density"),
-                   ("bond", "youngs_modulus"), ("bond", "p_lim"), ("loading", "velocity")]:
+    for sec, k in [
+        ("matrix", "length"),
+        ("matrix", "thickness"),
+        ("matrix", "base_thickness"),
+        ("matrix", "mean_diameter"),
+        ("matrix", "node_spacing"),
+        ("matrix", "density"),
+        ("debris", "thickness"),
+        ("debris", "mean_diameter"),
+        ("debris", "density"),
+        ("bond", "youngs_modulus"),
+        ("bond", "p_lim"),
+        ("loading", "velocity"),
+    ]:
         check_positive(name(sec, k), v[sec][k], _UNITS.get(k, ""))
     check_range(name("scene", "steps"), v["scene"]["steps"], 1, 1e10, unit="steps")
-    check_range(name("scene", "save_every"), v["scene"]["save_every"], 1, v["scene"]["steps"], unit="steps")
+    check_range(
+        name("scene", "save_every"), v["scene"]["save_every"], 1, v["scene"]["steps"], unit="steps"
+    )
     if v["scene"]["steps"] % v["scene"]["save_every"]:
-        raise ValueError(f"[scene] steps = {v['scene']['steps']} must be a multiple of [scene] save_every = "
-                         f"{v['scene']['save_every']} (steps)")
+        raise ValueError(
+            f"[scene] steps = {v['scene']['steps']} must be a multiple of [scene] save_every = "
+            f"{v['scene']['save_every']} (steps)"
+        )
     check_range(name("matrix", "cv"), v["matrix"]["cv"], 0.0, 3.0, unit="-", lo_open=True)
     check_range(name("debris", "n_grains"), v["debris"]["n_grains"], 0, 1e5, unit="grains")
-    check_range(name("debris", "solid_fraction"), v["debris"]["solid_fraction"], 0.0, 0.9, unit="-", lo_open=True)
+    check_range(
+        name("debris", "solid_fraction"),
+        v["debris"]["solid_fraction"],
+        0.0,
+        0.9,
+        unit="-",
+        lo_open=True,
+    )
     check_range(name("debris", "n_nodes"), v["debris"]["n_nodes"], 16, 4096, unit="nodes")
-    check_range(name("bond", "delta_ratio"), v["bond"]["delta_ratio"], 1.0, 1e6, unit="-", lo_open=True)
+    check_range(
+        name("bond", "delta_ratio"), v["bond"]["delta_ratio"], 1.0, 1e6, unit="-", lo_open=True
+    )
     for k in ("p_res", "p_f", "dD_f", "k0"):
         check_range(name("bond", k), v["bond"][k], 0.0, math.inf, unit=_UNITS[k])
     check_range(name("bond", "damping_ratio"), v["bond"]["damping_ratio"], 0.0, 10.0, unit="-")
@@ -99,8 +174,16 @@ def _validate(v):
     for k in ("mu_matrix", "mu_debris", "k0"):
         check_range(name("friction", k), v["friction"][k], 0.0, math.inf, unit=_UNITS.get(k, "-"))
     check_range(name("loading", "pressure"), v["loading"]["pressure"], 0.0, 1e10, unit="Pa")
-    check_range(name("loading", "workpiece_mass"), v["loading"]["workpiece_mass"], 0.0, math.inf, unit="kg/m")
-    check_range(name("numerics", "dt_safety"), v["numerics"]["dt_safety"], 0.0, 1.0, unit="-", lo_open=True)
+    check_range(
+        name("loading", "workpiece_mass"),
+        v["loading"]["workpiece_mass"],
+        0.0,
+        math.inf,
+        unit="kg/m",
+    )
+    check_range(
+        name("numerics", "dt_safety"), v["numerics"]["dt_safety"], 0.0, 1.0, unit="-", lo_open=True
+    )
     check_positive(name("numerics", "mass_scale"), v["numerics"]["mass_scale"], "-")
 
 
@@ -115,39 +198,89 @@ def build_scene(cfg: SceneConfig):
     from .model import LawSet, build_model
     from .run import MODULUS_COEFFICIENT, scene_checks
 
-    m, d, b, fr, ld, nu = (cfg[s] for s in ("matrix", "debris", "bond", "friction", "loading", "numerics"))
+    m, d, b, fr, ld, nu = (
+        cfg[s] for s in ("matrix", "debris", "bond", "friction", "loading", "numerics")
+    )
     seed = int(cfg["scene"]["seed"])
-    micro = jw.generate_microstructure(seed, length=m["length"], thickness=m["thickness"],
-                                       base_thickness=m["base_thickness"], mean_diameter=m["mean_diameter"], cv=m["cv"],
-                                       node_spacing=m["node_spacing"], ks_tolerance=m["ks_tolerance"])
+    micro = jw.generate_microstructure(
+        seed,
+        length=m["length"],
+        thickness=m["thickness"],
+        base_thickness=m["base_thickness"],
+        mean_diameter=m["mean_diameter"],
+        cv=m["cv"],
+        node_spacing=m["node_spacing"],
+        ks_tolerance=m["ks_tolerance"],
+    )
     dm = float(np.mean(np.asarray(micro.diameter)))
     k0 = b["k0"] if b["k0"] > 0 else b["youngs_modulus"] / (MODULUS_COEFFICIENT * dm)
     d_res = b["delta_ratio"] * b["p_lim"] / k0
     kf = fr["k0"] if fr["k0"] > 0 else k0
     laws = LawSet(
-        bond=jw.CZMParams(k0=k0, p_lim=b["p_lim"], delta_res=d_res, p_res=b["p_res"], p_f=b["p_f"], dD_f_n=b["dD_f"],
-                          nt_ratio=b["nt_ratio"]),
+        bond=jw.CZMParams(
+            k0=k0,
+            p_lim=b["p_lim"],
+            delta_res=d_res,
+            p_res=b["p_res"],
+            p_f=b["p_f"],
+            dD_f_n=b["dD_f"],
+            nt_ratio=b["nt_ratio"],
+        ),
         debris_matrix=jw.ImpactMohrCoulombParams(k0=kf, mu=fr["mu_matrix"], zeta=1.0),
         debris_debris=jw.ImpactMohrCoulombParams(k0=kf, mu=fr["mu_debris"], zeta=fr["zeta"]),
         debris_workpiece=jw.ImpactMohrCoulombParams(k0=kf, mu=fr["mu_debris"], zeta=fr["zeta"]),
     )
     debris = None
     if int(d["n_grains"]) > 0:
-        debris = jw.generate_debris_layer(seed + 1, n_grains=int(d["n_grains"]), length=m["length"],
-                                          thickness=d["thickness"], bottom=m["thickness"] + d["gap"],
-                                          target_solid_fraction=d["solid_fraction"],
-                                          sizes=jw.GaussianSizes(d["mean_diameter"], d["std"]),
-                                          spectrum=jw.FourierSpectrum(n_nodes=int(d["n_nodes"]), cutoff=int(d["cutoff"])))
+        debris = jw.generate_debris_layer(
+            seed + 1,
+            n_grains=int(d["n_grains"]),
+            length=m["length"],
+            thickness=d["thickness"],
+            bottom=m["thickness"] + d["gap"],
+            target_solid_fraction=d["solid_fraction"],
+            sizes=jw.GaussianSizes(d["mean_diameter"], d["std"]),
+            spectrum=jw.FourierSpectrum(n_nodes=int(d["n_nodes"]), cutoff=int(d["cutoff"])),
+        )
     wm = ld["workpiece_mass"] if ld["workpiece_mass"] > 0 else None
     if wm is None and debris is not None:
         wm = 10.0 * d["density"] * float(np.sum(np.asarray(debris.area))) * nu["mass_scale"]
-    model = build_model(micro, debris, laws=laws, matrix_density=m["density"], debris_density=d["density"],
-                        mass_scale=nu["mass_scale"], pressure=ld["pressure"], velocity=ld["velocity"],
-                        workpiece_mass=wm, bond_damping_ratio=b["damping_ratio"], dt_safety=nu["dt_safety"],
-                        capacity=int(nu["capacity"]), cell_capacity=int(nu["cell_capacity"]),
-                        cell_capacity_matrix=int(nu["cell_capacity_matrix"]), fatigue=b["dD_f"] > 0)
+    model = build_model(
+        micro,
+        debris,
+        laws=laws,
+        matrix_density=m["density"],
+        debris_density=d["density"],
+        mass_scale=nu["mass_scale"],
+        pressure=ld["pressure"],
+        velocity=ld["velocity"],
+        workpiece_mass=wm,
+        bond_damping_ratio=b["damping_ratio"],
+        dt_safety=nu["dt_safety"],
+        capacity=int(nu["capacity"]),
+        cell_capacity=int(nu["cell_capacity"]),
+        cell_capacity_matrix=int(nu["cell_capacity_matrix"]),
+        fatigue=b["dD_f"] > 0,
+    )
     dd = float(np.mean(np.asarray(debris.diameter))) if debris is not None else d["mean_diameter"]
-    checks = scene_checks(model, matrix_density=m["density"], debris_density=d["density"], mean_grain_diameter=dm,
-                          debris_diameter=dd, layer_thickness=d["thickness"], mass_scale=nu["mass_scale"])
-    return micro, debris, model, {"k0": k0, "delta_res": d_res, "checks": checks, "debris_diameter": dd,
-                                  "grain_diameter": dm}
+    checks = scene_checks(
+        model,
+        matrix_density=m["density"],
+        debris_density=d["density"],
+        mean_grain_diameter=dm,
+        debris_diameter=dd,
+        layer_thickness=d["thickness"],
+        mass_scale=nu["mass_scale"],
+    )
+    return (
+        micro,
+        debris,
+        model,
+        {
+            "k0": k0,
+            "delta_res": d_res,
+            "checks": checks,
+            "debris_diameter": dd,
+            "grain_diameter": dm,
+        },
+    )

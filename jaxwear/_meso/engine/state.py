@@ -99,21 +99,41 @@ def initial_state(model, *, velocity=None, workpiece_y=None, initial_damage=None
     nb = model.n_bond_nodes
     bonds = czm_initial_state(nb)
     if initial_damage is not None:
-        bonds = eqx.tree_at(lambda s: s.damage, bonds, jnp.broadcast_to(jnp.asarray(initial_damage, f), (nb,)))
+        bonds = eqx.tree_at(
+            lambda s: s.damage, bonds, jnp.broadcast_to(jnp.asarray(initial_damage, f), (nb,))
+        )
     empty = NeighbourList(
-        segment=-jnp.ones((nc, K), jnp.int32), ref_position=pos, ref_angle=jnp.zeros(n, f),
-        overflow=jnp.asarray(False), n_builds=jnp.asarray(0, jnp.int32), max_candidates=jnp.asarray(0, jnp.int32),
+        segment=-jnp.ones((nc, K), jnp.int32),
+        ref_position=pos,
+        ref_angle=jnp.zeros(n, f),
+        overflow=jnp.asarray(False),
+        n_builds=jnp.asarray(0, jnp.int32),
+        max_candidates=jnp.asarray(0, jnp.int32),
         max_cell=jnp.zeros(2, jnp.int32),
     )
     state = MesoState(
-        step=jnp.asarray(0, jnp.int32), time=jnp.asarray(0.0, f), position=pos, angle=jnp.zeros(n, f),
-        velocity=vel, omega=jnp.zeros(n, f),
-        workpiece=jnp.stack([jnp.asarray(0.0, f), jnp.asarray(workpiece_y, f), jnp.asarray(0.0, f)]),
-        bonds=bonds, contacts=impact_mohr_coulomb_initial_state((nc, K)),
-        wall=impact_mohr_coulomb_initial_state((nc,)), nlist=empty,
-        active=jnp.ones(n, bool), ejected_at=jnp.full((n,), jnp.inf, f), work=jnp.asarray(0.0, f),
+        step=jnp.asarray(0, jnp.int32),
+        time=jnp.asarray(0.0, f),
+        position=pos,
+        angle=jnp.zeros(n, f),
+        velocity=vel,
+        omega=jnp.zeros(n, f),
+        workpiece=jnp.stack(
+            [jnp.asarray(0.0, f), jnp.asarray(workpiece_y, f), jnp.asarray(0.0, f)]
+        ),
+        bonds=bonds,
+        contacts=impact_mohr_coulomb_initial_state((nc, K)),
+        wall=impact_mohr_coulomb_initial_state((nc,)),
+        nlist=empty,
+        active=jnp.ones(n, bool),
+        ejected_at=jnp.full((n,), jnp.inf, f),
+        work=jnp.asarray(0.0, f),
         nonfinite=jnp.asarray(False),
     )
     if model.has_debris:
-        state = eqx.tree_at(lambda s: s.nlist, state, build_neighbour_list(model, state, state.nlist, state.contacts)[0])
+        state = eqx.tree_at(
+            lambda s: s.nlist,
+            state,
+            build_neighbour_list(model, state, state.nlist, state.contacts)[0],
+        )
     return state

@@ -51,7 +51,6 @@ def _fresh_where(mask, st: ImpactMohrCoulombState, gap_n):
 
 def _bond_forces(model, state):
     """CZM forces of the bond node pairs: (force on a, force on b, points, new bond state)."""
-    L = model.length
     a, b = model.bond_a, model.bond_b
     base = b < 0
     bi = jnp.maximum(b, 0)
@@ -59,7 +58,11 @@ def _bond_forces(model, state):
     ra = rotate(model.bond_ra, ang[a])
     rb = rotate(model.bond_rb, ang[bi])
     Pa = pos[a] + ra
-    Pb = jnp.where(base[:, None], model.bond_rb, pos[bi] + rb + jnp.stack([model.bond_shift, 0.0 * model.bond_shift], -1))
+    Pb = jnp.where(
+        base[:, None],
+        model.bond_rb,
+        pos[bi] + rb + jnp.stack([model.bond_shift, 0.0 * model.bond_shift], -1),
+    )
     n = rotate(model.bond_n0, ang[a])
     t = rotate(model.bond_t0, ang[a])
     g = Pb - Pa
@@ -70,7 +73,8 @@ def _bond_forces(model, state):
     vb = jnp.where(base[:, None], 0.0, vel[bi] + perp_velocity(om[bi], rb))
     dv = vb - va
     pn, pt, new = jax.vmap(czm_fatigue, in_axes=(None, 0, 0, 0, None))(
-        model.laws.bond, state.bonds, gap_n, gap_t, model.relaxation)
+        model.laws.bond, state.bonds, gap_n, gap_t, model.relaxation
+    )
     # viscous dashpot in parallel while the bond holds (and in compression)
     eta = model.bond_damping
     holding = (state.bonds.damage < 1.0) | (gap_n < 0)
@@ -78,7 +82,9 @@ def _bond_forces(model, state):
     pt = pt + jnp.where(holding, eta * jnp.sum(dv * t, -1), 0.0)
     trib = jnp.where(live, model.bond_trib, 0.0)
     f = (pn[:, None] * n + pt[:, None] * t) * trib[:, None]  # on a, towards b when tensile
-    new = jax.tree_util.tree_map(lambda x_new, x_old: jnp.where(live, x_new, x_old), new, state.bonds)
+    new = jax.tree_util.tree_map(
+        lambda x_new, x_old: jnp.where(live, x_new, x_old), new, state.bonds
+    )
     return f, ra, rb, base, bi, new
 
 
@@ -98,7 +104,9 @@ def _debris_segment_forces(model, state, nlist, contacts):
     tt = ab / jnp.maximum(ln, 1e-300)[..., None]
     nn = jnp.stack([tt[..., 1], -tt[..., 0]], -1)
     gap_n = jnp.sum(d * nn, -1)
-    inbox = (cross(bA, d) >= 0) & (cross(bB, d - ab) < 0) & (gap_n > -0.5 * ln) & (gap_n < model.skin)
+    inbox = (
+        (cross(bA, d) >= 0) & (cross(bB, d - ab) < 0) & (gap_n > -0.5 * ln) & (gap_n < model.skin)
+    )
     engaged = (seg >= 0) & state.active[sb] & inbox
     # relative velocity of P against the material point of the segment under it
     # the projection Q = P - gap_n n, from the image of the segment body's centroid nearest P
@@ -111,7 +119,9 @@ def _debris_segment_forces(model, state, nlist, contacts):
     kind = model.kind[sb]
     dm, dd = model.laws.debris_matrix, model.debris_debris_per_side
     params = jax.tree_util.tree_map(lambda x, y: jnp.where(kind == 0, x, y), dm, dd)
-    law = jax.vmap(jax.vmap(impact_mohr_coulomb, in_axes=(0, 0, 0, 0, None)), in_axes=(0, 0, 0, 0, None))
+    law = jax.vmap(
+        jax.vmap(impact_mohr_coulomb, in_axes=(0, 0, 0, 0, None)), in_axes=(0, 0, 0, 0, None)
+    )
     pn, pt, new = law(params, contacts, gap_n, gap_t, model.relaxation)
     trib = jnp.where(engaged, model.node_trib[:, None], 0.0)
     f_seg = (pn[..., None] * nn + pt[..., None] * tt) * trib[..., None]  # on the segment's body
@@ -126,14 +136,15 @@ def _wall_forces(model, state):
     P = node_positions(model, pos, ang)
     nb = model.node_body
     r = rotate(model.node_local, ang[nb])
-    yw, vyw = state.workpiece[1], state.workpiece[2]
+    yw = state.workpiece[1]
     gap_n = yw - P[:, 1]  # outward normal of the workpiece: -y
     v_node = vel[nb] + perp_velocity(om[nb], r)
     v_rel_t = v_node[:, 0] - model.velocity  # tangent t = +x
     engaged = gap_n < model.skin
     gap_t = state.wall.gap_t_prev + model.dt * v_rel_t
     pn, pt, new = jax.vmap(impact_mohr_coulomb, in_axes=(None, 0, 0, 0, None))(
-        model.laws.debris_workpiece, state.wall, gap_n, gap_t, model.relaxation)
+        model.laws.debris_workpiece, state.wall, gap_n, gap_t, model.relaxation
+    )
     trib = jnp.where(engaged, model.node_trib, 0.0)
     # force on the workpiece: (p_n n + p_t t) trib with n = (0, -1), t = (1, 0)
     f_w = jnp.stack([pt * trib, -pn * trib], -1)
@@ -142,7 +153,7 @@ def _wall_forces(model, state):
 
 
 def forces(model, state, nlist, contacts):
-    """Total force (n, 2) N/m and torque (n,) N on the bodies, the workpiece force and new histories."""
+    """Total force (n, 2) N/m and torque (n,) N on the bodies, workpiece force, new histories."""
     n = model.n_bodies
     F = model.external_force
     T = jnp.zeros(n, F.dtype)
@@ -159,7 +170,9 @@ def forces(model, state, nlist, contacts):
         T = T.at[bi].add(cross(rb, fb))
         n_eval += model.n_bond_nodes
     if model.has_debris:
-        f_seg, r_node, r_seg, sb, new_contacts, n_contacts = _debris_segment_forces(model, state, nlist, contacts)
+        f_seg, r_node, r_seg, sb, new_contacts, n_contacts = _debris_segment_forces(
+            model, state, nlist, contacts
+        )
         F = F.at[sb.reshape(-1)].add(f_seg.reshape(-1, 2))
         T = T.at[sb.reshape(-1)].add(cross(r_seg, f_seg).reshape(-1))
         f_node = -jnp.sum(f_seg, axis=1)
@@ -186,7 +199,9 @@ def meso_step(model, state):
             lambda: build_neighbour_list(model, state, state.nlist, state.contacts),
             lambda: (state.nlist, state.contacts),
         )
-    F, T, wp_force, bonds, contacts, wall, n_contacts, n_eval = forces(model, state, nlist, contacts)
+    F, T, wp_force, bonds, contacts, wall, n_contacts, n_eval = forces(
+        model, state, nlist, contacts
+    )
     free = state.active & ~model.driven
     vel = jnp.where(free[:, None], state.velocity + dt * F * model.inv_mass[:, None], 0.0)
     vel = jnp.where(model.driven[:, None], model.driven_velocity, vel)
@@ -211,21 +226,64 @@ def meso_step(model, state):
         nm = model.n_matrix
         Dn = bonds.damage
         low = jnp.full((model.n_bodies,), 1.0).at[model.bond_a].min(Dn)
-        low = low.at[jnp.where(model.bond_b >= 0, model.bond_b, model.bond_a)].min(jnp.where(model.bond_b >= 0, Dn, 1.0))
+        low = low.at[jnp.where(model.bond_b >= 0, model.bond_b, model.bond_a)].min(
+            jnp.where(model.bond_b >= 0, Dn, 1.0)
+        )
         d = min_image(pos - model.ref_position, L)
         moved = jnp.sqrt(jnp.sum(d * d, -1)) >= model.ejection_length
-        eject = active & (model.kind == 0) & (low >= 1.0) & moved & (jnp.arange(model.n_bodies) < nm)
+        eject = (
+            active & (model.kind == 0) & (low >= 1.0) & moved & (jnp.arange(model.n_bodies) < nm)
+        )
         active = active & ~eject
         ejected_at = jnp.where(eject, state.time + dt, ejected_at)
         vel = jnp.where(active[:, None], vel, 0.0)
         om = jnp.where(active, om, 0.0)
-    nonfinite = state.nonfinite | ~jnp.all(jnp.isfinite(pos)) | ~jnp.all(jnp.isfinite(vel)) | ~jnp.isfinite(wy)
-    new = eqx.tree_at(
-        lambda s: (s.step, s.time, s.position, s.angle, s.velocity, s.omega, s.workpiece, s.bonds, s.contacts,
-                   s.wall, s.nlist, s.active, s.ejected_at, s.work, s.nonfinite),
-        state,
-        (state.step + 1, state.time + dt, pos, ang, vel, om, jnp.stack([wx, wy, wvy]), bonds, contacts, wall,
-         nlist, active, ejected_at, work, nonfinite),
+    nonfinite = (
+        state.nonfinite
+        | ~jnp.all(jnp.isfinite(pos))
+        | ~jnp.all(jnp.isfinite(vel))
+        | ~jnp.isfinite(wy)
     )
-    return new, StepInfo(workpiece_force=wp_force, body_force=F, n_contacts=n_contacts,
-                         n_evaluations=jnp.asarray(n_eval))
+    new = eqx.tree_at(
+        lambda s: (
+            s.step,
+            s.time,
+            s.position,
+            s.angle,
+            s.velocity,
+            s.omega,
+            s.workpiece,
+            s.bonds,
+            s.contacts,
+            s.wall,
+            s.nlist,
+            s.active,
+            s.ejected_at,
+            s.work,
+            s.nonfinite,
+        ),
+        state,
+        (
+            state.step + 1,
+            state.time + dt,
+            pos,
+            ang,
+            vel,
+            om,
+            jnp.stack([wx, wy, wvy]),
+            bonds,
+            contacts,
+            wall,
+            nlist,
+            active,
+            ejected_at,
+            work,
+            nonfinite,
+        ),
+    )
+    return new, StepInfo(
+        workpiece_force=wp_force,
+        body_force=F,
+        n_contacts=n_contacts,
+        n_evaluations=jnp.asarray(n_eval),
+    )
