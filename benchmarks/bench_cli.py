@@ -64,14 +64,23 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
-    rows = {"jaxwear, first call (fresh cache)": [], "jaxwear, second call (cache)": [],
-            "jaxwear, no cache": [], "scipy + matplotlib script": []}
+    rows = {
+        "jaxwear, first call (fresh cache)": [],
+        "jaxwear, second call (cache)": [],
+        "jaxwear, no cache": [],
+        "scipy + matplotlib script": [],
+    }
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         d = jw.load_flow_curve(32)
         csv = tmp / "curve.csv"
-        np.savetxt(csv, np.c_[d["shear_rate"], d["shear_stress"]], delimiter=",",
-                   header="shear_rate,shear_stress", comments="")
+        np.savetxt(
+            csv,
+            np.c_[d["shear_rate"], d["shear_stress"]],
+            delimiter=",",
+            header="shear_rate,shear_stress",
+            comments="",
+        )
         script = tmp / "fit_scipy.py"
         script.write_text(_SCIPY_SCRIPT)
         for k in range(args.repeats):
@@ -79,15 +88,19 @@ def main() -> None:
             env = dict(os.environ, JAXWEAR_CACHE_DIR=str(cache))
             fit = [sys.executable, "-m", "jaxwear.fit", "rheology", str(csv), "--model", "hb"]
             rows["jaxwear, first call (fresh cache)"].append(
-                _run([*fit, "--out", str(tmp / f"a{k}")], env))
+                _run([*fit, "--out", str(tmp / f"a{k}")], env)
+            )
             rows["jaxwear, second call (cache)"].append(
-                _run([*fit, "--out", str(tmp / f"b{k}")], env))
+                _run([*fit, "--out", str(tmp / f"b{k}")], env)
+            )
             rows["jaxwear, no cache"].append(
-                _run([*fit, "--out", str(tmp / f"c{k}")], dict(os.environ, JAXWEAR_CACHE_DIR="off")))
+                _run([*fit, "--out", str(tmp / f"c{k}")], dict(os.environ, JAXWEAR_CACHE_DIR="off"))
+            )
             out = tmp / f"s{k}"
             out.mkdir()
             rows["scipy + matplotlib script"].append(
-                _run([sys.executable, str(script), str(csv), str(out)], dict(os.environ)))
+                _run([sys.executable, str(script), str(csv), str(out)], dict(os.environ))
+            )
     med = {k: statistics.median(v) for k, v in rows.items()}
     base = med["scipy + matplotlib script"]
     lines = [
@@ -102,8 +115,9 @@ def main() -> None:
         "|---|---|---|---|",
     ]
     for k, v in rows.items():
-        lines.append(f"| {k} | {med[k]:.2f} | {', '.join(f'{x:.2f}' for x in v)} | "
-                     f"{med[k] / base:.2f} |")
+        lines.append(
+            f"| {k} | {med[k]:.2f} | {', '.join(f'{x:.2f}' for x in v)} | {med[k] / base:.2f} |"
+        )
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "cli.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

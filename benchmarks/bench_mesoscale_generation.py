@@ -59,8 +59,9 @@ def imc_only(seed, length, thickness, mean_diameter=2.3e-6, cv=0.54):
     sp = math.sqrt(length * thickness / n)
     mu, sigma = lognormal_parameters(mean_diameter, cv)
     tol = 0.68 / math.sqrt(n)  # the default of generate_microstructure
-    return _inverse_monte_carlo(rng, seeds, length, thickness, min(6 * sp, length / 2), mu, sigma, tol, 20000,
-                                0.5 * sp, sp)
+    return _inverse_monte_carlo(
+        rng, seeds, length, thickness, min(6 * sp, length / 2), mu, sigma, tol, 20000, 0.5 * sp, sp
+    )
 
 
 def direct_contours(seed, diameters, spectrum):
@@ -108,31 +109,74 @@ def figures(micro, layer, d_random, outdir: Path):
     # cells, seeds and bonds (Fig. C-5 like) over the whole strip, and a zoom with the contact nodes
     fig, axes = plt.subplots(2, 1, figsize=(12, 6.0), gridspec_kw={"height_ratios": [1.3, 1.6]})
     ax = axes[0]
-    ax.add_collection(PolyCollection(polys, facecolors=colors, edgecolors="k", linewidths=0.3, alpha=0.8))
-    ax.add_patch(plt.Rectangle((0, -micro.base_thickness * um), micro.length * um, micro.base_thickness * um,
-                               color="0.75", lw=0))
+    ax.add_collection(
+        PolyCollection(polys, facecolors=colors, edgecolors="k", linewidths=0.3, alpha=0.8)
+    )
+    ax.add_patch(
+        plt.Rectangle(
+            (0, -micro.base_thickness * um),
+            micro.length * um,
+            micro.base_thickness * um,
+            color="0.75",
+            lw=0,
+        )
+    )
     s = np.asarray(micro.seeds) * um
     ax.plot(s[:, 0], s[:, 1], ".", color="tab:blue", ms=1.5)
     ax.set_xlim(-2, micro.length * um + 2)
     ax.set_ylim(-4, micro.thickness * um + 1)
-    ax.text(micro.length * um / 2, -2, f"non-degradable base (h_b = {micro.base_thickness * um:.0f} um, cut)",
-            ha="center", va="center", fontsize=8)
+    ax.text(
+        micro.length * um / 2,
+        -2,
+        f"non-degradable base (h_b = {micro.base_thickness * um:.0f} um, cut)",
+        ha="center",
+        va="center",
+        fontsize=8,
+    )
     ax.set_aspect("equal")
     ax.set_xlabel("x (um)")
     ax.set_ylabel("y (um)")
-    ax.set_title(f"{micro.n_grains} grains over the base (grey), seeds after IMC (blue); x-periodic, "
-                 f"L_x = {micro.length * um:.0f} um, h_m = {micro.thickness * um:.0f} um, h_b = "
-                 f"{micro.base_thickness * um:.0f} um", fontsize=9)
+    ax.set_title(
+        f"{micro.n_grains} grains over the base (grey), seeds after IMC (blue); x-periodic, "
+        f"L_x = {micro.length * um:.0f} um, h_m = {micro.thickness * um:.0f} um, h_b = "
+        f"{micro.base_thickness * um:.0f} um",
+        fontsize=9,
+    )
     ax = axes[1]
-    ax.add_collection(PolyCollection([p for p in polys], facecolors=colors, edgecolors="k", linewidths=0.6, alpha=0.6))
+    ax.add_collection(
+        PolyCollection(
+            [p for p in polys], facecolors=colors, edgecolors="k", linewidths=0.6, alpha=0.6
+        )
+    )
     nodes = np.asarray(micro.node_position) * um
     nb = np.asarray(micro.node_bond)
     base = np.asarray(micro.bond_b)[nb] == jaxwear.BASE
-    ax.plot(nodes[~base, 0], nodes[~base, 1], ".", color="tab:red", ms=1.2, label="grain-grain contact nodes")
-    ax.plot(nodes[base, 0], nodes[base, 1], ".", color="tab:green", ms=1.2, label="grain-base contact nodes")
+    ax.plot(
+        nodes[~base, 0],
+        nodes[~base, 1],
+        ".",
+        color="tab:red",
+        ms=1.2,
+        label="grain-grain contact nodes",
+    )
+    ax.plot(
+        nodes[base, 0],
+        nodes[base, 1],
+        ".",
+        color="tab:green",
+        ms=1.2,
+        label="grain-base contact nodes",
+    )
     for s_ in (-1, 1):
-        ax.add_collection(PolyCollection([p + [s_ * micro.length * um, 0] for p in polys], facecolors="none",
-                                         edgecolors="0.6", linewidths=0.4, linestyles=":"))
+        ax.add_collection(
+            PolyCollection(
+                [p + [s_ * micro.length * um, 0] for p in polys],
+                facecolors="none",
+                edgecolors="0.6",
+                linewidths=0.4,
+                linestyles=":",
+            )
+        )
     ax.axvline(0.0, color="k", lw=0.8, ls="--")
     ax.set_xlim(-6, 14)
     ax.set_ylim(-1.5, micro.thickness * um + 0.5)
@@ -140,8 +184,11 @@ def figures(micro, layer, d_random, outdir: Path):
     ax.set_xlabel("x (um)")
     ax.set_ylabel("y (um)")
     ax.legend(loc="upper right", fontsize=7, markerscale=6)
-    ax.set_title("zoom on the periodic boundary x = 0 (dotted: periodic images); node spacing "
-                 f"{micro.node_spacing * um:.2f} um", fontsize=9)
+    ax.set_title(
+        "zoom on the periodic boundary x = 0 (dotted: periodic images); node spacing "
+        f"{micro.node_spacing * um:.2f} um",
+        fontsize=9,
+    )
     fig.tight_layout()
     fig.savefig(outdir / "microstructure_cells.png", dpi=150)
     plt.close(fig)
@@ -151,14 +198,36 @@ def figures(micro, layer, d_random, outdir: Path):
     mu, sigma = lognormal_parameters(2.3, 0.54)
     fig, ax = plt.subplots(figsize=(6, 4))
     bins = np.linspace(0, max(d.max(), d_random.max()) * 1.02, 36)
-    ax.hist(d, bins=bins, density=True, color="tab:red", alpha=0.6, label=f"after IMC ({micro.n_grains} grains)")
-    ax.hist(d_random * um, bins=bins, density=True, histtype="step", color="0.3", label="random seeds (no IMC)")
+    ax.hist(
+        d,
+        bins=bins,
+        density=True,
+        color="tab:red",
+        alpha=0.6,
+        label=f"after IMC ({micro.n_grains} grains)",
+    )
+    ax.hist(
+        d_random * um,
+        bins=bins,
+        density=True,
+        histtype="step",
+        color="0.3",
+        label="random seeds (no IMC)",
+    )
     x = np.linspace(0.01, d.max() * 1.1, 400)
-    ax.plot(x, scipy.stats.lognorm(s=sigma, scale=math.exp(mu)).pdf(x), "b-", label="target lognormal d_m = 2.3 um, CV = 0.54")
+    ax.plot(
+        x,
+        scipy.stats.lognorm(s=sigma, scale=math.exp(mu)).pdf(x),
+        "b-",
+        label="target lognormal d_m = 2.3 um, CV = 0.54",
+    )
     r = micro.report
     ax.set_xlabel("equivalent diameter d (um)")
     ax.set_ylabel("probability density (1/um)")
-    ax.set_title(f"KS = {r.ks_final:.4f} (p = {r.ks_pvalue:.2f}); random seeds: KS = {r.ks_initial:.3f}", fontsize=9)
+    ax.set_title(
+        f"KS = {r.ks_final:.4f} (p = {r.ks_pvalue:.2f}); random seeds: KS = {r.ks_initial:.3f}",
+        fontsize=9,
+    )
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(outdir / "microstructure_sizes.png", dpi=150)
@@ -171,7 +240,11 @@ def figures(micro, layer, d_random, outdir: Path):
     L = layer.length * um
     col = plt.cm.viridis(np.linspace(0.1, 0.9, len(v)))
     for s_ in (-1, 0, 1):
-        ax.add_collection(PolyCollection([p + [s_ * L, 0] for p in v], facecolors=col, edgecolors="k", linewidths=0.3))
+        ax.add_collection(
+            PolyCollection(
+                [p + [s_ * L, 0] for p in v], facecolors=col, edgecolors="k", linewidths=0.3
+            )
+        )
     ax.axhline(layer.bottom * um, color="k", lw=0.8)
     ax.axhline((layer.bottom + layer.thickness) * um, color="k", lw=0.8)
     ax.axvline(0, color="k", ls="--", lw=0.6)
@@ -182,9 +255,11 @@ def figures(micro, layer, d_random, outdir: Path):
     ax.set_xlabel("x (um)")
     ax.set_ylabel("y (um)")
     rep = layer.report
-    ax.set_title(f"{rep.n_placed} debris grains, layer h_TB = {layer.thickness * um:.0f} um: SF = {rep.solid_fraction:.3f} "
-                 f"(target {rep.target_solid_fraction}), d_d = {rep.mean_diameter * um:.2f} um, C_u = {rep.uniformity:.2f}",
-                 fontsize=9)
+    ax.set_title(
+        f"{rep.n_placed} debris grains, layer h_TB = {layer.thickness * um:.0f} um: SF = {rep.solid_fraction:.3f} "
+        f"(target {rep.target_solid_fraction}), d_d = {rep.mean_diameter * um:.2f} um, C_u = {rep.uniformity:.2f}",
+        fontsize=9,
+    )
     ax = axes[1]
     sp = FourierSpectrum()
     radii = np.asarray(layer.radii)
@@ -192,10 +267,14 @@ def figures(micro, layer, d_random, outdir: Path):
     n = np.arange(D.shape[1])
     for g in range(5):
         ax.loglog(n[1:], np.maximum(D[g, 1:], 1e-6), ".", ms=4, alpha=0.6)
-    ax.loglog(n[2:], np.maximum(sp.amplitudes()[2:], 1e-6), "k-", lw=1, label="target spectrum (Tab. C-2)")
+    ax.loglog(
+        n[2:], np.maximum(sp.amplitudes()[2:], 1e-6), "k-", lw=1, label="target spectrum (Tab. C-2)"
+    )
     ax.set_xlabel("mode n")
     ax.set_ylabel("D_n (floored at 1e-6)")
-    ax.set_title("descriptors measured back from 5 generated contours (dots) against the target", fontsize=9)
+    ax.set_title(
+        "descriptors measured back from 5 generated contours (dots) against the target", fontsize=9
+    )
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(outdir / "debris_layer.png", dpi=150)
@@ -205,7 +284,11 @@ def figures(micro, layer, d_random, outdir: Path):
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true", help="small strip and layer, one seed")
-    ap.add_argument("--figures", action="store_true", help="write docs/figures/microstructure*.png and debris*.png")
+    ap.add_argument(
+        "--figures",
+        action="store_true",
+        help="write docs/figures/microstructure*.png and debris*.png",
+    )
     args = ap.parse_args()
     if args.quick:
         geo = dict(length=60e-6, thickness=10e-6)
@@ -219,9 +302,13 @@ def main():
     rows_m, rows_d = [], []
     micro0 = layer0 = d0 = None
     for s in seeds:
-        base_d, t_base = timed(plain_voronoi, s, geo["length"], geo["thickness"], 2.3e-6, 0.54, repeat=5)
+        base_d, t_base = timed(
+            plain_voronoi, s, geo["length"], geo["thickness"], 2.3e-6, 0.54, repeat=5
+        )
         mu, sigma = lognormal_parameters(2.3e-6, 0.54)
-        ks_base = scipy.stats.kstest(base_d, scipy.stats.lognorm(s=sigma, scale=math.exp(mu)).cdf).statistic
+        ks_base = scipy.stats.kstest(
+            base_d, scipy.stats.lognorm(s=sigma, scale=math.exp(mu)).cdf
+        ).statistic
         micro, t_m = timed(generate_microstructure, s, repeat=2, **geo)
         imc, t_imc = timed(imc_only, s, geo["length"], geo["thickness"], repeat=2)
         assert imc[4] == micro.report.n_accepted  # the same IMC run
@@ -282,7 +369,12 @@ def main():
             f"| {s} | {r.n_placed}/{r.n_requested} | {r.solid_fraction:.4f} | {r.mean_diameter * 1e6:.2f} | "
             f"{r.uniformity:.2f} | {r.attempts} | {t_l:.2f} | {t_f:.4f} | {t_d:.4f} | {t_d / t_f:.0f} |"
         )
-    out = ROOT / "benchmarks" / "results" / ("mesoscale_generation_quick.md" if args.quick else "mesoscale_generation.md")
+    out = (
+        ROOT
+        / "benchmarks"
+        / "results"
+        / ("mesoscale_generation_quick.md" if args.quick else "mesoscale_generation.md")
+    )
     out.write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     if args.figures:

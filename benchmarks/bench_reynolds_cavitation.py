@@ -28,11 +28,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.colors import Normalize, SymLogNorm  # noqa: E402
 
 import jaxwear  # noqa: E402,F401
+from jaxwear._calibration.rheology import Newtonian, Papanastasiou  # noqa: E402
 from jaxwear._macro.cavitation import JFOCavitation, NoCavitation  # noqa: E402
 from jaxwear._macro.geometry import thesis_gap  # noqa: E402
 from jaxwear._macro.grid import Grid  # noqa: E402
 from jaxwear._macro.reynolds.problem import ReynoldsProblem, solve_reynolds  # noqa: E402
-from jaxwear._calibration.rheology import Newtonian, Papanastasiou  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
@@ -59,14 +59,18 @@ def study_1d(sizes, lines):
     xs = np.linspace(0, lx, 2001)
     pr_fine = np.array([p_ref(x) for x in xs])
     peak = pr_fine.max()
-    lines += ["## 1. Quasi-1D film against the exact JFO solution", "",
-              f"h = h0 (1 + 0.5 cos(2 pi x / lx)), h0 = 10 um, lx = 1 mm, eta = 0.02 Pa s, u2 = 2 m/s; "
-              f"y in [-4 lx, 4 lx] with 32 cells (side leakage at the centre line ~exp(-4 pi)). "
-              f"Exact: rupture at x_c = {xc / lx:.6f} lx, peak {peak:.6g} Pa. Errors on the centre "
-              "line: max |p - p_ref| / peak; max and mean |s - s_ref|.", "",
-              "| nx | Newton | GMRES | p error | order | s error (max) | s error (mean) | order (mean) "
-              "| rupture cell x / lx | compile+run (s) | run (s) |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines += [
+        "## 1. Quasi-1D film against the exact JFO solution",
+        "",
+        f"h = h0 (1 + 0.5 cos(2 pi x / lx)), h0 = 10 um, lx = 1 mm, eta = 0.02 Pa s, u2 = 2 m/s; "
+        f"y in [-4 lx, 4 lx] with 32 cells (side leakage at the centre line ~exp(-4 pi)). "
+        f"Exact: rupture at x_c = {xc / lx:.6f} lx, peak {peak:.6g} Pa. Errors on the centre "
+        "line: max |p - p_ref| / peak; max and mean |s - s_ref|.",
+        "",
+        "| nx | Newton | GMRES | p error | order | s error (max) | s error (mean) | order (mean) "
+        "| rupture cell x / lx | compile+run (s) | run (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     prev = None
     last = None
     for nx in sizes:
@@ -84,9 +88,11 @@ def study_1d(sizes, lines):
             o_p = f"{np.log(prev[0] / pe) / np.log(nx / prev[2]):.2f}"
             o_s = f"{np.log(prev[1] / se.mean()) / np.log(nx / prev[2]):.2f}"
         prev = (pe, se.mean(), nx)
-        lines.append(f"| {nx} | {int(sol.newton_steps)} | {int(sol.linear_steps)} | {pe:.2e} | {o_p} "
-                     f"| {se.max():.2e} | {se.mean():.2e} | {o_s} | {x[np.argmax(s > 1e-9)] / lx:.4f} | "
-                     f"{t_first:.1f} | {t_run:.2f} |")
+        lines.append(
+            f"| {nx} | {int(sol.newton_steps)} | {int(sol.linear_steps)} | {pe:.2e} | {o_p} "
+            f"| {se.max():.2e} | {se.mean():.2e} | {o_s} | {x[np.argmax(s > 1e-9)] / lx:.4f} | "
+            f"{t_first:.1f} | {t_run:.2f} |"
+        )
         print(lines[-1], flush=True)
         last = (x, p, s)
     x, p, s = last
@@ -106,21 +112,29 @@ def study_1d(sizes, lines):
 
 
 def thesis_grid(k, L=8 * B):
-    return Grid.graded(-L, L, -L, L, h_min=2e-6 / 2**k, growth=1 + 0.3 / 2**k,
-                       h_max=L / 8 / 2**k, multiple=8)
+    return Grid.graded(
+        -L, L, -L, L, h_min=2e-6 / 2**k, growth=1 + 0.3 / 2**k, h_max=L / 8 / 2**k, multiple=8
+    )
 
 
 def study_thesis(levels, slurry_levels, lines):
-    lines += ["", "## 2. Thesis case: NoCavitation against JFOCavitation", "",
-              "Domain [-8b, 8b]^2 (3 mm x 3 mm), graded grids h_min = 2 um / 2^k, growth "
-              "1 + 0.3/2^k, h_max = L/8/2^k (the classical mesh study's sequence). Load = "
-              "integral of p+ (both strategies). JFO times include its start (a classical solve).", "",
-              "| k | cells | fluid | strategy | peak p (Pa) | load (N) | cavity area (mm^2) | "
-              "max void | Newton | GMRES/CG | converged | compile+run (s) | run (s) |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "## 2. Thesis case: NoCavitation against JFOCavitation",
+        "",
+        "Domain [-8b, 8b]^2 (3 mm x 3 mm), graded grids h_min = 2 um / 2^k, growth "
+        "1 + 0.3/2^k, h_max = L/8/2^k (the classical mesh study's sequence). Load = "
+        "integral of p+ (both strategies). JFO times include its start (a classical solve).",
+        "",
+        "| k | cells | fluid | strategy | peak p (Pa) | load (N) | cavity area (mm^2) | "
+        "max void | Newton | GMRES/CG | converged | compile+run (s) | run (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     fields = {}
-    for name, rh, ks in [("Newtonian 0.02 Pa s", Newtonian(0.02), levels),
-                         ("SF 32 %", Papanastasiou(*SF32), slurry_levels)]:
+    for name, rh, ks in [
+        ("Newtonian 0.02 Pa s", Newtonian(0.02), levels),
+        ("SF 32 %", Papanastasiou(*SF32), slurry_levels),
+    ]:
         for k in ks:
             grid = thesis_grid(k)
             problem = ReynoldsProblem(grid, thesis_gap(), rh, 0.0, 2.67)
@@ -131,25 +145,33 @@ def study_thesis(levels, slurry_levels, lines):
                     f"{float(sol.peak_pressure):.6g} | {float(sol.load):.4e} | "
                     f"{float(sol.cavity_area) * 1e6:.4f} | {float(sol.void_fraction.max()):.3f} | "
                     f"{int(sol.newton_steps)} | {int(sol.linear_steps)} | {bool(sol.converged)} | "
-                    f"{t_first:.1f} | {t_run:.2f} |")
+                    f"{t_first:.1f} | {t_run:.2f} |"
+                )
                 print(lines[-1], flush=True)
                 fields[(name, type(cav).__name__)] = (grid, sol)
     return fields
 
 
 def study_domain(lines, k=1):
-    lines += ["", "## 3. Domain influence (Newtonian, JFO)", "",
-              f"Grids as level k = {k} with h_max = L/8/2^k scaled with L.", "",
-              "| L / b | cells | peak p (Pa) | load (N) | cavity area (mm^2) | NoCavitation load (N) |",
-              "|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "## 3. Domain influence (Newtonian, JFO)",
+        "",
+        f"Grids as level k = {k} with h_max = L/8/2^k scaled with L.",
+        "",
+        "| L / b | cells | peak p (Pa) | load (N) | cavity area (mm^2) | NoCavitation load (N) |",
+        "|---|---|---|---|---|---|",
+    ]
     for m in (4, 8, 16):
         grid = thesis_grid(k, L=m * B)
         problem = ReynoldsProblem(grid, thesis_gap(), Newtonian(0.02), 0.0, 2.67)
         jfo = solve_reynolds(problem, cavitation=JFOCavitation(), throw=False)
         nc = solve_reynolds(problem, throw=False)
-        lines.append(f"| {m} | {grid.nx}x{grid.ny} | {float(jfo.peak_pressure):.6g} | "
-                     f"{float(jfo.load):.4e} | {float(jfo.cavity_area) * 1e6:.4f} | "
-                     f"{float(nc.load):.4e} |")
+        lines.append(
+            f"| {m} | {grid.nx}x{grid.ny} | {float(jfo.peak_pressure):.6g} | "
+            f"{float(jfo.load):.4e} | {float(jfo.cavity_area) * 1e6:.4f} | "
+            f"{float(nc.load):.4e} |"
+        )
         print(lines[-1], flush=True)
 
 
@@ -162,19 +184,26 @@ def figure_thesis(fields):
         X, Y = (np.asarray(a) / B for a in grid.meshgrid())
         lim = float(max(np.abs(nc.pressure).max(), jfo.pressure.max())) / 1e3
         press = SymLogNorm(linthresh=lim / 100, vmin=-lim, vmax=lim)
-        for col, (f, title, cmap, norm) in enumerate([
+        for col, (f, title, cmap, norm) in enumerate(
+            [
                 (nc.pressure / 1e3, "NoCavitation: p (kPa)", "RdBu_r", press),
                 (jfo.pressure / 1e3, "JFO: p (kPa)", "RdBu_r", press),
-                (jfo.void_fraction, "JFO: void fraction 1 - theta", "viridis",
-                 Normalize(0.0, 1.0))]):
+                (jfo.void_fraction, "JFO: void fraction 1 - theta", "viridis", Normalize(0.0, 1.0)),
+            ]
+        ):
             a = ax[row, col]
             m = a.pcolormesh(X, Y, np.asarray(f), shading="auto", cmap=cmap, norm=norm)
-            ticks = ([-lim, -lim / 10, 0, lim / 10, lim] if col < 2 else None)
+            ticks = [-lim, -lim / 10, 0, lim / 10, lim] if col < 2 else None
             cb = fig.colorbar(m, ax=a, shrink=0.8, ticks=ticks)
             if col < 2:
                 cb.ax.set_yticklabels([f"{t:.3g}" for t in ticks])
-            a.set(xlim=(-1, 2), ylim=(-1, 1), title=title, xlabel="x / b",
-                  ylabel=f"{name}\ny / b" if col == 0 else "y / b")
+            a.set(
+                xlim=(-1, 2),
+                ylim=(-1, 1),
+                title=title,
+                xlabel="x / b",
+                ylabel=f"{name}\ny / b" if col == 0 else "y / b",
+            )
             a.set_aspect("equal")
         j = grid.ny // 2
         a = ax[row, 3]
@@ -197,10 +226,14 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
-    lines = ["# Mass-conserving (JFO) cavitation benchmark", "",
-             f"Mode: {'--quick' if args.quick else 'full'}. Shared 2-core CPU with other jobs "
-             "running: read ratios, not absolute times. Compile time is the first call minus the "
-             "second.", ""]
+    lines = [
+        "# Mass-conserving (JFO) cavitation benchmark",
+        "",
+        f"Mode: {'--quick' if args.quick else 'full'}. Shared 2-core CPU with other jobs "
+        "running: read ratios, not absolute times. Compile time is the first call minus the "
+        "second.",
+        "",
+    ]
     study_1d([32, 64, 128] if args.quick else [32, 64, 128, 256, 512], lines)
     fields = study_thesis([0] if args.quick else [0, 1, 2], [0] if args.quick else [0, 1], lines)
     figure_thesis(fields)

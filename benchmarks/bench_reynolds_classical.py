@@ -200,7 +200,7 @@ def figures(grid, p, out):
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.8))
     vmax = np.abs(p).max() / 1e3
     r = 0.99  # the pyramid meets the matrix on |X| + |Y| = 1 - delta_D/h_c0
-    for ax, lim, title in zip(axes, (2.0, 0.05), ("X, Y in [-2, 2]", "zoom on the tip")):
+    for ax, lim, title in zip(axes, (2.0, 0.05), ("X, Y in [-2, 2]", "zoom on the tip"), strict=False):
         m = ax.pcolormesh(np.asarray(grid.x_faces) / B, np.asarray(grid.y_faces) / B, p / 1e3,
                           cmap="RdBu_r", vmin=-vmax, vmax=vmax, shading="flat")
         ax.plot([r, 0, -r, 0, r], [0, r, 0, -r, 0], "k-", lw=0.8, label="diamond border")
@@ -217,7 +217,7 @@ def figures(grid, p, out):
 
     j = int(np.argmin(np.abs(yc)))
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-    for a, lim in zip(ax, (2.0, 0.05)):
+    for a, lim in zip(ax, (2.0, 0.05), strict=False):
         sel = np.abs(xc) <= lim
         a.plot(xc[sel], p[j, sel] / 1e3, "C0.-", ms=3, label="jaxwear, graded grid")
         a.axhline(THESIS_PEAK / 1e3, color="C3", ls="--", label="thesis peak 10.98 kPa")
@@ -262,7 +262,6 @@ def timing(quick):
              for n in ((64, 128) if quick else (64, 128, 256, 512))]
     grids += [("graded", k, graded(L, k)) for k in ((0, 1) if quick else (0, 1, 2, 3))]
     # reference for the error: the finest graded grid of the mesh study sequence
-    ref = None
     rows = []
     for kind, tag, grid in grids:
         sol, tc, tr = timed_solve(grid)

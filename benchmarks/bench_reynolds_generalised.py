@@ -17,14 +17,17 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 import jaxwear  # noqa: E402,F401
+from jaxwear._calibration.rheology import Newtonian, Papanastasiou  # noqa: E402
 from jaxwear._macro.geometry import thesis_gap  # noqa: E402
 from jaxwear._macro.grid import Grid  # noqa: E402
 from jaxwear._macro.reynolds.problem import ReynoldsProblem, solve_reynolds  # noqa: E402
-from jaxwear._calibration.rheology import Newtonian, Papanastasiou  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-SLURRIES = {"SF 28 %": (13.23, 1.12, 0.58, 2.0), "SF 30 %": (19.79, 2.09, 0.53, 2.0),
-            "SF 32 %": (61.01, 5.26, 0.48, 2.0)}
+SLURRIES = {
+    "SF 28 %": (13.23, 1.12, 0.58, 2.0),
+    "SF 30 %": (19.79, 2.09, 0.53, 2.0),
+    "SF 32 %": (61.01, 5.26, 0.48, 2.0),
+}
 
 
 def timed(problem):
@@ -44,14 +47,18 @@ def main():
     args = ap.parse_args()
     L = 1.5e-3
     h_mins = [16e-6, 8e-6] if args.quick else [16e-6, 8e-6, 4e-6, 2e-6]
-    lines = ["# Generalised Reynolds benchmark", "",
-             "Thesis case (Tab. B-4 geometry, u1 = 0, u2 = 2.67 m/s), domain "
-             f"[-{L*1e3:.1f}, {L*1e3:.1f}] mm squared, graded grids (growth 1.15). "
-             "Timings on a shared 2-core CPU with other jobs running; compile time apart. "
-             f"Mode: {'--quick' if args.quick else 'full'}.", "",
-             "| h_min (um) | cells | fluid | peak p (Pa) | load p+ (N) | Newton | GMRES/CG | "
-             "compile+run (s) | run (s) | ratio to classical |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "# Generalised Reynolds benchmark",
+        "",
+        "Thesis case (Tab. B-4 geometry, u1 = 0, u2 = 2.67 m/s), domain "
+        f"[-{L * 1e3:.1f}, {L * 1e3:.1f}] mm squared, graded grids (growth 1.15). "
+        "Timings on a shared 2-core CPU with other jobs running; compile time apart. "
+        f"Mode: {'--quick' if args.quick else 'full'}.",
+        "",
+        "| h_min (um) | cells | fluid | peak p (Pa) | load p+ (N) | Newton | GMRES/CG | "
+        "compile+run (s) | run (s) | ratio to classical |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     profiles = {}
     for h_min in h_mins:
         grid = Grid.graded(-L, L, -L, L, h_min=h_min, growth=1.15, multiple=8)
@@ -64,9 +71,9 @@ def main():
             if base is None:
                 base = tr
             lines.append(
-                f"| {h_min*1e6:g} | {grid.nx}x{grid.ny} | {name} | {float(sol.peak_pressure):.1f} | "
+                f"| {h_min * 1e6:g} | {grid.nx}x{grid.ny} | {name} | {float(sol.peak_pressure):.1f} | "
                 f"{float(sol.load):.4g} | {int(sol.newton_steps)} | {int(sol.linear_steps)} | "
-                f"{tc:.1f} | {tr:.2f} | {tr/base:.1f} |"
+                f"{tc:.1f} | {tr:.2f} | {tr / base:.1f} |"
             )
             print(lines[-1], flush=True)
             if h_min == h_mins[-1]:

@@ -114,17 +114,18 @@ def _child(case: str) -> dict:
     import jax.numpy as jnp
 
     import jaxwear  # noqa: F401
+    from jaxwear._calibration.rheology import Newtonian, Papanastasiou
     from jaxwear._macro.geometry import thesis_gap
     from jaxwear._macro.grid import Grid
     from jaxwear._macro.reynolds.problem import ReynoldsProblem, solve_reynolds
-    from jaxwear._calibration.rheology import Newtonian, Papanastasiou
 
     if gridkind == "uniform":
         grid = Grid.uniform(-L, L, -L, L, n, n)
     else:
         k = GRADED_K[n]
-        grid = Grid.graded(-L, L, -L, L, h_min=2e-6 / k, growth=1 + 0.15 / k, h_max=3e-4 / k,
-                           multiple=64)
+        grid = Grid.graded(
+            -L, L, -L, L, h_min=2e-6 / k, growth=1 + 0.15 / k, h_max=3e-4 / k, multiple=64
+        )
     gap = thesis_gap()
     jax.block_until_ready(grid.x_faces)
     t_import = time.perf_counter() - t_import
@@ -137,15 +138,16 @@ def _child(case: str) -> dict:
         else:
             rh = Papanastasiou(params[0], params[1], params[2], SF32[3])
         sol = solve_reynolds(ReynoldsProblem(grid, gap, rh, 0.0, 2.67), throw=False)
-        aux = (sol.peak_pressure, sol.newton_steps, sol.linear_steps, sol.residual,
-               sol.converged)
+        aux = (sol.peak_pressure, sol.newton_steps, sol.linear_steps, sol.residual, sol.converged)
         return sol.load, aux
 
     if kind.endswith("grad"):
+
         def f(params):
             (load, aux), g = jax.value_and_grad(solve, has_aux=True)(params)
             return load, aux, g
     else:
+
         def f(params):
             load, aux = solve(params)
             return load, aux, jnp.zeros_like(params)
@@ -178,16 +180,34 @@ def _child(case: str) -> dict:
     load, (peak, newton, linear, residual, conv), g = out
     peak_hwm = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return {
-        "case": case, "source": _provenance(Path(jaxwear.__file__).parent), "kind": kind, "grid": gridkind, "nx": grid.nx, "ny": grid.ny,
+        "case": case,
+        "source": _provenance(Path(jaxwear.__file__).parent),
+        "kind": kind,
+        "grid": gridkind,
+        "nx": grid.nx,
+        "ny": grid.ny,
         "cells": grid.nx * grid.ny,
         "h_min_um": float(jnp.min(grid.dx)) * 1e6,
-        "import_s": t_import, "compile_s": t_compile, "run_s": min(runs), "run1_s": t_run1,
-        "base_hwm_kb": base_hwm, "base_rss_kb": base_rss, "compile_hwm_kb": compile_hwm,
-        "pre_run_rss_kb": pre_run_rss, "run_hwm_kb": run_hwm, "peak_kb": peak_hwm,
-        "xla_temp_b": xla_temp, "xla_args_b": xla_args, "xla_out_b": xla_out,
+        "import_s": t_import,
+        "compile_s": t_compile,
+        "run_s": min(runs),
+        "run1_s": t_run1,
+        "base_hwm_kb": base_hwm,
+        "base_rss_kb": base_rss,
+        "compile_hwm_kb": compile_hwm,
+        "pre_run_rss_kb": pre_run_rss,
+        "run_hwm_kb": run_hwm,
+        "peak_kb": peak_hwm,
+        "xla_temp_b": xla_temp,
+        "xla_args_b": xla_args,
+        "xla_out_b": xla_out,
         "xla_code_b": xla_const,
-        "load_N": float(load), "peak_Pa": float(peak), "newton": int(newton),
-        "linear": int(linear), "residual": float(residual), "converged": bool(conv),
+        "load_N": float(load),
+        "peak_Pa": float(peak),
+        "newton": int(newton),
+        "linear": int(linear),
+        "residual": float(residual),
+        "converged": bool(conv),
         "grad": [float(v) for v in g] if kind.endswith("grad") else None,
         "grad_finite": bool(jnp.all(jnp.isfinite(g))),
     }
@@ -197,15 +217,23 @@ def _child(case: str) -> dict:
 def _run_case(case: str, timeout: float) -> dict:
     t0 = time.perf_counter()
     try:
-        proc = subprocess.run([sys.executable, __file__, "--child", case], capture_output=True,
-                              text=True, timeout=timeout, cwd=ROOT)
+        proc = subprocess.run(
+            [sys.executable, __file__, "--child", case],
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+            cwd=ROOT,
+        )
     except subprocess.TimeoutExpired:
-        return {"case": case, "error": f"timed out after {timeout:.0f} s",
-                "wall_s": time.perf_counter() - t0}
+        return {
+            "case": case,
+            "error": f"timed out after {timeout:.0f} s",
+            "wall_s": time.perf_counter() - t0,
+        }
     wall = time.perf_counter() - t0
     for line in reversed(proc.stdout.splitlines()):
         if line.startswith("RESULT "):
-            res = json.loads(line[len("RESULT "):])
+            res = json.loads(line[len("RESULT ") :])
             res["wall_s"] = wall
             return res
     tail = (proc.stderr or proc.stdout).strip().splitlines()[-3:]
@@ -216,8 +244,12 @@ def _mb(kb):
     return f"{kb / 1024:.0f}" if kb is not None and kb >= 0 else "-"
 
 
-_LABEL = {"cl": "classical solve", "cl_grad": "classical solve + grad",
-          "gen": "generalised solve", "gen_grad": "generalised solve + grad"}
+_LABEL = {
+    "cl": "classical solve",
+    "cl_grad": "classical solve + grad",
+    "gen": "generalised solve",
+    "gen_grad": "generalised solve + grad",
+}
 
 
 def _code(r: dict) -> str:
@@ -228,15 +260,19 @@ def _code(r: dict) -> str:
 
 
 def _table(results: list[dict]) -> list[str]:
-    lines = ["| case | grid | cells | base (MB) | compile HWM (MB) | run HWM (MB) | "
-             "**peak RSS (MB)** | peak - base (MB) | XLA temp (MB) | compile (s) | run (s) | "
-             "Newton | GMRES/CG | converged | load p+ (N) | code |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| case | grid | cells | base (MB) | compile HWM (MB) | run HWM (MB) | "
+        "**peak RSS (MB)** | peak - base (MB) | XLA temp (MB) | compile (s) | run (s) | "
+        "Newton | GMRES/CG | converged | load p+ (N) | code |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in results:
         kind, gridkind, n = r["case"].split(":")
         if "error" in r:
-            lines.append(f"| {_LABEL[kind]} | {gridkind} | {n}^2 | | | | | | | | | | | "
-                         f"{r['error']} (after {r['wall_s']:.0f} s) | | |")
+            lines.append(
+                f"| {_LABEL[kind]} | {gridkind} | {n}^2 | | | | | | | | | | | "
+                f"{r['error']} (after {r['wall_s']:.0f} s) | | |"
+            )
             continue
         temp = r["xla_temp_b"] / 2**20 if r["xla_temp_b"] >= 0 else float("nan")
         lines.append(
@@ -257,8 +293,11 @@ def main():
     ap.add_argument("--cases", nargs="*", help="run only these cases (kind:grid:n)")
     ap.add_argument("--timeout", type=float, default=3600.0, help="per case, s")
     ap.add_argument("--no-write", action="store_true")
-    ap.add_argument("--table-only", action="store_true",
-                    help="rewrite the table of reynolds_memory.md from reynolds_memory.json")
+    ap.add_argument(
+        "--table-only",
+        action="store_true",
+        help="rewrite the table of reynolds_memory.md from reynolds_memory.json",
+    )
     args = ap.parse_args()
     if args.child:
         res = _child(args.child)

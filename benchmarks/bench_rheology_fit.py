@@ -46,7 +46,7 @@ def _scipy(model, g, t, tight):
     p0 = _GUESS[model](g, t)
     kw = dict(ftol=1e-15, xtol=1e-15, gtol=1e-15, maxfev=100000) if tight else {}
     popt, _ = scipy_curve_fit(f, g, t, p0=[p0[k] for k in names], **kw)
-    return dict(zip(names, popt))
+    return dict(zip(names, popt, strict=False))
 
 
 def _time(fn, repeats):
@@ -90,14 +90,22 @@ def main(argv=None):
             rel_default = max(abs(sp_default[k] / sp_tight[k] - 1) for k in sp_tight)
             rows.append(
                 dict(
-                    data=label, model=model, jaxwear_cold_s=cold, jaxwear_warm_s=warm,
-                    scipy_s=sp, cold_over_scipy=cold / sp, warm_over_scipy=warm / sp,
-                    steps=int(fit.lsq.steps), max_rel_diff_vs_scipy_tight=rel,
+                    data=label,
+                    model=model,
+                    jaxwear_cold_s=cold,
+                    jaxwear_warm_s=warm,
+                    scipy_s=sp,
+                    cold_over_scipy=cold / sp,
+                    warm_over_scipy=warm / sp,
+                    steps=int(fit.lsq.steps),
+                    max_rel_diff_vs_scipy_tight=rel,
                     scipy_default_vs_tight=rel_default,
                 )
             )
-            print(f"{label:38s} {model:8s} cold {cold:7.3f} s  warm {warm * 1e3:8.2f} ms  "
-                  f"scipy {sp * 1e3:7.2f} ms  warm/scipy {warm / sp:6.2f}  rel diff {rel:.1e}")
+            print(
+                f"{label:38s} {model:8s} cold {cold:7.3f} s  warm {warm * 1e3:8.2f} ms  "
+                f"scipy {sp * 1e3:7.2f} ms  warm/scipy {warm / sp:6.2f}  rel diff {rel:.1e}"
+            )
 
     RESULTS.mkdir(exist_ok=True)
     name = "rheology_fit_quick" if args.quick else "rheology_fit"

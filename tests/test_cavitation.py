@@ -7,14 +7,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from jaxwear._calibration.rheology import Newtonian, Papanastasiou
 from jaxwear._macro.cavitation import JFOCavitation, NoCavitation
-from jaxwear._macro.reynolds.generalised import NewtonSettings
 from jaxwear._macro.geometry import thesis_gap
 from jaxwear._macro.grid import Grid
+from jaxwear._macro.reynolds.generalised import NewtonSettings
 from jaxwear._macro.reynolds.jfo import fischer_burmeister
-from jaxwear._numerics.results import RESULTS
 from jaxwear._macro.reynolds.problem import ReynoldsProblem, solve_reynolds
-from jaxwear._calibration.rheology import Newtonian, Papanastasiou
+from jaxwear._numerics.results import RESULTS
 
 from _fd import central_difference
 from _jfo_reference import CosineGap, swift_stieber

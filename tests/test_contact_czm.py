@@ -8,9 +8,13 @@ import numpy as np
 import pytest
 
 import jaxwear as jw
-
 from jaxwear._meso.contact.base import drive_contact
-from jaxwear._meso.contact.czm import CZMParams, czm_fatigue, czm_fatigue_contacts, czm_initial_state
+from jaxwear._meso.contact.czm import (
+    CZMParams,
+    czm_fatigue,
+    czm_fatigue_contacts,
+    czm_initial_state,
+)
 
 K0 = 1e18  # Pa/m, Tab. C-5 (1e6 MPa/um)
 P_LIM = 800e6  # Pa
@@ -122,7 +126,7 @@ def test_monotonic_opening_normal(p_res):
     g = np.concatenate([_ramp(0, D_LIM, 400), _ramp(D_LIM, D_RES, 600), _ramp(D_RES, 3e-9, 50)])
     pn, pt, st = _drive(p, g)
     pn, D = np.asarray(pn), np.asarray(st.damage)
-    i_lim, i_res = 399, 999
+    _i_lim, i_res = 399, 999
     assert pn.max() == pytest.approx(P_LIM, rel=1e-14)
     assert g[np.argmax(pn)] == pytest.approx(D_LIM, rel=1e-14)
     assert pn[i_res] == pytest.approx(p_res, abs=1e-6 * P_LIM)  # p_res at delta_res
@@ -334,8 +338,9 @@ def test_two_sided_detection_carries_half_each():
     # halving every pressure and doubling the rates is exact in binary floating point
     np.testing.assert_allclose(np.asarray(a[0]), 2 * np.asarray(b[0]), rtol=1e-14, atol=1e-6)
     np.testing.assert_allclose(np.asarray(a[1]), 2 * np.asarray(b[1]), rtol=1e-14, atol=1e-6)
-    np.testing.assert_allclose(np.asarray(a[2].damage), np.asarray(b[2].damage), rtol=1e-14,
-                               atol=1e-15)
+    np.testing.assert_allclose(
+        np.asarray(a[2].damage), np.asarray(b[2].damage), rtol=1e-14, atol=1e-15
+    )
     assert float(half.fracture_energy_n) == pytest.approx(0.5 * float(p.fracture_energy_n))
     with pytest.raises(ValueError, match="sides"):
         p.per_side(0)
@@ -356,7 +361,12 @@ def test_drive_contact_compiles_once_per_law_and_length():
 
     gaps = jnp.linspace(0.0, 2e-9, 50)
     for p_lim in (8e8, 7e8, 9e8):  # new values, same shapes: no new trace
-        pn, _, _ = jw.drive_contact(law, jw.CZMParams(p_lim=p_lim, dD_f_n=0.0), jw.czm_initial_state(),
-                                    gaps, jnp.zeros_like(gaps))
+        pn, _, _ = jw.drive_contact(
+            law,
+            jw.CZMParams(p_lim=p_lim, dD_f_n=0.0),
+            jw.czm_initial_state(),
+            gaps,
+            jnp.zeros_like(gaps),
+        )
         assert float(jnp.max(pn)) == pytest.approx(p_lim, rel=0.02)
     assert len(traced) == 1

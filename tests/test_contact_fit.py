@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from jaxwear._meso.contact.base import drive_contact
-from jaxwear._meso.contact.fit import fit_czm
 from jaxwear._meso.contact.czm import CZMParams, czm_fatigue, czm_initial_state
+from jaxwear._meso.contact.fit import fit_czm
 
 
 def _cycles(amps, n_cycles, n=10):

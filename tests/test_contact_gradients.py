@@ -42,7 +42,11 @@ def test_softening_traction_gradients():
 
     def f(q):  # one monotonic step into softening (case A4, tangential more damaging), then unload
         pn, pt, st = drive_contact(
-            czm_fatigue, q, czm_initial_state(), jnp.array([1.3e-9, 0.9e-9]), jnp.array([1.2e-9, 0.4e-9])
+            czm_fatigue,
+            q,
+            czm_initial_state(),
+            jnp.array([1.3e-9, 0.9e-9]),
+            jnp.array([1.2e-9, 0.4e-9]),
         )
         return pn[1] + 0.7 * pt[1] + 1e8 * st.damage[1]
 
@@ -68,7 +72,11 @@ def test_broken_bond_residual_gradient():
 
     def f(q):  # break in tension, then shear the broken bond past its cap
         pn, pt, _ = drive_contact(
-            czm_fatigue, q, czm_initial_state(), jnp.array([3e-9, 3e-9, 1e-9]), jnp.array([0.0, 1e-9, 2e-9])
+            czm_fatigue,
+            q,
+            czm_initial_state(),
+            jnp.array([3e-9, 3e-9, 1e-9]),
+            jnp.array([0.0, 1e-9, 2e-9]),
         )
         return pn[2] + pt[2]
 
@@ -78,7 +86,11 @@ def test_broken_bond_residual_gradient():
 @pytest.mark.parametrize("impact", [False, True])
 def test_mohr_coulomb_gradients(impact):
     if impact:
-        p, law, st = ImpactMohrCoulombParams(gamma=50e6), impact_mohr_coulomb, impact_mohr_coulomb_initial_state()
+        p, law, st = (
+            ImpactMohrCoulombParams(gamma=50e6),
+            impact_mohr_coulomb,
+            impact_mohr_coulomb_initial_state(),
+        )
     else:
         p, law, st = MohrCoulombParams(gamma=50e6), mohr_coulomb, mohr_coulomb_initial_state()
 
@@ -104,7 +116,7 @@ def test_vmap_of_grad_equals_loop():
     grad_1 = jax.jit(jax.grad(f))
     for i, g in enumerate(gaps):
         one = grad_1(p, g)
-        for a, b in zip(jax.tree_util.tree_leaves(batched), jax.tree_util.tree_leaves(one)):
+        for a, b in zip(jax.tree_util.tree_leaves(batched), jax.tree_util.tree_leaves(one), strict=False):
             np.testing.assert_allclose(float(a[i]), float(b), rtol=1e-14, atol=1e-300)
 
 

@@ -51,7 +51,9 @@ def test_stick_slip_with_friction_and_cohesion(mu, gamma):
     p = MohrCoulombParams(mu=mu, gamma=gamma)
     u_cap = cap / K0
     gt = np.concatenate([_ramp(0, 3 * u_cap, 300), _ramp(3 * u_cap, 1 * u_cap, 200)])
-    pn, pt, st = drive_contact(mohr_coulomb, p, mohr_coulomb_initial_state(), np.full_like(gt, gn0), gt)
+    pn, pt, st = drive_contact(
+        mohr_coulomb, p, mohr_coulomb_initial_state(), np.full_like(gt, gn0), gt
+    )
     pt = np.asarray(pt)
     np.testing.assert_allclose(np.asarray(pn), -K0 * 1e-9, rtol=1e-15)
     stick = gt[:300] <= u_cap
@@ -60,8 +62,9 @@ def test_stick_slip_with_friction_and_cohesion(mu, gamma):
     slip_end = 3 * u_cap - u_cap  # slid 2 u_cap
     assert float(st.slip_t[299]) == pytest.approx(slip_end, rel=1e-12)
     back = gt[300:]
-    np.testing.assert_allclose(pt[300:], np.maximum(K0 * (back - slip_end), -cap), rtol=1e-10,
-                               atol=1e-12 * cap)  # elastic unloading with k0, then reverse slip
+    np.testing.assert_allclose(
+        pt[300:], np.maximum(K0 * (back - slip_end), -cap), rtol=1e-10, atol=1e-12 * cap
+    )  # elastic unloading with k0, then reverse slip
 
 
 def test_tension_lowers_the_shear_cap():
@@ -133,8 +136,11 @@ def test_zeta_one_is_plain_mohr_coulomb():
     kw = dict(mu=0.3, gamma=30e6, p_cut=20e6)
     a = drive_contact(mohr_coulomb, MohrCoulombParams(**kw), mohr_coulomb_initial_state(), gn, gt)
     b = drive_contact(
-        impact_mohr_coulomb, ImpactMohrCoulombParams(zeta=1.0, **kw),
-        impact_mohr_coulomb_initial_state(), gn, gt,
+        impact_mohr_coulomb,
+        ImpactMohrCoulombParams(zeta=1.0, **kw),
+        impact_mohr_coulomb_initial_state(),
+        gn,
+        gt,
     )
     np.testing.assert_array_equal(np.asarray(a[0]), np.asarray(b[0]))
     np.testing.assert_allclose(np.asarray(a[1]), np.asarray(b[1]), rtol=0, atol=1e-15 * 1e9)
@@ -143,7 +149,11 @@ def test_zeta_one_is_plain_mohr_coulomb():
 @pytest.mark.parametrize("which", ["mc", "impact"])
 def test_vmap_equals_loop(which):
     if which == "mc":
-        law, batched, p = mohr_coulomb, mohr_coulomb_contacts, MohrCoulombParams(gamma=10e6, p_cut=5e6)
+        law, batched, p = (
+            mohr_coulomb,
+            mohr_coulomb_contacts,
+            MohrCoulombParams(gamma=10e6, p_cut=5e6),
+        )
         init = mohr_coulomb_initial_state
     else:
         law, batched = impact_mohr_coulomb, impact_mohr_coulomb_contacts
@@ -161,6 +171,6 @@ def test_vmap_equals_loop(which):
             out_1 = step_1(p, jax.tree_util.tree_map(lambda x: x[c], st_b), gn[c, s], gt[c, s])
             l1 = [float(x) for x in jax.tree_util.tree_leaves(out_1)]
             # pressures to 1e-15 of 1 GPa, gaps to 1e-15 of 1 nm (a few ulp; see CZM test)
-            for a, b, sc in zip(lb, l1, [1e9, 1e9] + [1e-9] * (len(l1) - 2)):
+            for a, b, sc in zip(lb, l1, [1e9, 1e9] + [1e-9] * (len(l1) - 2), strict=False):
                 assert abs(a[c] - b) <= 1e-15 * sc
         st_b = out_b[2]

@@ -43,7 +43,9 @@ def test_spectrum_shape_eq_c5_c6():
     assert np.all(D[33:] == 0.0)
 
 
-@pytest.mark.parametrize("spectrum", [FourierSpectrum(), FourierSpectrum(d2=0.14, d3=0.05, d8=0.016, cutoff=63)])
+@pytest.mark.parametrize(
+    "spectrum", [FourierSpectrum(), FourierSpectrum(d2=0.14, d3=0.05, d8=0.016, cutoff=63)]
+)
 def test_descriptors_measured_back(spectrum):
     d = np.array([4e-6, 10e-6, 25e-6])
     radii, verts = debris_contours(11, d, spectrum)
@@ -159,8 +161,16 @@ def test_layer_mass_properties(layer):
 def test_packing_without_rescale_reports_shortfall():
     # 40 grains of 12 um cannot fit in a 60 x 15 um layer: some are dropped, SF reported < target
     with pytest.warns(RuntimeWarning, match="placed"):
-        lay = generate_debris_layer(1, n_grains=40, length=60e-6, thickness=15e-6, target_solid_fraction=0.8,
-                                    sizes=GaussianSizes(12e-6, 1e-6), rescale_to_target=False, max_attempts=200)
+        lay = generate_debris_layer(
+            1,
+            n_grains=40,
+            length=60e-6,
+            thickness=15e-6,
+            target_solid_fraction=0.8,
+            sizes=GaussianSizes(12e-6, 1e-6),
+            rescale_to_target=False,
+            max_attempts=200,
+        )
     rep = lay.report
     assert rep.n_placed < 40 and rep.size_scale == 1.0
     assert rep.solid_fraction == pytest.approx(float(np.sum(lay.area)) / (60e-6 * 15e-6), rel=1e-12)

@@ -5,8 +5,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxwear._macro.film import FilmQuadrature, film_rheology, film_state, film_profiles, velocity_at
 from jaxwear._calibration.rheology import Bingham, Newtonian, Papanastasiou, PowerLaw
+from jaxwear._macro.film import (
+    FilmQuadrature,
+    film_profiles,
+    film_rheology,
+    film_state,
+    velocity_at,
+)
 
 from _fd import central_difference
 
@@ -58,7 +64,9 @@ def test_papanastasiou_tends_to_bingham():
     tau_y, eta0 = 61.0, 0.11
     G = jnp.array([3e6, 1e7])
     h = jnp.full(2, 80e-6)
-    st = film_state(Papanastasiou(tau_y, eta0, 1.0, 1e4), h, G, 0.0, 0.0, 0.0, FilmQuadrature(16, 8))
+    st = film_state(
+        Papanastasiou(tau_y, eta0, 1.0, 1e4), h, G, 0.0, 0.0, 0.0, FilmQuadrature(16, 8)
+    )
     a = h / 2
     r = tau_y / (G * a)
     exact = -2 * a**3 * G / (3 * eta0) * (1 - 1.5 * r + 0.5 * r**3)
@@ -68,8 +76,12 @@ def test_papanastasiou_tends_to_bingham():
 
 def test_tabulated_papanastasiou_matches_rheology():
     t = jnp.concatenate([jnp.zeros(1), jnp.geomspace(1e-14, 1e12, 4000)])
-    for p in [(61.01, 5.26, 0.48, 2.0), (500.0, 5.26, 0.2, 1000.0), (0.0, 5.26, 1.5, 0.1),
-              (500.0, 0.1, 1.5, 1000.0)]:
+    for p in [
+        (61.01, 5.26, 0.48, 2.0),
+        (500.0, 5.26, 0.2, 1000.0),
+        (0.0, 5.26, 1.5, 0.1),
+        (500.0, 0.1, 1.5, 1000.0),
+    ]:
         law = Papanastasiou(*p)
         a = film_rheology(law).fluidity(t)
         b = law.fluidity(t)
@@ -109,8 +121,12 @@ def test_stress_solve_extreme_rheologies_no_nan():
     key = jax.random.PRNGKey(0)
     h = 1e-6 + 79e-6 * jax.random.uniform(key, (400,))
     g = 1e8 * jax.random.normal(key, (400,))
-    for p in [(500.0, 5.26, 0.2, 1000.0), (500.0, 5.26, 1.5, 0.1), (0.0, 5.26, 1.5, 0.1),
-              (0.0, 0.1, 0.2, 0.1)]:
+    for p in [
+        (500.0, 5.26, 0.2, 1000.0),
+        (500.0, 5.26, 1.5, 0.1),
+        (0.0, 5.26, 1.5, 0.1),
+        (0.0, 0.1, 0.2, 0.1),
+    ]:
         st = film_state(Papanastasiou(*p), h, g, 0.3 * g, 0.0, 2.67)
         assert bool(jnp.all(st.converged)), p
         assert bool(jnp.all(jnp.isfinite(st.qx)) and jnp.all(jnp.isfinite(st.qy)))

@@ -6,14 +6,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from jaxwear._calibration.rheology import Newtonian, Papanastasiou
 from jaxwear._macro.cavitation import NoCavitation
-from jaxwear._numerics.results import RESULTS
-from jaxwear._macro.reynolds.generalised import NewtonSettings
 from jaxwear._macro.geometry import thesis_gap
 from jaxwear._macro.grid import Grid
-from jaxwear._macro.reynolds.problem import ReynoldsProblem, solve_reynolds
 from jaxwear._macro.reynolds.classical import solve_classical_reynolds
-from jaxwear._calibration.rheology import Newtonian, Papanastasiou
+from jaxwear._macro.reynolds.generalised import NewtonSettings
+from jaxwear._macro.reynolds.problem import ReynoldsProblem, solve_reynolds
+from jaxwear._numerics.results import RESULTS
 
 from _fd import central_difference
 
@@ -24,8 +24,9 @@ SF32 = (61.01, 5.26, 0.48, 2.0)
 
 def _solve(rheology, settings=NewtonSettings(), throw=True, gap=None):
     gap = thesis_gap() if gap is None else gap
-    return solve_reynolds(ReynoldsProblem(GRID, gap, rheology, 0.0, 2.67), settings=settings,
-                          throw=throw)
+    return solve_reynolds(
+        ReynoldsProblem(GRID, gap, rheology, 0.0, 2.67), settings=settings, throw=throw
+    )
 
 
 def test_newtonian_through_generalised_path_is_classical():
@@ -41,7 +42,9 @@ def test_newtonian_through_generalised_path_is_classical():
     # The public entry dispatches a Newtonian rheology to the classical solve.
     sol = _solve(Newtonian(eta), NewtonSettings(rtol=1e-13))
     assert int(sol.newton_steps) == 0
-    np.testing.assert_allclose(sol.pressure, cl.pressure, rtol=0, atol=1e-9 * float(cl.pressure.max()))
+    np.testing.assert_allclose(
+        sol.pressure, cl.pressure, rtol=0, atol=1e-9 * float(cl.pressure.max())
+    )
 
 
 @pytest.mark.slow
@@ -116,8 +119,11 @@ TINY = Grid.graded(-L, L, -L, L, h_min=40e-6, growth=1.5, multiple=8)  # 16 x 16
 
 
 def _solve_tiny(settings, throw):
-    return solve_reynolds(ReynoldsProblem(TINY, thesis_gap(), Papanastasiou(*HARD), 0.0, 2.67),
-                          settings=settings, throw=throw)
+    return solve_reynolds(
+        ReynoldsProblem(TINY, thesis_gap(), Papanastasiou(*HARD), 0.0, 2.67),
+        settings=settings,
+        throw=throw,
+    )
 
 
 def test_hard_corner_converges_on_tiny_grid():
@@ -168,10 +174,12 @@ def test_chunked_face_films_and_stencil_jacobian_are_exact(monkeypatch):
     flux = float(jnp.max(fg.hx)) * 2.67 / 2 * float(jnp.max(GRID.dy))
     np.testing.assert_allclose(r_chunk, r_full, rtol=0, atol=1e-12 * flux)
     # The face-tangent stencil is the exact Jacobian: compare with jax.jvp of the residual.
-    tang = jax.jit(lambda q: G.face_tangents(GRID, fg, rh, 0.0, 2.67, q, FilmQuadrature(),
-                                              None)[1:])
+    tang = jax.jit(
+        lambda q: G.face_tangents(GRID, fg, rh, 0.0, 2.67, q, FilmQuadrature(), None)[1:]
+    )
     tx, ty = tang(p)
     v = jnp.sin(jnp.arange(p.size).reshape(p.shape)) * float(jnp.abs(p).max())
     _, jv = jax.jvp(residual(), (p,), (v,))
-    np.testing.assert_allclose(G.jacobian_stencil(GRID, tx, ty)(v), jv, rtol=0,
-                               atol=1e-10 * float(jnp.abs(jv).max()))
+    np.testing.assert_allclose(
+        G.jacobian_stencil(GRID, tx, ty)(v), jv, rtol=0, atol=1e-10 * float(jnp.abs(jv).max())
+    )

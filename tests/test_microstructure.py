@@ -48,7 +48,9 @@ def test_reproducible_from_seed(micro):
     np.testing.assert_array_equal(np.asarray(again.vertices), np.asarray(micro.vertices))
     np.testing.assert_array_equal(np.asarray(again.node_position), np.asarray(micro.node_position))
     other = generate_microstructure(8, length=L, thickness=H, ks_tolerance=0.05)
-    assert other.n_bonds != micro.n_bonds or not np.allclose(np.asarray(other.seeds), np.asarray(micro.seeds))
+    assert other.n_bonds != micro.n_bonds or not np.allclose(
+        np.asarray(other.seeds), np.asarray(micro.seeds)
+    )
 
 
 def test_grains_tile_the_strip(micro):
@@ -81,7 +83,9 @@ def test_periodic_neighbours_and_bond_geometry(micro):
     assert np.any(shift != 0)  # grains near x = 0 bond with grains near x = L
     np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0, rtol=1e-14)
     np.testing.assert_allclose(t, np.c_[-n[:, 1], n[:, 0]], atol=1e-15)
-    np.testing.assert_allclose(np.asarray(micro.bond_length), np.linalg.norm(end - start, axis=1), rtol=1e-14)
+    np.testing.assert_allclose(
+        np.asarray(micro.bond_length), np.linalg.norm(end - start, axis=1), rtol=1e-14
+    )
     c = np.asarray(micro.centroid)
     for k in range(micro.n_bonds):
         pa = polys[a[k]]
@@ -117,8 +121,12 @@ def test_perimeters_split_into_bonds_base_and_surface(micro):
     assert free.sum() == pytest.approx(L, rel=1e-10)
     on_surface = np.asarray(micro.on_surface)
     assert np.all(free[~on_surface] < 1e-15) and np.all(free[on_surface] > 0)
-    assert np.array_equal(np.asarray(micro.on_base), np.isin(np.arange(micro.n_grains), a[b == BASE]))
-    assert bool(np.all(np.asarray(micro.degradable))) and micro.degradable.shape == (micro.n_grains,)
+    assert np.array_equal(
+        np.asarray(micro.on_base), np.isin(np.arange(micro.n_grains), a[b == BASE])
+    )
+    assert bool(np.all(np.asarray(micro.degradable))) and micro.degradable.shape == (
+        micro.n_grains,
+    )
 
 
 def test_contact_nodes(micro):
@@ -134,7 +142,9 @@ def test_contact_nodes(micro):
     # nodes lie on their edge, at the midpoints of equal sub-segments
     start, end = np.asarray(micro.bond_start)[nb], np.asarray(micro.bond_end)[nb]
     p = np.asarray(micro.node_position)
-    s = np.einsum("ij,ij->i", p - start, end - start) / np.einsum("ij,ij->i", end - start, end - start)
+    s = np.einsum("ij,ij->i", p - start, end - start) / np.einsum(
+        "ij,ij->i", end - start, end - start
+    )
     np.testing.assert_allclose(start + s[:, None] * (end - start), p, atol=1e-18)
     assert np.all((s > 0) & (s < 1))
 
@@ -142,7 +152,9 @@ def test_contact_nodes(micro):
 def test_imc_matches_target_lognormal(micro):
     rep = micro.report
     mu, sigma = lognormal_parameters(DM, CV)
-    ks = scipy.stats.kstest(np.asarray(micro.diameter), scipy.stats.lognorm(s=sigma, scale=np.exp(mu)).cdf)
+    ks = scipy.stats.kstest(
+        np.asarray(micro.diameter), scipy.stats.lognorm(s=sigma, scale=np.exp(mu)).cdf
+    )
     assert rep.ks_final == pytest.approx(ks.statistic, rel=1e-12)
     assert rep.ks_pvalue == pytest.approx(ks.pvalue, rel=1e-9)
     assert rep.converged and rep.ks_imc <= 0.05 < rep.ks_initial
@@ -166,14 +178,23 @@ def test_cleaning_thresholds(micro):
     for p in polys:
         a = np.roll(p, -1, 0) - p
         b = np.roll(p, 1, 0) - p
-        angles.append(np.degrees(np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0], np.einsum("ij,ij->i", a, b)) % (2 * np.pi)))
+        angles.append(
+            np.degrees(
+                np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0], np.einsum("ij,ij->i", a, b))
+                % (2 * np.pi)
+            )
+        )
     angles = np.concatenate(angles)
     assert angles.min() == pytest.approx(rep.min_angle, rel=1e-10)
     assert np.all(angles < 180.0)  # grains stay convex
     assert np.sum(angles < 30.0 * (1 - 1e-9)) == rep.n_angles_left
-    raw = generate_microstructure(7, length=L, thickness=H, ks_tolerance=0.05, min_edge_fraction=0.0, min_angle_deg=0.0)
+    raw = generate_microstructure(
+        7, length=L, thickness=H, ks_tolerance=0.05, min_edge_fraction=0.0, min_angle_deg=0.0
+    )
     assert raw.report.n_edges_collapsed == 0 and raw.report.n_angles_opened == 0
-    assert raw.report.min_angle <= rep.min_angle and raw.report.min_edge_length <= rep.min_edge_length
+    assert (
+        raw.report.min_angle <= rep.min_angle and raw.report.min_edge_length <= rep.min_edge_length
+    )
 
 
 def test_surface_profile(micro):
@@ -195,7 +216,7 @@ def test_surface_profile(micro):
             continue
         for s in (-L, 0.0, L):
             qa, qb = q + [s, 0.0], np.roll(q, -1, 0) + [s, 0.0]
-            for u, w in zip(qa, qb):
+            for u, w in zip(qa, qb, strict=False):
                 if min(u[0], w[0]) <= cx <= max(u[0], w[0]) and u[0] != w[0]:
                     best = max(best, u[1] + (cx - u[0]) / (w[0] - u[0]) * (w[1] - u[1]))
     assert zc == pytest.approx(best, rel=1e-12)
@@ -209,7 +230,9 @@ def test_default_tolerance_and_non_convergence():
     assert m.report.converged and m.report.ks_imc <= m.report.ks_tolerance
     with pytest.raises(RuntimeError, match="did not reach"):
         generate_microstructure(7, length=L, thickness=H, ks_tolerance=0.01, max_moves=20)
-    loose = generate_microstructure(7, length=L, thickness=H, ks_tolerance=0.01, max_moves=20, throw=False)
+    loose = generate_microstructure(
+        7, length=L, thickness=H, ks_tolerance=0.01, max_moves=20, throw=False
+    )
     assert not loose.report.converged and loose.report.n_moves == 20
 
 
@@ -235,7 +258,11 @@ def test_local_area_updates_follow_the_full_rebuild():
     for local in (True, False):
         rng = np.random.default_rng(3)
         seeds = rng.random((n, 2)) * [Ls, Hs]
-        out.append(_inverse_monte_carlo(rng, seeds, Ls, Hs, 6 * sp, mu, sigma, 0.0, 300, 0.5 * sp, sp, local))
+        out.append(
+            _inverse_monte_carlo(
+                rng, seeds, Ls, Hs, 6 * sp, mu, sigma, 0.0, 300, 0.5 * sp, sp, local
+            )
+        )
     (s_loc, _, ks_loc, mv, acc, rebuilds), (s_full, _, ks_full, _, acc_full, _) = out
     assert rebuilds < mv // 2  # the local path is the one being tested
     assert acc == acc_full > 0
@@ -250,7 +277,9 @@ def test_thesis_strip_matches_lognormal():
     # does not reject the target lognormal (the benchmark reports p = 0.74-0.83 for seeds 0-2)
     m = generate_microstructure(0)
     mu, sigma = lognormal_parameters(DM, CV)
-    ks = scipy.stats.kstest(np.asarray(m.diameter), scipy.stats.lognorm(s=sigma, scale=np.exp(mu)).cdf)
+    ks = scipy.stats.kstest(
+        np.asarray(m.diameter), scipy.stats.lognorm(s=sigma, scale=np.exp(mu)).cdf
+    )
     assert m.n_grains == 745
     assert ks.statistic <= 0.68 / math.sqrt(745) * 1.1  # cleaning may move KS a little
     assert ks.pvalue > 0.5

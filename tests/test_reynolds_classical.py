@@ -173,7 +173,7 @@ def test_coarse_conductances_rediscretise_uniform_problem():
     Kf = conductances(fine, jnp.ones((6, 9)), jnp.ones((7, 8)))
     Kc = conductances(coarse, jnp.ones((3, 5)), jnp.ones((4, 4)))
     # series/parallel rule = exact rediscretisation for uniform conductivity (to rounding)
-    for got, ref in zip(coarsen_conductances(*Kf), Kc):
+    for got, ref in zip(coarsen_conductances(*Kf), Kc, strict=False):
         np.testing.assert_allclose(got, ref, rtol=1e-13)
 
 

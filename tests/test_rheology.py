@@ -125,13 +125,18 @@ def test_hbp_tends_to_hb_for_large_m():
     hb = HerschelBulkley(**SF32).stress(g)
     hbp = Papanastasiou(**SF32, m=1e6).stress(g)
     np.testing.assert_allclose(hbp, hb, rtol=1e-14)
+
     # and the error decreases with m. B.2.2 says e_r <= 1e-2 for g >= 2 at m = 2; by hand
     # e_r(2) = 61.01 e^-4 / (61.01 + 5.26 * 2^0.48) = 0.0163, and e_r <= 1e-2 from g = 2.25 on.
     def e_r(m, g):
-        return float(abs(Papanastasiou(**SF32, m=m).stress(g) / HerschelBulkley(**SF32).stress(g) - 1))
+        return float(
+            abs(Papanastasiou(**SF32, m=m).stress(g) / HerschelBulkley(**SF32).stress(g) - 1)
+        )
 
     assert e_r(0.5, 2.0) > e_r(2.0, 2.0) > e_r(10.0, 2.0)
-    assert e_r(2.0, 2.0) == pytest.approx(61.01 * math.exp(-4) / (61.01 + 5.26 * 2**0.48), rel=1e-12)
+    assert e_r(2.0, 2.0) == pytest.approx(
+        61.01 * math.exp(-4) / (61.01 + 5.26 * 2**0.48), rel=1e-12
+    )
     assert e_r(2.0, 2.25) < 1e-2 < e_r(2.0, 2.2)
 
 
@@ -236,7 +241,10 @@ def _zero_checks(name, model):
 
 @pytest.mark.parametrize("model", ALL_MODELS, ids=lambda m: type(m).__name__)
 def test_zero_stress_values_and_gradients_finite(model):
-    for val, grad_tau, grad_par in (_zero_checks("shear_rate", model), _zero_checks("fluidity", model)):
+    for val, grad_tau, grad_par in (
+        _zero_checks("shear_rate", model),
+        _zero_checks("fluidity", model),
+    ):
         leaves = jax.tree_util.tree_leaves(grad_par)
         assert np.isfinite(val) and np.isfinite(grad_tau)
         assert all(np.all(np.isfinite(x)) for x in leaves)
@@ -317,7 +325,8 @@ def test_vmap_of_grad_matches_finite_differences():
 
 
 @pytest.mark.parametrize(
-    "model", [PowerLaw(2.0, 0.6), HerschelBulkley(**SF32), Bingham(82.84, 0.11)],
+    "model",
+    [PowerLaw(2.0, 0.6), HerschelBulkley(**SF32), Bingham(82.84, 0.11)],
     ids=lambda m: type(m).__name__,
 )
 def test_closed_form_inverse_gradients(model):

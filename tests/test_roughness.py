@@ -86,7 +86,9 @@ def test_flat_profile_and_jit_vmap():
     flat = roughness_parameters(jnp.full(10, 2e-6))
     assert float(flat.ra) == 0.0 and float(flat.rq) == 0.0
     assert np.isnan(float(flat.rsk)) and np.isnan(float(flat.rku))
-    g = jax.grad(lambda z: roughness_parameters(z).rq + roughness_parameters(z).ra)(jnp.full(10, 2e-6))
+    g = jax.grad(lambda z: roughness_parameters(z).rq + roughness_parameters(z).ra)(
+        jnp.full(10, 2e-6)
+    )
     assert np.all(np.isfinite(np.asarray(g)))
     rng = np.random.default_rng(6)
     z = jnp.asarray(rng.normal(size=(3, 50)))

@@ -137,7 +137,7 @@ def write_reference_data(folder: str | Path | None = None) -> list[Path]:
         with path.open("w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(["shear_rate", "shear_stress", "repeat"])
-            for g, t, r in zip(d["shear_rate"], d["shear_stress"], d["repeat"]):
+            for g, t, r in zip(d["shear_rate"], d["shear_stress"], d["repeat"], strict=False):
                 w.writerow([repr(float(g)), repr(float(t)), int(r)])
         written.append(path)
     s = generate_scratch_series()
@@ -145,7 +145,7 @@ def write_reference_data(folder: str | Path | None = None) -> list[Path]:
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["pass", "residual_depth", "scratch_hardness"])
-        for n, h, H in zip(s["pass"], s["residual_depth"], s["scratch_hardness"]):
+        for n, h, H in zip(s["pass"], s["residual_depth"], s["scratch_hardness"], strict=False):
             w.writerow([int(n), repr(float(h)), repr(float(H))])
     written.append(path)
     return written

@@ -14,7 +14,6 @@ from collections.abc import Sequence
 
 import jax.numpy as jnp
 import numpy as np
-
 from jaxtyping import ArrayLike, Float
 
 from .._numerics.least_squares import LeastSquaresResult, curve_fit
@@ -106,7 +105,11 @@ def _hb_guess(g, t):
         if best is None or err < best[0]:
             best = (err, ty, a, b)
     _, ty, a, b = best
-    return {"tau_y": max(ty, 1e-3 * t.min()), "C": float(np.exp(a)), "n": float(np.clip(b, 0.05, 3.0))}
+    return {
+        "tau_y": max(ty, 1e-3 * t.min()),
+        "C": float(np.exp(a)),
+        "n": float(np.clip(b, 0.05, 3.0)),
+    }
 
 
 def _bingham_guess(g, t):
@@ -175,15 +178,17 @@ def fit_flow_curve(
             raise ValueError(
                 f"model = {model.__name__}: choose one of "
                 f"{[v[2].__name__ for v in FLOW_CURVE_MODELS.values()]} or their keys "
-                f"{sorted(FLOW_CURVE_MODELS)}")
+                f"{sorted(FLOW_CURVE_MODELS)}"
+            )
         model = by_class[model]
     if model not in FLOW_CURVE_MODELS:
         raise ValueError(f"model = {model!r}: choose one of {sorted(FLOW_CURVE_MODELS)}")
     fn, names, cls, _ = FLOW_CURVE_MODELS[model]
     g, t = _check_data(shear_rate, shear_stress, len(names))
     start = _GUESS[model](g, t) if p0 is None else {k: float(p0[k]) for k in names}
-    res = curve_fit(fn, g, t, start, residual=residual, positive=True, gtol=gtol,
-                    max_steps=max_steps)
+    res = curve_fit(
+        fn, g, t, start, residual=residual, positive=True, gtol=gtol, max_steps=max_steps
+    )
     params = {k: float(res.params[k]) for k in names}
     return FlowCurveFit(
         model=model,

@@ -151,12 +151,16 @@ def fit_scratch_hardness(
     n = np.asarray(passes, dtype=float)
     H = np.asarray(hardness, dtype=float)
     if n.ndim != 1 or n.shape != H.shape:
-        raise ValueError(f"passes and hardness must be 1-D of equal length, got {n.shape}, {H.shape}")
+        raise ValueError(
+            f"passes and hardness must be 1-D of equal length, got {n.shape}, {H.shape}"
+        )
     for name, v, unit in (("passes", n, "-"), ("hardness", H, "Pa")):
         if not np.all(np.isfinite(v)):
             raise ValueError(f"{name} has non-finite values ({unit})")
         if np.any(v <= 0):
-            raise ValueError(f"{name} has non-positive values (min {v.min():.6g} {unit}); must be > 0")
+            raise ValueError(
+                f"{name} has non-positive values (min {v.min():.6g} {unit}); must be > 0"
+            )
     if skip_first:
         keep = n != 1
         n, H = n[keep], H[keep]
@@ -171,7 +175,10 @@ def fit_scratch_hardness(
     kappa0 = float(np.clip(np.log(d0 / d1) / max(n_s[-1] - n_s[0], 1.0), 1e-3, 5.0))
     dh0 = d0 * np.exp(kappa0 * n_s[0])
     res = curve_fit(
-        hardening_law, n, Hg, {"H_star": h_star0, "delta_H": dh0, "kappa": kappa0},
+        hardening_law,
+        n,
+        Hg,
+        {"H_star": h_star0, "delta_H": dh0, "kappa": kappa0},
         max_steps=max_steps,
     )
     scale = {"H_star": 1e9, "delta_H": 1e9, "kappa": 1.0}

@@ -70,7 +70,8 @@ class JFOCavitation(AbstractCavitation):
             if not ok:
                 raise ValueError(
                     f"cavitation_pressure = {p!r} Pa must be a finite scalar <= 0 (gauge "
-                    "pressure in a cavity; the domain boundary is at the ambient pressure 0)")
+                    "pressure in a cavity; the domain boundary is at the ambient pressure 0)"
+                )
         self.cavitation_pressure = jnp.asarray(p, jnp.float64)
 
     def wear_pressure(self, pressure: Array) -> Array:

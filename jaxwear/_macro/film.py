@@ -132,7 +132,9 @@ class _TabulatedPapanastasiou(eqx.Module):
         inside = (u >= 0) & (u <= last)
         x2, x3 = x * x, x * x * x
         herm = (
-            (2 * x3 - 3 * x2 + 1) * y0 + (x3 - 2 * x2 + x) * m0 + (-2 * x3 + 3 * x2) * y1
+            (2 * x3 - 3 * x2 + 1) * y0
+            + (x3 - 2 * x2 + x) * m0
+            + (-2 * x3 + 3 * x2) * y1
             + (x3 - x2) * m1
         )
         lin_end = jnp.where(u < 0, y0 + (u - i) * m0, y1 + (u - i - 1) * m1)
@@ -161,8 +163,7 @@ class _TabulatedPapanastasiou(eqx.Module):
             s_new = jnp.where(bad, 0.5 * (lo + hi), newton)
             s_new = jnp.where(jnp.abs(res) > 1e-15, s_new, s)
             res_new, dF_new = residual(s_new)
-            return _PolishState(k=st.k + 1, log_g=s_new, lo=lo, hi=hi, res=res_new,
-                                slope=dF_new)
+            return _PolishState(k=st.k + 1, log_g=s_new, lo=lo, hi=hi, res=res_new, slope=dF_new)
 
         res, dF = residual(s)
         # one step always (Hermite start: ~1e-10)
@@ -428,7 +429,8 @@ def film_state(
             keep = (a, r, jnp.ones(h.shape, h.dtype))
             ls = backtracking(evaluate, m0, keep, max_trials=50, accepted=done)
             a_new, r_new, sc_new = jax.tree_util.tree_map(
-                lambda q, p: jnp.where(ls.accepted, q, p), ls.out, keep)
+                lambda q, p: jnp.where(ls.accepted, q, p), ls.out, keep
+            )
             rel = jnp.sqrt(r_new[0] ** 2 + r_new[1] ** 2) / jnp.where(sc_new > 0, sc_new, 1.0)
             step = jnp.sqrt((a_new[0] - a[0]) ** 2 + (a_new[1] - a[1]) ** 2)
             size = jnp.sqrt(a_new[0] ** 2 + a_new[1] ** 2)
@@ -527,7 +529,9 @@ def film_profiles(
     **Returns:** a dict of arrays of shape ``shape + (n_heights,)``: ``z`` (m), ``u``, ``v`` (m/s),
     ``tau`` = ``|tau|`` (Pa), ``shear_rate`` (1/s) and ``viscosity`` (Pa s, apparent, ``1/phi``).
     """
-    h, gx, gy = jnp.broadcast_arrays(jnp.asarray(h, float), jnp.asarray(gx, float), jnp.asarray(gy, float))
+    h, gx, gy = jnp.broadcast_arrays(
+        jnp.asarray(h, float), jnp.asarray(gx, float), jnp.asarray(gy, float)
+    )
     rheology = film_rheology(rheology)
     frac = jnp.linspace(0.0, 1.0, n_heights)
     z = h[..., None] * frac
@@ -535,11 +539,18 @@ def film_profiles(
     ty = gy[..., None] * z + state.tau_y0[..., None]
     tau = _safe_norm(tx, ty)
     phi = _fluidity(rheology, tau)
+
     def ex(a):
         return jnp.broadcast_to(a[..., None], z.shape)
 
     u, v = _velocity(
-        rheology, ex(state.tau_x0), ex(state.tau_y0), ex(gx), ex(gy), jnp.asarray(u1, float), z,
+        rheology,
+        ex(state.tau_x0),
+        ex(state.tau_y0),
+        ex(gx),
+        ex(gy),
+        jnp.asarray(u1, float),
+        z,
         quadrature,
     )
     return {

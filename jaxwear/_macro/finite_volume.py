@@ -202,8 +202,9 @@ def classical_conductances(grid: Grid, fg, eta):
     conductivity ``mean_f(h^3) / (12 eta)`` over the Gauss points of each face (`fg`, a
     :class:`~jaxwear._macro.geometry.FaceGaps`, m; `eta` in Pa s) through
     :func:`conductances`."""
-    return conductances(grid, fg.mean_x(fg.hx**3) / (12.0 * eta),
-                        fg.mean_y(fg.hy**3) / (12.0 * eta))
+    return conductances(
+        grid, fg.mean_x(fg.hx**3) / (12.0 * eta), fg.mean_y(fg.hy**3) / (12.0 * eta)
+    )
 
 
 def couette_flux(fg, u1, u2):
@@ -215,5 +216,4 @@ def couette_flux(fg, u1, u2):
 def couette_rhs(grid: Grid, fg, u1, u2):
     """Right-hand side ``b = -divergence(Couette flux)`` of the classical system, m^3/s,
     ``(ny, nx)``; also the reference ``b_ref`` of the generalised and JFO convergence tests."""
-    return -divergence(grid, couette_flux(fg, u1, u2), jnp.zeros(fg.hy.shape[1:],
-                                                                  fg.hx.dtype))
+    return -divergence(grid, couette_flux(fg, u1, u2), jnp.zeros(fg.hy.shape[1:], fg.hx.dtype))

@@ -36,8 +36,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from .grid import Grid
 from .._validation import check_nonnegative, check_positive
+from .grid import Grid
 
 __all__ = [
     "AbstractGap",

@@ -101,7 +101,9 @@ class GaussianSizes(eqx.Module):
     def __check_init__(self):
         check_positive("mean", self.mean, "m")
         check_nonnegative("std", self.std, "m")
-        check_range("min_fraction", self.min_fraction, 0.0, 1.0, unit="-", lo_open=True, hi_open=True)
+        check_range(
+            "min_fraction", self.min_fraction, 0.0, 1.0, unit="-", lo_open=True, hi_open=True
+        )
 
     def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """`n` diameters (m)."""
@@ -275,7 +277,9 @@ def _segments_cross(p: np.ndarray, q: np.ndarray) -> bool:
     c, d = q, np.roll(q, -1, axis=0)
 
     def orient(u, v, w):
-        return (v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1]) - (v[..., 1] - u[..., 1]) * (w[..., 0] - u[..., 0])
+        return (v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1]) - (v[..., 1] - u[..., 1]) * (
+            w[..., 0] - u[..., 0]
+        )
 
     A, B = a[:, None, :], b[:, None, :]
     C, D = c[None, :, :], d[None, :, :]
@@ -412,14 +416,27 @@ def generate_debris_layer(
     sf = float(area.sum() / layer_area)
     d10, d60 = np.percentile(dp, [10, 60]) if dp.size else (np.nan, np.nan)
     report = PackingReport(
-        target_solid_fraction=float(target_solid_fraction), solid_fraction=sf, n_requested=int(n_grains),
-        n_placed=int(idx.size), mean_diameter=float(dp.mean()) if dp.size else math.nan,
-        cv=float(dp.std() / dp.mean()) if dp.size else math.nan, uniformity=float(d60 / d10),
-        size_scale=float(scale), attempts=int(attempts),
+        target_solid_fraction=float(target_solid_fraction),
+        solid_fraction=sf,
+        n_requested=int(n_grains),
+        n_placed=int(idx.size),
+        mean_diameter=float(dp.mean()) if dp.size else math.nan,
+        cv=float(dp.std() / dp.mean()) if dp.size else math.nan,
+        uniformity=float(d60 / d10),
+        size_scale=float(scale),
+        attempts=int(attempts),
     )
     f64 = lambda a: jnp.asarray(a, dtype=jnp.float64)  # noqa: E731
     return DebrisLayer(
-        vertices=f64(vertices), vertices_body=f64(vertices_body), radii=f64(radii[idx]), position=f64(position),
-        area=f64(area), diameter=f64(dp), polar_moment=f64(polar), length=float(length),
-        thickness=float(thickness), bottom=float(bottom), report=report,
+        vertices=f64(vertices),
+        vertices_body=f64(vertices_body),
+        radii=f64(radii[idx]),
+        position=f64(position),
+        area=f64(area),
+        diameter=f64(dp),
+        polar_moment=f64(polar),
+        length=float(length),
+        thickness=float(thickness),
+        bottom=float(bottom),
+        report=report,
     )

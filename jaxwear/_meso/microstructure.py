@@ -104,7 +104,9 @@ def _extend(seeds: np.ndarray, length: float, height: float, margin: float):
     right = p[:, 0] > length - margin
     points = np.concatenate([p, p[left] + [length, 0.0], p[right] - [length, 0.0]])
     origin = np.concatenate([o, o[left], o[right]])
-    shift = np.concatenate([np.zeros(len(p), int), np.ones(left.sum(), int), -np.ones(right.sum(), int)])
+    shift = np.concatenate(
+        [np.zeros(len(p), int), np.ones(left.sum(), int), -np.ones(right.sum(), int)]
+    )
     kinds = np.concatenate([k, k[left], k[right]])
     return points, origin, shift, kinds
 
@@ -134,7 +136,9 @@ def _dual_areas(points: np.ndarray):
     o = np.c_[ox, oy]
 
     def tri_area(p, q, r):
-        return 0.5 * ((q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0]))
+        return 0.5 * (
+            (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
+        )
 
     areas = np.zeros(points.shape[0])
     for p, q, r, ip in ((a, b, c, ia), (b, c, a, ib), (c, a, b, ic)):
@@ -224,7 +228,9 @@ class GenerationReport:
     min_angle: float
 
 
-def _inverse_monte_carlo(rng, seeds, length, height, margin, mu, sigma, tol, max_moves, step, spacing, local=True):
+def _inverse_monte_carlo(
+    rng, seeds, length, height, margin, mu, sigma, tol, max_moves, step, spacing, local=True
+):
     """Greedy Inverse Monte Carlo: move one seed at a time (half of the proposals a Gaussian
     step of standard deviation `step`, half a jump to a uniformly random point of the strip),
     accept the move iff it lowers the Cramer-von Mises distance between the equivalent
@@ -279,7 +285,9 @@ def _inverse_monte_carlo(rng, seeds, length, height, margin, mu, sigma, tol, max
             accepted += 1
     full = _cell_areas(seeds, length, height, margin)
     if not np.allclose(full, areas, rtol=1e-9, atol=1e-12 * length * height):
-        raise RuntimeError("Inverse Monte Carlo: locally updated cell areas drifted from the tessellation")
+        raise RuntimeError(
+            "Inverse Monte Carlo: locally updated cell areas drifted from the tessellation"
+        )
     return seeds, ks0, ks, moves, accepted, rebuilds
 
 
@@ -316,7 +324,9 @@ class _Mesh:
         xc[xc >= length] = 0.0
         tree = scipy.spatial.cKDTree(np.c_[xc, raw[:, 1] + height], boxsize=[length, 4.0 * height])
         pairs = tree.query_pairs(1e-9 * length, output_type="ndarray")
-        graph = scipy.sparse.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(raw),) * 2)
+        graph = scipy.sparse.coo_matrix(
+            (np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(raw),) * 2
+        )
         _, label = scipy.sparse.csgraph.connected_components(graph, directed=False)
         first = np.full(label.max() + 1, -1)
         for k in range(len(raw) - 1, -1, -1):
@@ -369,7 +379,12 @@ class _Mesh:
             touched: set[int] = set()
             merged = 0
             for _, a, b in short:  # shortest first; vertices moved in this pass wait for the next
-                if a[0] in touched or b[0] in touched or a[0] == b[0] or not self._can_merge(a[0], b[0]):
+                if (
+                    a[0] in touched
+                    or b[0] in touched
+                    or a[0] == b[0]
+                    or not self._can_merge(a[0], b[0])
+                ):
                     continue
                 self._merge(a[0], a[1], b[0], b[1])
                 touched.update((a[0], b[0]))
@@ -394,7 +409,9 @@ class _Mesh:
         pb = self.P[vb] + [sb * L, 0.0]
         ba, bb = self.on_boundary(va), self.on_boundary(vb)
         new = pb if (bb and not ba) else (pa if (ba and not bb) else 0.5 * (pa + pb))
-        delta = sb - sa  # P[vb] + sb L ~ P[va] + sa L  =>  vb seen with shift s is va with s - delta
+        delta = (
+            sb - sa
+        )  # P[vb] + sb L ~ P[va] + sa L  =>  vb seen with shift s is va with s - delta
         self.P[va] = new - [sa * L, 0.0]
         for i, cell in enumerate(self.cells):
             cell = [(va, s - delta) if v == vb else (v, s) for v, s in cell]
@@ -407,7 +424,9 @@ class _Mesh:
             self.cells[i] = out
 
     # -- acute angles ---------------------------------------------------------------------------
-    def open_acute_angles(self, theta_min: float, l_min: float, sweeps: int = 10) -> tuple[int, int]:
+    def open_acute_angles(
+        self, theta_min: float, l_min: float, sweeps: int = 10
+    ) -> tuple[int, int]:
         """Open the corners sharper than `theta_min` (radians) by optimisation-based vertex
         smoothing: each vertex of a grain that has an interior angle below `theta_min` is moved to
         the best of a polar grid of candidate points (24 directions x 8 radii up to half of its
@@ -419,7 +438,9 @@ class _Mesh:
         for _ in range(sweeps):
             inc = self.incidence()
             sharp = {
-                i for i, c in enumerate(self.cells) if any(self._angle(i, k) < theta_min for k in range(len(c)))
+                i
+                for i, c in enumerate(self.cells)
+                if any(self._angle(i, k) < theta_min for k in range(len(c)))
             }
             changed = False
             for v, uses in inc.items():
@@ -431,7 +452,10 @@ class _Mesh:
             if not changed:
                 break
         left = sum(
-            1 for i, c in enumerate(self.cells) for k in range(len(c)) if self._angle(i, k) < theta_min * (1 - 1e-9)
+            1
+            for i, c in enumerate(self.cells)
+            for k in range(len(c))
+            if self._angle(i, k) < theta_min * (1 - 1e-9)
         )
         return moved, left
 
@@ -444,7 +468,9 @@ class _Mesh:
             prv = np.roll(xy, 1, axis=0) - xy
             if np.min(np.linalg.norm(nxt, axis=1)) < l_min:
                 return -math.inf
-            ang = np.arctan2(nxt[:, 0] * prv[:, 1] - nxt[:, 1] * prv[:, 0], np.einsum("ij,ij->i", nxt, prv))
+            ang = np.arctan2(
+                nxt[:, 0] * prv[:, 1] - nxt[:, 1] * prv[:, 0], np.einsum("ij,ij->i", nxt, prv)
+            )
             ang = np.mod(ang, 2 * math.pi)
             if np.max(ang) >= math.pi:
                 return -math.inf
@@ -458,7 +484,11 @@ class _Mesh:
         for c, k in uses:
             xy = self.xy(c)
             n = len(xy)
-            reach = min(reach, np.linalg.norm(xy[(k + 1) % n] - xy[k]), np.linalg.norm(xy[(k - 1) % n] - xy[k]))
+            reach = min(
+                reach,
+                np.linalg.norm(xy[(k + 1) % n] - xy[k]),
+                np.linalg.norm(xy[(k - 1) % n] - xy[k]),
+            )
         reach *= 0.5
         if self.on_boundary(v):
             cand = [np.array([t, 0.0]) for t in np.linspace(-reach, reach, 17) if t != 0.0]
@@ -653,7 +683,17 @@ def generate_microstructure(
     margin = min(6.0 * spacing, 0.5 * length)
     mu, sigma = lognormal_parameters(mean_diameter, cv)
     seeds, ks0, ks_imc, moves, accepted, _ = _inverse_monte_carlo(
-        rng, seeds, length, thickness, margin, mu, sigma, ks_tolerance, max_moves, 0.5 * spacing, spacing
+        rng,
+        seeds,
+        length,
+        thickness,
+        margin,
+        mu,
+        sigma,
+        ks_tolerance,
+        max_moves,
+        0.5 * spacing,
+        spacing,
     )
 
     if throw and ks_imc > ks_tolerance:
@@ -663,20 +703,52 @@ def generate_microstructure(
         )
     mesh = _Mesh(seeds, length, thickness, margin)
     collapsed = mesh.collapse_short_edges(min_edge_fraction * mean_diameter)
-    opened, left = mesh.open_acute_angles(math.radians(min_angle_deg), min_edge_fraction * mean_diameter)
-    return _assemble(mesh, seeds, mu, sigma, node_spacing, base_thickness, ks_tolerance, ks0, ks_imc,
-                     moves, accepted, collapsed, opened, left)
+    opened, left = mesh.open_acute_angles(
+        math.radians(min_angle_deg), min_edge_fraction * mean_diameter
+    )
+    return _assemble(
+        mesh,
+        seeds,
+        mu,
+        sigma,
+        node_spacing,
+        base_thickness,
+        ks_tolerance,
+        ks0,
+        ks_imc,
+        moves,
+        accepted,
+        collapsed,
+        opened,
+        left,
+    )
 
 
-def _assemble(mesh, seeds, mu, sigma, node_spacing, base_thickness, tol, ks0, ks_imc, moves, accepted,
-              collapsed, opened, left) -> Microstructure:
+def _assemble(
+    mesh,
+    seeds,
+    mu,
+    sigma,
+    node_spacing,
+    base_thickness,
+    tol,
+    ks0,
+    ks_imc,
+    moves,
+    accepted,
+    collapsed,
+    opened,
+    left,
+) -> Microstructure:
     L, h = mesh.length, mesh.height
     n = len(mesh.cells)
     polys = [mesh.xy(i) for i in range(n)]
     props = [_polygon_props(p) for p in polys]
     area = np.array([a for a, _ in props])
     if np.any(area <= 0) or abs(area.sum() - L * h) > 1e-9 * L * h:
-        raise RuntimeError(f"tessellation does not tile the strip: total area {area.sum():.6g} m^2 != {L * h:.6g} m^2")
+        raise RuntimeError(
+            f"tessellation does not tile the strip: total area {area.sum():.6g} m^2 != {L * h:.6g} m^2"
+        )
     centroid = np.array([c for _, c in props])
     diameter = np.sqrt(4 * area / np.pi)
     max_v = max(len(p) for p in polys)
@@ -744,23 +816,52 @@ def _assemble(mesh, seeds, mu, sigma, node_spacing, base_thickness, tol, ks0, ks
     ks_final = _ks(f)
     import scipy.stats
 
-    pvalue = float(scipy.stats.kstest(diameter, scipy.stats.lognorm(s=sigma, scale=math.exp(mu)).cdf).pvalue)
+    pvalue = float(
+        scipy.stats.kstest(diameter, scipy.stats.lognorm(s=sigma, scale=math.exp(mu)).cdf).pvalue
+    )
     report = GenerationReport(
-        n_grains=n, ks_initial=float(ks0), ks_imc=float(ks_imc), ks_final=float(ks_final), ks_pvalue=pvalue,
-        ks_tolerance=float(tol), converged=bool(ks_imc <= tol), n_moves=int(moves), n_accepted=int(accepted),
-        n_edges_collapsed=int(collapsed), n_angles_opened=int(opened), n_angles_left=int(left),
-        min_edge_length=float(min_edge), min_angle=float(math.degrees(min_angle)),
+        n_grains=n,
+        ks_initial=float(ks0),
+        ks_imc=float(ks_imc),
+        ks_final=float(ks_final),
+        ks_pvalue=pvalue,
+        ks_tolerance=float(tol),
+        converged=bool(ks_imc <= tol),
+        n_moves=int(moves),
+        n_accepted=int(accepted),
+        n_edges_collapsed=int(collapsed),
+        n_angles_opened=int(opened),
+        n_angles_left=int(left),
+        min_edge_length=float(min_edge),
+        min_angle=float(math.degrees(min_angle)),
     )
     f64 = lambda a: jnp.asarray(a, dtype=jnp.float64)  # noqa: E731
     i32 = lambda a: jnp.asarray(a, dtype=jnp.int32)  # noqa: E731
     return Microstructure(
-        seeds=f64(seeds), vertices=f64(verts), n_vertices=i32(nverts), area=f64(area), centroid=f64(centroid),
-        diameter=f64(diameter), on_base=jnp.asarray(on_base), on_surface=jnp.asarray(on_surface),
-        bond_a=i32(bond_a), bond_b=i32(bond_b), bond_shift=i32(bond_shift), bond_start=f64(start),
-        bond_end=f64(end), bond_length=f64(blen), bond_normal=f64(normal), bond_tangent=f64(tangent),
-        node_position=f64(node_pos), node_bond=i32(node_bond), node_tributary=f64(node_trib),
-        length=float(L), thickness=float(h), base_thickness=float(base_thickness),
-        node_spacing=float(node_spacing), report=report,
+        seeds=f64(seeds),
+        vertices=f64(verts),
+        n_vertices=i32(nverts),
+        area=f64(area),
+        centroid=f64(centroid),
+        diameter=f64(diameter),
+        on_base=jnp.asarray(on_base),
+        on_surface=jnp.asarray(on_surface),
+        bond_a=i32(bond_a),
+        bond_b=i32(bond_b),
+        bond_shift=i32(bond_shift),
+        bond_start=f64(start),
+        bond_end=f64(end),
+        bond_length=f64(blen),
+        bond_normal=f64(normal),
+        bond_tangent=f64(tangent),
+        node_position=f64(node_pos),
+        node_bond=i32(node_bond),
+        node_tributary=f64(node_trib),
+        length=float(L),
+        thickness=float(h),
+        base_thickness=float(base_thickness),
+        node_spacing=float(node_spacing),
+        report=report,
     )
 
 
@@ -792,7 +893,11 @@ def surface_profile(micro: Microstructure, x, active=None):
         lo = jnp.minimum(xa, xb)[..., None]
         hi = jnp.maximum(xa, xb)[..., None]
         inside = (x >= lo) & (x <= hi) & (hi > lo)
-        t = jnp.where(inside, (x - xa[..., None]) / jnp.where(hi > lo, xb[..., None] - xa[..., None], 1.0), 0.0)
+        t = jnp.where(
+            inside,
+            (x - xa[..., None]) / jnp.where(hi > lo, xb[..., None] - xa[..., None], 1.0),
+            0.0,
+        )
         y = a[:, None, None, 1] + t * (b[:, None, None, 1] - a[:, None, None, 1])
         top = jnp.max(jnp.where(inside & on, y, -jnp.inf), axis=(0, 1))
         return jnp.maximum(carry, top), None

@@ -141,9 +141,7 @@ def _solve(residual_fn, names, positive, p0, data, gtol, n_eff, max_steps, memor
     def step(carry: _FitState):
         theta, state = carry.theta, carry.opt_state
         value, grad = value_and_grad(theta, state=state)
-        updates, state = opt.update(
-            grad, state, theta, value=value, grad=grad, value_fn=objective
-        )
+        updates, state = opt.update(grad, state, theta, value=value, grad=grad, value_fn=objective)
         return _FitState(theta=optax.apply_updates(theta, updates), opt_state=state)
 
     def gnorm(state):
@@ -216,9 +214,11 @@ def least_squares(
             raise ValueError(f"positive names {sorted(unknown)} are not parameters {names}")
         pos = tuple(k in positive for k in names)
     p0_arr = np.asarray([float(p0[k]) for k in names], dtype=float)
-    for k, v, is_pos in zip(names, p0_arr, pos):
+    for k, v, is_pos in zip(names, p0_arr, pos, strict=False):
         if not np.isfinite(v) or (is_pos and v <= 0):
-            raise ValueError(f"starting value {k} = {v:.6g} must be finite{' and > 0' if is_pos else ''}")
+            raise ValueError(
+                f"starting value {k} = {v:.6g} must be finite{' and > 0' if is_pos else ''}"
+            )
     if n_data is None:
         shape = jax.eval_shape(residual_fn, {k: jnp.zeros((), float) for k in names}, data).shape
         n_eff = shape[0] if len(shape) == 1 else 0
@@ -230,18 +230,28 @@ def least_squares(
             f"{len(names)} parameters {names}"
         )
     out = _solve(
-        residual_fn, names, pos, p0_arr, data, np.float64(gtol), np.float64(n_eff),
-        max_steps, memory_size,
+        residual_fn,
+        names,
+        pos,
+        p0_arr,
+        data,
+        np.float64(gtol),
+        np.float64(n_eff),
+        max_steps,
+        memory_size,
     )
     p, se, r, rss, cov, aic, steps, gn, conv = jax.device_get(out)
     k = len(names)
     finite = bool(np.isfinite(gn) and np.all(np.isfinite(p)))
-    result = first_failure((bool(conv), RESULTS.successful), (not finite, RESULTS.nonfinite),
-                           (True, RESULTS.max_steps_reached))
+    result = first_failure(
+        (bool(conv), RESULTS.successful),
+        (not finite, RESULTS.nonfinite),
+        (True, RESULTS.max_steps_reached),
+    )
     if throw and not bool(conv):
         raise RuntimeError(
             f"least-squares fit did not converge: gradient norm {float(gn):.3g} >= gtol {gtol:.3g} "
-            f"after {int(steps)} L-BFGS steps (parameters {dict(zip(names, p))}; "
+            f"after {int(steps)} L-BFGS steps (parameters {dict(zip(names, p, strict=False))}; "
             f"{'nonfinite' if not finite else 'max_steps_reached'})"
         )
     return LeastSquaresResult(

@@ -46,6 +46,7 @@ from .smoother import AbstractSmoother, as_smoother
 
 __all__ = ["coarsen_conductances", "multigrid_preconditioner"]
 
+
 def _n_coarse(n: int) -> int:
     """Cells after one coarsening of an axis of n cells (pairs; the last three merge when n
     is odd; an axis of 1 or 2 cells is left as it is)."""
@@ -94,9 +95,7 @@ def _series_axis(K):
         left = jnp.concatenate([half, R[..., n - 2 : n - 1]], axis=-1)
         right = jnp.concatenate([half, R[..., n - 1 : n]], axis=-1)
     inner = right[..., :-1] + R[..., 2 : 2 * nc - 1 : 2] + left[..., 1:]
-    Rc = jnp.concatenate(
-        [R[..., :1] + left[..., :1], inner, right[..., -1:] + R[..., n:]], axis=-1
-    )
+    Rc = jnp.concatenate([R[..., :1] + left[..., :1], inner, right[..., -1:] + R[..., n:]], axis=-1)
     return 1.0 / Rc
 
 
@@ -125,8 +124,9 @@ def _make_level(Kx, Ky):
     diag = diffusion_diagonal(Kx, Ky)
     xdl, xd, xdu = _line_bands(Kx, diag)  # rows are lines: (ny, nx)
     ydl, yd, ydu = _line_bands(Ky.T, diag.T)  # (nx, ny)
-    return _Level(Kx, Ky, diag, _thomas_factor(xdl.T, xd.T, xdu.T),
-                  _thomas_factor(ydl.T, yd.T, ydu.T))
+    return _Level(
+        Kx, Ky, diag, _thomas_factor(xdl.T, xd.T, xdu.T), _thomas_factor(ydl.T, yd.T, ydu.T)
+    )
 
 
 def _build_levels(Kx, Ky):
@@ -192,8 +192,12 @@ def _point_relax(lev, r, z, colour):
     """Gauss-Seidel update of the cells of one colour ((i + j) % 2 == colour)."""
     zx = jnp.pad(z, ((0, 0), (1, 1)))
     zy = jnp.pad(z, ((1, 1), (0, 0)))
-    nb = (lev.Kx[:, 1:] * zx[:, 2:] + lev.Kx[:, :-1] * zx[:, :-2]
-          + lev.Ky[1:, :] * zy[2:, :] + lev.Ky[:-1, :] * zy[:-2, :])
+    nb = (
+        lev.Kx[:, 1:] * zx[:, 2:]
+        + lev.Kx[:, :-1] * zx[:, :-2]
+        + lev.Ky[1:, :] * zy[2:, :]
+        + lev.Ky[:-1, :] * zy[:-2, :]
+    )
     ny, nx = z.shape
     mask = ((jnp.arange(ny)[:, None] + jnp.arange(nx)[None, :]) % 2) == colour
     return jnp.where(mask, (r + nb) / lev.diag, z)
@@ -225,7 +229,12 @@ def _dense_operator(lev: _Level):
 
 
 def multigrid_preconditioner(
-    grid, Kx, Ky, *, n_smooth: int = 1, omega: float = 0.8,
+    grid,
+    Kx,
+    Ky,
+    *,
+    n_smooth: int = 1,
+    omega: float = 0.8,
     smoother: AbstractSmoother | str = "line",
 ):
     """A symmetric V-cycle approximating the inverse of :func:`~jaxwear._macro.finite_volume.apply_diffusion`.

@@ -55,7 +55,10 @@ SECTIONS: list[tuple[str, Callable[[_Report], None]]] = [
 
 
 def build_report(
-    out: str | Path = "report", *, quick: bool = False, sections: list[str] | None = None,
+    out: str | Path = "report",
+    *,
+    quick: bool = False,
+    sections: list[str] | None = None,
     converged: bool = False,
 ) -> Path:
     """Run the sections and write the report.
@@ -105,12 +108,21 @@ def main(argv: list[str] | None = None) -> int:
         prog="python -m jaxwear.report",
         description="Run the thesis case end to end and write a markdown report with figures.",
     )
-    parser.add_argument("--out", default="report",
-                        help="output folder (default: report/); never an existing foreign folder")
-    parser.add_argument("--quick", action="store_true",
-                        help="coarser grids for a fast smoke run (numbers less converged)")
-    parser.add_argument("--converged", action="store_true",
-                        help="the wear section on its converged (finer, slower) resolution")
+    parser.add_argument(
+        "--out",
+        default="report",
+        help="output folder (default: report/); never an existing foreign folder",
+    )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="coarser grids for a fast smoke run (numbers less converged)",
+    )
+    parser.add_argument(
+        "--converged",
+        action="store_true",
+        help="the wear section on its converged (finer, slower) resolution",
+    )
     args = parser.parse_args(argv)
     try:
         path = build_report(args.out, quick=args.quick, converged=args.converged)
@@ -119,4 +131,3 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     print(f"[report] written {path}")
     return 0
-

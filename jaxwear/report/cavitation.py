@@ -66,7 +66,7 @@ def _section_cavitation(rep: _Report) -> None:
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.4), layout="constrained")
     um = 1e6
     X, Y = (np.asarray(a) * um for a in grid.meshgrid())
-    for ax, (name, _) in zip(axes[:2], fluids):
+    for ax, (name, _) in zip(axes[:2], fluids, strict=False):
         jfo = sols[(name, "JFOCavitation")]
         pc = ax.pcolormesh(X, Y, np.asarray(jfo.void_fraction), cmap="viridis", shading="auto",
                            vmin=0.0, vmax=1.0)

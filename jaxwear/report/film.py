@@ -141,7 +141,7 @@ def _section_film(rep: _Report) -> None:
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.4), layout="constrained")
     um = 1e6
     for ax, (title, sol) in zip(axes[:2], [("Newtonian 0.02 Pa s", newt[-1][1]),
-                                           ("HBP SF 32 %", sols["HBP SF 32 %"])]):
+                                           ("HBP SF 32 %", sols["HBP SF 32 %"])], strict=False):
         g_ = sol.problem.grid
         X, Y = (np.asarray(a) * um for a in g_.meshgrid())
         pc = ax.pcolormesh(X, Y, np.asarray(sol.pressure) / 1e3, cmap="RdBu_r", shading="auto",

@@ -49,8 +49,14 @@ def _section_mesoscale(rep: _Report) -> None:
     ax = axes[0]
     colours = plt.cm.viridis((d - d.min()) / (d.max() - d.min()))
     for shift in (-length * 1e6, 0.0, length * 1e6):  # periodic copies close the x-edges
-        ax.add_collection(PolyCollection([q + [shift, 0.0] for q in polys], facecolors=colours,
-                                         edgecolors="k", linewidths=0.3))
+        ax.add_collection(
+            PolyCollection(
+                [q + [shift, 0.0] for q in polys],
+                facecolors=colours,
+                edgecolors="k",
+                linewidths=0.3,
+            )
+        )
     ax.set_xlim(0, length * 1e6)
     ax.set_ylim(0, 20)
     ax.set_aspect("equal")
@@ -60,12 +66,19 @@ def _section_mesoscale(rep: _Report) -> None:
     ax = axes[1]
     ax.hist(d * 1e6, bins=30, density=True, color="0.7", label="grains")
     dd = np.linspace(0.05, d.max() * 1e6, 200)
-    ax.plot(dd, scipy.stats.lognorm(s=sigma, scale=math.exp(mu) * 1e6).pdf(dd), "C3-",
-            label="target lognormal")
+    ax.plot(
+        dd,
+        scipy.stats.lognorm(s=sigma, scale=math.exp(mu) * 1e6).pdf(dd),
+        "C3-",
+        label="target lognormal",
+    )
     ax.set_xlabel("equivalent diameter (um)")
     ax.legend(fontsize=8)
-    rep.figure(fig, "microstructure.png", "Matrix microstructure and its grain-size distribution "
-               "(Fig. C-4/C-5 analogue)")
+    rep.figure(
+        fig,
+        "microstructure.png",
+        "Matrix microstructure and its grain-size distribution (Fig. C-4/C-5 analogue)",
+    )
 
     # cohesive law of Tab. C-5 on every bond node: a monotonic opening, and fatigue cycles
     params = jw.CZMParams()
@@ -78,12 +91,17 @@ def _section_mesoscale(rep: _Report) -> None:
     g_c = float(jnp.trapezoid(pn, gaps))
     g_c_f = float(jnp.trapezoid(pn_f, gaps))
     cyc = 0.5 * d_lim * (1 - jnp.cos(jnp.linspace(0, 2 * jnp.pi * 40, 4000)))
-    _, _, states = jw.drive_contact(jw.czm_fatigue, params, jw.czm_initial_state(), cyc,
-                                    jnp.zeros_like(cyc))
+    _, _, states = jw.drive_contact(
+        jw.czm_fatigue, params, jw.czm_initial_state(), cyc, jnp.zeros_like(cyc)
+    )
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.4))
     axes[0].plot(np.asarray(gaps) * 1e9, np.asarray(pn) / 1e6, "C0-", label="dD_f = 0")
-    axes[0].plot(np.asarray(gaps) * 1e9, np.asarray(pn_f) / 1e6, "C1--",
-                 label="dD_f = 1e-3 1/MPa (fatigue while loading)")
+    axes[0].plot(
+        np.asarray(gaps) * 1e9,
+        np.asarray(pn_f) / 1e6,
+        "C1--",
+        label="dD_f = 1e-3 1/MPa (fatigue while loading)",
+    )
     axes[0].legend(fontsize=7)
     axes[0].set_xlabel("normal opening (nm)")
     axes[0].set_ylabel("normal traction (MPa)")
@@ -92,8 +110,12 @@ def _section_mesoscale(rep: _Report) -> None:
     axes[1].set_xlabel("cycles at 0.5 delta_lim amplitude")
     axes[1].set_ylabel("damage D")
     axes[1].set_title("fatigue damage (C.17)", fontsize=9)
-    rep.figure(fig, "czm.png", "CZM with fatigue, Tab. C-5 parameters (p_lim = 800 MPa, "
-               "delta_res = 2 nm, p_f = 10 MPa, dD_f = 1e-3 1/MPa)")
+    rep.figure(
+        fig,
+        "czm.png",
+        "CZM with fatigue, Tab. C-5 parameters (p_lim = 800 MPa, "
+        "delta_res = 2 nm, p_f = 10 MPa, dD_f = 1e-3 1/MPa)",
+    )
     rep.md(
         f"Fracture energy of the monotonic curve without fatigue {g_c:.4f} J/m^2 against "
         f"G_c = p_lim delta_res / 2 = {float(params.p_lim * params.delta_res) / 2:.4f} J/m^2 (C.14). "
@@ -104,9 +126,14 @@ def _section_mesoscale(rep: _Report) -> None:
         "",
     )
     rep.results["mesoscale"] = {
-        "n_grains": int(micro.n_grains), "ks": float(ks.statistic), "ks_pvalue": float(ks.pvalue),
-        "mean_diameter_m": float(d.mean()), "cv": float(d.std() / d.mean()),
-        "generation_s": t_gen, "G_c_numeric": g_c, "G_c_with_fatigue": g_c_f,
+        "n_grains": int(micro.n_grains),
+        "ks": float(ks.statistic),
+        "ks_pvalue": float(ks.pvalue),
+        "mean_diameter_m": float(d.mean()),
+        "cv": float(d.std() / d.mean()),
+        "generation_s": t_gen,
+        "G_c_numeric": g_c,
+        "G_c_with_fatigue": g_c_f,
         "G_c_closed_form": float(params.p_lim * params.delta_res) / 2,
         "damage_after_40_cycles": float(states.damage[-1]),
         "imc_converged": bool(getattr(gr, "converged", True)),

@@ -41,10 +41,10 @@ def _section_real(rep: _Report) -> None:
 
         ps, _ = scipy_curve_fit(hb, g, t, p0=p0, bounds=([0, 0, 0], [np.inf] * 3),
                                 ftol=1e-14, xtol=1e-14, gtol=1e-14, max_nfev=20000)
-        rel = max(abs(f.params[k] / v - 1) for k, v in zip(("tau_y", "C", "n"), ps))
+        rel = max(abs(f.params[k] / v - 1) for k, v in zip(("tau_y", "C", "n"), ps, strict=False))
         rows.append([f"{phi:.2f}", _g(f.params["tau_y"]), _g(f.params["C"]), _g(f.params["n"]),
                      f"{f.r2:.4f}", f"{rel:.1e}"])
-        res[str(phi)] = {"jaxwear": f.params, "scipy": dict(zip(("tau_y", "C", "n"), ps.tolist())),
+        res[str(phi)] = {"jaxwear": f.params, "scipy": dict(zip(("tau_y", "C", "n"), ps.tolist(), strict=False)),
                          "max_rel_diff": rel, "r2": f.r2}
         line, = ax.loglog(g, t, "o", ms=4, label=f"phi = {phi}")
         gg = np.logspace(math.log10(g.min()), math.log10(g.max()), 200)

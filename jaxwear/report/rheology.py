@@ -30,12 +30,14 @@ def _section_rheology(rep: _Report) -> None:
     rows = []
     res: dict[str, Any] = {}
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), sharey=False)
-    for ax, sf in zip(axes, (32, 30, 27)):
+    for ax, sf in zip(axes, (32, 30, 27), strict=False):
         data = jw.load_flow_curve(sf)
         g, t = data["shear_rate"], data["shear_stress"]
         fits = jw.compare_flow_curve_models(g, t, models=("hb", "power", "bingham"))
-        res[f"sf{sf}"] = {m: {"params": f.params, "stderr": f.stderr, "r2": f.r2, "aic": f.aic}
-                          for m, f in fits.items()}
+        res[f"sf{sf}"] = {
+            m: {"params": f.params, "stderr": f.stderr, "r2": f.r2, "aic": f.aic}
+            for m, f in fits.items()
+        }
         ax.loglog(g, t, "k.", ms=4, label="reconstructed data")
         gg = np.logspace(-1, math.log10(2000), 200)
         for m, style in (("hb", "C0-"), ("power", "C1--"), ("bingham", "C2:")):
@@ -44,8 +46,9 @@ def _section_rheology(rep: _Report) -> None:
             thesis = jw.TAB_B2[sf][m]
             pars = ", ".join(f"{k}={_g(v)}" for k, v in f.params.items())
             tpars = ", ".join(f"{k}={_g(v)}" for k, v in thesis.items() if k != "r2")
-            rows.append([f"{sf} %", m, pars, tpars, f"{f.r2:.4f}", f"{thesis['r2']:.4f}",
-                         _g(f.aic, 5)])
+            rows.append(
+                [f"{sf} %", m, pars, tpars, f"{f.r2:.4f}", f"{thesis['r2']:.4f}", _g(f.aic, 5)]
+            )
         ax.set_title(f"SF {sf} %")
         ax.set_xlabel("shear rate (1/s)")
         ax.set_ylabel("shear stress (Pa)")

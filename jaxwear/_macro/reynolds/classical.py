@@ -33,14 +33,14 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
+from ..._numerics.cg import pcg
+from ..._numerics.multigrid import multigrid_preconditioner
+from ..._numerics.results import RESULTS, first_failure, raise_if_failed
+from ..._numerics.smoother import AbstractSmoother
+from ..._validation import check_finite, check_positive, check_range
 from ..finite_volume import apply_diffusion, classical_conductances, couette_flux, couette_rhs
 from ..geometry import face_gaps, gauss_points
 from ..grid import Grid
-from ..._numerics.cg import pcg
-from ..._numerics.multigrid import multigrid_preconditioner
-from ..._numerics.smoother import AbstractSmoother
-from ..._numerics.results import RESULTS, first_failure, raise_if_failed
-from ..._validation import check_finite, check_positive, check_range
 
 __all__ = [
     "ClassicalSolution",
@@ -129,8 +129,7 @@ def choose_smoother(grid: Grid, smoother: str = "auto") -> str:
     return "point" if aspect <= 3.0 else "line"
 
 
-def linear_solve(grid: Grid, Kx, Ky, rhs, *, rtol=1e-10, max_iter=100, smoother="line",
-                 x0=None):
+def linear_solve(grid: Grid, Kx, Ky, rhs, *, rtol=1e-10, max_iter=100, smoother="line", x0=None):
     """Solve `apply_diffusion(grid, Kx, Ky, p) = rhs` by multigrid-preconditioned CG.
 
     Differentiable in `Kx`, `Ky` and `rhs` by implicit differentiation
@@ -156,12 +155,12 @@ def linear_solve(grid: Grid, Kx, Ky, rhs, *, rtol=1e-10, max_iter=100, smoother=
             res = pcg(mv, b, precond, rtol=rtol, max_iter=max_iter)
         else:
             better = jnp.linalg.norm(b - mv(guess)) < jnp.linalg.norm(b)
-            res = pcg(mv, b, precond, rtol=rtol, max_iter=max_iter,
-                      x0=jnp.where(better, guess, 0.0))
+            res = pcg(
+                mv, b, precond, rtol=rtol, max_iter=max_iter, x0=jnp.where(better, guess, 0.0)
+            )
         return res.x, (res.iterations, res.converged)
 
-    p, (iters, conv) = jax.lax.custom_linear_solve(matvec, rhs, solve, symmetric=True,
-                                                   has_aux=True)
+    p, (iters, conv) = jax.lax.custom_linear_solve(matvec, rhs, solve, symmetric=True, has_aux=True)
     r = jax.lax.stop_gradient(rhs - matvec(p))
     bn = jnp.linalg.norm(jax.lax.stop_gradient(rhs))
     rel = jnp.linalg.norm(r) / jnp.where(bn > 0, bn, 1.0)
@@ -170,15 +169,19 @@ def linear_solve(grid: Grid, Kx, Ky, rhs, *, rtol=1e-10, max_iter=100, smoother=
 
 
 def _classical_result(rel, conv):
-    return first_failure((conv, RESULTS.successful), (~jnp.isfinite(rel), RESULTS.nonfinite),
-                         (True, RESULTS.linear_solve_failed))
+    return first_failure(
+        (conv, RESULTS.successful),
+        (~jnp.isfinite(rel), RESULTS.nonfinite),
+        (True, RESULTS.linear_solve_failed),
+    )
 
 
 @eqx.filter_jit
 def _solve(grid, gap, eta, u1, u2, worn, rtol, max_iter, n_quad, source, throw, smoother, x0):
     sys_ = classical_system(grid, gap, eta, u1, u2, worn=worn, n_quad=n_quad, source=source)
-    p, iters, rel, conv = linear_solve(grid, sys_.Kx, sys_.Ky, sys_.rhs, rtol=rtol,
-                                       max_iter=max_iter, smoother=smoother, x0=x0)
+    p, iters, rel, conv = linear_solve(
+        grid, sys_.Kx, sys_.Ky, sys_.rhs, rtol=rtol, max_iter=max_iter, smoother=smoother, x0=x0
+    )
     result = _classical_result(rel, conv)
     if throw:
         p = raise_if_failed(p, result, "solve_classical_reynolds")
@@ -239,9 +242,21 @@ def solve_classical_reynolds(
         raise ValueError(f"max_iter = {max_iter} must be a positive integer (CG iterations)")
     f64 = jnp.float64
     x0 = check_initial_pressure(grid, initial_pressure)
-    return _solve(grid, gap, jnp.asarray(eta, f64), jnp.asarray(u1, f64), jnp.asarray(u2, f64),
-                  worn, jnp.asarray(rtol, f64), jnp.asarray(max_iter), int(n_quad), source,
-                  bool(throw), choose_smoother(grid, smoother), x0)
+    return _solve(
+        grid,
+        gap,
+        jnp.asarray(eta, f64),
+        jnp.asarray(u1, f64),
+        jnp.asarray(u2, f64),
+        worn,
+        jnp.asarray(rtol, f64),
+        jnp.asarray(max_iter),
+        int(n_quad),
+        source,
+        bool(throw),
+        choose_smoother(grid, smoother),
+        x0,
+    )
 
 
 def check_initial_pressure(grid: Grid, initial_pressure):
@@ -253,7 +268,8 @@ def check_initial_pressure(grid: Grid, initial_pressure):
     if x0.shape != tuple(grid.shape):
         raise ValueError(
             f"initial_pressure has shape {x0.shape}; it must be the grid's cell shape "
-            f"(ny, nx) = {tuple(grid.shape)}, in Pa")
+            f"(ny, nx) = {tuple(grid.shape)}, in Pa"
+        )
     check_finite("initial_pressure", x0, "Pa")
     return x0
 

@@ -17,11 +17,11 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from ..._numerics.multigrid import multigrid_preconditioner
 from ..film import FilmQuadrature, film_state
 from ..finite_volume import conductances, divergence, face_gradients
 from ..geometry import FaceGaps
 from ..grid import Grid
-from ..._numerics.multigrid import multigrid_preconditioner
 
 __all__ = [
     "face_tangents",

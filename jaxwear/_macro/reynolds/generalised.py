@@ -42,6 +42,7 @@ through ``r`` with respect to the gap, the rheology and the velocities; the Newt
 never differentiated. A solve that does not converge raises (``throw=True``, default) or is
 flagged.
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -51,14 +52,14 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
-from ..film import FilmQuadrature
-from ..finite_volume import couette_rhs
-from ..geometry import FaceGaps
-from ..grid import Grid
 from ..._numerics.linear_solver import GMRES, AbstractLinearSolver
 from ..._numerics.newton import backtracking, stall_update
 from ..._numerics.results import RESULTS, first_failure, raise_if_failed
 from ..._numerics.smoother import AbstractSmoother, as_smoother
+from ..film import FilmQuadrature
+from ..finite_volume import couette_rhs
+from ..geometry import FaceGaps
+from ..grid import Grid
 from .classical import check_initial_pressure
 from .flux import (
     face_tangents,
@@ -112,7 +113,8 @@ class NewtonSettings(eqx.Module):
         if isinstance(self.start, WarmStart):
             raise ValueError(
                 "NewtonSettings.start = WarmStart(...): settings are static (compiled in); pass "
-                "the pressure as solve_reynolds(..., initial_pressure=p) instead")
+                "the pressure as solve_reynolds(..., initial_pressure=p) instead"
+            )
         if not 0.0 < self.rtol < 1.0:
             raise ValueError(f"NewtonSettings.rtol = {self.rtol} must lie in (0, 1)")
         for name in ("max_newton", "max_linear", "restart", "max_stall"):
@@ -121,12 +123,15 @@ class NewtonSettings(eqx.Module):
                 raise ValueError(f"NewtonSettings.{name} = {v} must be a positive integer")
         if int(self.max_backtracks) != self.max_backtracks or self.max_backtracks < 0:
             raise ValueError(
-                f"NewtonSettings.max_backtracks = {self.max_backtracks} must be an integer >= 0")
-        if self.linear_solver is not None and not isinstance(self.linear_solver,
-                                                             AbstractLinearSolver):
+                f"NewtonSettings.max_backtracks = {self.max_backtracks} must be an integer >= 0"
+            )
+        if self.linear_solver is not None and not isinstance(
+            self.linear_solver, AbstractLinearSolver
+        ):
             raise ValueError(
                 f"NewtonSettings.linear_solver = {self.linear_solver!r} must be an "
-                "AbstractLinearSolver (e.g. GMRES(restart=40, max_steps=200)) or None")
+                "AbstractLinearSolver (e.g. GMRES(restart=40, max_steps=200)) or None"
+            )
 
     @property
     def krylov(self) -> AbstractLinearSolver:
@@ -209,8 +214,12 @@ def _newton(grid, fg, rheology, u1, u2, quad, settings: NewtonSettings, start: A
     n0 = jnp.linalg.norm(r0)
 
     def cond(st: _NewtonState):
-        return ((st.k < settings.max_newton) & (st.nr > settings.rtol * bnorm) & st.ok
-                & (st.stall < settings.max_stall))
+        return (
+            (st.k < settings.max_newton)
+            & (st.nr > settings.rtol * bnorm)
+            & st.ok
+            & (st.stall < settings.max_stall)
+        )
 
     def body(st: _NewtonState):
         p, r, nr = st.p, st.r, st.nr
@@ -233,25 +242,49 @@ def _newton(grid, fg, rheology, u1, u2, quad, settings: NewtonSettings, start: A
             p_try = p + t * dp
             r_try, films_try = res(p_try, guess)
             n_try = jnp.linalg.norm(r_try)
-            return n_try, _Trial(p_try, r_try, n_try, film_stresses(films_try),
-                                 films_converged(films_try))
+            return n_try, _Trial(
+                p_try, r_try, n_try, film_stresses(films_try), films_converged(films_try)
+            )
 
-        ls = backtracking(evaluate, nr, _Trial(p, r, nr, guess, st.film_ok),
-                          max_trials=settings.max_backtracks + 1)
+        ls = backtracking(
+            evaluate,
+            nr,
+            _Trial(p, r, nr, guess, st.film_ok),
+            max_trials=settings.max_backtracks + 1,
+        )
         ok = ls.accepted
         # A failed line search keeps the last iterate (its residual is what is reported).
-        new = jax.tree_util.tree_map(lambda a, b_: jnp.where(ok, a, b_), ls.out,
-                                     _Trial(p, r, nr, guess, st.film_ok))
+        new = jax.tree_util.tree_map(
+            lambda a, b_: jnp.where(ok, a, b_), ls.out, _Trial(p, r, nr, guess, st.film_ok)
+        )
         mark, stall = stall_update(new.nr, st.mark, st.stall)
-        return _NewtonState(k=st.k + 1, p=new.p, r=new.r, nr=new.nr, guess=new.guess,
-                            linear_steps=st.linear_steps + lin.steps, ok=ok, mark=mark,
-                            stall=stall, film_ok=new.film_ok)
+        return _NewtonState(
+            k=st.k + 1,
+            p=new.p,
+            r=new.r,
+            nr=new.nr,
+            guess=new.guess,
+            linear_steps=st.linear_steps + lin.steps,
+            ok=ok,
+            mark=mark,
+            stall=stall,
+            film_ok=new.film_ok,
+        )
 
     # The loop carries the accepted iterate's film wall stresses and film flags, so the final
     # iterate needs no further film solve.
-    init = _NewtonState(k=jnp.asarray(0), p=p0, r=r0, nr=n0, guess=film_stresses(films0),
-                        linear_steps=jnp.asarray(0), ok=jnp.isfinite(n0), mark=n0,
-                        stall=jnp.asarray(0), film_ok=films_converged(films0))
+    init = _NewtonState(
+        k=jnp.asarray(0),
+        p=p0,
+        r=r0,
+        nr=n0,
+        guess=film_stresses(films0),
+        linear_steps=jnp.asarray(0),
+        ok=jnp.isfinite(n0),
+        mark=n0,
+        stall=jnp.asarray(0),
+        film_ok=films_converged(films0),
+    )
     st = jax.lax.while_loop(cond, body, init)
     rel = st.nr / bnorm
     finite = jnp.isfinite(rel) & jnp.all(jnp.isfinite(st.p))
@@ -264,8 +297,7 @@ def _newton(grid, fg, rheology, u1, u2, quad, settings: NewtonSettings, start: A
         (st.stall >= settings.max_stall, RESULTS.stalled),
         (True, RESULTS.max_steps_reached),
     )
-    return GeneralisedSolution(st.p, st.k, st.linear_steps, rel, result, st.guess[0],
-                               st.guess[1])
+    return GeneralisedSolution(st.p, st.k, st.linear_steps, rel, result, st.guess[0], st.guess[1])
 
 
 @eqx.filter_jit
@@ -348,5 +380,3 @@ def solve_generalised(
         p = raise_if_failed(sol.pressure, sol.result, "generalised Reynolds solve")
         sol = eqx.tree_at(lambda s: s.pressure, sol, p)
     return sol
-
-

@@ -57,14 +57,14 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
-from ..film import FilmQuadrature
-from ..finite_volume import apply_diffusion, classical_conductances, couette_flux, divergence
-from ..geometry import FaceGaps
-from ..grid import Grid
 from ..._numerics.multigrid import multigrid_preconditioner
 from ..._numerics.newton import backtracking
 from ..._numerics.results import RESULTS, first_failure, raise_if_failed
 from ..._validation import is_concrete
+from ..film import FilmQuadrature
+from ..finite_volume import apply_diffusion, classical_conductances, couette_flux, divergence
+from ..geometry import FaceGaps
+from ..grid import Grid
 from .classical import check_initial_pressure, linear_solve
 from .flux import (
     face_tangents,
@@ -126,8 +126,9 @@ def _sweep(v, void, diag, off, reverse):
         y = jnp.where(m_i, (v_i - o_i * y_prev) / d_i, 0.0)
         return y, y
 
-    _, ys = jax.lax.scan(step, jnp.zeros((ny,), v.dtype), (v.T, d.T, off.T, void.T),
-                         reverse=reverse)
+    _, ys = jax.lax.scan(
+        step, jnp.zeros((ny,), v.dtype), (v.T, d.T, off.T, void.T), reverse=reverse
+    )
     return ys.T
 
 
@@ -139,8 +140,9 @@ def _transport_solve(v, void, diag, off, um, transpose):
         # transposed lower (upper) bidiagonal: row i couples to i + 1 (i - 1) with off[i +- 1]
         off_up = jnp.concatenate([off[:, 1:], jnp.zeros_like(off[:, :1])], axis=1)
         off_dn = jnp.concatenate([jnp.zeros_like(off[:, :1]), off[:, :-1]], axis=1)
-        return jnp.where(fwd, _sweep(v, void, diag, off_up, True),
-                         _sweep(v, void, diag, off_dn, False))
+        return jnp.where(
+            fwd, _sweep(v, void, diag, off_up, True), _sweep(v, void, diag, off_dn, False)
+        )
     return jnp.where(fwd, _sweep(v, void, diag, off, False), _sweep(v, void, diag, off, True))
 
 
@@ -167,8 +169,9 @@ class _Flooded(eqx.Module):
         if self.newtonian:
             Kx, Ky = self.classical(self.rheology.eta)
             return guess, Kx, Ky, lambda v: apply_diffusion(self.grid, Kx, Ky, v)
-        films, tx, ty = face_tangents(self.grid, self.fg, self.rheology, self.u1, self.u2, p,
-                                      self.quad, guess)
+        films, tx, ty = face_tangents(
+            self.grid, self.fg, self.rheology, self.u1, self.u2, p, self.quad, guess
+        )
         Kx, Ky = tangent_conductances(self.grid, tx, ty)
         return film_stresses(films), Kx, Ky, jacobian_stencil(self.grid, tx, ty)
 
@@ -180,10 +183,12 @@ class _Flooded(eqx.Module):
             Kx, Ky = self.classical(self.rheology.eta)
             couette = couette_flux(fg, self.u1, self.u2)
             r = apply_diffusion(self.grid, Kx, Ky, p) + divergence(
-                self.grid, couette, jnp.zeros(fg.hy.shape[1:], p.dtype))
+                self.grid, couette, jnp.zeros(fg.hy.shape[1:], p.dtype)
+            )
             return r, (guess, jnp.asarray(True))
-        r, films = generalised_residual(self.grid, fg, self.rheology, self.u1, self.u2, p,
-                                        self.quad, guess)
+        r, films = generalised_residual(
+            self.grid, fg, self.rheology, self.u1, self.u2, p, self.quad, guess
+        )
         return r, (film_stresses(films), films_converged(films))
 
 
@@ -280,21 +285,36 @@ def _block_preconditioner(grid, Kx, Ky, pcell, diag, off, um, smoother, transpos
 
 def _start(flooded: _Flooded, settings: NewtonSettings, start: AbstractStart):
     if start.warm:  # a given pressure: no flooded solve
-        return start.pressure(flooded.grid, flooded.fg, flooded.rheology, flooded.u1,
-                              flooded.u2, settings.smoother), None, jnp.asarray(0)
+        return (
+            start.pressure(
+                flooded.grid,
+                flooded.fg,
+                flooded.rheology,
+                flooded.u1,
+                flooded.u2,
+                settings.smoother,
+            ),
+            None,
+            jnp.asarray(0),
+        )
     if flooded.newtonian:
         Kx, Ky = flooded.classical(flooded.rheology.eta)
-        b = -divergence(flooded.grid, couette_flux(flooded.fg, flooded.u1, flooded.u2),
-                        jnp.zeros(flooded.fg.hy.shape[1:], Kx.dtype))
-        p, iters, _, _ = linear_solve(flooded.grid, Kx, Ky, b, rtol=settings.rtol,
-                                      max_iter=200, smoother=settings.smoother)
+        b = -divergence(
+            flooded.grid,
+            couette_flux(flooded.fg, flooded.u1, flooded.u2),
+            jnp.zeros(flooded.fg.hy.shape[1:], Kx.dtype),
+        )
+        p, iters, _, _ = linear_solve(
+            flooded.grid, Kx, Ky, b, rtol=settings.rtol, max_iter=200, smoother=settings.smoother
+        )
         return jax.lax.stop_gradient(p), None, iters
     # A non-Newtonian fluid starts as the generalised solver does (`settings.start`): a
     # classical film with a viscosity of the rheology. One Newton iteration then resolves the
     # rheology and the cavity together (docs/cavitation.md: starting from the converged flooded
     # film instead compiled and ran longer for the same solution).
-    p = start.pressure(flooded.grid, flooded.fg, flooded.rheology, flooded.u1, flooded.u2,
-                       settings.smoother)
+    p = start.pressure(
+        flooded.grid, flooded.fg, flooded.rheology, flooded.u1, flooded.u2, settings.smoother
+    )
     return p, None, jnp.asarray(0)
 
 
@@ -351,7 +371,8 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
 
     def done(r, phi):
         return (jnp.linalg.norm(r) <= settings.rtol * bn) & (
-            jnp.sqrt(jnp.sum(phi**2) / n_cells) <= settings.rtol)
+            jnp.sqrt(jnp.sum(phi**2) / n_cells) <= settings.rtol
+        )
 
     def cond(st: _JFOState):
         return (st.k < settings.max_newton) & ~done(st.r, st.phi) & st.ok
@@ -361,8 +382,9 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
         guess, Kx, Ky, jp = flooded.linear(p, st.guess)
         jvp = _mass_jacobian(grid, jp, c, um)
         pcell, Dp, ep, Ds, es = _elimination(p, s, st.phi, P, p_cav)
-        precond = _block_preconditioner(grid, Kx, Ky, pcell, diag, off, um, settings.smoother,
-                                        transpose=False)
+        precond = _block_preconditioner(
+            grid, Kx, Ky, pcell, diag, off, um, settings.smoother, transpose=False
+        )
         rhs = -st.r - jvp(ep, es)
         eta_k = jnp.clip(start.forcing(mk, m0, 1.0), 0.5 * settings.rtol / mk, 0.1)
         eta_k = jnp.clip(eta_k, 1e-12, 0.1)
@@ -378,15 +400,38 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
             return m_t, _JFOTrial(p_t, s_t, r_t, phi_t, m_t, film_t)
 
         # a failed line search ends the iteration at its last trial
-        ls = backtracking(evaluate, mk, _JFOTrial(p, s, st.r, st.phi, mk, st.film_ok),
-                          max_trials=settings.max_backtracks)
+        ls = backtracking(
+            evaluate,
+            mk,
+            _JFOTrial(p, s, st.r, st.phi, mk, st.film_ok),
+            max_trials=settings.max_backtracks,
+        )
         new = ls.out
-        return _JFOState(k=st.k + 1, p=new.p, s=new.s, r=new.r, phi=new.phi, merit=new.merit,
-                         guess=guess, linear_steps=st.linear_steps + lin.steps,
-                         film_ok=new.film_ok, ok=ls.accepted)
+        return _JFOState(
+            k=st.k + 1,
+            p=new.p,
+            s=new.s,
+            r=new.r,
+            phi=new.phi,
+            merit=new.merit,
+            guess=guess,
+            linear_steps=st.linear_steps + lin.steps,
+            film_ok=new.film_ok,
+            ok=ls.accepted,
+        )
 
-    init = _JFOState(k=jnp.asarray(0), p=p0, s=s0, r=r0, phi=phi0, merit=m0, guess=g0,
-                     linear_steps=jnp.asarray(lin0), film_ok=film0, ok=jnp.isfinite(m0))
+    init = _JFOState(
+        k=jnp.asarray(0),
+        p=p0,
+        s=s0,
+        r=r0,
+        phi=phi0,
+        merit=m0,
+        guess=g0,
+        linear_steps=jnp.asarray(lin0),
+        film_ok=film0,
+        ok=jnp.isfinite(m0),
+    )
     st = jax.lax.while_loop(cond, body, init)
     p, s, r, phi = st.p, st.s, st.r, st.phi
     rel = jnp.linalg.norm(r) / bn
@@ -410,16 +455,16 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
 @eqx.filter_custom_vjp
 def _solve(diff, grid, quad, settings, newtonian, start):
     fg, rheology, u1, u2, p_cav = diff
-    return _newton(_Flooded(grid, fg, rheology, u1, u2, quad, newtonian), settings, p_cav,
-                   start)[0]
+    return _newton(_Flooded(grid, fg, rheology, u1, u2, quad, newtonian), settings, p_cav, start)[0]
 
 
 @_solve.def_fwd
 def _solve_fwd(perturbed, diff, grid, quad, settings, newtonian, start):
     del perturbed
     fg, rheology, u1, u2, p_cav = diff
-    out, (P, guess) = _newton(_Flooded(grid, fg, rheology, u1, u2, quad, newtonian), settings,
-                              p_cav, start)
+    out, (P, guess) = _newton(
+        _Flooded(grid, fg, rheology, u1, u2, quad, newtonian), settings, p_cav, start
+    )
     return out, (out.pressure, out.void_fraction, P, guess)
 
 
@@ -446,8 +491,9 @@ def _solve_bwd(residuals, grad_obj, perturbed, diff, grid, quad, settings, newto
     phi = fischer_burmeister((p - p_cav) / P, s)
     pcell, Dp, _, Ds, _ = _elimination(p, s, phi, P, p_cav)
     diag, off = _transport_coefficients(grid, c, um)
-    precond = _block_preconditioner(grid, Kx, Ky, pcell, diag, off, um, settings.smoother,
-                                    transpose=True)
+    precond = _block_preconditioner(
+        grid, Kx, Ky, pcell, diag, off, um, settings.smoother, transpose=True
+    )
 
     def kt(v):
         gp, gs = jt(v)
@@ -461,8 +507,11 @@ def _solve_bwd(residuals, grad_obj, perturbed, diff, grid, quad, settings, newto
     # Complementarity multiplier (module notes) and the cavity pressure's gradient.
     gp, gs = jt(lam)
     da, db = _fb_partials((p - p_cav) / P, s)
-    mu = jnp.where(pcell, (s_bar - gs) / jnp.where(pcell, db, 1.0),
-                   P * (p_bar - gp) / jnp.where(pcell, 1.0, da))
+    mu = jnp.where(
+        pcell,
+        (s_bar - gs) / jnp.where(pcell, db, 1.0),
+        P * (p_bar - gp) / jnp.where(pcell, 1.0, da),
+    )
     g_cav = jnp.sum(mu * da) / P
     return g + (g_cav if eqx.is_inexact_array(p_cav) else None,)
 
@@ -511,13 +560,20 @@ def solve_jfo(
     if is_concrete((u1, u2)) and float(u1 + u2) == 0.0:
         raise ValueError(
             f"mass-conserving cavitation needs a Couette flow: u1 + u2 = {float(u1 + u2)} m/s "
-            "must be nonzero (the liquid in a cavity is carried by (u1 + u2)/2)")
+            "must be nonzero (the liquid in a cavity is carried by (u1 + u2)/2)"
+        )
     p_cav = jnp.asarray(cavitation_pressure, jnp.float64)
     check_cavitation_pressure(p_cav)
     p_init = check_initial_pressure(grid, initial_pressure)
     start = settings.start if p_init is None else WarmStart(p_init)
-    out = _solve_jit((fg, rheology, u1, u2, p_cav), grid, quadrature, settings,
-                     bool(getattr(rheology, "is_newtonian", False)), start)
+    out = _solve_jit(
+        (fg, rheology, u1, u2, p_cav),
+        grid,
+        quadrature,
+        settings,
+        bool(getattr(rheology, "is_newtonian", False)),
+        start,
+    )
     if throw:
         p = raise_if_failed(out.pressure, out.result, "mass-conserving (JFO) Reynolds solve")
         out = eqx.tree_at(lambda o: o.pressure, out, p)
@@ -527,10 +583,13 @@ def solve_jfo(
 def check_cavitation_pressure(value) -> None:
     """``ValueError`` unless the (concrete) cavity pressure is a finite scalar <= 0 Pa."""
     if jnp.ndim(value) != 0:
-        raise ValueError(f"cavitation_pressure has shape {jnp.shape(value)}; it must be a "
-                         "scalar gauge pressure in Pa, <= 0")
+        raise ValueError(
+            f"cavitation_pressure has shape {jnp.shape(value)}; it must be a "
+            "scalar gauge pressure in Pa, <= 0"
+        )
     if is_concrete(value) and not (float(value) <= 0.0 and math.isfinite(float(value))):
         raise ValueError(
             f"cavitation_pressure = {float(value)!r} Pa must be finite and <= 0 (gauge "
             "pressure in a cavity; the domain boundary is at the ambient pressure 0, which a "
-            "cavity pressure above it would cavitate)")
+            "cavity pressure above it would cavitate)"
+        )

@@ -26,17 +26,17 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
+from ..._calibration.rheology import AbstractRheology
+from ..._numerics.results import RESULTS
+from ..._validation import check_finite, check_nonnegative
 from ..cavitation import AbstractCavitation, NoCavitation
 from ..film import FilmQuadrature, film_profiles, film_state, velocity_at
 from ..finite_volume import _cell_gradient
-from .generalised import NewtonSettings, solve_generalised
 from ..geometry import AbstractGap, face_gaps
-from ..._calibration.rheology import AbstractRheology
 from ..grid import Grid
-from .jfo import solve_jfo
 from .classical import solve_classical_reynolds
-from ..._numerics.results import RESULTS
-from ..._validation import check_finite, check_nonnegative
+from .generalised import NewtonSettings, solve_generalised
+from .jfo import solve_jfo
 
 __all__ = ["ReynoldsProblem", "ReynoldsSolution", "solve_reynolds"]
 
@@ -76,7 +76,8 @@ class ReynoldsProblem(eqx.Module):
             if worn.shape != tuple(grid.shape):
                 raise ValueError(
                     f"worn has shape {worn.shape}; it must be the grid's cell shape (ny, nx) = "
-                    f"{tuple(grid.shape)}, worn depth in m, each >= 0")
+                    f"{tuple(grid.shape)}, worn depth in m, each >= 0"
+                )
             check_nonnegative("worn", worn, "m")  # skipped under tracing (jit, grad, vmap)
         self.worn = worn
         self.n_quad = int(n_quad)
@@ -153,21 +154,24 @@ class ReynoldsSolution(eqx.Module):
         """Fluid velocity ``(u, v)`` (m/s, ``(ny, nx)`` each) at height `z` (m, scalar or
         ``(ny, nx)``, clipped to [0, h]) above the workpiece, at the cell centres (B.16)."""
         h, gx, gy, st = self._cell_film()
-        return velocity_at(self.problem.rheology, st, h, gx, gy, self.problem.u1, z,
-                           self.quadrature)
+        return velocity_at(
+            self.problem.rheology, st, h, gx, gy, self.problem.u1, z, self.quadrature
+        )
 
     def velocity_at_depth(self, depth) -> tuple[Array, Array]:
         """Velocity at ``z = h - depth`` (m), e.g. ``depth = R_d`` for the wear law (B.33)."""
         h, gx, gy, st = self._cell_film()
-        return velocity_at(self.problem.rheology, st, h, gx, gy, self.problem.u1, h - depth,
-                           self.quadrature)
+        return velocity_at(
+            self.problem.rheology, st, h, gx, gy, self.problem.u1, h - depth, self.quadrature
+        )
 
     def film_profiles(self, n_heights: int = 33) -> dict[str, Array]:
         """Across-film profiles at the cell centres, arrays ``(ny, nx, n_heights)``: ``z`` (m),
         ``u``, ``v`` (m/s), ``tau`` (Pa), ``shear_rate`` (1/s), ``viscosity`` (Pa s)."""
         h, gx, gy, st = self._cell_film()
-        return film_profiles(self.problem.rheology, st, h, gx, gy, self.problem.u1, n_heights,
-                             self.quadrature)
+        return film_profiles(
+            self.problem.rheology, st, h, gx, gy, self.problem.u1, n_heights, self.quadrature
+        )
 
 
 def solve_reynolds(
@@ -203,21 +207,73 @@ def solve_reynolds(
     """
     pr = problem
     if pr.rheology.is_newtonian and not cavitation.mass_conserving:
-        sol = solve_classical_reynolds(pr.grid, pr.gap, pr.rheology.eta, pr.u1, pr.u2,
-                                       worn=pr.worn, rtol=settings.rtol, n_quad=pr.n_quad,
-                                       throw=throw, initial_pressure=initial_pressure)
-        return ReynoldsSolution(pr, cavitation, quadrature, sol.pressure, sol.result,
-                                sol.residual, jnp.asarray(0), sol.iterations,
-                                jnp.zeros_like(sol.pressure))
+        sol = solve_classical_reynolds(
+            pr.grid,
+            pr.gap,
+            pr.rheology.eta,
+            pr.u1,
+            pr.u2,
+            worn=pr.worn,
+            rtol=settings.rtol,
+            n_quad=pr.n_quad,
+            throw=throw,
+            initial_pressure=initial_pressure,
+        )
+        return ReynoldsSolution(
+            pr,
+            cavitation,
+            quadrature,
+            sol.pressure,
+            sol.result,
+            sol.residual,
+            jnp.asarray(0),
+            sol.iterations,
+            jnp.zeros_like(sol.pressure),
+        )
     fg = face_gaps(pr.gap, pr.grid, pr.worn, pr.n_quad)
     if cavitation.mass_conserving:
-        sol = solve_jfo(pr.grid, fg, pr.rheology, pr.u1, pr.u2, quadrature=quadrature,
-                        settings=settings, cavitation_pressure=cavitation.cavitation_pressure,
-                        throw=throw, initial_pressure=initial_pressure)
-        return ReynoldsSolution(pr, cavitation, quadrature, sol.pressure, sol.result,
-                                jnp.maximum(sol.residual, sol.complementarity), sol.newton_steps,
-                                sol.linear_steps, sol.void_fraction)
-    sol = solve_generalised(pr.grid, fg, pr.rheology, pr.u1, pr.u2, quadrature=quadrature,
-                            settings=settings, throw=throw, initial_pressure=initial_pressure)
-    return ReynoldsSolution(pr, cavitation, quadrature, sol.pressure, sol.result, sol.residual,
-                            sol.newton_steps, sol.linear_steps, jnp.zeros_like(sol.pressure))
+        sol = solve_jfo(
+            pr.grid,
+            fg,
+            pr.rheology,
+            pr.u1,
+            pr.u2,
+            quadrature=quadrature,
+            settings=settings,
+            cavitation_pressure=cavitation.cavitation_pressure,
+            throw=throw,
+            initial_pressure=initial_pressure,
+        )
+        return ReynoldsSolution(
+            pr,
+            cavitation,
+            quadrature,
+            sol.pressure,
+            sol.result,
+            jnp.maximum(sol.residual, sol.complementarity),
+            sol.newton_steps,
+            sol.linear_steps,
+            sol.void_fraction,
+        )
+    sol = solve_generalised(
+        pr.grid,
+        fg,
+        pr.rheology,
+        pr.u1,
+        pr.u2,
+        quadrature=quadrature,
+        settings=settings,
+        throw=throw,
+        initial_pressure=initial_pressure,
+    )
+    return ReynoldsSolution(
+        pr,
+        cavitation,
+        quadrature,
+        sol.pressure,
+        sol.result,
+        sol.residual,
+        sol.newton_steps,
+        sol.linear_steps,
+        jnp.zeros_like(sol.pressure),
+    )

@@ -24,8 +24,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from .base import EXACT, AbstractRelaxation, on_contacts
 from ..._validation import check_nonnegative, check_positive, is_concrete
+from .base import EXACT, AbstractRelaxation, on_contacts
 
 __all__ = ["CZMParams", "CZMState", "czm_fatigue", "czm_fatigue_contacts", "czm_initial_state"]
 

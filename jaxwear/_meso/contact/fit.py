@@ -19,11 +19,11 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from .base import EXACT, SmoothRelaxation, drive_contact
-from .czm import CZMParams, czm_fatigue, czm_initial_state
 from ..._numerics.least_squares import LeastSquaresResult, least_squares
 from ..._numerics.results import RESULTS
 from ..._validation import check_positive
+from .base import EXACT, SmoothRelaxation, drive_contact
+from .czm import CZMParams, czm_fatigue, czm_initial_state
 
 __all__ = ["CZMFit", "fit_czm"]
 

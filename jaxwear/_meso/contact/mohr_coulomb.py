@@ -21,8 +21,8 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from .base import EXACT, AbstractRelaxation, on_contacts
 from ..._validation import check_nonnegative, check_positive, check_range
+from .base import EXACT, AbstractRelaxation, on_contacts
 
 __all__ = [
     "MohrCoulombParams",
