@@ -60,10 +60,12 @@ def main(argv=None):
                      f"{np.nanmax(w) * 1e6:.1f}", str(int(sol.stats["num_steps"])), f"{wall:.0f}"])
         print(rows[-1], flush=True)
     pr = jw.ReynoldsProblem(grid, jw.thesis_gap(), jw.Newtonian(0.0163), 0.0, 2.67)
+    # Archard 1/H* over 13.4 km plateaus near 60 um of wear (the pressure falls as the gap
+    # opens, B.4.3), below the default limit L_D/2; a 120 um limit must stop it and say so
     sol = jw.solve_wear(pr, jw.ArchardWearLaw(1 / 6.39e9), 5000.0, save_times=[0.0, 5000.0],
-                        throw=False)
+                        max_protrusion=120e-6, throw=False)
     exposed = sol.result == jw.WEAR_RESULTS.diamond_exposed
-    rows.append(["Archard 1/H*, 13.4 km of sliding (exposure)", "diamond_exposed" if exposed
+    rows.append(["Archard 1/H*, 13.4 km, max_protrusion 120 um", "diamond_exposed" if exposed
                  else "NOT REPORTED", "", "", "", f"{np.nanmax(np.where(np.isfinite(np.asarray(sol.worn)), np.asarray(sol.worn), np.nan)) * 1e6:.1f}",
                  str(int(sol.stats["num_steps"])), ""])
     print(rows[-1], flush=True)

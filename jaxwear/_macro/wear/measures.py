@@ -11,14 +11,15 @@ It does not say where exactly. jaxwear's definitions (reproducible; positions ar
 - **clearance** ``h_c(t) = h_c0 + w(x_tip - d_c, y_tip) - delta_D``: tip-to-matrix height at
   the distance ``d_c`` upstream of the tip (default ``d_c = L_D``, one diamond length: past the
   crater, still inside the loaded film; its sensitivity is reported);
-- **protrusion** ``h_p(t) = h_c0 + max w - delta_D``, the max over the exposed matrix on the
-  upstream centre line: the bottom of the crater in front of the diamond;
+- **protrusion** ``h_p(t) = h_c0 + max w - delta_D``, the max of the (capped) worn depth on
+  the upstream centre line: the bottom of the crater in front of the diamond, at the latest
+  where the receding matrix meets the diamond's face (the cap keeps ``w`` at or below the
+  pyramid, so no point of the diamond above the matrix counts); it never decreases;
 - ``PWR = (h_p(t_m) - h_p(0)) / (|u2 - u1| t_m)``, ``CWR`` likewise, ``t_m = 367 s`` (end of
   the polishing stage, where the experiment's two points are).
 
 ``w`` is read on the centre line by bilinear interpolation of the cell field
-(:func:`~jaxwear._macro.geometry.interpolate_cells`); a point is exposed matrix where the
-matrix surface ``h_c0 + w`` lies below the diamond's surface.
+(:func:`~jaxwear._macro.geometry.interpolate_cells`).
 """
 
 from __future__ import annotations
@@ -62,7 +63,7 @@ def clearance_height(grid, gap, worn, u1, u2, distance=None) -> Array:
 
 
 def protrusion_height(grid, gap, worn, u1, u2, n_samples: int = 2001) -> Array:
-    """``h_p`` (m): deepest exposed matrix on the upstream centre line, from the tip.
+    """``h_p`` (m): the crater bottom on the upstream centre line, from the tip (module notes).
 
     `n_samples` points between the tip and the domain edge (static). Shapes as
     :func:`clearance_height`.
@@ -72,14 +73,17 @@ def protrusion_height(grid, gap, worn, u1, u2, n_samples: int = 2001) -> Array:
     edge = jnp.where(up < 0, grid.x_faces[0], grid.x_faces[-1])
     xs = d.x0 + (edge - d.x0) * jnp.linspace(0.0, 1.0, int(n_samples))
     ys = jnp.full_like(xs, d.y0)
-    surface = gap(xs, ys, jnp.full_like(xs, 1.0))  # diamonds only (matrix pushed 1 m away)
     w = jnp.asarray(worn)
     flat = w.reshape((-1,) + w.shape[-2:])
 
     def one(f):
-        ws = interpolate_cells(grid, f, xs, ys)
-        exposed = gap.h_c0 + ws < surface
-        return jnp.max(jnp.where(exposed, ws, -jnp.inf))
+        # the worn field is capped at the pyramid per cell (transient.py), so on the line it
+        # is the matrix's recession or, where the pyramid is exposed, the depth of the contact
+        # line reached: the max is the crater bottom at the diamond face, never a point of the
+        # diamond's surface above it; a point-wise "matrix only" test is not used, because the
+        # centre line lies between two cell rows whose caps are dy/2 tan(beta) deeper than the
+        # line's own pyramid surface, which made h_p step down by interpolation
+        return jnp.max(interpolate_cells(grid, f, xs, ys))
 
     vals = jnp.stack([one(f) for f in flat])
     return (gap.h_c0 + vals - d.delta_D).reshape(w.shape[:-2])
