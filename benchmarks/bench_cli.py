@@ -1,4 +1,5 @@
-"""Whole-process time of ``python -m jaxwear.fit rheology`` against a plain scipy + matplotlib script.
+"""Whole-process time of ``python -m jaxwear.fit rheology`` against a plain scipy + matplotlib
+script.
 
     .venv/bin/python benchmarks/bench_cli.py [--repeats N]
 

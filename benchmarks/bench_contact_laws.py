@@ -250,7 +250,7 @@ def relaxation_table(path: Path):
         gn = jnp.asarray(gn)
         gt = jnp.zeros_like(gn) if gt is None else jnp.asarray(gt)
 
-        def run(rel):
+        def run(rel, p=p, gn=gn, gt=gt, key=key):
             pn, pt, st = drive(jw.czm_fatigue, p, jw.czm_initial_state(), gn, gt, rel)
             return {"pn": pn / 8e8, "pt": pt / 8e8, "D": st.damage}[key]
 
@@ -519,7 +519,8 @@ def main():
         f"at {big['n']:.0e} contacts: {big['jax']:.3g}/s (1 step/call), {big['scan']:.3g}/s "
         f"(scan): goal {'met' if max(big['jax'], big['scan']) >= goal else 'NOT met'} on this "
         "shared machine.",
-        f"Process peak RSS at the end: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB.",
+        "Process peak RSS at the end: "
+        f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB.",
         "",
     ]
     OUT.mkdir(parents=True, exist_ok=True)

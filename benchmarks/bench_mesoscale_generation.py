@@ -256,8 +256,9 @@ def figures(micro, layer, d_random, outdir: Path):
     ax.set_ylabel("y (um)")
     rep = layer.report
     ax.set_title(
-        f"{rep.n_placed} debris grains, layer h_TB = {layer.thickness * um:.0f} um: SF = {rep.solid_fraction:.3f} "
-        f"(target {rep.target_solid_fraction}), d_d = {rep.mean_diameter * um:.2f} um, C_u = {rep.uniformity:.2f}",
+        f"{rep.n_placed} debris grains, layer h_TB = {layer.thickness * um:.0f} um: "
+        f"SF = {rep.solid_fraction:.3f} (target {rep.target_solid_fraction}), "
+        f"d_d = {rep.mean_diameter * um:.2f} um, C_u = {rep.uniformity:.2f}",
         fontsize=9,
     )
     ax = axes[1]
@@ -328,46 +329,52 @@ def main():
     lines = [
         "# Mesoscale geometry generation time",
         "",
-        f"Command: `.venv/bin/python benchmarks/bench_mesoscale_generation.py{' --quick' if args.quick else ''}`. "
+        "Command: `.venv/bin/python benchmarks/bench_mesoscale_generation.py"
+        f"{' --quick' if args.quick else ''}`. "
         f"Timings taken on a shared 2-core CPU ({platform.processor() or platform.machine()}, "
-        f"{os.cpu_count()} logical cores visible, other jobs running at the same time): wall-clock seconds of "
-        "the best of 2 (microstructure, IMC), 3 (debris layer) or 5 (baselines, contours) calls, "
-        "host-side numpy/scipy (no JIT, so no compile time). Expect the numbers to vary by 2x from run to run "
-        "with the load.",
+        f"{os.cpu_count()} logical cores visible, other jobs running at the same time): "
+        "wall-clock seconds of the best of 2 (microstructure, IMC), 3 (debris layer) or 5 "
+        "(baselines, contours) calls, host-side numpy/scipy (no JIT, so no compile time). "
+        "Expect the numbers to vary by 2x from run to run with the load.",
         "",
         f"## Matrix microstructure {geo['length'] * 1e6:.0f} um x {geo['thickness'] * 1e6:.0f} um "
         "(target lognormal d_m = 2.3 um, CV = 0.54; default KS tolerance 0.68/sqrt(n))",
         "",
-        "| seed | grains | bonds | contact nodes | IMC moves (accepted) | KS random seeds | KS final | p-value "
-        "| edges collapsed | corners opened (left) | min angle (deg) | time jaxwear (s) | of which IMC (s) "
-        "| full rebuilds in IMC | plain Voronoi, no IMC (s) | ratio jaxwear / plain |",
+        "| seed | grains | bonds | contact nodes | IMC moves (accepted) | KS random seeds "
+        "| KS final | p-value | edges collapsed | corners opened (left) | min angle (deg) "
+        "| time jaxwear (s) | of which IMC (s) | full rebuilds in IMC | plain Voronoi, no IMC (s) "
+        "| ratio jaxwear / plain |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s, m, t_m, t_b, ks_b, t_imc, rebuilds in rows_m:
         r = m.report
         lines.append(
-            f"| {s} | {r.n_grains} | {m.n_bonds} | {m.node_position.shape[0]} | {r.n_moves} ({r.n_accepted}) | "
-            f"{ks_b:.3f} | {r.ks_final:.4f} | {r.ks_pvalue:.2f} | {r.n_edges_collapsed} | {r.n_angles_opened} "
-            f"({r.n_angles_left}) | {r.min_angle:.1f} | {t_m:.2f} | {t_imc:.2f} | {rebuilds} | {t_b:.3f} | "
+            f"| {s} | {r.n_grains} | {m.n_bonds} | {m.node_position.shape[0]} | "
+            f"{r.n_moves} ({r.n_accepted}) | {ks_b:.3f} | {r.ks_final:.4f} | {r.ks_pvalue:.2f} | "
+            f"{r.n_edges_collapsed} | {r.n_angles_opened} ({r.n_angles_left}) | "
+            f"{r.min_angle:.1f} | {t_m:.2f} | {t_imc:.2f} | {rebuilds} | {t_b:.3f} | "
             f"{t_m / t_b:.0f} |"
         )
     lines += [
         "",
-        "The plain Voronoi baseline does no size matching: its KS statistic (column 'KS random seeds' is the "
-        "same seed cloud before the IMC) is an order of magnitude above the target.",
+        "The plain Voronoi baseline does no size matching: its KS statistic (column "
+        "'KS random seeds' is the same seed cloud before the IMC) is an order of magnitude "
+        "above the target.",
         "",
-        f"## Debris: {deb['n_grains']} grains, layer {deb['length'] * 1e6:.0f} um x {deb['thickness'] * 1e6:.0f} um, "
-        "target SF 0.5, Tab. C-2 spectrum",
+        f"## Debris: {deb['n_grains']} grains, layer {deb['length'] * 1e6:.0f} um x "
+        f"{deb['thickness'] * 1e6:.0f} um, target SF 0.5, Tab. C-2 spectrum",
         "",
-        "| seed | placed | SF reached | d_d (um) | C_u | candidate positions | layer (contours + packing) (s) "
-        "| contours, FFT (s) | contours, Annex II sums mode by mode (s) | ratio sums / FFT |",
+        "| seed | placed | SF reached | d_d (um) | C_u | candidate positions "
+        "| layer (contours + packing) (s) | contours, FFT (s) "
+        "| contours, Annex II sums mode by mode (s) | ratio sums / FFT |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s, lay, t_l, t_f, t_d in rows_d:
         r = lay.report
         lines.append(
-            f"| {s} | {r.n_placed}/{r.n_requested} | {r.solid_fraction:.4f} | {r.mean_diameter * 1e6:.2f} | "
-            f"{r.uniformity:.2f} | {r.attempts} | {t_l:.2f} | {t_f:.4f} | {t_d:.4f} | {t_d / t_f:.0f} |"
+            f"| {s} | {r.n_placed}/{r.n_requested} | {r.solid_fraction:.4f} | "
+            f"{r.mean_diameter * 1e6:.2f} | {r.uniformity:.2f} | {r.attempts} | {t_l:.2f} | "
+            f"{t_f:.4f} | {t_d:.4f} | {t_d / t_f:.0f} |"
         )
     out = (
         ROOT

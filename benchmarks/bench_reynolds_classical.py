@@ -200,7 +200,9 @@ def figures(grid, p, out):
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.8))
     vmax = np.abs(p).max() / 1e3
     r = 0.99  # the pyramid meets the matrix on |X| + |Y| = 1 - delta_D/h_c0
-    for ax, lim, title in zip(axes, (2.0, 0.05), ("X, Y in [-2, 2]", "zoom on the tip"), strict=False):
+    for ax, lim, title in zip(
+        axes, (2.0, 0.05), ("X, Y in [-2, 2]", "zoom on the tip"), strict=False
+    ):
         m = ax.pcolormesh(np.asarray(grid.x_faces) / B, np.asarray(grid.y_faces) / B, p / 1e3,
                           cmap="RdBu_r", vmin=-vmax, vmax=vmax, shading="flat")
         ax.plot([r, 0, -r, 0, r], [0, r, 0, -r, 0], "k-", lw=0.8, label="diamond border")
@@ -266,7 +268,7 @@ def timing(quick):
     for kind, tag, grid in grids:
         sol, tc, tr = timed_solve(grid)
         gap = thesis_gap()
-        sys_ = jax.jit(lambda g: classical_system(g, gap, ETA, U1, U2))(grid)
+        sys_ = jax.jit(lambda g, gap=gap: classical_system(g, gap, ETA, U1, U2))(grid)
         A = diffusion_matrix_scipy(sys_.Kx, sys_.Ky).tocsc()
         b = np.asarray(sys_.rhs).ravel()
         t_sp = np.inf

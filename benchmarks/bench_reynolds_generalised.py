@@ -71,8 +71,9 @@ def main():
             if base is None:
                 base = tr
             lines.append(
-                f"| {h_min * 1e6:g} | {grid.nx}x{grid.ny} | {name} | {float(sol.peak_pressure):.1f} | "
-                f"{float(sol.load):.4g} | {int(sol.newton_steps)} | {int(sol.linear_steps)} | "
+                f"| {h_min * 1e6:g} | {grid.nx}x{grid.ny} | {name} | "
+                f"{float(sol.peak_pressure):.1f} | {float(sol.load):.4g} | "
+                f"{int(sol.newton_steps)} | {int(sol.linear_steps)} | "
                 f"{tc:.1f} | {tr:.2f} | {tr / base:.1f} |"
             )
             print(lines[-1], flush=True)

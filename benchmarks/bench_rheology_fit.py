@@ -78,12 +78,12 @@ def main(argv=None):
             jax.block_until_ready(fit.lsq.params)
             cold = time.perf_counter() - t0
 
-            def warm_call():
+            def warm_call(g=g, t=t, model=model):
                 tt = t * np.exp(1e-3 * rng.standard_normal(t.size))  # new values, same shape
                 jax.block_until_ready(fit_flow_curve(g, tt, model).lsq.params)
 
             warm = _time(warm_call, repeats)
-            sp = _time(lambda: _scipy(model, g, t, tight=False), repeats)
+            sp = _time(lambda model=model, g=g, t=t: _scipy(model, g, t, tight=False), repeats)
             sp_tight = _scipy(model, g, t, tight=True)
             sp_default = _scipy(model, g, t, tight=False)
             rel = max(abs(fit.params[k] / sp_tight[k] - 1) for k in sp_tight)
@@ -126,14 +126,16 @@ def main(argv=None):
         f"jax {jax.__version__}, jaxwear {jaxwear.__version__}, scipy {scipy.__version__}, "
         f"Python {platform.python_version()}, {repeats} repeats.",
         "",
-        "| data | model | jaxwear cold (s) | jaxwear warm (ms) | scipy (ms) | cold / scipy | warm / scipy | L-BFGS steps | rel diff | scipy default |",
+        "| data | model | jaxwear cold (s) | jaxwear warm (ms) | scipy (ms) | cold / scipy "
+        "| warm / scipy | L-BFGS steps | rel diff | scipy default |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['data']} | {r['model']} | {r['jaxwear_cold_s']:.2f} | {r['jaxwear_warm_s'] * 1e3:.2f} | "
-            f"{r['scipy_s'] * 1e3:.2f} | {r['cold_over_scipy']:.0f} | {r['warm_over_scipy']:.1f} | "
-            f"{r['steps']} | {r['max_rel_diff_vs_scipy_tight']:.1e} | {r['scipy_default_vs_tight']:.1e} |"
+            f"| {r['data']} | {r['model']} | {r['jaxwear_cold_s']:.2f} | "
+            f"{r['jaxwear_warm_s'] * 1e3:.2f} | {r['scipy_s'] * 1e3:.2f} | "
+            f"{r['cold_over_scipy']:.0f} | {r['warm_over_scipy']:.1f} | {r['steps']} | "
+            f"{r['max_rel_diff_vs_scipy_tight']:.1e} | {r['scipy_default_vs_tight']:.1e} |"
         )
     (RESULTS / f"{name}.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {RESULTS / (name + '.md')}")

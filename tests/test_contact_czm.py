@@ -268,7 +268,7 @@ def test_vmap_equals_loop_and_annex3_reference(kw):
         out_b = step_b(p, st_b, jnp.asarray(gn[:, s]), jnp.asarray(gt[:, s]))
         leaves_b = np.array([np.asarray(x) for x in jax.tree_util.tree_leaves(out_b)])
         for c in range(n_c):
-            st_c = jax.tree_util.tree_map(lambda x: x[c], st_b)
+            st_c = jax.tree_util.tree_map(lambda x, c=c: x[c], st_b)
             out_1 = step_1(p, st_c, gn[c, s], gt[c, s])
             leaves_1 = np.array([float(x) for x in jax.tree_util.tree_leaves(out_1)])
             np.testing.assert_array_less(np.abs(leaves_b[:, c] - leaves_1), 1e-15 * scale)

@@ -116,7 +116,9 @@ def test_vmap_of_grad_equals_loop():
     grad_1 = jax.jit(jax.grad(f))
     for i, g in enumerate(gaps):
         one = grad_1(p, g)
-        for a, b in zip(jax.tree_util.tree_leaves(batched), jax.tree_util.tree_leaves(one), strict=False):
+        for a, b in zip(
+            jax.tree_util.tree_leaves(batched), jax.tree_util.tree_leaves(one), strict=False
+        ):
             np.testing.assert_allclose(float(a[i]), float(b), rtol=1e-14, atol=1e-300)
 
 

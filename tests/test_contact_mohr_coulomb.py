@@ -168,7 +168,7 @@ def test_vmap_equals_loop(which):
         out_b = step_b(p, st_b, jnp.asarray(gn[:, s]), jnp.asarray(gt[:, s]))
         lb = [np.asarray(x) for x in jax.tree_util.tree_leaves(out_b)]
         for c in range(n_c):
-            out_1 = step_1(p, jax.tree_util.tree_map(lambda x: x[c], st_b), gn[c, s], gt[c, s])
+            out_1 = step_1(p, jax.tree_util.tree_map(lambda x, c=c: x[c], st_b), gn[c, s], gt[c, s])
             l1 = [float(x) for x in jax.tree_util.tree_leaves(out_1)]
             # pressures to 1e-15 of 1 GPa, gaps to 1e-15 of 1 nm (a few ulp; see CZM test)
             for a, b, sc in zip(lb, l1, [1e9, 1e9] + [1e-9] * (len(l1) - 2), strict=False):

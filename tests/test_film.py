@@ -1,4 +1,5 @@
-"""Film integrals: slot fluxes against closed forms, Newtonian limit, velocity profile, gradients."""
+"""Film integrals: slot fluxes against closed forms, Newtonian limit, velocity profile,
+gradients."""
 
 import jax
 import jax.numpy as jnp

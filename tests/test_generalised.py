@@ -94,7 +94,7 @@ def test_gradients_of_peak_and_load_against_central_differences():
 
     args = (61.01, 5.26, 0.48)
     for which in (0, 1):
-        f = lambda *a: outputs(*a)[which]  # noqa: E731
+        f = lambda *a, which=which: outputs(*a)[which]  # noqa: E731
         grads = jax.grad(f, argnums=(0, 1, 2))(*args)
         for k, gk in enumerate(grads):
             fd = central_difference(f, args, k, 1e-4)

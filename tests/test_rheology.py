@@ -1,4 +1,5 @@
-"""Rheology models, inverse flow curve, rheometry and dimensionless helpers (B.1, B.3, B.23, B.30)."""
+"""Rheology models, inverse flow curve, rheometry and dimensionless helpers (B.1, B.3, B.23,
+B.30)."""
 
 import functools
 import math

@@ -1,4 +1,5 @@
-"""Reference data shipped with jaxwear (``jaxwear/data/``) and the generators of the reconstructed sets.
+"""Reference data shipped with jaxwear (``jaxwear/data/``) and the generators of the reconstructed
+sets.
 
 The thesis prints fits, not raw data, so the slurry flow curves and the scratch series are
 *reconstructed*, not measured: they are generated from the thesis's own fitted laws with a
@@ -168,7 +169,8 @@ def load_flow_curve(sf: int) -> dict[str, np.ndarray]:
 
 
 def load_scratch_series() -> dict[str, np.ndarray]:
-    """Shipped reconstructed scratch series: {"pass", "residual_depth" (m), "scratch_hardness" (Pa)}."""
+    """Shipped reconstructed scratch series: {"pass", "residual_depth" (m), "scratch_hardness"
+    (Pa)}."""
     return _read_columns(data_dir() / "scratch_co6102.csv")
 
 

@@ -1,8 +1,8 @@
 """Calibration of the slurry flow curve: fit HB, power-law, Bingham or HBP laws to (g, tau) data.
 
-Each model is fitted with :func:`jaxwear._numerics.least_squares.curve_fit` (optax L-BFGS, every parameter kept
-positive by optimising its logarithm), with linear residuals ``tau_model - tau`` (the default,
-as for the R² that Tab. B-2 reports) or log residuals ``log tau_model - log tau`` (relative
+Each model is fitted with :func:`jaxwear._numerics.least_squares.curve_fit` (optax L-BFGS, every
+parameter kept positive by optimising its logarithm), with linear residuals ``tau_model - tau`` (the
+default, as for the R² that Tab. B-2 reports) or log residuals ``log tau_model - log tau`` (relative
 errors, better for data spanning decades of stress). Starting values come from closed-form
 linear regressions, so no user guess is needed.
 """
@@ -166,7 +166,8 @@ def fit_flow_curve(
       ``"bingham"``, ``"hbp"``.
     - ``residual``: ``"linear"`` (Pa) or ``"log"`` (relative).
     - ``p0``: optional starting values (SI); default from closed-form regressions.
-    - ``gtol``: gradient-norm tolerance of the scaled objective (see :mod:`jaxwear._numerics.least_squares`).
+    - ``gtol``: gradient-norm tolerance of the scaled objective (see
+      :mod:`jaxwear._numerics.least_squares`).
     - ``max_steps``: L-BFGS iteration cap; not converged within it raises ``RuntimeError``.
 
     **Returns:** :class:`FlowCurveFit`. Raises ``ValueError`` on bad data and

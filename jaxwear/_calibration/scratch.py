@@ -107,9 +107,9 @@ def hardening_law(params: dict, n_pass: Array) -> Array:
 @dataclasses.dataclass(frozen=True)
 class ScratchFit:
     """Fitted hardening law: ``params`` / ``stderr`` with ``H_star`` (Pa), ``delta_H`` (Pa),
-    ``kappa`` (-); ``r2``, ``aic`` (from linear residuals expressed in GPa), ``passes`` and ``hardness`` (Pa)
-    of the points used, ``skip_first``, and the raw :class:`LeastSquaresResult` ``lsq``
-    (fitted in GPa for conditioning)."""
+    ``kappa`` (-); ``r2``, ``aic`` (from linear residuals expressed in GPa), ``passes`` and
+    ``hardness`` (Pa) of the points used, ``skip_first``, and the raw :class:`LeastSquaresResult`
+    ``lsq`` (fitted in GPa for conditioning)."""
 
     params: dict[str, float]
     stderr: dict[str, float]

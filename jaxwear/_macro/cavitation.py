@@ -48,7 +48,8 @@ class NoCavitation(AbstractCavitation):
 
 
 class JFOCavitation(AbstractCavitation):
-    """Mass-conserving cavitation (JFO / Elrod-Adams complementarity, :mod:`jaxwear._macro.reynolds.jfo`).
+    """Mass-conserving cavitation (JFO / Elrod-Adams complementarity,
+    :mod:`jaxwear._macro.reynolds.jfo`).
 
     **Arguments:**
 

@@ -26,7 +26,8 @@ is solved in closed form), never by differentiating the iterations.
 
 The flux per unit width (B.20)::
 
-    q_x = h u2 - (u2 - u1) F1/F0 - gx S ,   q_y = -gy S ,   S = F2 - F1^2/F0 = int (z - F1/F0)^2 phi dz
+    q_x = h u2 - (u2 - u1) F1/F0 - gx S ,   q_y = -gy S ,
+    S = F2 - F1^2/F0 = int (z - F1/F0)^2 phi dz
 
 ``S`` is computed in the centred form on the right, which has no cancellation. A Newtonian fluid
 gives ``S = h^3/(12 eta)`` and ``F1/F0 = h/2``: the classical flux, to rounding, as soon as the

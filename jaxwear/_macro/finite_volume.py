@@ -1,4 +1,5 @@
-"""Cell-centred finite-volume operators on a :class:`~jaxwear._macro.grid.Grid` (p = 0 on the boundary).
+"""Cell-centred finite-volume operators on a :class:`~jaxwear._macro.grid.Grid` (p = 0 on the
+boundary).
 
 Conventions (shared by the classical and the generalised Reynolds solvers):
 

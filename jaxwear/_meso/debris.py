@@ -207,8 +207,8 @@ def debris_contours(seed, diameters, spectrum: FourierSpectrum = FourierSpectrum
     unit = np.fft.irfft(coef, n=N, axis=-1)  # r0 = 1
     if np.any(unit <= 0):
         raise ValueError(
-            f"spectrum (d2={spectrum.d2}, d3={spectrum.d3}, d8={spectrum.d8}) gives a radius <= 0: the contour "
-            "is not star-shaped; lower the descriptors"
+            f"spectrum (d2={spectrum.d2}, d3={spectrum.d3}, d8={spectrum.d8}) gives a radius <= 0: "
+            "the contour is not star-shaped; lower the descriptors"
         )
     theta = 2 * np.pi * np.arange(N) / N
     ring = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
@@ -400,8 +400,9 @@ def generate_debris_layer(
     idx = np.array(placed, dtype=int)
     if idx.size < d.size:
         warnings.warn(
-            f"generate_debris_layer placed {idx.size} of {d.size} grains (no free position after max_attempts = "
-            f"{max_attempts}); the reached solid fraction is in report.solid_fraction",
+            f"generate_debris_layer placed {idx.size} of {d.size} grains (no free position after "
+            f"max_attempts = {max_attempts}); the reached solid fraction is in "
+            "report.solid_fraction",
             RuntimeWarning,
             stacklevel=2,
         )

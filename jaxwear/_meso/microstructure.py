@@ -609,7 +609,8 @@ class Microstructure(eqx.Module):
 
     @property
     def base_polygon(self) -> np.ndarray:
-        """The base, ``[0, length] x [-base_thickness, 0]``, as a (4, 2) counter-clockwise array (m)."""
+        """The base, ``[0, length] x [-base_thickness, 0]``, as a (4, 2) counter-clockwise array
+        (m)."""
         L, hb = self.length, self.base_thickness
         return np.array([[0.0, -hb], [L, -hb], [L, 0.0], [0.0, 0.0]])
 
@@ -671,8 +672,9 @@ def generate_microstructure(
     n = int(round(length * thickness / mean_area))
     if n < 4:
         raise ValueError(
-            f"the strip length x thickness = {length:.3g} m x {thickness:.3g} m holds only {n} grains of "
-            f"mean_diameter = {mean_diameter:.3g} m: make the strip larger or the grains smaller (need >= 4)"
+            f"the strip length x thickness = {length:.3g} m x {thickness:.3g} m holds only {n} "
+            f"grains of mean_diameter = {mean_diameter:.3g} m: make the strip larger or the grains "
+            "smaller (need >= 4)"
         )
     if ks_tolerance is None:
         ks_tolerance = 0.68 / math.sqrt(n)
@@ -698,8 +700,9 @@ def generate_microstructure(
 
     if throw and ks_imc > ks_tolerance:
         raise RuntimeError(
-            f"Inverse Monte Carlo did not reach ks_tolerance = {ks_tolerance:.4g} in max_moves = {max_moves} moves "
-            f"(KS = {ks_imc:.4g}, {n} grains): raise max_moves or ks_tolerance, or pass throw=False"
+            f"Inverse Monte Carlo did not reach ks_tolerance = {ks_tolerance:.4g} in "
+            f"max_moves = {max_moves} moves (KS = {ks_imc:.4g}, {n} grains): raise max_moves or "
+            "ks_tolerance, or pass throw=False"
         )
     mesh = _Mesh(seeds, length, thickness, margin)
     collapsed = mesh.collapse_short_edges(min_edge_fraction * mean_diameter)
@@ -747,7 +750,8 @@ def _assemble(
     area = np.array([a for a, _ in props])
     if np.any(area <= 0) or abs(area.sum() - L * h) > 1e-9 * L * h:
         raise RuntimeError(
-            f"tessellation does not tile the strip: total area {area.sum():.6g} m^2 != {L * h:.6g} m^2"
+            "tessellation does not tile the strip: "
+            f"total area {area.sum():.6g} m^2 != {L * h:.6g} m^2"
         )
     centroid = np.array([c for _, c in props])
     diameter = np.sqrt(4 * area / np.pi)

@@ -1,8 +1,8 @@
 """Geometric multigrid for the cell-centred diffusion operator (the preconditioner of every CG
 and GMRES solve; CG itself is :mod:`jaxwear._numerics.cg`).
 
-The operator is :func:`~jaxwear._macro.finite_volume.apply_diffusion` with positive face conductances
-``Kx (ny, nx+1)``, ``Ky (ny+1, nx)`` (m^3/(Pa s)) and p = 0 beyond the boundary.
+The operator is :func:`~jaxwear._macro.finite_volume.apply_diffusion` with positive face
+conductances ``Kx (ny, nx+1)``, ``Ky (ny+1, nx)`` (m^3/(Pa s)) and p = 0 beyond the boundary.
 
 Hierarchy. Cells are agglomerated in pairs along each axis that has more than two cells (the
 last three merge when the count is odd), down to at most 2 x 2 cells. The
@@ -237,7 +237,8 @@ def multigrid_preconditioner(
     omega: float = 0.8,
     smoother: AbstractSmoother | str = "line",
 ):
-    """A symmetric V-cycle approximating the inverse of :func:`~jaxwear._macro.finite_volume.apply_diffusion`.
+    """A symmetric V-cycle approximating the inverse of
+    :func:`~jaxwear._macro.finite_volume.apply_diffusion`.
 
     **Arguments:**
 

@@ -1,4 +1,5 @@
-"""The main job: the thesis's calibration and core-drill inputs end to end, as a report with figures.
+"""The main job: the thesis's calibration and core-drill inputs end to end, as a report with
+figures.
 
 ``python -m jaxwear.report [--out DIR] [--quick]`` writes ``DIR/report.md`` (default
 ``report/``), its figures under ``DIR/figures/`` and every number of the report in

@@ -118,7 +118,8 @@ def _section_mesoscale(rep: _Report) -> None:
     )
     rep.md(
         f"Fracture energy of the monotonic curve without fatigue {g_c:.4f} J/m^2 against "
-        f"G_c = p_lim delta_res / 2 = {float(params.p_lim * params.delta_res) / 2:.4f} J/m^2 (C.14). "
+        f"G_c = p_lim delta_res / 2 = {float(params.p_lim * params.delta_res) / 2:.4f} J/m^2 "
+        "(C.14). "
         "With Tab. C-5's fatigue rate the law also accumulates fatigue damage during a monotonic "
         "ramp: C.17 makes the increment proportional to the rise of the traction above p_f, "
         f"whatever the history, so the same opening dissipates {g_c_f:.4f} J/m^2 (Annex III "

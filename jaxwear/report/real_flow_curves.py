@@ -44,8 +44,12 @@ def _section_real(rep: _Report) -> None:
         rel = max(abs(f.params[k] / v - 1) for k, v in zip(("tau_y", "C", "n"), ps, strict=False))
         rows.append([f"{phi:.2f}", _g(f.params["tau_y"]), _g(f.params["C"]), _g(f.params["n"]),
                      f"{f.r2:.4f}", f"{rel:.1e}"])
-        res[str(phi)] = {"jaxwear": f.params, "scipy": dict(zip(("tau_y", "C", "n"), ps.tolist(), strict=False)),
-                         "max_rel_diff": rel, "r2": f.r2}
+        res[str(phi)] = {
+            "jaxwear": f.params,
+            "scipy": dict(zip(("tau_y", "C", "n"), ps.tolist(), strict=False)),
+            "max_rel_diff": rel,
+            "r2": f.r2,
+        }
         line, = ax.loglog(g, t, "o", ms=4, label=f"phi = {phi}")
         gg = np.logspace(math.log10(g.min()), math.log10(g.max()), 200)
         ax.loglog(gg, f.predict(gg), "-", color=line.get_color())

@@ -1,4 +1,5 @@
-"""Section 1: the three reconstructed flow curves of Tab. B-2 fitted by HB, power law and Bingham."""
+"""Section 1: the three reconstructed flow curves of Tab. B-2 fitted by HB, power law and
+Bingham."""
 
 from __future__ import annotations
 
@@ -22,7 +23,8 @@ def _section_rheology(rep: _Report) -> None:
         "",
         "The thesis prints fitted laws, not rheometer data, so jaxwear ships flow curves "
         "*reconstructed* from Tab. B-2's Herschel–Bulkley fits (25 log-spaced shear rates over "
-        "0.1–2000 1/s, two repeats, 2 % multiplicative noise, seed 0; see `jaxwear/data/README.md`). "
+        "0.1–2000 1/s, two repeats, 2 % multiplicative noise, seed 0; "
+        "see `jaxwear/data/README.md`). "
         "Each is fitted here by the three models of the thesis with optax L-BFGS on linear "
         "residuals, parameters log-parametrised to stay positive.",
         "",

@@ -6,7 +6,8 @@ the segment (z = h, velocity u2 along +x) (B.13–B.14):
     div q = s,     q = -h^3/(12 eta) grad p + (u1 + u2)/2 h e_x,     p = 0 on the boundary,
 
 with an optional source s (m/s, used by the manufactured-solution tests). On a cell the finite-
-volume balance is the sum of the outward face fluxes (:func:`~jaxwear._macro.finite_volume.divergence`):
+volume balance is the sum of the outward face fluxes
+(:func:`~jaxwear._macro.finite_volume.divergence`):
 
     x-face:  Q = [-mean_f(h^3)/(12 eta) * g_n + (u1 + u2)/2 * mean_f(h)] * dy,
     y-face:  Q = -mean_f(h^3)/(12 eta) * g_n * dx,

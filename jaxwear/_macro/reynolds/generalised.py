@@ -3,10 +3,10 @@
 The unknown is the cell-centred pressure ``p`` (Pa, ``p = 0`` on the boundary). On every face the
 generalised flux of :mod:`jaxwear._macro.film` is evaluated at the Gauss points of the face
 (:func:`~jaxwear._macro.geometry.face_gaps`) with the face's pressure gradient ``(gx, gy)``
-(:func:`~jaxwear._macro.finite_volume.face_gradients`) and averaged with the same weights as the classical solver's
-face means, so a Newtonian fluid gives back the classical discrete equations exactly. The cell
-residual is ``r(p) = divergence(q(p))`` (m^3/s); for a Newtonian fluid ``r(p) = A p - b`` with
-``A``, ``b`` the classical system.
+(:func:`~jaxwear._macro.finite_volume.face_gradients`) and averaged with the same weights as the
+classical solver's face means, so a Newtonian fluid gives back the classical discrete equations
+exactly. The cell residual is ``r(p) = divergence(q(p))`` (m^3/s); for a Newtonian fluid
+``r(p) = A p - b`` with ``A``, ``b`` the classical system.
 
 Solve: Newton on ``r(p) = 0``. Each step solves ``J dp = -r`` with right-preconditioned GMRES. The
 flux of a face depends on ``p`` only through that face's gradient ``(gx, gy)``, a linear function
@@ -16,13 +16,14 @@ direction (:func:`~jaxwear._macro.reynolds.flux.face_tangents`,
 :func:`~jaxwear._macro.reynolds.flux.jacobian_stencil`). The face films are evaluated in chunks of
 ~65 000 face points (``lax.map`` over ``jax.checkpoint``), so memory does not grow with a record of
 the film solves. GMRES is preconditioned by one multigrid V-cycle
-(:func:`~jaxwear._numerics.multigrid.multigrid_preconditioner`) built on the normal part of that stencil,
-the tangent conductances ``-dq_x/dg_x`` and ``-dq_y/dg_y`` of the current iterate
-(:func:`~jaxwear._macro.reynolds.flux.tangent_preconditioner`). The linear tolerance follows the residual (Eisenstat-Walker
-``min(0.1, sqrt(||r|| / ||r_0||))``, never tighter than the final tolerance needs), and the step is
-globalised by a backtracking line search on ``||r||_2`` (Armijo, halving;
-:func:`~jaxwear._numerics.newton.backtracking`). Starting point (`NewtonSettings.start`, a
-strategy of :mod:`~jaxwear._macro.reynolds.start`): by default one Newton step from ``p = 0``, i.e. the classical solve with
+(:func:`~jaxwear._numerics.multigrid.multigrid_preconditioner`) built on the normal part of that
+stencil, the tangent conductances ``-dq_x/dg_x`` and ``-dq_y/dg_y`` of the current iterate
+(:func:`~jaxwear._macro.reynolds.flux.tangent_preconditioner`). The linear tolerance follows the
+residual (Eisenstat-Walker ``min(0.1, sqrt(||r|| / ||r_0||))``, never tighter than the final
+tolerance needs), and the step is globalised by a backtracking line search on ``||r||_2`` (Armijo,
+halving; :func:`~jaxwear._numerics.newton.backtracking`). Starting point (`NewtonSettings.start`, a
+strategy of :mod:`~jaxwear._macro.reynolds.start`): by default one Newton step from ``p = 0``, i.e.
+the classical solve with
 the conductances of the film linearised about pure Couette flow at every face point (tangent
 viscosity along the sliding direction, secant across it; :class:`~jaxwear._macro.reynolds.start.
 CouetteStart`); :class:`~jaxwear._macro.reynolds.start.B30Start` (``"b30"``) gives

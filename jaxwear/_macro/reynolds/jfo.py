@@ -7,8 +7,8 @@ Mass balance on the finite volumes of the flooded solvers (:mod:`jaxwear._macro.
     r(p, s) = divergence(q(p) - s_up U_m mean_f(h) e_x) = 0,        U_m = (u1 + u2) / 2,
 
 ``q(p)`` the flooded film flux (classical ``-h^3/(12 eta) grad p + U_m h e_x`` for a Newtonian
-fluid, the generalised flux of :mod:`jaxwear._macro.film` otherwise) and ``s_up`` the upwind cell value
-of ``s`` on each x-face (``s = 0`` beyond the inlet face: the film is flooded where the liquid
+fluid, the generalised flux of :mod:`jaxwear._macro.film` otherwise) and ``s_up`` the upwind cell
+value of ``s`` on each x-face (``s = 0`` beyond the inlet face: the film is flooded where the liquid
 enters). In a cavity ``grad p = 0``, so the flux there is ``theta h U_m``, the liquid carried by
 the Couette flow, for any rheology (zero pressure gradient makes the stress uniform across the
 film and the velocity profile linear). The JFO conditions
@@ -29,11 +29,11 @@ and ``s = 0.1`` where that pressure is below ``p_c``. The Fischer-Burmeister row
 so each step eliminates one unknown per cell: in a *pressure cell* (``dphi/ds >= dphi/da``, the
 full film) ``ds`` is expressed by ``dp``, in a *void cell* (the cavity) ``dp`` by ``ds``; the
 reduced system in one unknown per cell is solved by the Krylov solver of the settings
-(restarted GMRES, :mod:`jaxwear._numerics.gmres`), the Jacobian applied matrix-free (the flooded solver's stencil),
-preconditioned block-wise: a multigrid V-cycle of the (tangent) film conductance on the
-pressure cells, an exact upwind sweep along x (a ``lax.scan``) of the void transport on the
-void cells. Globalisation: backtracking (:func:`~jaxwear._numerics.newton.backtracking`) on the merit
-``sqrt((||r|| / ||b||)^2 + ||phi||^2 / N)``, ``b`` the Couette divergence of the flooded
+(restarted GMRES, :mod:`jaxwear._numerics.gmres`), the Jacobian applied matrix-free (the flooded
+solver's stencil), preconditioned block-wise: a multigrid V-cycle of the (tangent) film conductance
+on the pressure cells, an exact upwind sweep along x (a ``lax.scan``) of the void transport on the
+void cells. Globalisation: backtracking (:func:`~jaxwear._numerics.newton.backtracking`) on the
+merit ``sqrt((||r|| / ||b||)^2 + ||phi||^2 / N)``, ``b`` the Couette divergence of the flooded
 problem. Converged when ``||r|| <= rtol ||b||`` and ``||phi|| / sqrt(N) <= rtol`` and
 ``-1e-6 <= s <= 1 + 1e-6`` (a liquid fraction in [0, 1]).
 

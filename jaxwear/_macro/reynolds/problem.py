@@ -2,12 +2,13 @@
 
 ``solve_reynolds`` dispatches statically: a Newtonian rheology (``rheology.is_newtonian``) without
 a mass-conserving cavitation strategy goes to the classical linear solve
-(:func:`~jaxwear._macro.reynolds.classical.solve_classical_reynolds`: no viscosity iteration is compiled); every
-other rheology goes to the generalised Newton-Krylov solve (:mod:`jaxwear._macro.reynolds.generalised`). A
-mass-conserving strategy (:class:`~jaxwear._macro.cavitation.JFOCavitation`) goes to the JFO
-complementarity solve (:mod:`jaxwear._macro.reynolds.jfo`), whose flooded flux is linear for a Newtonian fluid
-(again no viscosity iteration). All are differentiable (implicit gradients) with respect to the
-gap, the rheology's parameters and the velocities.
+(:func:`~jaxwear._macro.reynolds.classical.solve_classical_reynolds`: no viscosity iteration is
+compiled); every other rheology goes to the generalised Newton-Krylov solve
+(:mod:`jaxwear._macro.reynolds.generalised`). A mass-conserving strategy
+(:class:`~jaxwear._macro.cavitation.JFOCavitation`) goes to the JFO complementarity solve
+(:mod:`jaxwear._macro.reynolds.jfo`), whose flooded flux is linear for a Newtonian fluid (again no
+viscosity iteration). All are differentiable (implicit gradients) with respect to the gap, the
+rheology's parameters and the velocities.
 
 Example::
 
@@ -47,8 +48,8 @@ class ReynoldsProblem(eqx.Module):
     **Arguments:**
 
     - `grid`: the :class:`~jaxwear._macro.grid.Grid` (m).
-    - `gap`: an :class:`~jaxwear._macro.geometry.AbstractGap` (:class:`~jaxwear._macro.geometry.Gap`,
-      or any module ``gap(x, y, worn) -> h``, m).
+    - `gap`: an :class:`~jaxwear._macro.geometry.AbstractGap`
+      (:class:`~jaxwear._macro.geometry.Gap`, or any module ``gap(x, y, worn) -> h``, m).
     - `rheology`: an :class:`~jaxwear._calibration.rheology.AbstractRheology`.
     - `u1`, `u2`: velocities along +x of the workpiece (z = 0) and the segment (z = h), m/s.
     - `worn`: worn depth of the matrix per cell, ``(ny, nx)``, m (>= 0), or None.
@@ -192,8 +193,8 @@ def solve_reynolds(
       :class:`~jaxwear._macro.cavitation.JFOCavitation`, mass-conserving, which needs
       ``u1 + u2 != 0``).
     - `quadrature`: the :class:`~jaxwear._macro.film.FilmQuadrature` across the film.
-    - `settings`: :class:`~jaxwear._macro.reynolds.generalised.NewtonSettings` (its `rtol`, default 1e-10, is
-      also the classical solve's tolerance).
+    - `settings`: :class:`~jaxwear._macro.reynolds.generalised.NewtonSettings` (its `rtol`, default
+      1e-10, is also the classical solve's tolerance).
     - `throw`: raise when the solve does not converge (default); else flag it.
     - `initial_pressure`: a warm start, Pa, ``(ny, nx)`` (e.g. the pressure of the previous
       wear step), or None (default: each solver's own start). The classical path takes it as

@@ -7,8 +7,8 @@ whose every branch is written with the four primitives of an :class:`AbstractRel
 (``jnp.where`` / ``jnp.maximum``: no Python branching on values); :class:`SmoothRelaxation`
 replaces each switch by a sigmoid blend and each max by a log-sum-exp of width
 ``temperature * scale``, so that the law becomes infinitely differentiable and converges to the
-exact one as the temperature goes to zero (used for calibration). The scale of each switch is physical (a gap or a pressure of the
-law), so the temperature is dimensionless.
+exact one as the temperature goes to zero (used for calibration). The scale of each switch is
+physical (a gap or a pressure of the law), so the temperature is dimensionless.
 
 Sign convention for every law: gaps in m per unit interface, ``gap_n > 0`` opening,
 ``gap_n < 0`` overlap; tractions in Pa with the sign of the gap that produces them
