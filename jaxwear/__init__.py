@@ -148,7 +148,6 @@ from ._macro.reynolds.start import WarmStart as WarmStart  # noqa: E402
 from ._macro.wear import AbstractWearLaw as AbstractWearLaw  # noqa: E402
 from ._macro.wear import ArchardWearLaw as ArchardWearLaw  # noqa: E402
 from ._macro.wear import MultiscaleWearLaw as MultiscaleWearLaw  # noqa: E402
-from ._macro.wear import RESULTS as WEAR_RESULTS  # noqa: E402
 from ._macro.wear import WearFields as WearFields  # noqa: E402
 from ._macro.wear import WearSolution as WearSolution  # noqa: E402
 from ._macro.wear import clearance_height as clearance_height  # noqa: E402

@@ -16,7 +16,11 @@ def k_theta_reference(p, law="consistent"):
     """k_w written in theta (B.38, B.41) in extended precision: an independent evaluation."""
     p = np.asarray(p, np.longdouble)
     a = np.sqrt(8 * np.longdouble(R_D) ** 2 * p / (np.pi * np.longdouble(H)))  # B.39-B.40
-    s = a / np.longdouble(R_A) if law == "consistent" else (a * 1e6) / (np.longdouble(R_A) * 1e6) ** 2
+    s = (
+        a / np.longdouble(R_A)
+        if law == "consistent"
+        else (a * 1e6) / (np.longdouble(R_A) * 1e6) ** 2
+    )
     theta = np.where(s < 1, np.arcsin(np.minimum(s, 1)), np.pi / 2)
     return (2 * theta - np.sin(2 * theta)) / (np.pi * np.sin(theta) ** 2) / np.longdouble(H)
 
@@ -41,8 +45,9 @@ def test_saturation_pressures_of_the_two_readings():
     # consistent: a_d = r_d* at p = pi H r^2 / (8 R_d^2); printed: a_d[um] = r_d*[um]^2
     c = MultiscaleWearLaw(H, R_A, R_D, "consistent")
     pr = MultiscaleWearLaw(H, R_A, R_D, "printed")
-    assert float(c.saturation_pressure()) == pytest.approx(math.pi * H * R_A**2 / (8 * R_D**2),
-                                                           rel=1e-14)
+    assert float(c.saturation_pressure()) == pytest.approx(
+        math.pi * H * R_A**2 / (8 * R_D**2), rel=1e-14
+    )
     assert float(c.saturation_pressure()) == pytest.approx(133.7e3, rel=1e-3)
     assert float(pr.saturation_pressure()) == pytest.approx(713.2, rel=1e-3)
     for law in (c, pr):
@@ -68,9 +73,9 @@ def test_gradient_is_finite_at_the_cap_at_zero_and_matches_differences_elsewhere
     # at the cap itself (s = 1 exactly): the saturated branch, k_w = 1/H*, rate = p v / H*
     at_cap = [float(x) for x in g(ps, H, R_A)]
     assert all(math.isfinite(x) for x in at_cap)
-    assert at_cap[0] == pytest.approx(0.4 / H, rel=1e-12)        # d(p v/H)/dp
+    assert at_cap[0] == pytest.approx(0.4 / H, rel=1e-12)  # d(p v/H)/dp
     assert at_cap[1] == pytest.approx(-ps * 0.4 / H**2, rel=1e-12)  # d/dH* of the constant k_w
-    assert at_cap[2] == 0.0                                        # r_d* no longer matters
+    assert at_cap[2] == 0.0  # r_d* no longer matters
     # at p = 0: rate ~ p^1.5, derivative 0, finite in every parameter
     assert [float(x) for x in g(0.0, H, R_A)] == [0.0, 0.0, 0.0]
     # away from the cusp: central differences (relative step 1e-6: truncation ~1e-12,

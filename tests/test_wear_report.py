@@ -28,7 +28,7 @@ def test_wear_section_writes_the_summary(tmp_path):
     for r in (c, p):
         assert r["PWR_over_CWR"] > 1
         # never decreasing (to rounding: 1e-9 um)
-        assert all(b >= a - 1e-9 for a, b in zip(r["h_p_um"], r["h_p_um"][1:]))
+        assert all(b >= a - 1e-9 for a, b in zip(r["h_p_um"], r["h_p_um"][1:], strict=False))
     text = md.read_text()
     assert "Tab. B-10" in text
     for fig in ("wear_maps.png", "wear_heights.png"):

@@ -89,7 +89,7 @@ def test_exposed_diamond_is_reported_not_hidden():
         W.solve_wear(pr, fast, 2000.0, max_protrusion=85e-6)
     sol = W.solve_wear(pr, fast, 2000.0, max_protrusion=85e-6, throw=False,
                        save_times=[0.0, 2000.0])
-    assert sol.result == W.RESULTS.diamond_exposed
+    assert sol.result == jw.RESULTS.diamond_exposed
     assert not np.isfinite(np.asarray(sol.ts)[-1])  # the end was never reached
 
 

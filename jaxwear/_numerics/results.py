@@ -44,6 +44,12 @@ class RESULTS(eqx.Enumeration):
     linear_solve_failed = (
         "did not converge: the linear solve (CG with multigrid) did not reach rtol within "
         "max_iter; pass throw=False to inspect the result")
+    diamond_exposed = (
+        "the matrix receded beyond max_protrusion below the diamond tip (the diamond would be "
+        "pulled out): the wear transient stopped there")
+    integration_failed = (
+        "the wear transient failed (a film solve did not converge, max_steps was reached or the "
+        "step size collapsed); see solution.stats")
     outside_bounds = (
         "did not converge to a physical solution: a void fraction left [0, 1]; pass "
         "throw=False to inspect the result")

@@ -104,7 +104,7 @@ def _section_wear(rep: _Report) -> None:
     for (cav, reading), r in runs.items():
         cw = [r["sol"].cwr(_T_POLISH, d) * 1e6 for d in dists]
         srows.append([f"{reading}, {cav}"] + [f"{c:.4f} ({r['pwr'] / c:.2f})" for c in cw])
-        r["cwr_by_distance"] = dict(zip([f"{d / _B:.1f}b" for d in dists], cw))
+        r["cwr_by_distance"] = dict(zip([f"{d / _B:.1f}b" for d in dists], cw, strict=False))
     rep.md("**CWR (um/m) and PWR/CWR against where the clearance is read** (upstream of the "
            "tip on the centre line, in b = L_D/2):", "")
     rep.table(["run"] + [f"{d / _B:.1f} b = {d * 1e6:.0f} um" for d in dists], srows)
@@ -154,9 +154,9 @@ def _figures(rep: _Report, rp, rc) -> None:
                 np.asarray(f.matrix), np.asarray(f.pressure) / 1e3, np.nan), "inferno"),
             ("|v_r| at h - R_d (m/s)", lambda f, i: np.asarray(f.slip_speed), "cividis")]
     for r, (name, get, cmap) in enumerate(rows):
-        vals = [get(f, i) for f, i in zip(fields, idx)]
+        vals = [get(f, i) for f, i in zip(fields, idx, strict=False)]
         vmax = max(float(np.nanmax(v)) for v in vals) or 1.0
-        for c, (v, i) in enumerate(zip(vals, idx)):
+        for c, (v, i) in enumerate(zip(vals, idx, strict=False)):
             ax = axes[r, c]
             pc = ax.pcolormesh(X, Y, v, cmap=cmap, shading="auto", vmin=0.0, vmax=vmax)
             ax.set_xlim(-3 * _B * um, 1.5 * _B * um)

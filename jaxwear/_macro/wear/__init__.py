@@ -1,4 +1,7 @@
-"""Wear of the matrix in time (thesis B.3–B.4): wear laws, the transient, protrusion and clearance."""
+"""Wear of the matrix in time (thesis B.3–B.4).
+
+Wear laws, the transient, and the protrusion and clearance measures.
+"""
 
 from .archard import ArchardWearLaw as ArchardWearLaw
 from .base import AbstractWearLaw as AbstractWearLaw
@@ -6,7 +9,6 @@ from .measures import clearance_height as clearance_height
 from .measures import protrusion_height as protrusion_height
 from .measures import wear_rate_per_distance as wear_rate_per_distance
 from .multiscale import MultiscaleWearLaw as MultiscaleWearLaw
-from .transient import RESULTS as RESULTS
 from .transient import WearFields as WearFields
 from .transient import WearSolution as WearSolution
 from .transient import solve_wear as solve_wear

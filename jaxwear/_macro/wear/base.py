@@ -42,6 +42,9 @@ class AbstractWearLaw(eqx.Module):
         return jnp.zeros(jnp.shape(pressure), bool)
 
     def rate(self, pressure: Array, slip_speed: Array) -> Array:
-        """Recession rate ``k_w(p) p |v_r|`` (m/s) for `pressure` (Pa, >= 0) and `slip_speed` (m/s)."""
+        """Recession rate ``k_w(p) p |v_r|`` (m/s).
+
+        `pressure`: Pa, >= 0; `slip_speed`: m/s.
+        """
         p = jnp.maximum(pressure, 0.0)
         return self.specific_wear_rate(p) * p * slip_speed

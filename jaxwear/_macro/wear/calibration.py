@@ -44,8 +44,11 @@ class WearFit(eqx.Module):
 
 
 def _model(problem, law, names, theta, t_m, distance):
-    law = eqx.tree_at(lambda m: [getattr(m, n) for n in names], law,
-                      [jnp.exp(theta[i]) for i in range(len(names))])
+    law = eqx.tree_at(
+        lambda m: [getattr(m, n) for n in names],
+        law,
+        [jnp.exp(theta[i]) for i in range(len(names))],
+    )
     sol = solve_wear(problem, law, t_m, save_times=[0.0, t_m])
     hp = protrusion_height(problem.grid, problem.gap, sol.worn, problem.u1, problem.u2)
     hc = clearance_height(problem.grid, problem.gap, sol.worn, problem.u1, problem.u2, distance)
@@ -89,8 +92,13 @@ def fit_wear_law(
 
     **Returns:** :class:`WearFit`.
     """
-    for n, v in (("pwr", pwr), ("cwr", cwr), ("sigma_pwr", sigma_pwr), ("sigma_cwr", sigma_cwr),
-                 ("t_m", t_m)):
+    for n, v in (
+        ("pwr", pwr),
+        ("cwr", cwr),
+        ("sigma_pwr", sigma_pwr),
+        ("sigma_cwr", sigma_cwr),
+        ("t_m", t_m),
+    ):
         check_positive(n, v, "m/m" if n != "t_m" else "s")
     names = tuple(names)
     for n in names:
@@ -109,7 +117,8 @@ def fit_wear_law(
     theta = jnp.log(jnp.asarray([getattr(law, n) for n in names], jnp.float64))
     lam, steps, converged = 1e-3, 0, False
     r, jac = (np.asarray(a) for a in residual_and_jacobian(theta))
-    for steps in range(1, int(max_steps) + 1):  # host loop over one compiled residual + Jacobian
+    for steps in range(1, int(max_steps) + 1):  # noqa: B007 (the count is returned)
+        # host loop over one compiled residual + Jacobian
         g = jac.T @ r
         if np.linalg.norm(g) <= gtol or np.max(np.abs(r)) <= rtol:
             converged = True
@@ -131,8 +140,13 @@ def fit_wear_law(
     except np.linalg.LinAlgError:
         se = np.full_like(p, np.inf)  # not identifiable from these two rates
     model = np.asarray(target) + r * np.asarray(sigma)
-    fitted = eqx.tree_at(lambda m: [getattr(m, n) for n in names], law,
-                         [jnp.asarray(v) for v in p])
-    return WearFit(dict(zip(names, p.tolist())), dict(zip(names, se.tolist())),
-                   {"PWR": float(model[0]), "CWR": float(model[1])}, r, fitted, steps,
-                   converged)
+    fitted = eqx.tree_at(lambda m: [getattr(m, n) for n in names], law, [jnp.asarray(v) for v in p])
+    return WearFit(
+        dict(zip(names, p.tolist(), strict=False)),
+        dict(zip(names, se.tolist(), strict=False)),
+        {"PWR": float(model[0]), "CWR": float(model[1])},
+        r,
+        fitted,
+        steps,
+        converged,
+    )

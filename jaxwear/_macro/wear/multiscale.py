@@ -26,9 +26,10 @@ Written in ``s = sin theta_d`` (so no arcsin derivative blows up at the cap):
     k_w H* = 2 (arcsin s - s sqrt(1 - s^2)) / (pi s^2),
 
 whose numerator has the derivative ``4 s^2 / sqrt(1 - s^2)``: the law has a square-root cusp at
-``s = 1`` (one-sided derivative infinite from below, zero from above). The formulation here keeps the exact law and makes its gradient finite everywhere it is
-evaluated: a double ``where`` keeps the unsaturated branch away from ``s >= 1`` (there ``k_w``
-is the constant ``1/H*``, derivative zero in ``p``), and from ``p = 0`` (``a_d ~ sqrt(p)``).
+``s = 1`` (one-sided derivative infinite from below, zero from above). The formulation here
+keeps the exact law and makes its gradient finite everywhere it is evaluated: a double
+``where`` keeps the unsaturated branch away from ``s >= 1`` (there ``k_w`` is the constant
+``1/H*``, derivative zero in ``p``), and from ``p = 0`` (``a_d ~ sqrt(p)``).
 Below ``s = 1e-2`` the series ``(2/pi)(2s/3 + s^3/5 + 3 s^5/28)`` replaces the difference
 ``arcsin s - s sqrt(1 - s^2)``, which cancels there (truncation ~ s^6 relative).
 """

@@ -38,8 +38,6 @@ out), sets ``result`` and raises with ``throw=True``.
 
 from __future__ import annotations
 
-from typing import Any
-
 import diffrax as dfx
 import equinox as eqx
 import jax
@@ -47,25 +45,16 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array
 
+from ..._numerics.results import RESULTS
+from ..._validation import check_positive
 from ..cavitation import AbstractCavitation, NoCavitation
 from ..film import FilmQuadrature
 from ..reynolds.generalised import NewtonSettings
 from ..reynolds.problem import ReynoldsProblem, solve_reynolds
-from ..._validation import check_positive
 from .base import AbstractWearLaw
 from .measures import clearance_height, protrusion_height, wear_rate_per_distance
 
-__all__ = ["RESULTS", "WearFields", "WearSolution", "solve_wear", "wear_fields", "wear_stiffness"]
-
-
-class RESULTS(eqx.Enumeration):
-    """Outcome of :func:`solve_wear`."""
-
-    successful = ""
-    diamond_exposed = ("the matrix receded beyond max_protrusion below the diamond tip (the "
-                       "diamond would be pulled out): the transient stopped there")
-    integration_failed = ("the wear transient failed (a film solve did not converge, max_steps "
-                          "was reached or the step size collapsed); see solution.stats")
+__all__ = ["WearFields", "WearSolution", "solve_wear", "wear_fields", "wear_stiffness"]
 
 
 class WearFields(eqx.Module):
