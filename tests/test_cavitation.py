@@ -75,6 +75,7 @@ def test_one_dimensional_film_matches_swift_stieber():
     assert float(jnp.max(jnp.abs(sol.pressure * sol.void_fraction))) < 1e-8 * pr.max()
 
 
+@pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
 def test_no_cavity_below_the_flooded_minimum_gives_the_flooded_solution():
     eta = 0.02
     flooded = _solve(Newtonian(eta), cavitation=NoCavitation())

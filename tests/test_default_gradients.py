@@ -27,8 +27,6 @@ import jaxwear as jw
 from _fd import central_difference
 from _thesis_film import SETTINGS, SF32, thesis_grid
 
-pytestmark = pytest.mark.xdist_group("thesis_film")
-
 L = 1.0e-3
 TINY = jw.Grid.graded(-L, L, -L, L, h_min=40e-6, growth=1.5, multiple=8)
 THESIS_GRID = thesis_grid(1)  # 80 x 80
@@ -57,6 +55,7 @@ def test_generalised_peak_and_load_gradients_in_tau_y_c_n():
         np.testing.assert_allclose(jac[:, k], fd, rtol=RTOL)
 
 
+@pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
 def test_jfo_slurry_load_gradients_in_tau_y_and_c():
     def load(tau_y, C):
         rheology = jw.Papanastasiou(tau_y, C, SF32[2], SF32[3])
@@ -69,6 +68,7 @@ def test_jfo_slurry_load_gradients_in_tau_y_and_c():
         np.testing.assert_allclose(float(g), fd, rtol=RTOL)
 
 
+@pytest.mark.xdist_group("thesis_film")  # shares the 80^2 JFO solve of the headline pins
 def test_jfo_newtonian_load_gradient_in_eta():
     def load(eta):
         return _solve(THESIS_GRID, jw.Newtonian(eta), jw.JFOCavitation()).load

@@ -29,6 +29,7 @@ def _solve(rheology, settings=NewtonSettings(), throw=True, gap=None):
     )
 
 
+@pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
 def test_newtonian_through_generalised_path_is_classical():
     eta = 0.02
     cl = solve_classical_reynolds(GRID, thesis_gap(), eta, 0.0, 2.67, rtol=1e-13)
@@ -126,6 +127,7 @@ def _solve_tiny(settings, throw):
     )
 
 
+@pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
 def test_hard_corner_converges_on_tiny_grid():
     assert TINY.shape == (16, 16)
     sol = _solve_tiny(NewtonSettings(), throw=False)
@@ -141,6 +143,7 @@ def test_hard_corner_converges_on_tiny_grid():
     np.testing.assert_allclose(float(sol.peak_pressure), 380.923112108752, rtol=1e-5)
 
 
+@pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
 def test_forced_failure_is_flagged_and_raises():
     one = NewtonSettings(max_newton=1)
     sol = _solve_tiny(one, throw=False)
@@ -152,6 +155,7 @@ def test_forced_failure_is_flagged_and_raises():
         jax.block_until_ready(_solve_tiny(one, throw=True).pressure)
 
 
+@pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
 def test_chunked_face_films_and_stencil_jacobian_are_exact(monkeypatch):
     import jaxwear._macro.reynolds.flux as G
     from jaxwear._macro.film import FilmQuadrature

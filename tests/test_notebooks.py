@@ -15,15 +15,30 @@ def test_notebooks_are_found():
     assert {"01_rheology_and_scratch.ipynb", "02_mesoscale_contact_calibration.ipynb"} <= names
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+# The wear notebook runs slurry transients and their calibration (about 80 s, compile-bound):
+# it runs in CI's slow suite.
+_SLOW_NOTEBOOKS = {"03_core_drill_wear.ipynb"}
+
+
+@pytest.mark.parametrize(
+    "path",
+    [
+        pytest.param(p, marks=pytest.mark.slow) if p.name in _SLOW_NOTEBOOKS else p
+        for p in NOTEBOOKS
+    ],
+    ids=lambda p: p.name,
+)
 def test_notebook_executes(path, monkeypatch):
     monkeypatch.setenv("MPLBACKEND", "Agg")
     nb = nbformat.read(path, as_version=4)
     # A notebook that runs is not one that is right: each asserts its key outputs (recovered
     # parameters within their stated tolerance, the gradient checks) in its own cells.
-    asserts = sum(line.lstrip().startswith("assert ")
-                  for cell in nb.cells if cell.cell_type == "code"
-                  for line in cell.source.splitlines())
+    asserts = sum(
+        line.lstrip().startswith("assert ")
+        for cell in nb.cells
+        if cell.cell_type == "code"
+        for line in cell.source.splitlines()
+    )
     assert asserts >= 3, f"{path.name}: {asserts} assert statements"
     client = NotebookClient(
         nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}

@@ -55,6 +55,7 @@ def test_classical_nonfinite():
             TINY, thesis_gap(), 0.02, 0.0, 2.67, source=lambda x, y: jnp.nan * x).pressure)
 
 
+@pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
 def test_jfo_max_steps_line_search_and_nonfinite():
     cav = JFOCavitation()
     sol = solve_reynolds(_problem(Newtonian(0.02)), cavitation=cav,
@@ -76,6 +77,7 @@ def test_jfo_max_steps_line_search_and_nonfinite():
     assert solve(jnp.asarray(jnp.nan)).result == RESULTS.nonfinite
 
 
+@pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
 def test_generalised_max_steps_reached():
     sol = solve_reynolds(_problem(Papanastasiou(*HARD)),
                          settings=NewtonSettings(max_newton=1), throw=False)

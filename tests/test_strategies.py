@@ -39,6 +39,7 @@ def test_former_strings_map_to_the_strategy_modules():
         NewtonSettings(linear_solver="gmres")
 
 
+@pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
 def test_smoother_modules_and_names_give_the_same_vcycle():
     fg = face_gaps(thesis_gap(), TINY, None, 3)
     Kx, Ky = classical_conductances(TINY, fg, 0.02)
@@ -92,6 +93,7 @@ def _net_load(p_cav):
     return jnp.sum(sol.pressure * TINY.cell_area)  # the cavity (p = p_c) included
 
 
+@pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
 def test_cavitation_pressure_gradient_against_central_differences():
     flooded = solve_reynolds(ReynoldsProblem(TINY, thesis_gap(), jw.Newtonian(0.02), 0.0, 2.67))
     p_cav = -0.05 * float(flooded.peak_pressure)

@@ -41,6 +41,7 @@ def _rel(a, b):
     return float(jnp.max(jnp.abs(a - b)) / jnp.max(jnp.abs(b)))
 
 
+@pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
 def test_generalised_warm_start_after_small_wear_step():
     base = _solve(SLURRY)
     cold = _solve(SLURRY, worn=_worn())
@@ -58,6 +59,7 @@ def test_generalised_warm_start_after_small_wear_step():
           "linear", int(cold.linear_steps), int(warm.linear_steps))
 
 
+@pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
 def test_warm_start_from_the_solution_itself_takes_no_newton_step():
     base = _solve(SLURRY)
     again = _solve(SLURRY, initial=base.pressure)

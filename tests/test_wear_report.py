@@ -7,6 +7,7 @@ import pytest
 from jaxwear import report
 
 
+@pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
 def test_wear_section_writes_the_summary(tmp_path):
     out = tmp_path / "r"
     md = report.build_report(out, quick=True, sections=["wear"])

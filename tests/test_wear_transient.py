@@ -46,6 +46,7 @@ def test_transient_matches_scipy_on_the_same_vector_field():
     assert np.max(np.abs(got - ref_w)) / scale < 1e-5
 
 
+@pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
 def test_wear_is_monotone_capped_and_zero_on_the_diamond():
     pr = _problem()
     sol = W.solve_wear(pr, LAW, 761.0, save_times=np.sort(np.r_[np.linspace(0, 761.0, 9), 367.0]))
@@ -68,6 +69,7 @@ def _loss(H_star, eta, h_c0):
     return jnp.sum(sol.worn[-1] * sol.problem.grid.cell_area) / 1e-15  # worn volume, 1e-15 m^3
 
 
+@pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
 def test_gradients_through_the_transient_match_central_differences():
     args = (6.39e9, ETA, 80e-6)
     g = jax.grad(_loss, argnums=(0, 1, 2))(*args)
@@ -93,6 +95,7 @@ def test_exposed_diamond_is_reported_not_hidden():
     assert not np.isfinite(np.asarray(sol.ts)[-1])  # the end was never reached
 
 
+@pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
 def test_stiffness_estimate_against_the_dense_jacobian():
     pr = _problem()
     jac = jax.jacrev(lambda w: W.wear_fields(pr, LAW, w).rate)(jnp.zeros(pr.grid.shape))
