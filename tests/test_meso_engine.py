@@ -249,3 +249,29 @@ def test_neighbour_list_matches_brute_force():
     assert not bool(state.nlist.overflow)
     assert ref.sum() > 0
     np.testing.assert_array_equal(got, ref)
+
+
+def test_scene_without_fatigue_traces_no_fatigue_branch():
+    # fatigue=False: the step equals the full law with zero fatigue rates to the last bit (the
+    # A1 increments are exactly zero then), and the fatigue increments are not in the program:
+    # the traced step has fewer primitive operations (the two C.17 increments and their sum).
+    a = 2e-6
+    micro = square_grid_microstructure(3, 2, a, periodic=False, base=True)
+    laws = LawSet(bond=jw.CZMParams(k0=K0, p_lim=800e6, delta_res=2.5 * 800e6 / K0, dD_f_n=0.0))
+    kw = dict(laws=laws, dt=1e-11, external_force=np.tile([[2e3, -1e3]], (6, 1)))
+    with_f = build_model(micro, None, fatigue=True, **kw)
+    without = build_model(micro, None, fatigue=False, **kw)
+    s1, s2 = initial_state(with_f), initial_state(without)
+    t1 = _trace(with_f, s1, 200)
+    t2 = _trace(without, s2, 200)
+    for x, y in zip(jax.tree_util.tree_leaves(t1), jax.tree_util.tree_leaves(t2), strict=True):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    assert np.max(np.abs(np.asarray(t1[1][1]))) > 0  # the forces did move the grains
+
+    def n_eqns(model, state):
+        jaxpr = jax.make_jaxpr(lambda s: meso_step(model, s))(state)
+        return len(jaxpr.jaxpr.eqns) + sum(
+            len(e.params["jaxpr"].jaxpr.eqns) for e in jaxpr.jaxpr.eqns if "jaxpr" in e.params
+        )
+
+    assert n_eqns(without, s2) < n_eqns(with_f, s1)

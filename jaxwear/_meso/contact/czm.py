@@ -205,6 +205,8 @@ def czm_fatigue(
     gap_n: Float[ArrayLike, ""],
     gap_t: Float[ArrayLike, ""],
     relaxation: AbstractRelaxation = EXACT,
+    *,
+    fatigue: bool = True,
 ) -> tuple[Float[Array, ""], Float[Array, ""], CZMState]:
     """One step of the CZM-fatigue law on one bond (Annex III, cases A1-A4 and B).
 
@@ -216,6 +218,9 @@ def czm_fatigue(
     - `gap_t`: tangential gap (relative sliding since the bond was created), m.
     - `relaxation`: :class:`jaxwear.ExactRelaxation` (default, the exact law) or
       :class:`jaxwear.SmoothRelaxation` (for calibration).
+    - `fatigue`: Python bool (static, default True). False traces the monotonic law only: the
+      fatigue increments of case A1 are not built at all (the result equals the full law with
+      ``dD_f_n = dD_f_t = 0``, which the engine uses for a scene without fatigue).
 
     **Returns:**
 
@@ -242,13 +247,16 @@ def czm_fatigue(
 
     # A1: elastic, damage by fatigue only (tractions with the damage at the start of the step)
     pn_1, pt_1 = _tractions(rel, gap_n, gap_t, k, k0, p_max, nt, s_g, s_p)
-    dD_n = _fatigue_increment(
-        rel, rel.relu(pn_1, s_p), state.p_n_prev, p_f, p_max, params.dD_f_n, s_p
-    )
-    dD_t = _fatigue_increment(
-        rel, rel.absolute(pt_1, s_p), state.p_t_prev, p_f, nt * p_max, params.dD_f_t, s_p
-    )
-    D_1 = jnp.minimum(D + dD_n + dD_t, 1.0)
+    if fatigue:
+        dD_n = _fatigue_increment(
+            rel, rel.relu(pn_1, s_p), state.p_n_prev, p_f, p_max, params.dD_f_n, s_p
+        )
+        dD_t = _fatigue_increment(
+            rel, rel.absolute(pt_1, s_p), state.p_t_prev, p_f, nt * p_max, params.dD_f_t, s_p
+        )
+        D_1 = jnp.minimum(D + dD_n + dD_t, 1.0)
+    else:
+        D_1 = D
 
     # A2 / A3 / A4: monotonic damage from the more damaging direction (C.18)
     D_m = rel.maximum(rel.clip((r - d_lim) / (d_res - d_lim), 0.0, 1.0, 1.0), D, 1.0)

@@ -18,6 +18,8 @@ afresh.
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -72,7 +74,8 @@ def _bond_forces(model, state):
     va = vel[a] + perp_velocity(om[a], ra)
     vb = jnp.where(base[:, None], 0.0, vel[bi] + perp_velocity(om[bi], rb))
     dv = vb - va
-    pn, pt, new = jax.vmap(czm_fatigue, in_axes=(None, 0, 0, 0, None))(
+    law = functools.partial(czm_fatigue, fatigue=model.fatigue)  # no fatigue: branch not traced
+    pn, pt, new = jax.vmap(law, in_axes=(None, 0, 0, 0, None))(
         model.laws.bond, state.bonds, gap_n, gap_t, model.relaxation
     )
     # viscous dashpot in parallel while the bond holds (and in compression)
