@@ -60,14 +60,19 @@ __all__ = [
 # Fast inverse of the Papanastasiou flow curve for the film integrals. The film solve evaluates
 # the fluidity at ~10^7 points per Newton step, and a bracketed Newton iteration per point from
 # scratch is far too slow there. jaxwear tabulates log g and its slope d log g / d log|tau|
-# against log|tau| on a uniform grid (the rheology's own inverse at 4097 stresses from 1e-12 to
-# 1e12 Pa, once per film solve), interpolates by cubic Hermite in log-log, polishes with Newton
+# against log|tau| on a uniform grid (the rheology's own inverse at 16385 stresses from 1e-12
+# to 1e12 Pa, once per film solve), interpolates by cubic Hermite in log-log, polishes with Newton
 # steps on log g kept inside the table's bracket (bisection where a sharp yield transition,
 # m = 1000 s, defeats Newton) until |log F(g) - log|tau|| <= 1e-13, and ends with one Newton
 # step in g that carries the derivatives: at the root the derivative of a Newton step with
 # respect to (|tau|, tau_y, C, n, m) is the implicit-function derivative exactly.
-_TAB_LOG_TAU = np.linspace(np.log(1e-12), np.log(1e12), 4097)
+_TAB_RANGE = (np.log(1e-12), np.log(1e12))
 _POLISH_MAX = 40
+
+
+def _tab_log_tau(n: int) -> np.ndarray:
+    """The table's uniform grid of log |tau| (log Pa), `n` points."""
+    return np.linspace(_TAB_RANGE[0], _TAB_RANGE[1], n)
 
 
 class _PolishState(eqx.Module):
@@ -89,6 +94,7 @@ class _FilmNewtonState(eqx.Module):
     r: tuple[Array, Array]  # their residual, m/s
     scale: Array  # residual scale of each point
     done: Array  # points converged
+    jac: Any  # dR/da at a (m/(Pa s)), or None (the reference path evaluates it in the step)
 
 
 class _TabulatedPapanastasiou(eqx.Module):
@@ -99,10 +105,10 @@ class _TabulatedPapanastasiou(eqx.Module):
     slope: Array
 
     @classmethod
-    def build(cls, law: Papanastasiou) -> _TabulatedPapanastasiou:
+    def build(cls, law: Papanastasiou, points: int = 16385) -> _TabulatedPapanastasiou:
         sg = jax.lax.stop_gradient
         tau_y, C, n, m = sg(law.tau_y), sg(law.C), sg(law.n), sg(law.m)
-        g = sg(law.shear_rate(jnp.exp(jnp.asarray(_TAB_LOG_TAU))))
+        g = sg(law.shear_rate(jnp.exp(jnp.asarray(_tab_log_tau(points)))))
         pw = C * g**n
         F = pw - tau_y * jnp.expm1(-m * g)
         dlog = (n * pw + tau_y * m * g * jnp.exp(-m * g)) / F
@@ -123,9 +129,9 @@ class _TabulatedPapanastasiou(eqx.Module):
 
         sg = jax.lax.stop_gradient
         lt = jnp.log(sg(ts))
-        step = _TAB_LOG_TAU[1] - _TAB_LOG_TAU[0]
-        u = (lt - _TAB_LOG_TAU[0]) / step
-        last = _TAB_LOG_TAU.shape[0] - 1
+        last = self.log_g.shape[0] - 1
+        step = (_TAB_RANGE[1] - _TAB_RANGE[0]) / last
+        u = (lt - _TAB_RANGE[0]) / step
         i = jnp.clip(jnp.floor(u), 0, last - 1).astype(int)
         x = u - i
         y0, y1 = self.log_g[i], self.log_g[i + 1]
@@ -182,10 +188,11 @@ class _TabulatedPapanastasiou(eqx.Module):
         return jnp.where(pos, val, zero_limit)
 
 
-def film_rheology(rheology: Any) -> Any:
-    """The rheology as the film integrals evaluate it (a tabulated inverse for Papanastasiou)."""
+def film_rheology(rheology: Any, table_points: int = 16385) -> Any:
+    """The rheology as the film integrals evaluate it (a tabulated inverse of `table_points`
+    stresses for Papanastasiou)."""
     if isinstance(rheology, Papanastasiou):
-        return _TabulatedPapanastasiou.build(rheology)
+        return _TabulatedPapanastasiou.build(rheology, table_points)
     return rheology
 
 
@@ -216,6 +223,20 @@ class FilmQuadrature(eqx.Module):
     - `max_steps`: maximum Newton steps of the per-point stress solve (static).
     - `rtol`: relative tolerance of that solve (static); the residual (m/s) is compared with
       ``|u2 - u1| + int |tau| phi dz``.
+    - `tangents`: how the Reynolds solves get the derivatives of a face film's flux with
+      respect to its pressure gradient (static): ``"linearise"`` (default: one film solve,
+      linearised once, its tangent map applied to ``gx`` and ``gy``) or ``"per_direction"``
+      (one forward derivative, hence one film solve, per direction; the former path, kept as
+      the reference).
+    - `newton`: the per-point Newton step (static): ``"fused"`` (default: each line-search
+      trial evaluates the residual with its 2x2 Jacobian, so an accepted trial brings the
+      next step's Jacobian, one film evaluation per step) or ``"reference"`` (the Jacobian
+      evaluated at the start of every step, the trials without it: two evaluations per step).
+      Both take the same iterates.
+    - `table_points`: stresses of the tabulated inverse of a Papanastasiou flow curve (static,
+      default 16385; 4097 was the former table). On the finer table the cubic Hermite start
+      is within ~1e-8 of log g (thesis slurries), so one Newton polish step meets 1e-13 and
+      the polish loop ends at once; 4097 points start within ~2e-6 and need two.
     """
 
     n_points: int = eqx.field(static=True, default=6)
@@ -223,8 +244,24 @@ class FilmQuadrature(eqx.Module):
     split: bool = eqx.field(static=True, default=True)
     max_steps: int = eqx.field(static=True, default=60)
     rtol: float = eqx.field(static=True, default=1e-12)
+    tangents: str = eqx.field(static=True, default="linearise")
+    newton: str = eqx.field(static=True, default="fused")
+    table_points: int = eqx.field(static=True, default=16385)
 
     def __check_init__(self):
+        if self.table_points < 2:
+            raise ValueError(
+                f"FilmQuadrature.table_points = {self.table_points} must be >= 2 (default 16385)"
+            )
+        if self.newton not in ("fused", "reference"):
+            raise ValueError(
+                f"FilmQuadrature.newton = {self.newton!r}; valid: 'fused' (default) or 'reference'"
+            )
+        if self.tangents not in ("linearise", "per_direction"):
+            raise ValueError(
+                f"FilmQuadrature.tangents = {self.tangents!r}; valid: 'linearise' (default) or "
+                "'per_direction'"
+            )
         if self.n_points < 1 or self.n_panels < 1:
             raise ValueError(
                 f"FilmQuadrature needs n_points >= 1 and n_panels >= 1, got n_points = "
@@ -381,7 +418,7 @@ def film_state(
 
     **Returns:** a `FilmState` (shapes: the broadcast shape of `h`, `gx`, `gy`).
     """
-    rheology = film_rheology(rheology)
+    rheology = film_rheology(rheology, quadrature.table_points)
     h, gx, gy = jnp.broadcast_arrays(
         jnp.asarray(h, float), jnp.asarray(gx, float), jnp.asarray(gy, float)
     )
@@ -410,12 +447,21 @@ def film_state(
     def solve(fun, a0):
         del fun  # the same residual, evaluated with its analytic Jacobian below
 
+        # The fused step (default) evaluates the residual and its Jacobian together at every
+        # trial, so the accepted trial brings the next step's Jacobian: one film evaluation per
+        # Newton step. The reference path evaluates the Jacobian at the start of each step and
+        # the trials without it (two evaluations per step); both take the same iterates.
+        fused = quadrature.newton == "fused"
+
         def cond(st: _FilmNewtonState):
             return (st.k < quadrature.max_steps) & ~jnp.all(st.done)
 
         def body(st: _FilmNewtonState):
             a, done = st.a, st.done
-            r, _, jac = _evaluate(rheology, h, gx, gy, du, a, xi, wi, split, jacobian=True)
+            if fused:
+                r, jac = st.r, st.jac
+            else:
+                r, _, jac = _evaluate(rheology, h, gx, gy, du, a, xi, wi, split, jacobian=True)
             d = _solve2(jac, r)
             d = (-d[0], -d[1])
             m0 = r[0] ** 2 + r[1] ** 2
@@ -424,24 +470,39 @@ def film_state(
             # is -2|R|^2); a point without an accepted trial keeps its iterate.
             def evaluate(t):
                 trial = (a[0] + t * d[0], a[1] + t * d[1])
+                if fused:
+                    rt, sc_t, jac_t = _evaluate(
+                        rheology, h, gx, gy, du, trial, xi, wi, split, jacobian=True
+                    )
+                    return rt[0] ** 2 + rt[1] ** 2, (trial, rt, sc_t, jac_t)
                 rt, sc_t = _evaluate(rheology, h, gx, gy, du, trial, xi, wi, split)
                 return rt[0] ** 2 + rt[1] ** 2, (trial, rt, sc_t)
 
-            keep = (a, r, jnp.ones(h.shape, h.dtype))
+            keep = (a, r, jnp.ones(h.shape, h.dtype)) + ((jac,) if fused else ())
             ls = backtracking(evaluate, m0, keep, max_trials=50, accepted=done)
-            a_new, r_new, sc_new = jax.tree_util.tree_map(
-                lambda q, p: jnp.where(ls.accepted, q, p), ls.out, keep
-            )
+            new = jax.tree_util.tree_map(lambda q, p: jnp.where(ls.accepted, q, p), ls.out, keep)
+            a_new, r_new, sc_new = new[:3]
             rel = jnp.sqrt(r_new[0] ** 2 + r_new[1] ** 2) / jnp.where(sc_new > 0, sc_new, 1.0)
             step = jnp.sqrt((a_new[0] - a[0]) ** 2 + (a_new[1] - a[1]) ** 2)
             size = jnp.sqrt(a_new[0] ** 2 + a_new[1] ** 2)
             done_new = done | (rel <= rtol) | (step <= 1e-15 * size)
-            return _FilmNewtonState(k=st.k + 1, a=a_new, r=r_new, scale=sc_new, done=done_new)
+            return _FilmNewtonState(
+                k=st.k + 1,
+                a=a_new,
+                r=r_new,
+                scale=sc_new,
+                done=done_new,
+                jac=new[3] if fused else None,
+            )
 
-        r0, sc0 = _evaluate(rheology, h, gx, gy, du, a0, xi, wi, split)
+        if fused:
+            r0, sc0, jac0 = _evaluate(rheology, h, gx, gy, du, a0, xi, wi, split, jacobian=True)
+        else:
+            r0, sc0 = _evaluate(rheology, h, gx, gy, du, a0, xi, wi, split)
+            jac0 = None
         rel0 = jnp.sqrt(r0[0] ** 2 + r0[1] ** 2) / jnp.where(sc0 > 0, sc0, 1.0)
         done0 = rel0 <= rtol
-        init = _FilmNewtonState(k=0, a=a0, r=r0, scale=sc0, done=done0)
+        init = _FilmNewtonState(k=0, a=a0, r=r0, scale=sc0, done=done0, jac=jac0)
         return jax.lax.while_loop(cond, body, init).a
 
     def tangent_solve(lin, y):
@@ -509,7 +570,7 @@ def velocity_at(
         jnp.asarray(h, float), jnp.asarray(gx, float), jnp.asarray(gy, float), jnp.asarray(z, float)
     )
     z = jnp.clip(z, 0.0, h)
-    rheology = film_rheology(rheology)
+    rheology = film_rheology(rheology, quadrature.table_points)
     tx0 = jnp.broadcast_to(state.tau_x0, h.shape)
     ty0 = jnp.broadcast_to(state.tau_y0, h.shape)
     return _velocity(rheology, tx0, ty0, gx, gy, jnp.asarray(u1, float), z, quadrature)
@@ -533,7 +594,7 @@ def film_profiles(
     h, gx, gy = jnp.broadcast_arrays(
         jnp.asarray(h, float), jnp.asarray(gx, float), jnp.asarray(gy, float)
     )
-    rheology = film_rheology(rheology)
+    rheology = film_rheology(rheology, quadrature.table_points)
     frac = jnp.linspace(0.0, 1.0, n_heights)
     z = h[..., None] * frac
     tx = gx[..., None] * z + state.tau_x0[..., None]

@@ -29,6 +29,7 @@ __all__ = [
     "films_converged",
     "generalised_residual",
     "jacobian_stencil",
+    "predicted_stresses",
     "tangent_conductances",
     "tangent_preconditioner",
 ]
@@ -87,29 +88,74 @@ def _face_films(grid, fg: FaceGaps, rheology, u1, u2, p, quad, guess):
     return _map_faces(film, x_in, 1), _map_faces(film, y_in, 2)
 
 
-def face_tangents(grid, fg: FaceGaps, rheology, u1, u2, p, quad, guess):
+def face_tangents(grid, fg: FaceGaps, rheology, u1, u2, p, quad, guess, stresses=False):
     """Face films at `p` and the face means of the derivatives of the normal flux with respect
     to the face's pressure gradient: ``((dqx/dgx, dqx/dgy) on x-faces, (dqy/dgx, dqy/dgy) on
     y-faces)``, m^3/(Pa s). The flux of a face depends on ``p`` only through that face's
     ``(gx, gy)``, a linear function of ``p``, so these coefficients are the exact Jacobian
-    (:func:`jacobian_stencil`): a stencil, with no `jax.linearize` record of the film solves."""
+    (:func:`jacobian_stencil`): a stencil, with no `jax.linearize` record of the film solves.
+
+    With `stresses`, also the derivatives of the face films' wall stresses with respect to their
+    pressure gradient at every face point (m): ``((d tau_x0, d tau_y0) / d gx, (d tau_x0,
+    d tau_y0) / d gy)`` on the x-faces and on the y-faces, the first-order prediction of the
+    films at a nearby pressure (:func:`predicted_stresses`)."""
 
     def tangents(normal):
         def fn(h, gx, gy, *g):
             one = jnp.ones_like(gx)
-            st, d_gx = jax.jvp(lambda a: film_state(rheology, h, a, gy, u1, u2, quad,
-                                                    g if g else None), (gx,), (one,))
-            warm = (st.tau_x0, st.tau_y0)
-            _, d_gy = jax.jvp(lambda b: film_state(rheology, h, gx, b, u1, u2, quad, warm),
-                              (gy,), (one,))
-            return st, getattr(d_gx, normal), getattr(d_gy, normal)
+            zero = jnp.zeros_like(gx)
+            if quad.tangents == "per_direction":  # the former path: one film solve per tangent
+                st, d_gx = jax.jvp(
+                    lambda a: film_state(rheology, h, a, gy, u1, u2, quad, g if g else None),
+                    (gx,),
+                    (one,),
+                )
+                warm = (st.tau_x0, st.tau_y0)
+                _, d_gy = jax.jvp(
+                    lambda b: film_state(rheology, h, gx, b, u1, u2, quad, warm), (gy,), (one,)
+                )
+            else:  # one film solve, linearised once, its tangent map applied to both directions
+                st, lin = jax.linearize(
+                    lambda a, b: film_state(rheology, h, a, b, u1, u2, quad, g if g else None),
+                    gx,
+                    gy,
+                )
+                d_gx, d_gy = lin(one, zero), lin(zero, one)
+            out = (st, getattr(d_gx, normal), getattr(d_gy, normal))
+            if stresses:
+                out += ((d_gx.tau_x0, d_gx.tau_y0), (d_gy.tau_x0, d_gy.tau_y0))
+            return out
 
         return fn
 
     x_in, y_in = _face_inputs(grid, fg, p, guess)
-    fx, axx, axy = _map_faces(tangents("qx"), x_in, 1)
-    fy, ayx, ayy = _map_faces(tangents("qy"), y_in, 2)
-    return (fx, fy), (fg.mean_x(axx), fg.mean_x(axy)), (fg.mean_y(ayx), fg.mean_y(ayy))
+    ox = _map_faces(tangents("qx"), x_in, 1)
+    oy = _map_faces(tangents("qy"), y_in, 2)
+    out = (
+        (ox[0], oy[0]),
+        (fg.mean_x(ox[1]), fg.mean_x(ox[2])),
+        (fg.mean_y(oy[1]), fg.mean_y(oy[2])),
+    )
+    if stresses:
+        out += ((ox[3], ox[4]), (oy[3], oy[4]))
+    return out
+
+
+def predicted_stresses(grid, stresses, ds_x, ds_y, dp):
+    """Film wall stresses (Pa) predicted to first order at ``p + dp`` (`dp`, Pa, ``(ny, nx)``)
+    from those at ``p`` (`stresses`, as :func:`film_stresses`) and their derivatives `ds_x`,
+    `ds_y` with respect to the face pressure gradients (:func:`face_tangents` with
+    ``stresses=True``): the warm start of a film solve at a Newton trial."""
+    g = face_gradients(grid, dp)
+
+    def side(st, ds, gx, gy):
+        (dxx, dyx), (dxy, dyy) = ds
+        return (st[0] + dxx * gx + dxy * gy, st[1] + dyx * gx + dyy * gy)
+
+    return (
+        side(stresses[0], ds_x, g.xface_gx, g.xface_gy),
+        side(stresses[1], ds_y, g.yface_gx, g.yface_gy),
+    )
 
 
 def jacobian_stencil(grid, tx, ty):
@@ -117,14 +163,16 @@ def jacobian_stencil(grid, tx, ty):
 
     def apply(v):
         g = face_gradients(grid, v)
-        return divergence(grid, tx[0] * g.xface_gx + tx[1] * g.xface_gy,
-                          ty[0] * g.yface_gx + ty[1] * g.yface_gy)
+        return divergence(
+            grid, tx[0] * g.xface_gx + tx[1] * g.xface_gy, ty[0] * g.yface_gx + ty[1] * g.yface_gy
+        )
 
     return apply
 
 
-def generalised_residual(grid: Grid, fg: FaceGaps, rheology, u1, u2, p, quad=FilmQuadrature(),
-                         guess=None):
+def generalised_residual(
+    grid: Grid, fg: FaceGaps, rheology, u1, u2, p, quad=FilmQuadrature(), guess=None
+):
     """Cell residual ``divergence(q(p))`` (m^3/s, ``(ny, nx)``) of the generalised equation.
 
     **Returns:** ``(r, (film_x, film_y))`` with the face `FilmState`s.

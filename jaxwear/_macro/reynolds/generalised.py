@@ -68,6 +68,7 @@ from .flux import (
     films_converged,
     generalised_residual,
     jacobian_stencil,
+    predicted_stresses,
     tangent_preconditioner,
 )
 from .start import AbstractStart, WarmStart, as_start
@@ -98,6 +99,10 @@ class NewtonSettings(eqx.Module):
     - `linear_solver`: the Krylov solver of a Newton step
       (:class:`~jaxwear._numerics.linear_solver.AbstractLinearSolver`); default None:
       ``GMRES(restart, max_linear)``.
+    - `predict_stresses`: warm-start the film solves of a line-search trial ``p + t dp`` from
+      the wall stresses of ``p`` moved to first order along ``t dp`` (their derivatives with
+      respect to the face pressure gradients come with the Jacobian; default True), instead of
+      the wall stresses of ``p`` themselves (False, the former start).
     """
 
     rtol: float = eqx.field(static=True, default=1e-10)
@@ -109,6 +114,7 @@ class NewtonSettings(eqx.Module):
     start: AbstractStart = eqx.field(static=True, default="couette", converter=as_start)
     max_stall: int = eqx.field(static=True, default=8)
     linear_solver: AbstractLinearSolver | None = eqx.field(static=True, default=None)
+    predict_stresses: bool = eqx.field(static=True, default=True)
 
     def __check_init__(self):
         if isinstance(self.start, WarmStart):
@@ -224,7 +230,9 @@ def _newton(grid, fg, rheology, u1, u2, quad, settings: NewtonSettings, start: A
 
     def body(st: _NewtonState):
         p, r, nr = st.p, st.r, st.nr
-        films_p, tx, ty = face_tangents(grid, fg, rheology, u1, u2, p, quad, st.guess)
+        films_p, tx, ty, ds_x, ds_y = face_tangents(
+            grid, fg, rheology, u1, u2, p, quad, st.guess, stresses=True
+        )
         guess = film_stresses(films_p)
         jvp = jacobian_stencil(grid, tx, ty)
         precond = tangent_preconditioner(grid, tx, ty, settings.smoother)
@@ -241,7 +249,11 @@ def _newton(grid, fg, rheology, u1, u2, quad, settings: NewtonSettings, start: A
         # and warm-start the next step's film solve (already converged there: no film steps).
         def evaluate(t):
             p_try = p + t * dp
-            r_try, films_try = res(p_try, guess)
+            if settings.predict_stresses:  # the films at p + t dp to first order
+                warm = predicted_stresses(grid, guess, ds_x, ds_y, t * dp)
+            else:
+                warm = guess
+            r_try, films_try = res(p_try, warm)
             n_try = jnp.linalg.norm(r_try)
             return n_try, _Trial(
                 p_try, r_try, n_try, film_stresses(films_try), films_converged(films_try)
