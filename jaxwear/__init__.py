@@ -29,9 +29,16 @@ from ._calibration.rheometry import solid_fraction as solid_fraction
 from ._numerics.least_squares import LeastSquaresResult as LeastSquaresResult
 from ._numerics.least_squares import curve_fit as curve_fit
 from ._numerics.least_squares import least_squares as least_squares
+from ._numerics.least_squares import AbstractLeastSquaresSolver as AbstractLeastSquaresSolver
+from ._numerics.least_squares import LBFGS as LBFGS
+from ._numerics.least_squares import LevenbergMarquardt as LevenbergMarquardt
+from ._numerics.sweep import batch_sharding as batch_sharding
+from ._numerics.sweep import sweep as sweep
 from ._calibration.flow_curve_fit import FlowCurveFit as FlowCurveFit
+from ._calibration.flow_curve_fit import FlowCurveFits as FlowCurveFits
 from ._calibration.flow_curve_fit import compare_flow_curve_models as compare_flow_curve_models
 from ._calibration.flow_curve_fit import fit_flow_curve as fit_flow_curve
+from ._calibration.flow_curve_fit import fit_flow_curves as fit_flow_curves
 from ._calibration.hertz import HertzEquivalence as HertzEquivalence
 from ._calibration.scratch import ScratchFit as ScratchFit
 from ._calibration.scratch import attack_angle as attack_angle

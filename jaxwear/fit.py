@@ -52,8 +52,8 @@ Calibrate jaxwear's input laws from measured curves. All quantities are SI.
 Writes fit.json ({"model", "params", "stderr", "r2", "aic", ...}; with --model all:
 {"model": "all", "models": [one such entry per model], "best_by_aic"}) and fit.png into
 the output folder, and prints a table. Exit code 2 on bad input or options (one line,
-nothing written), 1 if a fit does not converge within --max-steps L-BFGS steps (one line,
-nothing written).
+nothing written), 1 if a fit does not converge within --max-steps Levenberg-Marquardt steps
+(one line, nothing written).
 """
 
 
@@ -95,7 +95,7 @@ _OUT_HELP = (
     "FILE-stem_fit beside the input, FILE-stem_fit_2, ... if that exists)"
 )
 _MAX_STEPS_HELP = (
-    "L-BFGS iteration cap of the least-squares fit (default: 2000); a fit that has not "
+    "Levenberg-Marquardt step cap of the least-squares fit (default: 2000); a fit that has not "
     "converged within it exits with code 1"
 )
 

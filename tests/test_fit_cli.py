@@ -248,8 +248,9 @@ def test_output_that_would_overwrite_the_input(tmp_path, capsys, name):
     ids=["rheology", "scratch"],
 )
 def test_fit_that_does_not_converge_exits_1(tmp_path, capsys, argv):
-    # Two L-BFGS steps from the closed-form start are far from the gradient tolerance
-    # (these fits take tens of steps): the failure is reported on one line, nothing is written.
+    # Two Levenberg-Marquardt steps from the closed-form start are far from the gradient
+    # tolerance (these fits take 10-20 steps): the failure is reported on one line, nothing is
+    # written.
     (tmp_path / "curve.csv").write_text(FLOW)
     (tmp_path / "passes.csv").write_text(SCRATCH)
     before = _files(tmp_path)
@@ -259,7 +260,7 @@ def test_fit_that_does_not_converge_exits_1(tmp_path, capsys, argv):
     err = captured.err.strip()
     assert err.count("\n") == 0, err
     assert err.startswith(f"error: {argv[1]}: least-squares fit did not converge: "), err
-    assert "after 2 L-BFGS steps" in err, err
+    assert "after 2 Levenberg-Marquardt steps" in err, err
     assert _files(tmp_path) == before
 
 

@@ -1,26 +1,48 @@
 """Calibration of the slurry flow curve: fit HB, power-law, Bingham or HBP laws to (g, tau) data.
 
-Each model is fitted with :func:`jaxwear._numerics.least_squares.curve_fit` (optax L-BFGS, every
-parameter kept positive by optimising its logarithm), with linear residuals ``tau_model - tau`` (the
-default, as for the R² that Tab. B-2 reports) or log residuals ``log tau_model - log tau`` (relative
-errors, better for data spanning decades of stress). Starting values come from closed-form
-linear regressions, so no user guess is needed.
+Each model is fitted by :mod:`jaxwear._numerics.least_squares` (Levenberg–Marquardt by default,
+optax L-BFGS on request; every parameter kept positive by optimising its logarithm), with linear
+residuals ``tau_model - tau`` (the default, as for the R² that Tab. B-2 reports) or log residuals
+``log tau_model - log tau`` (relative errors, better for data spanning decades of stress).
+Starting values come from closed-form linear regressions, so no user guess is needed. The start,
+the fit, the statistics and the fitted rheology are one compiled call; :func:`fit_flow_curves`
+runs it under ``jax.vmap`` for a batch.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Sequence
 
+import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import ArrayLike, Float
+from jaxtyping import Array, ArrayLike, Float
 
-from .._numerics.least_squares import LeastSquaresResult, curve_fit
+from .._numerics.least_squares import (
+    AbstractLeastSquaresSolver,
+    LeastSquaresResult,
+    LevenbergMarquardt,
+    _check_solver,
+    _curve_core,
+    _pack,
+    _pad,
+    _start,
+    _unpack,
+)
 from .._numerics.results import RESULTS
 from .rheology import AbstractRheology, Bingham, HerschelBulkley, Papanastasiou, PowerLaw
 
-__all__ = ["FLOW_CURVE_MODELS", "FlowCurveFit", "fit_flow_curve", "compare_flow_curve_models"]
+__all__ = [
+    "FLOW_CURVE_MODELS",
+    "FlowCurveFit",
+    "FlowCurveFits",
+    "fit_flow_curve",
+    "fit_flow_curves",
+    "compare_flow_curve_models",
+]
 
 
 def _hb(p, g):
@@ -125,6 +147,87 @@ def _hbp_guess(g, t):
 _GUESS = {"hb": _hb_guess, "power": _power_guess, "bingham": _bingham_guess, "hbp": _hbp_guess}
 
 
+# --- the same starting values as traced functions (inside the compiled fit; vmap-able) ------
+# Closed-form two-parameter regressions over the genuine points (``mask``); they reproduce the
+# numpy versions above to rounding (tested), so the compiled fit starts where scipy is started.
+
+
+def _jlinfit(x, y, w):
+    """Least-squares line ``y ~ a + b x`` over the points with weight ``w`` (0 or 1):
+    ``(a, b, rss)``."""
+    n = jnp.sum(w)
+    xm = jnp.sum(w * x) / n
+    ym = jnp.sum(w * y) / n
+    b = jnp.sum(w * (x - xm) * (y - ym)) / jnp.sum(w * (x - xm) ** 2)
+    a = ym - b * xm
+    return a, b
+
+
+def _jmin(t, w):
+    return jnp.min(jnp.where(w > 0, t, jnp.inf))
+
+
+def _jpower_guess(g, t, w):
+    a, b = _jlinfit(jnp.log(g), jnp.log(t), w)
+    return jnp.stack([jnp.exp(a), jnp.clip(b, 0.05, 3.0)])
+
+
+def _jhb_guess(g, t, w):
+    tmin = _jmin(t, w)
+    lg = jnp.log(g)
+    fracs = jnp.asarray([0.0, 0.3, 0.6, 0.8, 0.9, 0.95])
+
+    def one(frac):
+        ty = frac * tmin
+        a, b = _jlinfit(lg, jnp.log(jnp.where(w > 0, t - ty, 1.0)), w)
+        pred = ty + jnp.exp(a) * g ** jnp.clip(b, 0.05, 3.0)
+        return jnp.sum(w * (pred - t) ** 2), ty, a, b
+
+    err, ty, a, b = jax.vmap(one)(fracs)
+    k = jnp.argmin(err)  # first of equal minima, as the numpy loop's strict "<"
+    return jnp.stack([jnp.maximum(ty[k], 1e-3 * tmin), jnp.exp(a[k]), jnp.clip(b[k], 0.05, 3.0)])
+
+
+def _jbingham_guess(g, t, w):
+    a, b = _jlinfit(g, t, w)
+    tmin = _jmin(t, w)
+    gmax = jnp.max(jnp.where(w > 0, g, -jnp.inf))
+    tmax = jnp.max(jnp.where(w > 0, t, -jnp.inf))
+    return jnp.stack([jnp.maximum(a, 1e-3 * tmin), jnp.maximum(b, 1e-6 * tmax / gmax)])
+
+
+def _jhbp_guess(g, t, w):
+    gmin = _jmin(g, w)
+    return jnp.concatenate([_jhb_guess(g, t, w), jnp.stack([10.0 / gmin])])
+
+
+_JGUESS = {"hb": _jhb_guess, "power": _jpower_guess, "bingham": _jbingham_guess, "hbp": _jhbp_guess}
+
+
+def _flow_core(model, solver, g, t, mask, use_log, p0, use_p0, gtol, n, max_steps):
+    """Start, fit, statistics and the fitted rheology of one (padded) flow curve (traced)."""
+    fn, names, cls, _ = FLOW_CURVE_MODELS[model]
+    start = jnp.where(use_p0, p0, _JGUESS[model](g, t, mask.astype(float)))
+    out = _curve_core(
+        fn, names, (True,) * len(names), solver, g, t, mask, use_log, start, gtol, n, max_steps
+    )
+    p = out[0]
+    return out, cls(**{k: p[i] for i, k in enumerate(names)}), start
+
+
+@functools.partial(
+    jax.jit,
+    static_argnames=("model", "solver", "max_steps"),
+)
+def _flow_solve(model, solver, g, t, mask, use_log, p0, use_p0, gtol, n, max_steps):
+    """One compiled call: start, fit, statistics, rheology (see :func:`fit_flow_curve`)."""
+    out, rheology, _ = _flow_core(
+        model, solver, g, t, mask, use_log, p0, use_p0, gtol, n, max_steps
+    )
+    flat, result = _pack(out)
+    return flat, result, rheology
+
+
 def _check_data(g, t, n_params):
     g = np.asarray(g, dtype=float)
     t = np.asarray(t, dtype=float)
@@ -144,6 +247,27 @@ def _check_data(g, t, n_params):
     return g, t
 
 
+def _model_key(model) -> str:
+    if isinstance(model, type):
+        by_class = {v[2]: k for k, v in FLOW_CURVE_MODELS.items()}
+        if model not in by_class:
+            raise ValueError(
+                f"model = {model.__name__}: choose one of "
+                f"{[v[2].__name__ for v in FLOW_CURVE_MODELS.values()]} or their keys "
+                f"{sorted(FLOW_CURVE_MODELS)}"
+            )
+        return by_class[model]
+    if model not in FLOW_CURVE_MODELS:
+        raise ValueError(f"model = {model!r}: choose one of {sorted(FLOW_CURVE_MODELS)}")
+    return model
+
+
+def _check_options(residual, solver):
+    if residual not in ("linear", "log"):
+        raise ValueError(f"residual = {residual!r}: choose 'linear' or 'log'")
+    _check_solver(solver)
+
+
 def fit_flow_curve(
     shear_rate: Float[ArrayLike, " N"],
     shear_stress: Float[ArrayLike, " N"],
@@ -153,6 +277,7 @@ def fit_flow_curve(
     p0: dict[str, float] | None = None,
     gtol: float = 1e-11,
     max_steps: int = 2000,
+    solver: AbstractLeastSquaresSolver = LevenbergMarquardt(),
 ) -> FlowCurveFit:
     """Fit one flow-curve model to rheometer data.
 
@@ -166,43 +291,196 @@ def fit_flow_curve(
       ``"bingham"``, ``"hbp"``.
     - ``residual``: ``"linear"`` (Pa) or ``"log"`` (relative).
     - ``p0``: optional starting values (SI); default from closed-form regressions.
-    - ``gtol``: gradient-norm tolerance of the scaled objective (see
+    - ``gtol``: gradient-norm tolerance of the scaled objective, dimensionless (see
       :mod:`jaxwear._numerics.least_squares`).
-    - ``max_steps``: L-BFGS iteration cap; not converged within it raises ``RuntimeError``.
+    - ``max_steps``: iteration cap; not converged within it raises ``RuntimeError``.
+    - ``solver``: :class:`~jaxwear.LevenbergMarquardt` (default) or :class:`~jaxwear.LBFGS`
+      (optax), see ``docs/rheology.md``.
+
+    The start, the fit, its statistics and the fitted rheology are one compiled call (compiled
+    once per model, solver and padded length; new data values do not recompile).
 
     **Returns:** :class:`FlowCurveFit`. Raises ``ValueError`` on bad data and
     ``RuntimeError`` if the optimiser does not converge.
     """
-    if isinstance(model, type):
-        by_class = {v[2]: k for k, v in FLOW_CURVE_MODELS.items()}
-        if model not in by_class:
-            raise ValueError(
-                f"model = {model.__name__}: choose one of "
-                f"{[v[2].__name__ for v in FLOW_CURVE_MODELS.values()]} or their keys "
-                f"{sorted(FLOW_CURVE_MODELS)}"
-            )
-        model = by_class[model]
-    if model not in FLOW_CURVE_MODELS:
-        raise ValueError(f"model = {model!r}: choose one of {sorted(FLOW_CURVE_MODELS)}")
-    fn, names, cls, _ = FLOW_CURVE_MODELS[model]
+    model = _model_key(model)
+    _check_options(residual, solver)
+    _, names, *_ = FLOW_CURVE_MODELS[model]
     g, t = _check_data(shear_rate, shear_stress, len(names))
-    start = _GUESS[model](g, t) if p0 is None else {k: float(p0[k]) for k in names}
-    res = curve_fit(
-        fn, g, t, start, residual=residual, positive=True, gtol=gtol, max_steps=max_steps
+    if p0 is None:
+        start, use_p0 = np.ones(len(names)), False
+    else:
+        start, use_p0 = _start(p0, names, (True,) * len(names)), True
+    gp, tp, mask = _pad(g, t)
+    n = int(g.size)
+    flat, result, rheology = _flow_solve(
+        model,
+        solver,
+        gp,
+        tp,
+        mask,
+        np.asarray(residual == "log"),
+        start,
+        np.asarray(use_p0),
+        np.float64(gtol),
+        np.float64(n),
+        max_steps,
     )
-    params = {k: float(res.params[k]) for k in names}
+    res = _unpack(names, n, flat, result, gtol, True, solver)
     return FlowCurveFit(
         model=model,
-        rheology=cls(**params),
-        params=params,
+        rheology=rheology,
+        params={k: float(res.params[k]) for k in names},
         stderr={k: float(res.stderr[k]) for k in names},
         r2=float(res.r2),
         aic=float(res.aic),
         rss=float(res.rss),
         residual=residual,
-        n_data=int(g.size),
+        n_data=n,
         lsq=res,
     )
+
+
+class FlowCurveFits(eqx.Module):
+    """Flow curves fitted together (:func:`fit_flow_curves`): every array has the batch axis B
+    first.
+
+    ``model`` / ``residual`` (static), ``params`` / ``stderr`` (name -> (B,), SI), ``r2``,
+    ``aic``, ``rss`` (B,), ``steps`` (B,), ``result`` (batched
+    :class:`~jaxwear.RESULTS`), ``start`` (B, P) the starting values used, and ``rheology``
+    (the fitted :class:`~jaxwear.AbstractRheology` with (B,) parameters, e.g.
+    ``jax.vmap(lambda r: r.stress(g))(fits.rheology)``). ``converged``: (B,) booleans.
+    """
+
+    model: str = eqx.field(static=True)
+    residual: str = eqx.field(static=True)
+    params: dict[str, Array]
+    stderr: dict[str, Array]
+    r2: Float[Array, " B"]
+    aic: Float[Array, " B"]
+    rss: Float[Array, " B"]
+    steps: Array
+    result: RESULTS
+    start: Float[Array, "B P"]
+    rheology: AbstractRheology
+
+    @property
+    def converged(self) -> Array:
+        """(B,) booleans: ``result == RESULTS.successful`` per curve."""
+        return self.result == RESULTS.successful
+
+
+def _batch_core(model, solver, residual, g, t, mask, gtol, n, max_steps):
+    """:func:`_flow_core` of one curve in the :class:`FlowCurveFits` layout (traced)."""
+    _, names, *_ = FLOW_CURVE_MODELS[model]
+    use_log = jnp.asarray(residual == "log")
+    out, rheology, start = _flow_core(
+        model, solver, g, t, mask, use_log, jnp.ones(len(names)), False, gtol, n, max_steps
+    )
+    p, se, _, rss, _, aic, steps, _, _, result, r2 = out
+    return FlowCurveFits(
+        model=model,
+        residual=residual,
+        params={k: p[i] for i, k in enumerate(names)},
+        stderr={k: se[i] for i, k in enumerate(names)},
+        r2=r2,
+        aic=aic,
+        rss=rss,
+        steps=steps,
+        result=result,
+        start=start,
+        rheology=rheology,
+    )
+
+
+@functools.partial(jax.jit, static_argnames=("model", "solver", "residual", "max_steps"))
+def _batch_solve(model, solver, residual, g, t, mask, gtol, n, max_steps):
+    """Compiled ``vmap`` of :func:`_batch_core` over the leading axis of ``g`` and ``t``."""
+    return jax.vmap(
+        lambda gi, ti: _batch_core(model, solver, residual, gi, ti, mask, gtol, n, max_steps)
+    )(g, t)
+
+
+def fit_flow_curves(
+    shear_rate: Float[ArrayLike, "B N"],
+    shear_stress: Float[ArrayLike, "B N"],
+    model: str | type[AbstractRheology] = "hb",
+    *,
+    residual: str = "linear",
+    gtol: float = 1e-11,
+    max_steps: int = 2000,
+    solver: AbstractLeastSquaresSolver = LevenbergMarquardt(),
+    throw: bool = True,
+) -> FlowCurveFits:
+    """Fit one model to B flow curves at once: :func:`fit_flow_curve` under ``jax.vmap``.
+
+    Each curve gets what :func:`fit_flow_curve` would give it alone (its own closed-form start,
+    fit and statistics; equal to a single fit to rounding, tested), in one compiled call. The
+    arrays may be sharded along B over several devices (``jax.sharding``, see
+    ``docs/scale_out.md``): the fit then runs where the data lie.
+
+    **Arguments:**
+
+    - ``shear_rate``: shear rates, 1/s, shape (B, N) or (N,) (the same rates for every curve),
+      each > 0.
+    - ``shear_stress``: shear stresses, Pa, shape (B, N), each > 0.
+    - ``model``, ``residual``, ``gtol``, ``max_steps``, ``solver``: as :func:`fit_flow_curve`.
+    - ``throw``: raise ``RuntimeError`` naming the curves that did not converge (default);
+      else inspect ``converged`` / ``result``.
+
+    **Returns:** :class:`FlowCurveFits` (arrays with B first).
+    """
+    model = _model_key(model)
+    _check_options(residual, solver)
+    _, names, *_ = FLOW_CURVE_MODELS[model]
+    if not isinstance(shear_stress, jax.Array):
+        shear_stress = np.asarray(shear_stress, dtype=float)
+    if not isinstance(shear_rate, jax.Array):
+        shear_rate = np.asarray(shear_rate, dtype=float)
+    if shear_stress.ndim != 2:
+        raise ValueError(f"shear_stress must have shape (B, N), got {shear_stress.shape}")
+    b, n = shear_stress.shape
+    if shear_rate.ndim == 1:
+        shear_rate = jnp.broadcast_to(shear_rate, (b, n))
+    if shear_rate.shape != (b, n):
+        raise ValueError(
+            f"shear_rate has shape {shear_rate.shape}; it must be (N,) or shear_stress's (B, N) "
+            f"= {(b, n)}, in 1/s"
+        )
+    if n < len(names):
+        raise ValueError(f"{n} data points are fewer than the {len(names)} parameters")
+    if isinstance(shear_stress, np.ndarray) and isinstance(shear_rate, np.ndarray):
+        for name, v, unit in (
+            ("shear_rate", shear_rate, "1/s"),
+            ("shear_stress", shear_stress, "Pa"),
+        ):
+            bad = ~(np.isfinite(v) & (v > 0))
+            if np.any(bad):
+                k = int(np.argwhere(np.any(bad, axis=1))[0, 0])
+                raise ValueError(
+                    f"{name} of curve {k} has non-finite or non-positive values; every value "
+                    f"must be finite and > 0 ({unit})"
+                )
+    mask = np.ones(n, bool)
+    fits = _batch_solve(
+        model,
+        solver,
+        residual,
+        shear_rate,
+        shear_stress,
+        mask,
+        np.float64(gtol),
+        np.float64(n),
+        max_steps,
+    )
+    if throw:
+        bad = np.flatnonzero(~np.asarray(fits.converged))
+        if bad.size:
+            raise RuntimeError(
+                f"{bad.size} of {b} flow-curve fits did not converge (curves {bad[:10].tolist()}"
+                f"{' ...' if bad.size > 10 else ''}); pass throw=False to inspect result"
+            )
+    return fits
 
 
 def compare_flow_curve_models(

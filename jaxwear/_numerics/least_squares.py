@@ -26,10 +26,9 @@ the same residual.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, ClassVar
 
 import equinox as eqx
 import jax
@@ -40,9 +39,17 @@ import optax.tree_utils as otu
 from jax import lax
 from jaxtyping import Array, ArrayLike, Bool, Float
 
+from .levenberg_marquardt import gradient_floor, levenberg_marquardt, residual_and_jacobian
 from .results import RESULTS, first_failure
 
-__all__ = ["LeastSquaresResult", "least_squares", "curve_fit"]
+__all__ = [
+    "AbstractLeastSquaresSolver",
+    "LBFGS",
+    "LevenbergMarquardt",
+    "LeastSquaresResult",
+    "least_squares",
+    "curve_fit",
+]
 
 
 class LeastSquaresResult(eqx.Module):
@@ -109,34 +116,52 @@ def _covariance(jac, s2):
     return jnp.where(bad, jnp.inf, cov)
 
 
-# The fits are tiny: XLA's backend optimisations cost ~40 % of the compile time and buy
-# nothing at run time (measured), so they are switched off for this function.
-@functools.partial(
-    jax.jit,
-    static_argnames=("residual_fn", "names", "positive", "max_steps", "memory_size"),
-    compiler_options={"xla_backend_optimization_level": 0},
-)
-def _solve(residual_fn, names, positive, p0, data, gtol, n_eff, max_steps, memory_size):
-    def unpack(theta):
-        p = _from_theta(theta, positive)
-        return {k: p[i] for i, k in enumerate(names)}
+class AbstractLeastSquaresSolver(eqx.Module):
+    """A least-squares strategy (passed as ``solver=`` to :func:`least_squares` and
+    :func:`curve_fit`); its fields are static (changing them recompiles, data values do not)."""
 
-    r0 = residual_fn({k: p0[i] for i, k in enumerate(names)}, data)
-    if r0.ndim != 1:
-        raise ValueError(f"residual_fn must return a 1-D vector, got shape {r0.shape}")
-    scale = jnp.sqrt(jnp.sum(r0**2) / n_eff)
-    scale = jnp.where(jnp.isfinite(scale) & (scale > 0), scale, 1.0)
 
-    def objective(theta):
-        r = residual_fn(unpack(theta), data) / scale
-        return 0.5 * jnp.sum(r**2) / n_eff
+class LevenbergMarquardt(AbstractLeastSquaresSolver):
+    """Damped Gauss–Newton (:mod:`jaxwear._numerics.levenberg_marquardt`): a ``P x P`` solve per
+    step with a forward-mode Jacobian; a few steps on small problems (the default of
+    :func:`curve_fit`).
 
+    **Arguments:** ``tau``: initial damping relative to ``max diag(J^T J)`` (default 1e-3).
+    """
+
+    tau: float = eqx.field(static=True, default=1e-3)
+    label: ClassVar[str] = "Levenberg-Marquardt"
+
+    def __check_init__(self):
+        if not (0.0 < float(self.tau) < float("inf")):
+            raise ValueError(f"LevenbergMarquardt tau = {self.tau!r}: must be finite and > 0")
+
+
+class LBFGS(AbstractLeastSquaresSolver):
+    """optax L-BFGS with a zoom line search on the scaled objective (gradients by reverse mode:
+    one pass whatever the number of parameters; the default of :func:`least_squares`).
+
+    **Arguments:** ``memory_size``: L-BFGS history (default 10); ``max_linesearch_steps``:
+    zoom line-search cap per step (default 40).
+    """
+
+    memory_size: int = eqx.field(static=True, default=10)
+    max_linesearch_steps: int = eqx.field(static=True, default=40)
+    label: ClassVar[str] = "L-BFGS"
+
+    def __check_init__(self):
+        for name in ("memory_size", "max_linesearch_steps"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < 1:
+                raise ValueError(f"LBFGS {name} = {v!r}: must be an integer >= 1")
+
+
+def _lbfgs(objective, theta0, gtol, max_steps, solver: LBFGS):
     opt = optax.lbfgs(
-        memory_size=memory_size,
-        linesearch=optax.scale_by_zoom_linesearch(max_linesearch_steps=40),
+        memory_size=solver.memory_size,
+        linesearch=optax.scale_by_zoom_linesearch(max_linesearch_steps=solver.max_linesearch_steps),
     )
     value_and_grad = optax.value_and_grad_from_state(objective)
-    theta0 = _to_theta(p0, positive)
 
     def step(carry: _FitState):
         theta, state = carry.theta, carry.opt_state
@@ -144,30 +169,131 @@ def _solve(residual_fn, names, positive, p0, data, gtol, n_eff, max_steps, memor
         updates, state = opt.update(grad, state, theta, value=value, grad=grad, value_fn=objective)
         return _FitState(theta=optax.apply_updates(theta, updates), opt_state=state)
 
-    def gnorm(state):
-        return otu.tree_norm(otu.tree_get(state, "grad"))
-
     def cond(carry: _FitState):
         k = otu.tree_get(carry.opt_state, "count")
-        return (k == 0) | ((k < max_steps) & (gnorm(carry.opt_state) >= gtol))
+        gn = otu.tree_norm(otu.tree_get(carry.opt_state, "grad"))
+        return (k == 0) | ((k < max_steps) & (gn >= gtol))
 
     final = lax.while_loop(cond, step, _FitState(theta=theta0, opt_state=opt.init(theta0)))
-    theta, state = final.theta, final.opt_state
-    g = jax.grad(objective)(theta)
-    gn = jnp.linalg.norm(g)
-    value = objective(theta)
-    finite = jnp.isfinite(value) & jnp.all(jnp.isfinite(theta))
-    converged = finite & (gn < gtol)
+    return final.theta, otu.tree_get(final.opt_state, "count")
 
+
+def _fit_core(residual_fn, names, positive, solver, p0, data, gtol, n_eff, max_steps):
+    """The fit and its statistics as one traced function (jit- and vmap-able).
+
+    Returns ``(p, se, r, rss, cov, aic, steps, grad_norm, converged, result)``.
+    """
+
+    def unpack(theta):
+        p = _from_theta(theta, positive)
+        return {k: p[i] for i, k in enumerate(names)}
+
+    p0 = jnp.asarray(p0, dtype=float)
+    r0 = residual_fn({k: p0[i] for i, k in enumerate(names)}, data)
+    if r0.ndim != 1:
+        raise ValueError(f"residual_fn must return a 1-D vector, got shape {r0.shape}")
+    scale = jnp.sqrt(jnp.sum(r0**2) / n_eff)
+    scale = jnp.where(jnp.isfinite(scale) & (scale > 0), scale, 1.0)
+
+    def scaled(theta):
+        return residual_fn(unpack(theta), data) / scale
+
+    def objective(theta):
+        return 0.5 * jnp.sum(scaled(theta) ** 2) / n_eff
+
+    theta0 = _to_theta(p0, positive)
+    if isinstance(solver, LBFGS):
+        theta, steps = _lbfgs(objective, theta0, gtol, max_steps, solver)
+        r_s, j_s = residual_and_jacobian(scaled)(theta)
+        stalled = jnp.asarray(False)
+    elif isinstance(solver, LevenbergMarquardt):
+        theta, r_s, j_s, steps, stalled = levenberg_marquardt(
+            scaled, theta0, n_eff=n_eff, gtol=gtol, max_steps=max_steps, tau=solver.tau
+        )
+    else:
+        raise ValueError(
+            f"solver = {solver!r}: choose jaxwear.LevenbergMarquardt() or jaxwear.LBFGS()"
+        )
+    # gradient of the scaled objective in theta, J^T r / n (what both solvers drive to gtol)
+    gn = jnp.linalg.norm(j_s.T @ r_s) / n_eff
+    finite = jnp.all(jnp.isfinite(r_s)) & jnp.all(jnp.isfinite(theta))
+    converged = finite & (gn < jnp.maximum(gtol, gradient_floor(theta, j_s, n_eff)))
+
+    # natural parameters: r = scale r_s, dr/dp = scale dr_s/dtheta / (dp/dtheta), dp/dtheta = p
+    # for a log-optimised parameter
     p = _from_theta(theta, positive)
-    r = residual_fn(unpack(theta), data)
-    jac = jax.jacfwd(lambda q: residual_fn({k: q[i] for i, k in enumerate(names)}, data))(p)
+    mask = jnp.asarray(positive)
+    dp = jnp.where(mask, p, 1.0)
+    dp = jnp.where(dp != 0, dp, 1.0)
+    r = r_s * scale
+    jac = j_s * (scale / dp)
     rss = jnp.sum(r**2)
     dof = jnp.maximum(n_eff - p.shape[0], 1.0)
     cov = _covariance(jac, rss / dof)
     se = jnp.sqrt(jnp.clip(jnp.diag(cov), 0.0))
     aic = n_eff * jnp.log(rss / n_eff) + 2 * p.shape[0]
-    return p, se, r, rss, cov, aic, otu.tree_get(state, "count"), gn, converged
+    result = first_failure(
+        (converged, RESULTS.successful),
+        (~finite, RESULTS.nonfinite),
+        (stalled, RESULTS.stalled),
+        (True, RESULTS.max_steps_reached),
+    )
+    return p, se, r, rss, cov, aic, steps, gn, converged, result
+
+
+# For the L-BFGS fits of least_squares XLA's backend optimisations cost ~40 % of the compile
+# time and buy nothing at run time (measured), so they are switched off here. The
+# Levenberg–Marquardt curve fits below keep them: there they halve the run time (measured,
+# 197 -> 107 us for a warm HB fit), for ~0.5 s more compile time.
+_solve = functools.partial(
+    jax.jit,
+    static_argnames=("residual_fn", "names", "positive", "solver", "max_steps"),
+    compiler_options={"xla_backend_optimization_level": 0},
+)(_fit_core)
+
+
+def _check_solver(solver):
+    if not isinstance(solver, AbstractLeastSquaresSolver):
+        raise ValueError(
+            f"solver = {solver!r}: choose jaxwear.LevenbergMarquardt() or jaxwear.LBFGS()"
+        )
+
+
+def _positive_mask(positive, names):
+    if positive is True:
+        return tuple(True for _ in names)
+    if positive is False:
+        return tuple(False for _ in names)
+    unknown = set(positive) - set(names)
+    if unknown:
+        raise ValueError(f"positive names {sorted(unknown)} are not parameters {names}")
+    return tuple(k in positive for k in names)
+
+
+def _start(p0, names, pos):
+    p0_arr = np.asarray([float(p0[k]) for k in names], dtype=float)
+    for k, v, is_pos in zip(names, p0_arr, pos, strict=False):
+        if not np.isfinite(v) or (is_pos and v <= 0):
+            raise ValueError(
+                f"starting value {k} = {v:.6g} must be finite{' and > 0' if is_pos else ''}"
+            )
+    return p0_arr
+
+
+def _raise_not_converged(names, p, gn, gtol, steps, result, solver):
+    why = (
+        (RESULTS.nonfinite, "nonfinite"),
+        (RESULTS.stalled, "stalled: the step no longer changes the parameters"),
+    )
+    reason = "max_steps_reached"
+    for item, text in why:
+        if bool(result == item):
+            reason = text
+    raise RuntimeError(
+        f"least-squares fit did not converge: gradient norm {float(gn):.3g} >= gtol {gtol:.3g} "
+        f"after {int(steps)} {solver.label} steps "
+        f"(parameters {dict(zip(names, p, strict=False))}; {reason})"
+    )
 
 
 def least_squares(
@@ -178,7 +304,7 @@ def least_squares(
     positive: bool | tuple[str, ...] = True,
     gtol: float = 1e-11,
     max_steps: int = 2000,
-    memory_size: int = 10,
+    solver: AbstractLeastSquaresSolver = LBFGS(),
     throw: bool = True,
     n_data: int | None = None,
 ) -> LeastSquaresResult:
@@ -192,8 +318,11 @@ def least_squares(
     - ``data``: any pytree of arrays passed to ``residual_fn`` (its values never recompile).
     - ``positive``: True (all), False (none) or the names optimised in log space (> 0).
     - ``gtol``: tolerance on the gradient norm of the scaled objective
-      ``0.5 mean((r / rms(r0))^2)`` in the optimised (log) variables.
-    - ``max_steps``: L-BFGS iteration cap; ``memory_size``: L-BFGS history.
+      ``0.5 mean((r / rms(r0))^2)`` in the optimised (log) variables, dimensionless.
+    - ``max_steps``: iteration cap (L-BFGS steps or Levenberg–Marquardt steps).
+    - ``solver``: :class:`LBFGS` (default: optax L-BFGS, reverse-mode gradients, suits long
+      residual computations such as a contact-law history) or :class:`LevenbergMarquardt`
+      (a few damped Gauss–Newton steps; faster for a handful of parameters).
     - ``throw``: raise ``RuntimeError`` when the fit did not converge (default); otherwise the
       result carries ``converged = False``.
     - ``n_data``: number of genuine residuals when ``residual_fn`` pads its output with zeros
@@ -204,21 +333,9 @@ def least_squares(
     names = tuple(p0)
     if not names:
         raise ValueError("p0 must name at least one parameter")
-    if positive is True:
-        pos = tuple(True for _ in names)
-    elif positive is False:
-        pos = tuple(False for _ in names)
-    else:
-        unknown = set(positive) - set(names)
-        if unknown:
-            raise ValueError(f"positive names {sorted(unknown)} are not parameters {names}")
-        pos = tuple(k in positive for k in names)
-    p0_arr = np.asarray([float(p0[k]) for k in names], dtype=float)
-    for k, v, is_pos in zip(names, p0_arr, pos, strict=False):
-        if not np.isfinite(v) or (is_pos and v <= 0):
-            raise ValueError(
-                f"starting value {k} = {v:.6g} must be finite{' and > 0' if is_pos else ''}"
-            )
+    _check_solver(solver)
+    pos = _positive_mask(positive, names)
+    p0_arr = _start(p0, names, pos)
     if n_data is None:
         shape = jax.eval_shape(residual_fn, {k: jnp.zeros((), float) for k in names}, data).shape
         n_eff = shape[0] if len(shape) == 1 else 0
@@ -229,31 +346,20 @@ def least_squares(
             f"{n_eff} residuals: need a 1-D vector with at least as many entries as the "
             f"{len(names)} parameters {names}"
         )
-    out = _solve(
+    *out, result = _solve(
         residual_fn,
         names,
         pos,
+        solver,
         p0_arr,
         data,
         np.float64(gtol),
         np.float64(n_eff),
         max_steps,
-        memory_size,
     )
     p, se, r, rss, cov, aic, steps, gn, conv = jax.device_get(out)
-    k = len(names)
-    finite = bool(np.isfinite(gn) and np.all(np.isfinite(p)))
-    result = first_failure(
-        (bool(conv), RESULTS.successful),
-        (not finite, RESULTS.nonfinite),
-        (True, RESULTS.max_steps_reached),
-    )
-    if throw and not bool(conv):
-        raise RuntimeError(
-            f"least-squares fit did not converge: gradient norm {float(gn):.3g} >= gtol {gtol:.3g} "
-            f"after {int(steps)} L-BFGS steps (parameters {dict(zip(names, p, strict=False))}; "
-            f"{'nonfinite' if not finite else 'max_steps_reached'})"
-        )
+    if throw and not conv:
+        _raise_not_converged(names, p, gn, gtol, steps, result, solver)
     return LeastSquaresResult(
         params={kk: p[i] for i, kk in enumerate(names)},
         stderr={kk: se[i] for i, kk in enumerate(names)},
@@ -262,7 +368,7 @@ def least_squares(
         residuals=r,
         rss=rss,
         n_data=n_eff,
-        n_params=k,
+        n_params=len(names),
         r2=np.float64(np.nan),
         aic=aic,
         steps=steps,
@@ -296,6 +402,112 @@ def _bucket(n: int) -> int:
     return max(16, 1 << (n - 1).bit_length())
 
 
+def _pad(x: np.ndarray, y: np.ndarray):
+    """Data padded to :func:`_bucket` length (first point repeated) and the genuine-point mask."""
+    n = x.shape[-1]
+    pad = _bucket(n) - n
+    mask = np.arange(n + pad) < n
+    xp = np.concatenate([x, np.repeat(x[..., :1], pad, axis=-1)], axis=-1)
+    yp = np.concatenate([y, np.repeat(y[..., :1], pad, axis=-1)], axis=-1)
+    return xp, yp, mask
+
+
+def _r2(r, y, mask, use_log, n):
+    """``1 - SSE / SS_tot`` on the data scale, over the genuine points (traced)."""
+    err = jnp.where(use_log, y * jnp.expm1(r), r)
+    sse = jnp.sum(jnp.where(mask, err**2, 0.0))
+    mean = jnp.sum(jnp.where(mask, y, 0.0)) / n
+    return 1.0 - sse / jnp.sum(jnp.where(mask, (y - mean) ** 2, 0.0))
+
+
+def _curve_core(model_fn, names, positive, solver, x, y, mask, use_log, p0, gtol, n, max_steps):
+    """:func:`_fit_core` for ``y ~ model_fn(params, x)`` plus R² (traced; vmap-able)."""
+    out = _fit_core(
+        _curve_residual,
+        names,
+        positive,
+        solver,
+        p0,
+        (_Bound(model_fn), x, y, mask, use_log),
+        gtol,
+        n,
+        max_steps,
+    )
+    return (*out, _r2(out[2], y, mask, use_log, n))
+
+
+def _pack(out):
+    """:func:`_curve_core`'s numbers in one float vector (one device-to-host transfer) and its
+    result code: ``[p, se, rss, aic, steps, grad_norm, converged, r2, cov, residuals]``."""
+    p, se, r, rss, cov, aic, steps, gn, conv, result, r2 = out
+    scalars = jnp.stack([rss, aic, steps.astype(float), gn, conv.astype(float), r2])
+    return jnp.concatenate([p, se, scalars, cov.ravel(), r]), result
+
+
+@functools.lru_cache(maxsize=256)
+def _result_layout(names: tuple[str, ...], n: int):
+    """Tree structure of a :class:`LeastSquaresResult` for ``names`` and ``n`` residuals, and
+    where each of its leaves sits in :func:`_pack`'s vector (``-1``: the result code). Built once
+    per layout, so a warm fit assembles its result by ``tree_unflatten`` (no ``__init__``)."""
+    k = len(names)
+    tag = iter(range(10**6))
+    o = 2 * k  # offset of the scalars in the packed vector
+    where = {}
+
+    def leaf(pos):
+        t = float(next(tag))
+        where[t] = pos
+        return np.float64(t)
+
+    template = LeastSquaresResult(
+        params={kk: leaf(i) for i, kk in enumerate(names)},
+        stderr={kk: leaf(k + i) for i, kk in enumerate(names)},
+        covariance=leaf(slice(o + 6, o + 6 + k * k)),
+        names=names,
+        residuals=leaf(slice(o + 6 + k * k, o + 6 + k * k + n)),
+        rss=leaf(o),
+        n_data=n,
+        n_params=k,
+        r2=leaf(o + 5),
+        aic=leaf(o + 1),
+        steps=leaf(o + 2),
+        grad_norm=leaf(o + 3),
+        result=RESULTS.successful,
+    )
+    leaves, treedef = jax.tree_util.tree_flatten(template)
+    order = [where.get(float(x), -1) if isinstance(x, np.float64) else -1 for x in leaves]
+    return treedef, order
+
+
+def _unpack(names, n, flat, result, gtol, throw, solver) -> LeastSquaresResult:
+    """Host side of a fit: the numbers from :func:`_pack`, the throw, the result module."""
+    k = len(names)
+    v = np.asarray(flat)
+    o = 2 * k
+    cov = slice(o + 6, o + 6 + k * k)
+    if throw and not v[o + 4]:
+        _raise_not_converged(names, v[:k], v[o + 3], gtol, v[o + 2], result, solver)
+    treedef, order = _result_layout(names, n)
+    (code,) = jax.tree_util.tree_leaves(result)
+    leaves = [code if pos == -1 else v[pos] for pos in order]
+    leaves = [
+        np.int64(x) if pos == o + 2 else x.reshape(k, k) if pos == cov else x
+        for x, pos in zip(leaves, order, strict=True)
+    ]
+    return jax.tree_util.tree_unflatten(treedef, leaves)
+
+
+@functools.partial(
+    jax.jit,
+    static_argnames=("model_fn", "names", "positive", "solver", "max_steps"),
+)
+def _curve_solve(model_fn, names, positive, solver, x, y, mask, use_log, p0, gtol, n, max_steps):
+    """Compiled :func:`_curve_core`, packed by :func:`_pack`."""
+    return _pack(
+        _curve_core(model_fn, names, positive, solver, x, y, mask, use_log, p0, gtol, n, max_steps)
+    )
+
+
 def curve_fit(
     model_fn: Callable[[dict[str, Array], Array], Array],
     x: Float[ArrayLike, " N"],
@@ -306,46 +518,53 @@ def curve_fit(
     positive: bool | tuple[str, ...] = True,
     gtol: float = 1e-11,
     max_steps: int = 2000,
+    solver: AbstractLeastSquaresSolver = LevenbergMarquardt(),
     throw: bool = True,
 ) -> LeastSquaresResult:
-    """Fit ``y ~ model_fn(params, x)`` by least squares (optax L-BFGS, see module doc).
+    """Fit ``y ~ model_fn(params, x)`` by least squares (see module doc).
 
     **Arguments:** ``model_fn``: ``(params, x) -> prediction`` (module-level, pure);
     ``x``, ``y``: data arrays of equal length N (units of the model); ``p0``: starting values;
     ``residual``: ``"linear"`` (``f - y``) or ``"log"`` (``log f - log y``, needs ``y > 0``);
-    other arguments as :func:`least_squares`.
+    ``solver``: :class:`LevenbergMarquardt` (default) or :class:`LBFGS` (optax); other
+    arguments as :func:`least_squares`. The fit, its statistics and R² are one compiled call.
 
     **Returns:** :class:`LeastSquaresResult` with ``r2 = 1 - sum((y - f)^2) / sum((y - mean y)^2)``
     on the data scale and ``aic`` from the residual used.
     """
     if residual not in ("linear", "log"):
         raise ValueError(f"residual = {residual!r}: choose 'linear' or 'log'")
+    _check_solver(solver)
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     if x.shape != y.shape or x.ndim != 1:
         raise ValueError(f"x and y must be 1-D of equal length, got shapes {x.shape}, {y.shape}")
     if residual == "log" and not np.all(y > 0):
         raise ValueError("log residuals need every y > 0")
+    names = tuple(p0)
+    if not names:
+        raise ValueError("p0 must name at least one parameter")
+    pos = _positive_mask(positive, names)
+    p0_arr = _start(p0, names, pos)
     n = x.shape[0]
-    pad = _bucket(n) - n
-    mask = np.arange(n + pad) < n
-    xp = np.concatenate([x, np.full(pad, x[0])])
-    yp = np.concatenate([y, np.full(pad, y[0])])
-    bound = _Bound(model_fn)
-    res = least_squares(
-        _curve_residual,
-        p0,
-        (bound, xp, yp, mask, np.asarray(residual == "log")),
-        positive=positive,
-        gtol=gtol,
-        max_steps=max_steps,
-        throw=throw,
-        n_data=n,
+    if n < len(names):
+        raise ValueError(
+            f"{n} residuals: need a 1-D vector with at least as many entries as the "
+            f"{len(names)} parameters {names}"
+        )
+    xp, yp, mask = _pad(x, y)
+    flat, result = _curve_solve(
+        model_fn,
+        names,
+        pos,
+        solver,
+        xp,
+        yp,
+        mask,
+        np.asarray(residual == "log"),
+        p0_arr,
+        np.float64(gtol),
+        np.float64(n),
+        max_steps,
     )
-    r = res.residuals[:n]
-    if residual == "linear":
-        sse = float(np.sum(r**2))
-    else:  # data-scale R² needs the model values: f = y exp(r_log)
-        sse = float(np.sum((y * np.expm1(r)) ** 2))
-    r2 = 1.0 - sse / float(np.sum((y - np.mean(y)) ** 2))
-    return dataclasses.replace(res, residuals=r, r2=np.float64(r2))
+    return _unpack(names, n, flat, result, gtol, throw, solver)
