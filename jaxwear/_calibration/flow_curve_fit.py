@@ -440,8 +440,9 @@ def fit_flow_curves(
     if shear_stress.ndim != 2:
         raise ValueError(f"shear_stress must have shape (B, N), got {shear_stress.shape}")
     b, n = shear_stress.shape
-    if shear_rate.ndim == 1:
-        shear_rate = jnp.broadcast_to(shear_rate, (b, n))
+    if shear_rate.shape == (n,):
+        xp = np if isinstance(shear_rate, np.ndarray) else jnp
+        shear_rate = xp.broadcast_to(shear_rate, (b, n))
     if shear_rate.shape != (b, n):
         raise ValueError(
             f"shear_rate has shape {shear_rate.shape}; it must be (N,) or shear_stress's (B, N) "
