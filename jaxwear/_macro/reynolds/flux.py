@@ -35,39 +35,41 @@ __all__ = [
 ]
 
 
-# Face films are evaluated in chunks of about this many face points (rows of x-faces, columns of
-# y-faces; `lax.map` over `jax.checkpoint`), so that neither the Newton iteration nor the
-# backward pass holds the film's quadrature-node arrays of a whole large grid at once.
+# The films of the x-faces and of the y-faces are evaluated together, as one flat array of face
+# points (one film solve in the compiled program instead of two: the film solve dominates the
+# compile time), in chunks of about this many face points (`lax.map` over `jax.checkpoint`), so
+# that neither the Newton iteration nor the backward pass holds the film's quadrature-node arrays
+# of a whole large grid at once.
 _CHUNK_POINTS = 1 << 16
 
 
-def _map_faces(fn, arrays, axis):
-    """``fn(*arrays)`` for a pointwise `fn` of face arrays ``(q, a, b)``, evaluated chunk by
-    chunk along `axis` (1 or 2) when the arrays hold more than ``_CHUNK_POINTS`` points."""
-    shape = arrays[0].shape
-    n = shape[axis]
-    total = 1
-    for d in shape:
-        total *= d
-    chunks = min(n, -(-total // _CHUNK_POINTS))
+def _map_faces(fn, x_in, y_in):
+    """``(fn(*x_in), fn(*y_in))`` for a pointwise `fn` of face arrays (x-face arrays
+    ``(q, ny, nx+1)``, y-face arrays ``(q, ny+1, nx)``), evaluated as one flat array of face
+    points, chunk by chunk when it holds more than ``_CHUNK_POINTS`` points."""
+    sx, sy = x_in[0].shape, y_in[0].shape
+    nx, ny = x_in[0].size, y_in[0].size
+    n = nx + ny
+    flat = [
+        jnp.concatenate([a.reshape(-1), b.reshape(-1)]) for a, b in zip(x_in, y_in, strict=True)
+    ]
+    chunks = -(-n // _CHUNK_POINTS)
     if chunks <= 1:
-        return fn(*arrays)
-    rows = -(-n // chunks)
-    chunks = -(-n // rows)
-    pad = rows * chunks - n
+        out = fn(*flat)
+    else:
+        rows = -(-n // chunks)
+        pad = rows * chunks - n
 
-    def split(a):
-        a = jnp.moveaxis(a, axis, 0)
-        if pad:  # repeat the last row: valid inputs, dropped after the map
-            a = jnp.concatenate([a, jnp.repeat(a[-1:], pad, axis=0)], axis=0)
-        return a.reshape((chunks, rows) + a.shape[1:])
+        def split(a):
+            if pad:  # repeat the last point: valid inputs, dropped after the map
+                a = jnp.concatenate([a, jnp.repeat(a[-1:], pad)])
+            return a.reshape(chunks, rows)
 
-    def merge(o):
-        o = o.reshape((chunks * rows,) + o.shape[2:])[:n]
-        return jnp.moveaxis(o, 0, axis)
-
-    out = jax.lax.map(jax.checkpoint(lambda xs: fn(*xs)), [split(a) for a in arrays])
-    return jax.tree_util.tree_map(merge, out)
+        out = jax.lax.map(jax.checkpoint(lambda xs: fn(*xs)), [split(a) for a in flat])
+        out = jax.tree_util.tree_map(lambda o: o.reshape(-1)[:n], out)
+    ox = jax.tree_util.tree_map(lambda o: o[:nx].reshape(sx), out)
+    oy = jax.tree_util.tree_map(lambda o: o[nx:].reshape(sy), out)
+    return ox, oy
 
 
 def _face_inputs(grid, fg: FaceGaps, p, guess):
@@ -85,7 +87,7 @@ def _face_films(grid, fg: FaceGaps, rheology, u1, u2, p, quad, guess):
         return film_state(rheology, h, gx, gy, u1, u2, quad, g if g else None)
 
     x_in, y_in = _face_inputs(grid, fg, p, guess)
-    return _map_faces(film, x_in, 1), _map_faces(film, y_in, 2)
+    return _map_faces(film, x_in, y_in)
 
 
 def face_tangents(grid, fg: FaceGaps, rheology, u1, u2, p, quad, guess, stresses=False):
@@ -100,41 +102,37 @@ def face_tangents(grid, fg: FaceGaps, rheology, u1, u2, p, quad, guess, stresses
     d tau_y0) / d gy)`` on the x-faces and on the y-faces, the first-order prediction of the
     films at a nearby pressure (:func:`predicted_stresses`)."""
 
-    def tangents(normal):
-        def fn(h, gx, gy, *g):
-            one = jnp.ones_like(gx)
-            zero = jnp.zeros_like(gx)
-            if quad.tangents == "per_direction":  # the former path: one film solve per tangent
-                st, d_gx = jax.jvp(
-                    lambda a: film_state(rheology, h, a, gy, u1, u2, quad, g if g else None),
-                    (gx,),
-                    (one,),
-                )
-                warm = (st.tau_x0, st.tau_y0)
-                _, d_gy = jax.jvp(
-                    lambda b: film_state(rheology, h, gx, b, u1, u2, quad, warm), (gy,), (one,)
-                )
-            else:  # one film solve, linearised once, its tangent map applied to both directions
-                st, lin = jax.linearize(
-                    lambda a, b: film_state(rheology, h, a, b, u1, u2, quad, g if g else None),
-                    gx,
-                    gy,
-                )
-                d_gx, d_gy = lin(one, zero), lin(zero, one)
-            out = (st, getattr(d_gx, normal), getattr(d_gy, normal))
-            if stresses:
-                out += ((d_gx.tau_x0, d_gx.tau_y0), (d_gy.tau_x0, d_gy.tau_y0))
-            return out
-
-        return fn
+    def fn(h, gx, gy, *g):
+        one = jnp.ones_like(gx)
+        zero = jnp.zeros_like(gx)
+        if quad.tangents == "per_direction":  # the former path: one film solve per tangent
+            st, d_gx = jax.jvp(
+                lambda a: film_state(rheology, h, a, gy, u1, u2, quad, g if g else None),
+                (gx,),
+                (one,),
+            )
+            warm = (st.tau_x0, st.tau_y0)
+            _, d_gy = jax.jvp(
+                lambda b: film_state(rheology, h, gx, b, u1, u2, quad, warm), (gy,), (one,)
+            )
+        else:  # one film solve, linearised once, its tangent map applied to both directions
+            st, lin = jax.linearize(
+                lambda a, b: film_state(rheology, h, a, b, u1, u2, quad, g if g else None),
+                gx,
+                gy,
+            )
+            d_gx, d_gy = lin(one, zero), lin(zero, one)
+        out = (st, (d_gx.qx, d_gx.qy), (d_gy.qx, d_gy.qy))
+        if stresses:
+            out += ((d_gx.tau_x0, d_gx.tau_y0), (d_gy.tau_x0, d_gy.tau_y0))
+        return out
 
     x_in, y_in = _face_inputs(grid, fg, p, guess)
-    ox = _map_faces(tangents("qx"), x_in, 1)
-    oy = _map_faces(tangents("qy"), y_in, 2)
+    ox, oy = _map_faces(fn, x_in, y_in)
     out = (
         (ox[0], oy[0]),
-        (fg.mean_x(ox[1]), fg.mean_x(ox[2])),
-        (fg.mean_y(oy[1]), fg.mean_y(oy[2])),
+        (fg.mean_x(ox[1][0]), fg.mean_x(ox[2][0])),
+        (fg.mean_y(oy[1][1]), fg.mean_y(oy[2][1])),
     )
     if stresses:
         out += ((ox[3], ox[4]), (oy[3], oy[4]))
