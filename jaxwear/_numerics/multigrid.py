@@ -24,12 +24,17 @@ Smoother. Graded tensor-product grids have cells of aspect ratio up to h_max/h_m
 more), where point relaxation stalls, so each level relaxes whole lines: a damped line-Jacobi
 step along x (every row solved as a tridiagonal system with the other rows lagged), then one
 along y; the post-smoother runs them in reverse order (y, then x), which makes the V-cycle a
-symmetric positive definite preconditioner for CG (damping omega = 0.8 < 1 keeps every
-step a contraction). Each line block is factored once per preconditioner (Thomas algorithm,
-vectorised across lines in a `lax.scan`; docs/reynolds_classical.md compares it with LAPACK's
-batched gtsv).
+symmetric positive definite preconditioner for CG. Damping omega = 0.6 (default): on the graded
+grids of the thesis case it gives the fewest CG iterations (17 against 23 with omega = 0.8 at
+320^2; 14 against 18 at 80^2; omega = 1 needs 70), and any omega in (0, 1] keeps every step a
+contraction. Each line block is factored once per preconditioner (Thomas algorithm, vectorised
+across lines in a `lax.scan`). A line step ``z + omega T^-1 (r - A z)`` is computed as
+``(1 - omega) z + omega T^-1 (r - N z)`` (N: the lagged coupling across the lines), with the
+right-hand side formed inside the forward scan and the damped update inside the backward one,
+and the first pre-smoothing step starts from z = 0 without a residual: a line step costs two
+scans and nothing else (docs/reynolds_classical.md, benchmarks/results/multigrid.md).
 Line Jacobi rather than zebra line Gauss-Seidel: a few more CG
-iterations (18-22 against 14-18 on graded grids) but half the compiled program, so compile
+iterations but half the compiled program, so compile
 time stays low. The coarsest level (at most 2 x 2 cells) is solved exactly.
 """
 
@@ -41,6 +46,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from .._macro.finite_volume import apply_diffusion, diffusion_diagonal
+from .._validation import check_range
 from .cg import PCGResult, pcg  # noqa: F401  (former home of the CG solver)
 from .smoother import AbstractSmoother, as_smoother
 
@@ -115,6 +121,7 @@ def coarsen_conductances(Kx, Ky):
 class _Level(eqx.Module):
     Kx: jax.Array
     Ky: jax.Array
+    KyT: jax.Array  # Ky transposed, (nx, ny + 1): the lagged coupling of the x-line blocks
     diag: jax.Array
     xlines: tuple  # Thomas factors of the x-line blocks, scan layout (nx, ny)
     ylines: tuple  # Thomas factors of the y-line blocks, scan layout (ny, nx)
@@ -125,7 +132,12 @@ def _make_level(Kx, Ky):
     xdl, xd, xdu = _line_bands(Kx, diag)  # rows are lines: (ny, nx)
     ydl, yd, ydu = _line_bands(Ky.T, diag.T)  # (nx, ny)
     return _Level(
-        Kx, Ky, diag, _thomas_factor(xdl.T, xd.T, xdu.T), _thomas_factor(ydl.T, yd.T, ydu.T)
+        Kx,
+        Ky,
+        Ky.T,
+        diag,
+        _thomas_factor(xdl.T, xd.T, xdu.T),
+        _thomas_factor(ydl.T, yd.T, ydu.T),
     )
 
 
@@ -178,14 +190,57 @@ def _thomas_solve(fac, r):
     return sol
 
 
+def _relax_lines(fac, K_lag, r, z, omega):
+    """One damped line-Jacobi step on lines along axis 0, in a single pair of scans.
+
+    With T the line blocks (factored in `fac`, scan layout) and N the lagged coupling across
+    the lines (conductances `K_lag (n0, n1 + 1)` along axis 1), the step
+    ``z + omega T^-1 (r - A z)`` equals ``(1 - omega) z + omega T^-1 (r - N z)``. The right-hand
+    side ``r - N z`` of line step i needs only row i of `z`, so it is formed inside the forward
+    scan and the damped update inside the backward scan: no residual pass, no separate update
+    pass. `z = None` stands for z = 0 (the first pre-smoothing step: ``omega T^-1 r``).
+    """
+    dl, cp, inv = fac
+    zero = jnp.zeros(r.shape[1:], r.dtype)
+    if z is None:
+
+        def fwd0(y_prev, x):
+            a, ri, iv = x
+            y = (ri - a * y_prev) * iv
+            return y, y
+
+        def bwd0(x_next, x):
+            yi, ci = x
+            xi = yi - ci * x_next
+            return xi, omega * xi
+
+        _, y = lax.scan(fwd0, zero, (dl, r, inv))
+        _, out = lax.scan(bwd0, zero, (y, cp), reverse=True)
+        return out
+
+    def fwd(y_prev, x):
+        a, ri, zi, ki, iv = x
+        zp = jnp.pad(zi, 1)
+        rhs = ri + ki[:-1] * zp[:-2] + ki[1:] * zp[2:]  # r - N z on this line
+        y = (rhs - a * y_prev) * iv
+        return y, y
+
+    def bwd(x_next, x):
+        yi, ci, zi = x
+        xi = yi - ci * x_next
+        return xi, (1.0 - omega) * zi + omega * xi
+
+    _, y = lax.scan(fwd, zero, (dl, r, z, K_lag, inv))
+    _, out = lax.scan(bwd, zero, (y, cp, z), reverse=True)
+    return out
+
+
 def _line_relax(lev, r, z, direction, omega):
-    """Damped line-Jacobi step along x (rows) or y (columns): z += omega T^-1 (r - A z)."""
-    res = r - apply_diffusion(None, lev.Kx, lev.Ky, z)
+    """Damped line-Jacobi step along x (rows) or y (columns): z += omega T^-1 (r - A z)
+    (z = None: from z = 0). x lines run on the transposed fields (scan over x)."""
     if direction == "x":
-        delta = _thomas_solve(lev.xlines, res.T).T
-    else:
-        delta = _thomas_solve(lev.ylines, res)
-    return z + omega * delta
+        return _relax_lines(lev.xlines, lev.KyT, r.T, None if z is None else z.T, omega).T
+    return _relax_lines(lev.ylines, lev.Kx, r, z, omega)
 
 
 def _point_relax(lev, r, z, colour):
@@ -204,11 +259,12 @@ def _point_relax(lev, r, z, colour):
 
 
 def _sweeps(lev, r, z, order, omega):
+    """The relaxation steps `order` from `z` (None: from z = 0)."""
     for step in order:
         if step in ("x", "y"):
             z = _line_relax(lev, r, z, step, omega)
         else:
-            z = _point_relax(lev, r, z, step)
+            z = _point_relax(lev, r, jnp.zeros_like(r) if z is None else z, step)
     return z
 
 
@@ -234,7 +290,7 @@ def multigrid_preconditioner(
     Ky,
     *,
     n_smooth: int = 1,
-    omega: float = 0.8,
+    omega: float = 0.6,
     smoother: AbstractSmoother | str = "line",
 ):
     """A symmetric V-cycle approximating the inverse of
@@ -247,7 +303,8 @@ def multigrid_preconditioner(
       values: classical h^3/(12 eta) or the tangent conductance of a non-Newtonian flux).
       Gradients are not propagated through the preconditioner (`stop_gradient`).
     - `n_smooth`: smoothing steps before and after each coarse correction.
-    - `omega`: damping of the line-Jacobi steps, in (0, 1].
+    - `omega`: damping of the line-Jacobi steps, in (0, 1] (dimensionless; default 0.6, the
+      fewest CG iterations on graded grids).
     - `smoother`: :class:`~jaxwear._numerics.smoother.LineSmoother` (``"line"``,
       alternating-direction line Jacobi, robust on stretched cells) or
       :class:`~jaxwear._numerics.smoother.PointSmoother` (``"point"``, red-black Gauss-Seidel,
@@ -256,6 +313,9 @@ def multigrid_preconditioner(
     **Returns:** a function `r (ny, nx) [m^3/s] -> z (ny, nx) [Pa]`, linear, SPD.
     """
     del grid
+    check_range("omega", omega, 0.0, 1.0, lo_open=True)
+    if int(n_smooth) != n_smooth or n_smooth < 1:
+        raise ValueError(f"n_smooth = {n_smooth} must be a positive integer (smoothing steps)")
     smoother = as_smoother(smoother)
     pre, post = smoother.pre, smoother.post
     Kx, Ky = lax.stop_gradient(Kx), lax.stop_gradient(Ky)
@@ -269,7 +329,7 @@ def multigrid_preconditioner(
         if level == len(levels) - 1:
             return coarse_solve(r)
         lev = levels[level]
-        z = jnp.zeros_like(r)
+        z = None  # z = 0: the first step needs no residual
         for _ in range(n_smooth):
             z = _sweeps(lev, r, z, pre, omega)
         res = r - apply_diffusion(None, lev.Kx, lev.Ky, z)
