@@ -92,9 +92,18 @@ def test_jfo_warm_start_same_pressure_and_cavity():
           "linear", int(cold.linear_steps), int(warm.linear_steps))
 
 
-def test_none_is_bit_for_bit_the_default():
-    a = solve_reynolds(ReynoldsProblem(GRID, thesis_gap(), SLURRY, 0.0, U2, worn=ZERO))
-    b = _solve(SLURRY, initial=None)
+# The slurry variants compile the generalised solve twice over (20-100 s each on 2 cores): they
+# run in CI's slow suite; the Newtonian ones check the same property through the classical solve.
+_RHEOLOGIES = [
+    pytest.param(Newtonian(0.02), id="newtonian"),
+    pytest.param(SLURRY, id="slurry", marks=pytest.mark.slow),  # compile-bound
+]
+
+
+@pytest.mark.parametrize("rheology", _RHEOLOGIES)
+def test_none_is_bit_for_bit_the_default(rheology):
+    a = solve_reynolds(ReynoldsProblem(GRID, thesis_gap(), rheology, 0.0, U2, worn=ZERO))
+    b = _solve(rheology, initial=None)
     np.testing.assert_array_equal(np.asarray(a.pressure), np.asarray(b.pressure))
 
 
@@ -112,13 +121,16 @@ def test_no_gradient_through_the_initial_guess():
     np.testing.assert_allclose(float(g_eta), float(base.peak_pressure) / 0.02, rtol=1e-8)
 
 
-def test_warm_start_values_do_not_recompile():
-    from jaxwear._macro.reynolds import generalised
-    base = _solve(SLURRY)
-    _solve(SLURRY, initial=base.pressure)
-    n = generalised._solve_jit._cached._cache_size()
-    _solve(SLURRY, initial=1.001 * base.pressure)
-    assert generalised._solve_jit._cached._cache_size() == n
+@pytest.mark.parametrize("rheology", _RHEOLOGIES)
+def test_warm_start_values_do_not_recompile(rheology):
+    from jaxwear._macro.reynolds import classical, generalised
+    jitted = generalised._solve_jit if rheology is SLURRY else classical._solve
+    base = _solve(rheology)
+    _solve(rheology, initial=base.pressure)
+    n = jitted._cached._cache_size()
+    assert n >= 1  # the solve went through this compiled function
+    _solve(rheology, initial=1.001 * base.pressure)
+    assert jitted._cached._cache_size() == n
 
 
 @pytest.mark.parametrize("bad", [-1.0, np.nan, np.inf])
