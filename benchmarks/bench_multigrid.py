@@ -19,7 +19,8 @@ Measured per grid:
   is timed inside a `fori_loop` (its set-up amortised), the stencil apply alone, both best of N;
 - the V-cycle designs side by side: the former one (separate residual and update passes,
   omega = 0.8), the fused line steps with omega = 0.8, and the default (fused, omega = 0.6);
-- `scipy.sparse.linalg.spsolve` (SuperLU) and pyamg (smoothed aggregation + CG; set-up
+- `scipy.sparse.linalg.spsolve` (SuperLU) and pyamg (smoothed aggregation + CG with the
+  symmetric strength measure, theta = 0.25: the default one stalls near 2e-7; set-up
   included, and the solve alone), best of N;
 - the peak pressure of each solution against the converged peak.
 """
@@ -69,19 +70,6 @@ def make_grid(h_min, growth, h_max):
     return Grid.graded(-L, L, -L, L, h_min=h_min, growth=growth, h_max=h_max, multiple=8)
 
 
-def best_of(f, repeats):
-    """(first call time, best of `repeats` later calls) in s, and the last result."""
-    t0 = time.perf_counter()
-    out = jax.block_until_ready(f())
-    first = time.perf_counter() - t0
-    best = np.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = jax.block_until_ready(f())
-        best = min(best, time.perf_counter() - t0)
-    return first, best, out
-
-
 # -- the former V-cycle (residual pass, Thomas solve, update pass), for the comparison ---------
 def former_preconditioner(Kx, Ky, omega=0.8):
     """The V-cycle before the fused line steps: each line step forms the residual r - A z with
@@ -122,8 +110,26 @@ DESIGNS = {
 }
 
 
-def design_figures(Kx, Ky, b, make_precond, repeats):
-    """CG steps, solve time (s), compile (s), V-cycle and set-up times (s) of one design."""
+def interleaved_best(fns, repeats):
+    """Compile (first call) every callable of `fns`, then time them in turns, `repeats`
+    rounds: the best time of each (s), the compile time (first call minus best, s) and the
+    last outputs. Taking turns exposes every callable to the same load of the shared machine."""
+    first, outs = {}, {}
+    for k, f in fns.items():
+        t0 = time.perf_counter()
+        outs[k] = jax.block_until_ready(f())
+        first[k] = time.perf_counter() - t0
+    best = dict.fromkeys(fns, np.inf)
+    for _ in range(repeats):
+        for k, f in fns.items():
+            t0 = time.perf_counter()
+            outs[k] = jax.block_until_ready(f())
+            best[k] = min(best[k], time.perf_counter() - t0)
+    return best, {k: first[k] - best[k] for k in fns}, outs
+
+
+def design_callables(Kx, Ky, b, name, make_precond):
+    """The PCG solve, one and 21 V-cycles (set-up included) of one design, as callables."""
 
     def solve(Kx, Ky, b):
         res = pcg(
@@ -135,28 +141,23 @@ def design_figures(Kx, Ky, b, make_precond, repeats):
         )
         return res.x, res.iterations
 
-    solve_j = jax.jit(solve)
-    first, t_solve, (x, its) = best_of(lambda: solve_j(Kx, Ky, b), repeats)
-
     def cycles(Kx, Ky, b, n):
         M = make_precond(Kx, Ky)
         return lax.fori_loop(0, n, lambda i, r: b + 1e-12 * M(r), b)
 
+    solve_j = jax.jit(solve)
     cyc = jax.jit(cycles, static_argnums=3)
-    _, t1, _ = best_of(lambda: cyc(Kx, Ky, b, 1), 2 * repeats)
-    _, t21, _ = best_of(lambda: cyc(Kx, Ky, b, 21), repeats)
-    t_v = max(t21 - t1, 0.0) / 20
-    return dict(
-        iterations=int(its),
-        solve_s=t_solve,
-        compile_s=first - t_solve,
-        vcycle_s=t_v,
-        setup_s=max(t1 - t_v, 0.0),
-        x=np.asarray(x),
-    )
+    return {
+        (name, "solve"): lambda: solve_j(Kx, Ky, b),
+        (name, "cycles1"): lambda: cyc(Kx, Ky, b, 1),
+        (name, "cycles21"): lambda: cyc(Kx, Ky, b, 21),
+    }
 
 
 def pyamg_figures(A, b, repeats):
+    """Smoothed aggregation + CG. pyamg's default strength of connection stalls on this matrix
+    (relative residual ~2e-7 after 200 CG steps at 80^2: the 1e6 jumps of h^3 and the cell
+    aspect ratios); the symmetric strength measure with theta = 0.25 converges, and is used."""
     try:
         import pyamg
     except ImportError:
@@ -165,7 +166,7 @@ def pyamg_figures(A, b, repeats):
     best_total, best_solve = np.inf, np.inf
     for _ in range(max(repeats, 1)):
         t0 = time.perf_counter()
-        ml = pyamg.smoothed_aggregation_solver(A)
+        ml = pyamg.smoothed_aggregation_solver(A, strength=("symmetric", {"theta": 0.25}))
         t1 = time.perf_counter()
         res = []
         x = ml.solve(b, tol=RTOL, accel="cg", maxiter=200, residuals=res)
@@ -193,39 +194,42 @@ def run(grids, repeats):
         Kx, Ky, b = sys_.Kx, sys_.Ky, sys_.rhs
         A = diffusion_matrix_scipy(Kx, Ky).tocsc()
         bn = np.asarray(b).ravel()
-
-        def jw_solve(grid=grid, gap=gap):
-            return solve_classical_reynolds(grid, gap, ETA, U1, U2)
-
-        first, t_jw, sol = best_of(jw_solve, repeats)
-        _, t_apply, _ = best_of(lambda Kx=Kx, Ky=Ky, b=b: apply_j(Kx, Ky, b), 5 * repeats)
-        t_sp = np.inf
-        for _ in range(max(repeats // 2, 2)):
-            t0 = time.perf_counter()
-            x_sp = spla.spsolve(A, bn)
-            t_sp = min(t_sp, time.perf_counter() - t0)
+        fns = {
+            "jaxwear": lambda grid=grid, gap=gap: solve_classical_reynolds(grid, gap, ETA, U1, U2),
+            "apply": lambda Kx=Kx, Ky=Ky, b=b: apply_j(Kx, Ky, b),
+            "spsolve": lambda A=A, bn=bn: spla.spsolve(A, bn),
+        }
+        for name, make in DESIGNS.items():
+            fns |= design_callables(Kx, Ky, b, name, make)
+        best, comp, outs = interleaved_best(fns, repeats)
+        t_jw, t_apply, t_sp = best["jaxwear"], best["apply"], best["spsolve"]
+        sol, x_sp = outs["jaxwear"], outs["spsolve"]
         amg = pyamg_figures(A, bn, max(repeats // 2, 1))
-        # the default V-cycle's cost (timed next to the apply, same process)
-        dflt = design_figures(Kx, Ky, b, DESIGNS["fused line steps, omega 0.6 (default)"], repeats)
-        _, t_apply2, _ = best_of(lambda Kx=Kx, Ky=Ky, b=b: apply_j(Kx, Ky, b), 5 * repeats)
-        t_apply = min(t_apply, t_apply2)
+        dflt = next(k for k in DESIGNS if k.endswith("(default)"))
+
+        def vcycle(name, best=best):
+            t_v = max(best[(name, "cycles21")] - best[(name, "cycles1")], 0.0) / 20
+            return t_v, max(best[(name, "cycles1")] - t_v, 0.0)
+
         p = np.asarray(sol.pressure)
+        t_v, t_setup = vcycle(dflt)
         row = dict(
             n=grid.nx,
             unknowns=grid.nx * grid.ny,
             h_min_um=h_min * 1e6,
             growth=growth,
             iterations=int(sol.iterations),
-            compile_s=first - t_jw,
+            compile_s=comp["jaxwear"],
             jaxwear_s=t_jw,
             apply_ms=t_apply * 1e3,
-            vcycle_applies=dflt["vcycle_s"] / t_apply,
-            setup_applies=dflt["setup_s"] / t_apply,
+            vcycle_applies=t_v / t_apply,
+            setup_applies=t_setup / t_apply,
             spsolve_s=t_sp,
             ratio_spsolve=t_sp / t_jw,
             peak_jw_Pa=float(p.max()),
             peak_err_jw=abs(float(p.max()) / CONVERGED_PEAK - 1),
             peak_sp_Pa=float(x_sp.max()),
+            peak_err_sp=abs(float(x_sp.max()) / CONVERGED_PEAK - 1),
             rel_diff_spsolve=float(np.linalg.norm(p.ravel() - x_sp) / np.linalg.norm(x_sp)),
         )
         if amg is not None:
@@ -233,29 +237,31 @@ def run(grids, repeats):
                 pyamg_s=amg["pyamg_s"],
                 pyamg_solve_s=amg["pyamg_solve_s"],
                 pyamg_iterations=amg["pyamg_iterations"],
+                pyamg_residual=amg["pyamg_residual"],
                 ratio_pyamg=amg["pyamg_s"] / t_jw,
                 ratio_pyamg_solve=amg["pyamg_solve_s"] / t_jw,
                 peak_amg_Pa=float(amg["x"].max()),
+                peak_err_amg=abs(float(amg["x"].max()) / CONVERGED_PEAK - 1),
                 pyamg_version=amg["version"],
             )
         rows.append(row)
         print("grid", row, flush=True)
-        for name, make in DESIGNS.items():
-            f = dflt if name.endswith("(default)") else design_figures(Kx, Ky, b, make, repeats)
-            _, t_ap, _ = best_of(lambda Kx=Kx, Ky=Ky, b=b: apply_j(Kx, Ky, b), 5 * repeats)
-            t_ap = min(t_ap, t_apply)
+        for name in DESIGNS:
+            x, its = outs[(name, "solve")]
+            t_s = best[(name, "solve")]
+            t_v, _ = vcycle(name)
             d = dict(
                 n=grid.nx,
                 design=name,
-                iterations=f["iterations"],
-                vcycle_applies=f["vcycle_s"] / t_ap,
-                vcycle_ms=f["vcycle_s"] * 1e3,
-                solve_s=f["solve_s"],
-                compile_s=f["compile_s"],
-                ratio_spsolve=t_sp / f["solve_s"],
-                ratio_pyamg=(amg["pyamg_s"] / f["solve_s"]) if amg else float("nan"),
+                iterations=int(its),
+                vcycle_applies=t_v / t_apply,
+                vcycle_ms=t_v * 1e3,
+                solve_s=t_s,
+                compile_s=comp[(name, "solve")],
+                ratio_spsolve=t_sp / t_s,
+                ratio_pyamg=(amg["pyamg_s"] / t_s) if amg else float("nan"),
                 rel_diff_spsolve=float(
-                    np.linalg.norm(f["x"].ravel() - x_sp) / np.linalg.norm(x_sp)
+                    np.linalg.norm(np.asarray(x).ravel() - x_sp) / np.linalg.norm(x_sp)
                 ),
             )
             designs.append(d)
@@ -295,6 +301,9 @@ def write_report(state):
         "peak_sp_Pa": "{:.1f}",
         "peak_amg_Pa": "{:.1f}",
         "peak_err_jw": "{:.1e}",
+        "peak_err_sp": "{:.1e}",
+        "peak_err_amg": "{:.1e}",
+        "pyamg_residual": "{:.1e}",
         "rel_diff_spsolve": "{:.1e}",
         "vcycle_ms": "{:.3f}",
         "solve_s": "{:.4f}",
@@ -303,7 +312,7 @@ def write_report(state):
         "# Multigrid-CG on graded grids: V-cycle cost, spsolve, pyamg",
         "",
         f"Generated by `benchmarks/bench_multigrid.py`{' --quick' if state['quick'] else ''} "
-        f"(best of {state['repeats']} after warm-up). {env}; pyamg "
+        f"(best of {state['repeats']} after warm-up, the solvers timed in turns). {env}; pyamg "
         f"{amg_v or 'not installed (pip install -e .[bench])'}. **Timings on a shared 2-core "
         "CPU with other jobs running**: absolute times are noisy; every ratio compares runs "
         "made next to each other in the same process.",
@@ -351,7 +360,17 @@ def write_report(state):
         "",
         md_table(
             rows,
-            ["n", "peak_jw_Pa", "peak_err_jw", "peak_sp_Pa", "peak_amg_Pa", "rel_diff_spsolve"],
+            [
+                "n",
+                "peak_jw_Pa",
+                "peak_err_jw",
+                "peak_sp_Pa",
+                "peak_err_sp",
+                "peak_amg_Pa",
+                "peak_err_amg",
+                "pyamg_residual",
+                "rel_diff_spsolve",
+            ],
             fmt,
         ),
         "",
