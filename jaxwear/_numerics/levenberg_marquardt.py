@@ -101,7 +101,7 @@ def levenberg_marquardt(
     n_eff: Float[Array, ""],
     gtol: Float[Array, ""],
     max_steps: int,
-    tau: float = 1e-3,
+    tau: float = 1e-6,
 ) -> tuple[
     Float[Array, " P"], Float[Array, " N"], Float[Array, "N P"], Int[Array, ""], Bool[Array, ""]
 ]:
