@@ -184,8 +184,9 @@ def test_agrees_with_scipy_on_reconstructed_data(model, residual):
     fit = fit_flow_curve(g, t, model, residual=residual)
     ref, ref_se = _scipy_fit(model, g, t, residual, _GUESS[model](g, t))
     for k in ref:
-        # Measured over these six fits: parameters agree to 1.2e-8 relative at worst (hb, log),
-        # standard errors to 9.9e-8. Tolerances about 10x the worst agreement.
+        # Measured over these six fits (Levenberg-Marquardt): parameters agree to 1.4e-8
+        # relative at worst (hb, log), standard errors to 6.1e-8 (scipy's finite-difference
+        # Jacobian at 1e-15 tolerances is itself good to ~1e-9). Tolerances >= 7x the worst.
         assert fit.params[k] == pytest.approx(ref[k], rel=1e-7)
         # same standard-error definition (s^2 (J^T J)^-1): equal up to the optimum's accuracy.
         assert fit.stderr[k] == pytest.approx(ref_se[k], rel=1e-6)
@@ -239,9 +240,10 @@ def test_real_emulsion_hb_fit_agrees_with_scipy(phi, residual):
     fit = fit_flow_curve(g, t, "hb", residual=residual)
     ref, ref_se = _scipy_fit("hb", g, t, residual, _GUESS["hb"](g, t))
     for k in ref:
-        # Measured over these six fits: parameters agree to 8.1e-9 relative at worst, standard
-        # errors to 7.0e-8. Tolerances about 10x the worst agreement.
-        assert fit.params[k] == pytest.approx(ref[k], rel=1e-7)
+        # Measured over these six fits (Levenberg-Marquardt): parameters agree to 2.7e-9
+        # relative at worst, standard errors to 5.6e-8. Tolerances 1e-8 (the target for the
+        # fast fit) and about 20x the worst standard-error agreement.
+        assert fit.params[k] == pytest.approx(ref[k], rel=1e-8)
         assert fit.stderr[k] == pytest.approx(ref_se[k], rel=1e-6)
     # Herschel–Bulkley describes these yield-stress emulsions well (R² on the stress scale;
     # the log-residual fit weights the low stresses more and scores a little lower on it).
