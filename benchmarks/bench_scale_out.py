@@ -162,11 +162,12 @@ def main(argv=None):
         "# Scale-out: sequential loop vs vmap vs sharded over 2 host devices",
         "",
         f"Machine: a shared 2-core CPU ({os.cpu_count()} logical CPUs visible, other jobs "
-        "running) split into 2 forced host devices (`XLA_FLAGS=" + FLAG + "`): the two",
-        "devices share the same two cores, so sharding here shows the layout working, not a",
-        "speed-up (on several GPUs each device brings its own compute). jax "
-        f"{jax.__version__}, jaxwear {jw.__version__}, Python {platform.python_version()}, "
-        f"devices {[str(d) for d in jax.devices()]}.",
+        "running, load average about 9-13)",
+        "split into 2 forced host devices (`XLA_FLAGS=" + FLAG + "`). The two devices share",
+        "the same two cores: each runs its slice on its own thread, so sharding can at best use",
+        "the second core that a one-device program leaves idle; on several GPUs each device",
+        f"brings its own compute. jax {jax.__version__}, jaxwear {jw.__version__}, Python "
+        f"{platform.python_version()}, devices {[str(d) for d in jax.devices()]}.",
         "",
         "`first call` = compile + first run (the loop: compile of the single solve + one pass over",
         "the batch); `warm` = best of repeated runs; throughput = batch / warm. `max rel diff`",
