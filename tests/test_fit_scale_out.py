@@ -56,7 +56,7 @@ def test_compiled_start_is_the_numpy_start():
             np.testing.assert_allclose(got, [ref[k] for k in names], rtol=1e-12)
 
 
-def test_lm_reports_non_convergence_and_stall():
+def test_lm_reports_non_convergence_and_bad_options():
     g, t = _real(0.8)
     with pytest.raises(RuntimeError, match="after 2 Levenberg-Marquardt steps"):
         jw.fit_flow_curve(g, t, "hb", max_steps=2)

@@ -434,6 +434,10 @@ def fit_flow_curves(
     - ``throw``: raise ``RuntimeError`` naming the curves that did not converge (default);
       else inspect ``converged`` / ``result``.
 
+    Values are checked (finite, > 0) when the data are numpy arrays; JAX arrays (e.g. sharded
+    ones) are not pulled back to the host for it: a bad value then shows in that curve's
+    ``result`` (``nonfinite``) instead of a ``ValueError``.
+
     **Returns:** :class:`FlowCurveFits` (arrays with B first).
     """
     model = _model_key(model)
