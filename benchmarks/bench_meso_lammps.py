@@ -50,9 +50,9 @@ Cost: strips of about 1e3, 1e4, 1e5 grain contacts (bonds), elastic regime (the 
 well below the peak), time per step and per bond per step after warm-up, best of several
 repeats, jaxwear's compile time apart; jaxwear with its default 4 node pairs per grain contact
 and with 1 (the same count of law evaluations as LAMMPS bonds); LAMMPS bpm/spring on one
-rank, and, as its fastest elastic variant, ``bond_style harmonic/omp`` with 2 OpenMP threads
-(bpm/spring has no OpenMP version). Target: per bond and step, jaxwear no slower than LAMMPS on
-the same problem.
+rank, and its elastic-only variant ``bond_style harmonic`` (no damping, no breaking), serial and
+as ``harmonic/omp`` with 2 OpenMP threads (bpm/spring has no OpenMP version). Target: per bond
+and step, jaxwear no slower than LAMMPS on the same problem.
 """
 
 from __future__ import annotations
