@@ -237,11 +237,9 @@ def main():
         )
     lines += [
         "",
-        "No established DEM code was run side by side: neither LAMMPS nor YADE is installed on "
-        "this "
-        "machine, and installing them was not attempted in the time available; the numpy step "
-        "above is the "
-        "reference (same answer checked).",
+        "The numpy step above is the reference of the full step (same answer checked); the "
+        "established DEM code side by side is LAMMPS on a bonded strip in tension, "
+        "`bench_meso_lammps.py` -> `meso_lammps.md`.",
     ]
     name = "meso_engine_quick.md" if args.quick else "meso_engine.md"
     OUT.mkdir(exist_ok=True)
