@@ -1,8 +1,17 @@
-"""Generalised (HBP) Reynolds benchmark: time, iterations, classical ratio, mesh study, figures.
+"""Generalised (HBP) Reynolds benchmark: the SF 32 % slurry solve against the classical solve.
 
 Run: ``.venv/bin/python benchmarks/bench_reynolds_generalised.py [--quick]``. Writes
-``benchmarks/results/reynolds_generalised.md`` and ``docs/figures/reynolds_hbp_*.png``.
-Timings on a shared 2-core CPU (other jobs running): read ratios, not absolute values.
+``benchmarks/results/reynolds_generalised.md``.
+
+The thesis case (Tab. B-4 geometry, u1 = 0, u2 = 2.67 m/s, 3 mm x 3 mm domain) on the report's
+graded 48^2 grid (h_min = 2 um, growth 1.3) and on the 80^2 grid of the headline pins
+(``thesis_grid(1)``: h_min = 1 um, growth 1.15). For each design of the film solve: the slurry
+solve from its default start (no warm start), its compile time (first call minus a warm call),
+the best of several warm calls timed side by side with the classical (Newtonian) solve on the same
+grid in the same process, their ratio, and the peak pressure and p+ load against the reference
+(the former path). Goal: the slurry solve within 10x of the classical one, with the same answer
+(peak and load within 1e-4 relative of the reference). Timings on a shared 2-core CPU with other
+jobs running: read ratios, not absolute values.
 """
 
 import argparse
@@ -10,102 +19,144 @@ import time
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
-import matplotlib
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-import jaxwear  # noqa: E402,F401
-from jaxwear._calibration.rheology import Newtonian, Papanastasiou  # noqa: E402
-from jaxwear._macro.geometry import thesis_gap  # noqa: E402
-from jaxwear._macro.grid import Grid  # noqa: E402
-from jaxwear._macro.reynolds.problem import ReynoldsProblem, solve_reynolds  # noqa: E402
+import jaxwear as jw
 
 ROOT = Path(__file__).resolve().parents[1]
-SLURRIES = {
-    "SF 28 %": (13.23, 1.12, 0.58, 2.0),
-    "SF 30 %": (19.79, 2.09, 0.53, 2.0),
-    "SF 32 %": (61.01, 5.26, 0.48, 2.0),
-}
+B = 187.5e-6  # b = L_D / 2 of Tab. B-4, m
+HALF = 8 * B
+SF32 = (61.01, 5.26, 0.48, 2.0)  # Tab. B-2 / B-6: tau_y Pa, C Pa s^n, n -, m s
+REPEATS = 3
+
+REFERENCE = (
+    jw.FilmQuadrature(tangents="per_direction", newton="reference", table_points=4097),
+    jw.NewtonSettings(predict_stresses=False),
+)
+DESIGNS = [
+    ("reference (former path)", *REFERENCE),
+    (
+        "(a) one linearised film solve per tangent set",
+        jw.FilmQuadrature(newton="reference", table_points=4097),
+        jw.NewtonSettings(predict_stresses=False),
+    ),
+    (
+        "(a) + (p) trial films warm-started by the predicted stresses",
+        jw.FilmQuadrature(newton="reference", table_points=4097),
+        jw.NewtonSettings(),
+    ),
+    (
+        "(a) + (p) + (e) fused residual-and-Jacobian film Newton step",
+        jw.FilmQuadrature(table_points=4097),
+        jw.NewtonSettings(),
+    ),
+    (
+        "(a) + (p) + (e) + (b) 16385-point table, one polish step (default)",
+        jw.FilmQuadrature(),
+        jw.NewtonSettings(),
+    ),
+    (
+        "default + (d) 4 Gauss points per panel instead of 6",
+        jw.FilmQuadrature(n_points=4),
+        jw.NewtonSettings(),
+    ),
+]
+QUICK = [0, 4]
 
 
-def timed(problem):
+def grids():
+    g48 = jw.Grid.graded(-HALF, HALF, -HALF, HALF, h_min=2e-6, growth=1.3, h_max=HALF / 8)
+    g80 = jw.Grid.graded(
+        -HALF, HALF, -HALF, HALF, h_min=1e-6, growth=1.15, h_max=HALF / 16, multiple=8
+    )
+    return [("48^2 (h_min 2 um, growth 1.3)", g48), ("80^2 (h_min 1 um, growth 1.15)", g80)]
+
+
+def call(problem, quad=None, settings=None):
     t0 = time.perf_counter()
-    sol = solve_reynolds(problem)
+    if quad is None:
+        sol = jw.solve_reynolds(problem)
+    else:
+        sol = jw.solve_reynolds(problem, quadrature=quad, settings=settings)
     jax.block_until_ready(sol.pressure)
-    t1 = time.perf_counter()
-    sol = solve_reynolds(problem)
-    jax.block_until_ready(sol.pressure)
-    t2 = time.perf_counter()
-    return sol, t1 - t0, t2 - t1
+    return sol, time.perf_counter() - t0
+
+
+def gradient_first_call(grid, quad, settings):
+    """Seconds of the first d load / d (tau_y, C, n, m) call (compile included)."""
+
+    def load(params):
+        pr = jw.ReynoldsProblem(grid, jw.thesis_gap(), jw.Papanastasiou(*params), 0.0, 2.67)
+        return jw.solve_reynolds(pr, quadrature=quad, settings=settings).load
+
+    t0 = time.perf_counter()
+    g = jax.grad(load)(jax.numpy.asarray(SF32))
+    jax.block_until_ready(g)
+    return time.perf_counter() - t0
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
-    L = 1.5e-3
-    h_mins = [16e-6, 8e-6] if args.quick else [16e-6, 8e-6, 4e-6, 2e-6]
+    designs = [DESIGNS[i] for i in QUICK] if args.quick else DESIGNS
     lines = [
-        "# Generalised Reynolds benchmark",
+        "# Generalised Reynolds benchmark: the SF 32 % slurry against the classical solve",
         "",
-        "Thesis case (Tab. B-4 geometry, u1 = 0, u2 = 2.67 m/s), domain "
-        f"[-{L * 1e3:.1f}, {L * 1e3:.1f}] mm squared, graded grids (growth 1.15). "
-        "Timings on a shared 2-core CPU with other jobs running; compile time apart. "
-        f"Mode: {'--quick' if args.quick else 'full'}.",
+        "Thesis case (Tab. B-4 geometry, u1 = 0, u2 = 2.67 m/s, 3 mm x 3 mm domain), SF 32 % "
+        "slurry (HBP, Tab. B-2: tau_y = 61.01 Pa, C = 5.26 Pa s^n, n = 0.48, m = 2 s), default "
+        "start (no warm start), default `NewtonSettings` (rtol 1e-10). Machine: a shared 2-core "
+        "CPU with other jobs running (load average ~8): timings are noisy, read the ratios "
+        "measured side by side in one process. `run` is the best of "
+        f"{REPEATS} warm calls, `compile` the first call minus `run`, `ratio` = slurry run / "
+        "classical run (same grid, same loop). Peak and load differences are relative to the "
+        f"reference row. Goal: ratio <= 10 with |d peak|, |d load| <= 1e-4. Mode: "
+        f"{'--quick' if args.quick else 'full'}.",
         "",
-        "| h_min (um) | cells | fluid | peak p (Pa) | load p+ (N) | Newton | GMRES/CG | "
-        "compile+run (s) | run (s) | ratio to classical |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| grid | design | classical run (ms) | slurry run (s) | ratio | compile (s) | "
+        "peak (Pa) | d peak | d load | Newton | GMRES |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    profiles = {}
-    for h_min in h_mins:
-        grid = Grid.graded(-L, L, -L, L, h_min=h_min, growth=1.15, multiple=8)
-        gap = thesis_gap()
-        base = None
-        for name, rh in [("Newtonian 0.02 Pa s", Newtonian(0.02))] + [
-            (k, Papanastasiou(*v)) for k, v in SLURRIES.items()
-        ]:
-            sol, tc, tr = timed(ReynoldsProblem(grid, gap, rh, 0.0, 2.67))
-            if base is None:
-                base = tr
+    gradient_rows = []
+    for gname, grid in grids():
+        newt = jw.ReynoldsProblem(grid, jw.thesis_gap(), jw.Newtonian(0.02), 0.0, 2.67)
+        slurry = jw.ReynoldsProblem(grid, jw.thesis_gap(), jw.Papanastasiou(*SF32), 0.0, 2.67)
+        call(newt)
+        ref = None
+        for name, quad, settings in designs:
+            sol, first = call(slurry, quad, settings)
+            runs, classical = [], []
+            for _ in range(REPEATS):
+                classical.append(min(call(newt)[1] for _ in range(3)))
+                runs.append(call(slurry, quad, settings)[1])
+            run, tc = min(runs), min(classical)
+            peak, load = float(sol.peak_pressure), float(sol.load)
+            if ref is None:
+                ref = (peak, load)
             lines.append(
-                f"| {h_min * 1e6:g} | {grid.nx}x{grid.ny} | {name} | "
-                f"{float(sol.peak_pressure):.1f} | {float(sol.load):.4g} | "
-                f"{int(sol.newton_steps)} | {int(sol.linear_steps)} | "
-                f"{tc:.1f} | {tr:.2f} | {tr / base:.1f} |"
+                f"| {gname} | {name} | {tc * 1e3:.1f} | {run:.2f} | {run / tc:.0f} | "
+                f"{first - run:.1f} | {peak:.2f} | {peak / ref[0] - 1:.1e} | "
+                f"{load / ref[1] - 1:.1e} | {int(sol.newton_steps)} | {int(sol.linear_steps)} |"
             )
             print(lines[-1], flush=True)
-            if h_min == h_mins[-1]:
-                j = grid.ny // 2
-                profiles[name] = (grid.x_centres, sol.pressure[j], sol.pressure, grid)
+        if not args.quick and grid.shape == (80, 80):
+            quad, settings = DESIGNS[4][1], DESIGNS[4][2]
+            gradient_rows.append(
+                f"| {gname} | default | {gradient_first_call(grid, quad, settings):.1f} |"
+            )
+            print(gradient_rows[-1], flush=True)
+    if gradient_rows:
+        lines += [
+            "",
+            "First call of the gradient of the slurry's load with respect to (tau_y, C, n, m) "
+            "(forward solve already compiled in this process by the rows above, so this is the "
+            "compile and run of the gradient pass; goal: under 20 s):",
+            "",
+            "| grid | design | first gradient call (s) |",
+            "|---|---|---|",
+            *gradient_rows,
+        ]
     (ROOT / "benchmarks/results").mkdir(parents=True, exist_ok=True)
     (ROOT / "benchmarks/results/reynolds_generalised.md").write_text("\n".join(lines) + "\n")
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for name, (x, pj, _, _) in profiles.items():
-        ax.plot(x * 1e6, jnp.maximum(pj, 0.0), label=name)
-    ax.set_xlim(-400, 400)
-    ax.set_xlabel("x (um), y = centre row")
-    ax.set_ylabel("p+ (Pa)")
-    ax.set_title("Centre-line pressure, Newtonian vs slurries (Fig. B-15/B-16 analogue)")
-    ax.legend()
-    fig.tight_layout()
-    (ROOT / "docs/figures").mkdir(parents=True, exist_ok=True)
-    fig.savefig(ROOT / "docs/figures/reynolds_hbp_centreline.png", dpi=120)
-    x, _, P, grid = profiles["SF 32 %"]
-    fig, ax = plt.subplots(figsize=(5.5, 4.5))
-    X, Y = grid.meshgrid()
-    m = ax.pcolormesh(X * 1e6, Y * 1e6, jnp.maximum(P, 0.0), shading="auto")
-    ax.set_xlim(-400, 400)
-    ax.set_ylim(-400, 400)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (um)")
-    ax.set_ylabel("y (um)")
-    ax.set_title("p+ (Pa), SF 32 % slurry (HBP)")
-    fig.colorbar(m)
-    fig.tight_layout()
-    fig.savefig(ROOT / "docs/figures/reynolds_hbp_map.png", dpi=120)
 
 
 if __name__ == "__main__":
