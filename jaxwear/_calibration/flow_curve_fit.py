@@ -29,6 +29,7 @@ from .._numerics.least_squares import (
     _curve_core,
     _pack,
     _pad,
+    _solver_key,
     _start,
     _unpack,
 )
@@ -321,7 +322,7 @@ def fit_flow_curve(
     n = int(g.size)
     flat, result, rheology = _flow_solve(
         model,
-        solver,
+        _solver_key(solver),
         gp,
         tp,
         mask,
@@ -475,7 +476,7 @@ def fit_flow_curves(
     mask = np.ones(n, bool)
     fits = _batch_solve(
         model,
-        solver,
+        _solver_key(solver),
         residual,
         shear_rate,
         shear_stress,

@@ -26,6 +26,7 @@ the same residual.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Callable, Mapping
 from typing import Any, ClassVar
@@ -186,6 +187,7 @@ def _fit_core(residual_fn, names, positive, solver, p0, data, gtol, n_eff, max_s
 
     Returns ``(p, se, r, rss, cov, aic, steps, grad_norm, converged, result)``.
     """
+    solver = _as_solver(solver)
 
     def unpack(theta):
         p = _from_theta(theta, positive)
@@ -253,6 +255,21 @@ _solve = functools.partial(
     static_argnames=("residual_fn", "names", "positive", "solver", "max_steps"),
     compiler_options={"xla_backend_optimization_level": 0},
 )(_fit_core)
+
+
+def _solver_key(solver: AbstractLeastSquaresSolver) -> tuple:
+    """A plain-tuple static key for ``solver``: ``jit`` hashes and compares its static arguments
+    on every call, which costs ~10 us for an equinox module and ~0.3 us for a tuple."""
+    fields = tuple((f.name, getattr(solver, f.name)) for f in dataclasses.fields(solver))
+    return (type(solver), fields)
+
+
+def _as_solver(solver) -> AbstractLeastSquaresSolver:
+    """The solver behind a :func:`_solver_key` (or the solver itself)."""
+    if isinstance(solver, tuple):
+        cls, fields = solver
+        return cls(**dict(fields))
+    return solver
 
 
 def _check_solver(solver):
@@ -353,7 +370,7 @@ def least_squares(
         residual_fn,
         names,
         pos,
-        solver,
+        _solver_key(solver),
         p0_arr,
         data,
         np.float64(gtol),
@@ -560,7 +577,7 @@ def curve_fit(
         model_fn,
         names,
         pos,
-        solver,
+        _solver_key(solver),
         xp,
         yp,
         mask,
