@@ -186,7 +186,13 @@ def pyamg_figures(A, b, repeats):
 
 def run(grids, repeats):
     rows, designs = [], []
-    apply_j = jax.jit(lambda Kx, Ky, p: apply_diffusion(None, Kx, Ky, p))
+    # stencil applies in a loop, like the V-cycles (t(21) - t(1)) / 20: the same method for both
+    applies = jax.jit(
+        lambda Kx, Ky, b, n: lax.fori_loop(
+            0, n, lambda i, p: b + 1e-12 * apply_diffusion(None, Kx, Ky, p), b
+        ),
+        static_argnums=3,
+    )
     for _n, h_min, growth, h_max in grids:
         grid = make_grid(h_min, growth, h_max)
         gap = thesis_gap()
@@ -196,13 +202,15 @@ def run(grids, repeats):
         bn = np.asarray(b).ravel()
         fns = {
             "jaxwear": lambda grid=grid, gap=gap: solve_classical_reynolds(grid, gap, ETA, U1, U2),
-            "apply": lambda Kx=Kx, Ky=Ky, b=b: apply_j(Kx, Ky, b),
+            "apply1": lambda Kx=Kx, Ky=Ky, b=b: applies(Kx, Ky, b, 1),
+            "apply21": lambda Kx=Kx, Ky=Ky, b=b: applies(Kx, Ky, b, 21),
             "spsolve": lambda A=A, bn=bn: spla.spsolve(A, bn),
         }
         for name, make in DESIGNS.items():
             fns |= design_callables(Kx, Ky, b, name, make)
         best, comp, outs = interleaved_best(fns, repeats)
-        t_jw, t_apply, t_sp = best["jaxwear"], best["apply"], best["spsolve"]
+        t_jw, t_sp = best["jaxwear"], best["spsolve"]
+        t_apply = (best["apply21"] - best["apply1"]) / 20
         sol, x_sp = outs["jaxwear"], outs["spsolve"]
         amg = pyamg_figures(A, bn, max(repeats // 2, 1))
         dflt = next(k for k in DESIGNS if k.endswith("(default)"))
@@ -328,9 +336,10 @@ def write_report(state):
         "## jaxwear (default V-cycle) against spsolve and pyamg",
         "",
         "jaxwear_s: `solve_classical_reynolds` (assembly + set-up + CG), warm; compile_s apart. "
-        "vcycle_applies: one V-cycle / one `apply_diffusion` (timed in a loop of V-cycles, the "
-        "set-up amortised; setup_applies: the hierarchy and line factorisations, once per "
-        "solve). ratio_* = other time / jaxwear time.",
+        "vcycle_applies: one V-cycle / one `apply_diffusion` (each timed in a `fori_loop`, "
+        "(t(21) - t(1)) / 20, so the V-cycle's set-up drops out); apply_ms: one apply; "
+        "setup_applies: the hierarchy and line factorisations, once per solve. "
+        "ratio_* = other time / jaxwear time.",
         "",
         md_table(
             rows,
@@ -411,6 +420,11 @@ NOTES = [
     "(residual apply, transposes, Thomas scans, update) ~3.4 applies, the Thomas scans alone "
     "1.2-2.2; restriction + prolongation 0.3. The time is memory traffic on the finest level, "
     "not scan latency: unrolling the scans (2-32 steps) does not help (x6 worse at 16).",
+    "- The same profiling runs with the fused line steps (kept): 20-24 applies per V-cycle "
+    "(set-up included: 19.8-23.3); one line step 1.8 applies (y lines), 2.2-2.6 (x lines, with "
+    "their two transposes); the parts of the finest level add up to ~10 applies, the whole "
+    "V-cycle measures about twice that. The V-cycle figures of the tables above scatter with "
+    "the load of the shared machine (10-29 applies); the CG steps do not.",
     "- Cyclic reduction for the line blocks (factors kept per reduction level, strided slices, "
     "no transposes): same solution (3.7e-16), but ~71 applies per V-cycle and 66 s compile: "
     "many small strided kernels; rejected.",
