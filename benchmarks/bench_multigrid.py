@@ -426,8 +426,8 @@ NOTES = [
     "V-cycle measures about twice that. The V-cycle figures of the tables above scatter with "
     "the load of the shared machine (10-29 applies); the CG steps do not.",
     "- Cyclic reduction for the line blocks (factors kept per reduction level, strided slices, "
-    "no transposes): same solution (3.7e-16), but ~71 applies per V-cycle and 66 s compile: "
-    "many small strided kernels; rejected.",
+    "no transposes): same solution (3.7e-16), but ~71 applies per V-cycle (set-up included) "
+    "and 66 s compile: many small strided kernels; rejected.",
     "- LAPACK batched gtsv (`lax.linalg.tridiagonal_solve`): 2.2 ms per x-line solve against "
     "0.6 ms for the Thomas scans.",
     "- Exact coarse solve on a larger coarsest level (<= 600 cells, dense inverse): one CG step "
