@@ -9,6 +9,7 @@ from scipy.integrate import solve_ivp
 
 import jaxwear as jw
 from jaxwear._macro import wear as W
+from jaxwear._macro.wear.transient import _worn_rms
 
 B = 187.5e-6  # b = L_D / 2, m
 ETA = 0.0163  # Newtonian equivalent of the SF 32 % slurry (B.30), Pa s
@@ -123,3 +124,32 @@ def test_bad_input_is_refused_before_computing():
     flat = jw.ReynoldsProblem(pr.grid, jw.Gap(80e-6), jw.Newtonian(ETA), 0.0, 2.67)
     with pytest.raises(ValueError, match="diamond"):
         W.solve_wear(flat, LAW, 10.0)
+
+
+def _slurry_loss(tau_y, C, n, h_c0):
+    # the SF 32 % slurry (generalised film) on the 16^2 grid of the default gradient checks,
+    # four fixed steps of 25 s (dtmin = dtmax: no adaptive step choice in the derivative)
+    half = 1.0e-3
+    grid = jw.Grid.graded(-half, half, -half, half, h_min=40e-6, growth=1.5, multiple=8)
+    pr = jw.ReynoldsProblem(grid, jw.thesis_gap(h_c0=h_c0), jw.Papanastasiou(tau_y, C, n, 2.0),
+                            0.0, 2.67)
+    fixed = dfx.PIDController(rtol=1.0, atol=1.0, dtmin=25.0, dtmax=25.0, norm=_worn_rms)
+    sol = W.solve_wear(pr, W.MultiscaleWearLaw(attack_angle_law="consistent"), 100.0,
+                       stepsize_controller=fixed, dt0=25.0, max_steps=5,
+                       settings=jw.NewtonSettings(rtol=1e-12))
+    return jnp.sum(sol.worn[-1] * grid.cell_area) / 1e-15  # worn volume, 1e-15 m^3
+
+
+@pytest.mark.slow  # compile-bound (the generalised film and its adjoint inside diffrax)
+def test_slurry_transient_gradients_in_rheology_and_clearance_match_central_differences():
+    args = (61.01, 5.26, 0.48, 80e-6)
+    g = jax.grad(_slurry_loss, argnums=(0, 1, 2, 3))(*args)
+    assert all(float(x) != 0.0 for x in g)
+    for k in range(4):
+        e = 1e-4 * args[k]
+        up, dn = list(args), list(args)
+        up[k] += e
+        dn[k] -= e
+        fd = (float(_slurry_loss(*up)) - float(_slurry_loss(*dn))) / (2 * e)
+        # truncation O(1e-8) (relative step 1e-4), film noise rtol / step = 1e-8; fixed steps
+        assert float(g[k]) == pytest.approx(fd, rel=1e-5), k
