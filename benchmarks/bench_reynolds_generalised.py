@@ -148,8 +148,8 @@ def main():
         lines += [
             "",
             "First call of the gradient of the slurry's load with respect to (tau_y, C, n, m) "
-            "(forward solve already compiled in this process by the rows above, so this is the "
-            "compile and run of the gradient pass; goal: under 20 s):",
+            "(the first `jax.grad` call compiles the forward and backward passes together, "
+            "so this is their compile and run; goal: under 20 s):",
             "",
             "| grid | design | first gradient call (s) |",
             "|---|---|---|",
