@@ -101,9 +101,12 @@ def test_generalised_stalled():
 
 @pytest.mark.slow
 def test_generalised_film_failed():
-    # One Newton step per film stress solve cannot meet the film's 1e-12 tolerance.
+    # One Newton step per film stress solve cannot meet the film's 1e-12 tolerance from the
+    # previous iterate's stresses. (With the default predicted stresses, start of every trial
+    # film solve, one step a solve is enough on this grid: the films converge across the outer
+    # Newton steps, and the solve succeeds.)
     sol = solve_reynolds(_problem(Papanastasiou(*HARD)), quadrature=FilmQuadrature(max_steps=1),
-                         throw=False)
+                         settings=NewtonSettings(predict_stresses=False), throw=False)
     assert sol.result == RESULTS.film_failed
     assert not bool(sol.converged)
 
