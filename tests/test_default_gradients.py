@@ -7,7 +7,8 @@ the same checks run on the cheapest grids where they mean something:
   load are smooth functions of tau_y, C and n, which is all a gradient check needs;
 - JFO with the SF 32 % slurry on the same grid (d load / d tau_y, d load / d C);
 - JFO with a Newtonian film on the 80 x 80 thesis grid of `test_headline_numbers.py` (shared
-  compiled solve, same xdist worker), d load / d eta.
+  compiled solve, same xdist worker), d load / d eta (slow suite; the default run checks the
+  JFO Newtonian gradients on a smaller grid in `test_cavitation.py`).
 
 Step and tolerance. Central differences with relative step h = 1e-4: truncation O(h^2)
 (measured on the 16^2 grid, generalised solve: 5.5e-6 at h = 1e-3 and 5.5e-8 at h = 1e-4 for
@@ -68,6 +69,10 @@ def test_jfo_slurry_load_gradients_in_tau_y_and_c():
         np.testing.assert_allclose(float(g), fd, rtol=RTOL)
 
 
+# The JFO Newtonian gradients (eta, h_c0, u2) are checked in the default run on a smaller grid
+# (tests/test_cavitation.py::test_newtonian_gradients); this one on the 80^2 thesis grid adds
+# the compile of its adjoint (~30 s on 2 cores), so it runs in CI's slow suite.
+@pytest.mark.slow  # compile-bound
 @pytest.mark.xdist_group("thesis_film")  # shares the 80^2 JFO solve of the headline pins
 def test_jfo_newtonian_load_gradient_in_eta():
     def load(eta):

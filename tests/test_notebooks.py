@@ -15,9 +15,15 @@ def test_notebooks_are_found():
     assert {"01_rheology_and_scratch.ipynb", "02_mesoscale_contact_calibration.ipynb"} <= names
 
 
-# The wear notebook runs slurry transients and their calibration (about 80 s, compile-bound):
-# it runs in CI's slow suite.
-_SLOW_NOTEBOOKS = {"03_core_drill_wear.ipynb"}
+# Executing a notebook starts a kernel that compiles again what the tests compile in-process
+# (20 s a notebook on 2 cores; the wear notebook's slurry transients and calibration about
+# 80 s): every notebook runs in CI's slow suite, at every CI run; the default run checks that
+# they are found.
+_SLOW_NOTEBOOKS = {
+    "01_rheology_and_scratch.ipynb",
+    "02_mesoscale_contact_calibration.ipynb",
+    "03_core_drill_wear.ipynb",
+}
 
 
 @pytest.mark.parametrize(
