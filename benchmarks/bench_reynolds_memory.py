@@ -64,7 +64,13 @@ def _case_names(quick: bool):
 
 
 # -- child -------------------------------------------------------------------------------------
-_SOURCES = ("_generalised.py", "_film.py", "_multigrid.py", "_reynolds.py", "_lubrication.py")
+_SOURCES = (
+    "_macro/reynolds/generalised.py",
+    "_macro/reynolds/flux.py",
+    "_macro/reynolds/classical.py",
+    "_macro/film.py",
+    "_numerics/multigrid.py",
+)
 
 
 def _provenance(pkg_dir: Path) -> str:
