@@ -160,3 +160,32 @@ def test_bad_input_and_failure_are_reported():
     assert int(sol.newton_steps) == 1
     with pytest.raises(eqx.EquinoxRuntimeError):
         jax.block_until_ready(_solve(Newtonian(0.02), settings=one_step).pressure)
+
+
+@pytest.mark.slow
+def test_a_solve_that_cannot_reach_its_tolerance_stops_as_stalled():
+    # rtol 1e-17 is below float64 rounding of the mass residual: the merit stops halving and
+    # Newton stops after max_stall steps instead of running out max_newton line searches.
+    unreachable = NewtonSettings(rtol=1e-17, max_stall=3, max_newton=60)
+    sol = _solve(Newtonian(0.02), settings=unreachable, throw=False)
+    assert sol.result == RESULTS.stalled
+    assert int(sol.newton_steps) < 30
+    # ... and the iterate it stopped at is the converged solution of a reachable tolerance
+    ref = _solve(Newtonian(0.02))
+    scale = float(jnp.max(ref.pressure))
+    np.testing.assert_allclose(sol.pressure, ref.pressure, rtol=0, atol=1e-10 * scale)
+
+
+@pytest.mark.slow
+def test_core_drill_unworn_gap_converges_on_the_report_grid():
+    # The report's default 48^2 grid on the 3 mm domain, the Newtonian equivalent of the SF 32 %
+    # slurry: with the Krylov tolerance relative to the merit instead of to ||rhs||, Newton
+    # stalled here at a merit of 6.0e-10 (rtol 1e-10) for any max_newton; it now converges in
+    # 10 steps, with a cavity (void fraction > 1e-3) over 17 % of the cells behind the tip.
+    half = 8 * 187.5e-6  # 8 b, b the diamond half-width
+    grid = Grid.graded(-half, half, -half, half, h_min=2e-6, growth=1.3, h_max=half / 8)
+    sol = _solve(Newtonian(0.016300), grid=grid, settings=NewtonSettings(), throw=False)
+    assert sol.result == RESULTS.successful
+    assert int(sol.newton_steps) <= 15
+    assert float(sol.residual) <= 1e-10
+    assert 0.10 < float(jnp.mean(sol.void_fraction > 1e-3)) < 0.25

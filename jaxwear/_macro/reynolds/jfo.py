@@ -34,8 +34,11 @@ solver's stencil), preconditioned block-wise: a multigrid V-cycle of the (tangen
 on the pressure cells, an exact upwind sweep along x (a ``lax.scan``) of the void transport on the
 void cells. Globalisation: backtracking (:func:`~jaxwear._numerics.newton.backtracking`) on the
 merit ``sqrt((||r|| / ||b||)^2 + ||phi||^2 / N)``, ``b`` the Couette divergence of the flooded
-problem. Converged when ``||r|| <= rtol ||b||`` and ``||phi|| / sqrt(N) <= rtol`` and
-``-1e-6 <= s <= 1 + 1e-6`` (a liquid fraction in [0, 1]).
+problem; stopped, flagged ``RESULTS.stalled``, after ``NewtonSettings.max_stall`` consecutive
+steps that do not halve the merit. Each Krylov solve reaches
+``max(eta_k ||rhs||, rtol ||b|| / 2)``, ``eta_k <= 1e-3`` the forcing of the start. Converged when
+``||r|| <= rtol ||b||`` and ``||phi|| / sqrt(N) <= rtol`` and ``-1e-6 <= s <= 1 + 1e-6`` (a
+liquid fraction in [0, 1]).
 
 Gradients: implicit function theorem (``equinox.filter_custom_vjp``). The backward pass solves the
 transposed reduced system (the same elimination) for the mass-balance multiplier ``lam`` and pulls
@@ -58,7 +61,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
 from ..._numerics.multigrid import multigrid_preconditioner
-from ..._numerics.newton import backtracking
+from ..._numerics.newton import backtracking, stall_update
 from ..._numerics.results import RESULTS, first_failure, raise_if_failed
 from ..._validation import is_concrete
 from ..film import FilmQuadrature
@@ -83,6 +86,11 @@ _VOID_START = 0.1  # void fraction given to the cells where the flooded pressure
 # A converged void fraction must lie in [-_VOID_SLACK, 1 + _VOID_SLACK]: the complementarity is
 # met in the mean (rms <= rtol), so single cells may sit a few rtol outside [0, 1].
 _VOID_SLACK = 1e-6
+# Largest Krylov forcing. The merit's descent needs a direction accurate in the eliminated
+# complementarity rows too: with 0.1 (the generalised solver's cap) a cavity at p_c = -100 Pa
+# on a 16^2 grid crept through 30+ line-searched steps; 1e-2 took 35 steps, 1e-3 and 1e-4 11
+# (1e-4 with ~20 % more Krylov steps). The linear steps are cheap against a film evaluation.
+_ETA_MAX = 1e-3
 
 
 def fischer_burmeister(a, b):
@@ -331,6 +339,8 @@ class _JFOState(eqx.Module):
     linear_steps: Int[Array, ""]
     film_ok: Bool[Array, ""]
     ok: Bool[Array, ""]  # last line search accepted a step (and the start was finite)
+    mark: Float[Array, ""]  # merit at the last halving (stall stop)
+    stall: Int[Array, ""]  # steps since the last halving
 
 
 class _JFOTrial(eqx.Module):
@@ -375,7 +385,12 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
         )
 
     def cond(st: _JFOState):
-        return (st.k < settings.max_newton) & ~done(st.r, st.phi) & st.ok
+        return (
+            (st.k < settings.max_newton)
+            & ~done(st.r, st.phi)
+            & st.ok
+            & (st.stall < settings.max_stall)
+        )
 
     def body(st: _JFOState):
         p, s, mk = st.p, st.s, st.merit
@@ -386,8 +401,15 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
             grid, Kx, Ky, pcell, diag, off, um, settings.smoother, transpose=False
         )
         rhs = -st.r - jvp(ep, es)
-        eta_k = jnp.clip(start.forcing(mk, m0, 1.0), 0.5 * settings.rtol / mk, 0.1)
-        eta_k = jnp.clip(eta_k, 1e-12, 0.1)
+        # The linear residual becomes the next mass residual, so the solve must reach
+        # 0.5 rtol ||b|| in absolute terms: relative to ||rhs||, not to the merit. Near the
+        # solution ||rhs|| is dominated by the eliminated complementarity rows (P phi / dphi_a
+        # on void cells) and can be 50x the merit; a floor of rtol / merit then let each step
+        # trade mass residual for complementarity and Newton stalled at a few rtol.
+        rn = jnp.linalg.norm(rhs)
+        floor = 0.5 * settings.rtol * bn / jnp.where(rn > 0, rn, 1.0)
+        eta_k = jnp.clip(start.forcing(mk, m0, 1.0), floor, _ETA_MAX)
+        eta_k = jnp.clip(eta_k, 1e-12, _ETA_MAX)
         lin = krylov.solve(lambda v: jvp(Dp * v, Ds * v), rhs, precond, eta_k)
         y = jnp.where(jnp.isfinite(lin.x), lin.x, 0.0)
         dp, ds = Dp * y + ep, Ds * y + es
@@ -407,6 +429,7 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
             max_trials=settings.max_backtracks,
         )
         new = ls.out
+        mark, stall = stall_update(new.merit, st.mark, st.stall)
         return _JFOState(
             k=st.k + 1,
             p=new.p,
@@ -418,6 +441,8 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
             linear_steps=st.linear_steps + lin.steps,
             film_ok=new.film_ok,
             ok=ls.accepted,
+            mark=mark,
+            stall=stall,
         )
 
     init = _JFOState(
@@ -431,6 +456,8 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
         linear_steps=jnp.asarray(lin0),
         film_ok=film0,
         ok=jnp.isfinite(m0),
+        mark=m0,
+        stall=jnp.asarray(0),
     )
     st = jax.lax.while_loop(cond, body, init)
     p, s, r, phi = st.p, st.s, st.r, st.phi
@@ -446,6 +473,7 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
         (~st.film_ok, RESULTS.film_failed),
         (met, RESULTS.outside_bounds),
         (~st.ok, RESULTS.line_search_failed),
+        (st.stall >= settings.max_stall, RESULTS.stalled),
         (True, RESULTS.max_steps_reached),
     )
     out = JFOResult(p, s, p_fl, st.k, st.linear_steps, rel, crms, result)
