@@ -153,3 +153,29 @@ def test_slurry_transient_gradients_in_rheology_and_clearance_match_central_diff
         fd = (float(_slurry_loss(*up)) - float(_slurry_loss(*dn))) / (2 * e)
         # truncation O(1e-8) (relative step 1e-4), film noise rtol / step = 1e-8; fixed steps
         assert float(g[k]) == pytest.approx(fd, rel=1e-5), k
+
+
+@pytest.mark.slow  # compile-bound (JFO inside diffrax); runs in CI's slow suite
+def test_jfo_transient_matches_scipy_on_the_same_vector_field():
+    # Mass-conserving cavitation inside the transient. Its first step starts the film solves
+    # from a zero pressure, which now starts JFO cold (it failed from P = 1e-30 Pa before), and
+    # the later ones from the previous step's pressure; scipy's RK45 on the same jitted field,
+    # each evaluation a cold JFO solve, is the reference.
+    pr = _problem()
+    jfo = jw.JFOCavitation()
+    ctrl = dfx.PIDController(rtol=1e-6, atol=1e-12)
+    sol = W.solve_wear(pr, LAW, 761.0, save_times=[0.0, 367.0, 761.0], cavitation=jfo,
+                       stepsize_controller=ctrl, max_steps=1024)
+    assert sol.result == jw.RESULTS.successful
+    rate = jax.jit(lambda w: W.wear_fields(pr, LAW, w, cavitation=jfo).rate)
+    shape = pr.grid.shape
+    ref = solve_ivp(lambda t, y: np.asarray(rate(jnp.asarray(y.reshape(shape)))).ravel(),
+                    (0.0, 761.0), np.zeros(np.prod(shape)), method="RK45",
+                    t_eval=[0.0, 367.0, 761.0], rtol=1e-7, atol=1e-13)
+    assert ref.success
+    ref_w = np.minimum(ref.y.T.reshape((3,) + shape), np.asarray(W.worn_cap(pr)))
+    scale = ref_w[-1].max()
+    assert scale > 20e-6
+    # integrators at rtol 1e-6 / 1e-7 on a field whose film solves converge to 1e-10: ~1e-5
+    # of the largest depth, with the cap kinks as in the flooded test
+    assert np.max(np.abs(np.asarray(sol.worn) - ref_w)) / scale < 1e-4

@@ -292,19 +292,23 @@ def _block_preconditioner(grid, Kx, Ky, pcell, diag, off, um, smoother, transpos
 
 
 def _start(flooded: _Flooded, settings: NewtonSettings, start: AbstractStart):
-    if start.warm:  # a given pressure: no flooded solve
-        return (
-            start.pressure(
-                flooded.grid,
-                flooded.fg,
-                flooded.rheology,
-                flooded.u1,
-                flooded.u2,
-                settings.smoother,
-            ),
-            None,
-            jnp.asarray(0),
+    """``(pressure, film guess, linear steps, warm)``: the starting pressure, Pa, and whether it
+    is the given one (`warm`, traced)."""
+    if start.warm:  # a given pressure: no flooded solve, unless it is identically zero
+        p_w = start.pressure(
+            flooded.grid, flooded.fg, flooded.rheology, flooded.u1, flooded.u2, settings.smoother
         )
+        # A zero field (the first step of a warm-started transient) carries no cavity and no
+        # pressure scale P; starting from it, P = 1e-30 Pa made the complementarity rows
+        # meaningless and the solve failed. It starts cold instead.
+        usable = jnp.any(p_w != 0)
+
+        def cold():
+            p, _, iters, _ = _start(flooded, settings, settings.start)
+            return p, jnp.asarray(iters)
+
+        p, iters = jax.lax.cond(usable, lambda: (p_w, jnp.asarray(0)), cold)
+        return p, None, iters, usable
     if flooded.newtonian:
         Kx, Ky = flooded.classical(flooded.rheology.eta)
         b = -divergence(
@@ -315,7 +319,7 @@ def _start(flooded: _Flooded, settings: NewtonSettings, start: AbstractStart):
         p, iters, _, _ = linear_solve(
             flooded.grid, Kx, Ky, b, rtol=settings.rtol, max_iter=200, smoother=settings.smoother
         )
-        return jax.lax.stop_gradient(p), None, iters
+        return jax.lax.stop_gradient(p), None, iters, jnp.asarray(False)
     # A non-Newtonian fluid starts as the generalised solver does (`settings.start`): a
     # classical film with a viscosity of the rheology. One Newton iteration then resolves the
     # rheology and the cavity together (docs/cavitation.md: starting from the converged flooded
@@ -323,7 +327,7 @@ def _start(flooded: _Flooded, settings: NewtonSettings, start: AbstractStart):
     p = start.pressure(
         flooded.grid, flooded.fg, flooded.rheology, flooded.u1, flooded.u2, settings.smoother
     )
-    return p, None, jnp.asarray(0)
+    return p, None, jnp.asarray(0), jnp.asarray(False)
 
 
 class _JFOState(eqx.Module):
@@ -357,7 +361,7 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
     shape = grid.shape
     n_cells = shape[0] * shape[1]
     krylov = settings.krylov
-    p_fl, guess0, lin0 = _start(flooded, settings, start)
+    p_fl, guess0, lin0, warm = _start(flooded, settings, start)
     P = jnp.maximum(jnp.max(jnp.abs(p_fl)), 1e-30)
     mass, comp, c, um = _system(flooded, P, p_cav)
     b = divergence(grid, c, jnp.zeros(flooded.fg.hy.shape[1:], c.dtype))
@@ -369,12 +373,10 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
         return jnp.sqrt((jnp.linalg.norm(r) / bn) ** 2 + jnp.sum(phi**2) / n_cells)
 
     p0 = jnp.maximum(p_fl, p_cav)
-    if start.warm:
-        # A warm start may be a JFO solution, whose cavity sits at p_c up to the tolerance:
-        # those cells start void too.
-        s0 = jnp.where(p_fl <= p_cav + settings.rtol * P, _VOID_START, 0.0)
-    else:
-        s0 = jnp.where(p_fl < p_cav, _VOID_START, 0.0)
+    # A warm start may be a JFO solution, whose cavity sits at p_c up to the tolerance: those
+    # cells start void too.
+    void0 = jnp.where(warm, p_fl <= p_cav + settings.rtol * P, p_fl < p_cav)
+    s0 = jnp.where(void0, _VOID_START, 0.0)
     r0, (g0, film0) = mass(p0, s0, guess0)
     phi0 = comp(p0, s0)
     m0 = merit(r0, phi0)
@@ -579,15 +581,18 @@ def solve_jfo(
     - `initial_pressure`: Pa, ``(ny, nx)``, or None: start of the iteration instead of the
       flooded solve (a warm start: void fraction 0.1 where it is at or below the cavity
       pressure, 0 elsewhere); not differentiated (``stop_gradient``), and changing its values
-      does not recompile.
+      does not recompile. An identically zero field carries no cavity and no pressure scale:
+      the solve then starts cold, as with None.
 
     **Returns:** :class:`JFOResult`.
     """
     u1 = jnp.asarray(u1, jnp.float64)
     u2 = jnp.asarray(u2, jnp.float64)
-    if is_concrete((u1, u2)) and float(u1 + u2) == 0.0:
+    # on the host: inside a trace, even u1 + u2 of two constants is a tracer
+    if is_concrete((u1, u2)) and float(u1) + float(u2) == 0.0:
         raise ValueError(
-            f"mass-conserving cavitation needs a Couette flow: u1 + u2 = {float(u1 + u2)} m/s "
+            "mass-conserving cavitation needs a Couette flow: "
+            f"u1 + u2 = {float(u1) + float(u2)} m/s "
             "must be nonzero (the liquid in a cavity is carried by (u1 + u2)/2)"
         )
     p_cav = jnp.asarray(cavitation_pressure, jnp.float64)
