@@ -275,3 +275,26 @@ def test_scene_without_fatigue_traces_no_fatigue_branch():
         )
 
     assert n_eqns(without, s2) < n_eqns(with_f, s1)
+
+
+def test_nearest_first_equals_top_k_order():
+    # the neighbour-list build compacts the kept candidates and ranks them instead of calling
+    # lax.top_k over every candidate: the same segments in the same order (nearest first, ties
+    # to the earlier candidate), -1 in the empty slots, for any kept set that fits the capacity
+    import jax.numpy as jnp
+
+    from jaxwear._meso.engine.detection import _nearest_first
+
+    rng = np.random.default_rng(0)
+    K, C = 8, 60
+    for trial in range(50):
+        cand = np.where(rng.random(C) < 0.2, -1, rng.integers(0, 500, C)).astype(np.int32)
+        dist = rng.choice([0.1, 0.2, 0.3], C) if trial % 2 else rng.random(C)  # ties / none
+        keep = (cand >= 0) & (rng.random(C) < 0.15)
+        keep[np.flatnonzero(keep)[K:]] = False  # at most K kept (more is an overflow)
+        score = jnp.where(keep, -dist, -jnp.inf)
+        top, idx = jax.lax.top_k(score, K)
+        ref = np.where(np.isfinite(np.asarray(top)), cand[np.asarray(idx)], -1)
+        got, n_keep = _nearest_first(jnp.asarray(cand), jnp.asarray(dist), jnp.asarray(keep), K)
+        np.testing.assert_array_equal(np.asarray(got), ref)
+        assert int(n_keep) == int(keep.sum())

@@ -33,6 +33,22 @@ def _point_segment_distance(p, a, b):
     return jnp.sqrt(jnp.sum(d * d, -1))
 
 
+def _image_distance(px, py, ax, ay, abx, aby, length):
+    """Distance (m) from the point ``(px, py)`` to the image nearest it (period ``length`` in x)
+    of the segment from ``(ax, ay)`` along ``(abx, aby)``: :func:`_point_segment_distance` of
+    the image, written component by component (the same operations, in the same order)."""
+    dx = px - ax
+    dx = dx - length * jnp.round(dx / length)  # P - A, minimum image
+    dy = py - ay
+    a_x, a_y = px - dx, py - dy  # the image of A
+    sx, sy = (a_x + abx) - a_x, (a_y + aby) - a_y
+    t = jnp.clip(
+        ((px - a_x) * sx + (py - a_y) * sy) / jnp.maximum(sx * sx + sy * sy, 1e-300), 0.0, 1.0
+    )
+    ex, ey = px - (a_x + t * sx), py - (a_y + t * sy)
+    return jnp.sqrt(ex * ex + ey * ey)
+
+
 def _grid(model, cell_size):
     L = model.length
     nx = max(1, int(L // cell_size))
@@ -82,6 +98,39 @@ def _neighbour_cells(model, p, grid, table):
     return jnp.where(ok[:, None], table[cells], -1).reshape(-1)
 
 
+def _cumsum(x):
+    """Inclusive cumulative sum along the last axis as a log-depth scan (``jnp.cumsum`` lowers
+    to a windowed reduction on the CPU, quadratic in the length)."""
+    return jax.lax.associative_scan(jnp.add, x, axis=-1)
+
+
+def _nearest_first(cand, dist, keep, K):
+    """The kept candidates of one node, nearest first, in ``K`` slots (-1 empty).
+
+    The kept candidates (few: at most ``K`` unless the list overflows) are first compacted,
+    in candidate order, into ``K`` slots (a cumulative sum and a scatter), then ordered by
+    distance by ranking the ``K`` slots among themselves (ties: the earlier candidate first).
+    This is the order ``lax.top_k`` of the negated distances gives, without sorting every
+    candidate of the 3 x 3 cells (``lax.top_k`` over them was nearly all of a build's time).
+    With more than ``K`` kept (the list overflows, which the run reports) the first ``K`` in
+    candidate order are kept instead of the ``K`` nearest.
+
+    **Returns:** ``(segments (K,) int32, number of kept candidates)``.
+    """
+    n_keep = jnp.sum(keep)
+    slot = jnp.where(keep, _cumsum(keep.astype(jnp.int32)) - 1, K)
+    # one scatter of (distance, candidate) rows (a candidate index is exact in float64)
+    rows = jnp.stack([dist, cand.astype(dist.dtype)], -1)
+    empty = jnp.array([jnp.inf, -1.0], dist.dtype)
+    packed = jnp.broadcast_to(empty, (K, 2)).at[slot].set(rows, mode="drop")
+    d, seg = packed[:, 0], packed[:, 1].astype(jnp.int32)
+    i = jnp.arange(K)
+    before = (d[None, :] < d[:, None]) | ((d[None, :] == d[:, None]) & (i[None, :] < i[:, None]))
+    rank = jnp.sum(before & (seg[None, :] >= 0), axis=1)
+    out = jnp.full((K,), -1, jnp.int32).at[jnp.where(seg >= 0, rank, K)].set(seg, mode="drop")
+    return out, n_keep
+
+
 def build_neighbour_list(model, state, old, old_contacts):
     """Build the node-to-segment list for ``state``'s poses.
 
@@ -114,6 +163,8 @@ def build_neighbour_list(model, state, old, old_contacts):
     P = node_positions(model, pos, ang)
     nb = model.node_body
     skin = model.skin
+    Ax, Ay = A[:, 0], A[:, 1]
+    abx, aby = B[:, 0] - Ax, B[:, 1] - Ay
 
     def one(args):
         p, body = args
@@ -121,15 +172,9 @@ def build_neighbour_list(model, state, old, old_contacts):
             [_neighbour_cells(model, p, g, t) for g, t in zip(grids, tables, strict=True)]
         )
         c = jnp.maximum(cand, 0)
-        a, b = A[c], B[c]
-        d = min_image(p[None, :] - a, L)
-        dist = _point_segment_distance(p[None, :], p[None, :] - d, p[None, :] - d + (b - a))
+        dist = _image_distance(p[0], p[1], Ax[c], Ay[c], abx[c], aby[c], L)
         keep = (cand >= 0) & (seg_body[c] != body) & (dist < skin)
-        n_keep = jnp.sum(keep)
-        score = jnp.where(keep, -dist, -jnp.inf)
-        top, idx = jax.lax.top_k(score, K)
-        seg = jnp.where(jnp.isfinite(top), cand[idx], -1)
-        return seg.astype(jnp.int32), n_keep
+        return _nearest_first(cand, dist, keep, K)
 
     seg, n_cand = jax.lax.map(one, (P, nb), batch_size=min(model.node_batch, max(1, P.shape[0])))
     node_overflow = jnp.max(n_cand) > K

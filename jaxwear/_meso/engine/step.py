@@ -27,7 +27,7 @@ import jax.numpy as jnp
 from ..contact.czm import czm_fatigue
 from ..contact.mohr_coulomb import ImpactMohrCoulombState, impact_mohr_coulomb
 from .detection import build_neighbour_list, needs_rebuild
-from .kinematics import cross, min_image, node_positions, perp_velocity, rotate, segment_world
+from .kinematics import min_image, rotate_xy
 
 __all__ = ["meso_step", "forces"]
 
@@ -51,29 +51,50 @@ def _fresh_where(mask, st: ImpactMohrCoulombState, gap_n):
     )
 
 
-def _bond_forces(model, state):
-    """CZM forces of the bond node pairs: (force on a, force on b, points, new bond state)."""
+class _Frames(eqx.Module):
+    """Per-body quantities that every node, segment and node pair of a body shares, computed
+    once a step (``n`` bodies) and gathered, instead of once per node pair or (node, slot).
+
+    - `c`, `s` (n,): cosine and sine of each body's angle.
+    """
+
+    c: jax.Array
+    s: jax.Array
+
+
+def _frames(state):
+    return _Frames(c=jnp.cos(state.angle), s=jnp.sin(state.angle))
+
+
+def _bond_terms(model, state, fr):
+    """CZM forces of the bond node pairs, component by component.
+
+    **Returns:** ``(fx, fy, ta, fbx, fby, tb, bi, base, (rax, ray), (rbx, rby), new)``: the force
+    (N/m) on grain a (towards b when tensile) and its torque (N) about a's centroid, the force
+    and torque on grain ``bi`` (zero for the base), the node offsets from the two centroids (m)
+    and the new bond state. Structure of arrays: every quantity is an (nb,) array, written out
+    without small reductions over a trailing axis of 2, so that the step is a few fused passes
+    over the node pairs with one cosine and sine per grain.
+    """
     a, b = model.bond_a, model.bond_b
     base = b < 0
     bi = jnp.maximum(b, 0)
-    pos, ang, vel, om = state.position, state.angle, state.velocity, state.omega
-    ra = rotate(model.bond_ra, ang[a])
-    rb = rotate(model.bond_rb, ang[bi])
-    Pa = pos[a] + ra
-    Pb = jnp.where(
-        base[:, None],
-        model.bond_rb,
-        pos[bi] + rb + jnp.stack([model.bond_shift, 0.0 * model.bond_shift], -1),
-    )
-    n = rotate(model.bond_n0, ang[a])
-    t = rotate(model.bond_t0, ang[a])
-    g = Pb - Pa
-    gap_n = jnp.sum(g * n, -1)
-    gap_t = jnp.sum(g * t, -1)
+    pos, vel, om = state.position, state.velocity, state.omega
+    ca, sa, cb, sb = fr.c[a], fr.s[a], fr.c[bi], fr.s[bi]
+    rax, ray = rotate_xy(model.bond_ra[:, 0], model.bond_ra[:, 1], ca, sa)
+    rbx, rby = rotate_xy(model.bond_rb[:, 0], model.bond_rb[:, 1], cb, sb)
+    nx, ny = rotate_xy(model.bond_n0[:, 0], model.bond_n0[:, 1], ca, sa)
+    tx, ty = rotate_xy(model.bond_t0[:, 0], model.bond_t0[:, 1], ca, sa)
+    pbx = jnp.where(base, model.bond_rb[:, 0], pos[bi, 0] + rbx + model.bond_shift)
+    pby = jnp.where(base, model.bond_rb[:, 1], pos[bi, 1] + rby + 0.0 * model.bond_shift)
+    gx = pbx - (pos[a, 0] + rax)
+    gy = pby - (pos[a, 1] + ray)
+    gap_n = gx * nx + gy * ny
+    gap_t = gx * tx + gy * ty
     live = state.active[a] & jnp.where(base, True, state.active[bi])
-    va = vel[a] + perp_velocity(om[a], ra)
-    vb = jnp.where(base[:, None], 0.0, vel[bi] + perp_velocity(om[bi], rb))
-    dv = vb - va
+    oa, ob = om[a], om[bi]
+    dvx = jnp.where(base, 0.0, vel[bi, 0] - ob * rby) - (vel[a, 0] - oa * ray)
+    dvy = jnp.where(base, 0.0, vel[bi, 1] + ob * rbx) - (vel[a, 1] + oa * rax)
     law = functools.partial(czm_fatigue, fatigue=model.fatigue)  # no fatigue: branch not traced
     pn, pt, new = jax.vmap(law, in_axes=(None, 0, 0, 0, None))(
         model.laws.bond, state.bonds, gap_n, gap_t, model.relaxation
@@ -81,44 +102,109 @@ def _bond_forces(model, state):
     # viscous dashpot in parallel while the bond holds (and in compression)
     eta = model.bond_damping
     holding = (state.bonds.damage < 1.0) | (gap_n < 0)
-    pn = pn + jnp.where(holding, eta * jnp.sum(dv * n, -1), 0.0)
-    pt = pt + jnp.where(holding, eta * jnp.sum(dv * t, -1), 0.0)
+    pn = pn + jnp.where(holding, eta * (dvx * nx + dvy * ny), 0.0)
+    pt = pt + jnp.where(holding, eta * (dvx * tx + dvy * ty), 0.0)
     trib = jnp.where(live, model.bond_trib, 0.0)
-    f = (pn[:, None] * n + pt[:, None] * t) * trib[:, None]  # on a, towards b when tensile
+    fx = (pn * nx + pt * tx) * trib  # on a, towards b when tensile
+    fy = (pn * ny + pt * ty) * trib
     new = jax.tree_util.tree_map(
         lambda x_new, x_old: jnp.where(live, x_new, x_old), new, state.bonds
     )
-    return f, ra, rb, base, bi, new
+    fbx = jnp.where(base, 0.0, -fx)
+    fby = jnp.where(base, 0.0, -fy)
+    ta = rax * fy - ray * fx
+    tb = rbx * fby - rby * fbx
+    return fx, fy, ta, fbx, fby, tb, bi, base, (rax, ray), (rbx, rby), new
 
 
-def _debris_segment_forces(model, state, nlist, contacts):
-    """Impact Mohr-Coulomb forces of the debris nodes on the segments of their list."""
-    L = model.length
-    pos, ang, vel, om = state.position, state.angle, state.velocity, state.omega
-    P = node_positions(model, pos, ang)  # (nc, 2)
+def _bond_forces(model, state):
+    """CZM forces of the bond node pairs: (force on a, force on b, points, new bond state)."""
+    fx, fy, _, _, _, _, bi, base, ra, rb, new = _bond_terms(model, state, _frames(state))
+    st = lambda xy: jnp.stack(xy, -1)  # noqa: E731
+    return st((fx, fy)), st(ra), st(rb), base, bi, new
+
+
+class _Nodes(eqx.Module):
+    """World kinematics of the debris contour nodes (nc,): offsets from their grain's centroid
+    `rx`, `ry` (m), positions `px`, `py` (m), velocities `vx`, `vy` (m/s)."""
+
+    rx: jax.Array
+    ry: jax.Array
+    px: jax.Array
+    py: jax.Array
+    vx: jax.Array
+    vy: jax.Array
+
+
+def _nodes(model, state, fr):
     nb = model.node_body
+    pos, vel, om = state.position, state.velocity, state.omega
+    rx, ry = rotate_xy(model.node_local[:, 0], model.node_local[:, 1], fr.c[nb], fr.s[nb])
+    return _Nodes(
+        rx=rx,
+        ry=ry,
+        px=pos[nb, 0] + rx,
+        py=pos[nb, 1] + ry,
+        vx=vel[nb, 0] - om[nb] * ry,
+        vy=vel[nb, 1] + om[nb] * rx,
+    )
+
+
+def _debris_segment_terms(model, state, nodes, fr, nlist, contacts):
+    """Impact Mohr-Coulomb forces of the debris nodes on the segments of their list.
+
+    Each segment is placed once a step (world end point A, direction, length, normal, the
+    bisectors closing its detection box, its offset from its body's centroid: ``ns`` segments),
+    and the (nc, K) node-to-segment list gathers them, instead of rotating each (node, slot)'s
+    segment on its own.
+
+    **Returns:** ``(fx, fy, t, sb, new, n_contact)``: force (N/m) and torque (N) of each
+    (node, slot) on the segment's body ``sb``, the new contact histories and the number of
+    pairs in contact.
+    """
+    L = model.length
+    vel, om = state.velocity, state.omega
+    # once per segment
+    bs = model.seg_body
+    cs, ss = fr.c[bs], fr.s[bs]
+    pos_s = state.position[bs]
+    sax, say = rotate_xy(model.seg_a[:, 0], model.seg_a[:, 1], cs, ss)
+    sbx, sby = rotate_xy(model.seg_b[:, 0], model.seg_b[:, 1], cs, ss)
+    Ax, Ay = pos_s[:, 0] + sax, pos_s[:, 1] + say
+    abx, aby = (pos_s[:, 0] + sbx) - Ax, (pos_s[:, 1] + sby) - Ay
+    ln = jnp.sqrt(abx * abx + aby * aby)
+    ln_pos = jnp.maximum(ln, 1e-300)
+    ttx, tty = abx / ln_pos, aby / ln_pos
+    bAx, bAy = rotate_xy(model.seg_bis_a[:, 0], model.seg_bis_a[:, 1], cs, ss)
+    bBx, bBy = rotate_xy(model.seg_bis_b[:, 0], model.seg_bis_b[:, 1], cs, ss)
+    # per (node, slot): gather
     seg = nlist.segment  # (nc, K)
     s = jnp.maximum(seg, 0)
-    sb = model.seg_body[s]
-    A, B, bA, bB = segment_world(model, pos, ang, s)
-    d = min_image(P[:, None, :] - A, L)  # P - A, minimum image
-    ab = B - A
-    ln = jnp.sqrt(jnp.sum(ab * ab, -1))
-    tt = ab / jnp.maximum(ln, 1e-300)[..., None]
-    nn = jnp.stack([tt[..., 1], -tt[..., 0]], -1)
-    gap_n = jnp.sum(d * nn, -1)
+    sb = bs[s]
+    g = lambda x: x[s]  # noqa: E731
+    ttx_, tty_, ln_ = g(ttx), g(tty), g(ln)
+    nnx, nny = tty_, -ttx_
+    dx = nodes.px[:, None] - g(Ax)
+    dx = dx - L * jnp.round(dx / L)  # P - A, minimum image
+    dy = nodes.py[:, None] - g(Ay)
+    gap_n = dx * nnx + dy * nny
+    abx_, aby_ = g(abx), g(aby)
+    bAx_, bAy_, bBx_, bBy_ = g(bAx), g(bAy), g(bBx), g(bBy)
     inbox = (
-        (cross(bA, d) >= 0) & (cross(bB, d - ab) < 0) & (gap_n > -0.5 * ln) & (gap_n < model.skin)
+        (bAx_ * dy - bAy_ * dx >= 0)
+        & (bBx_ * (dy - aby_) - bBy_ * (dx - abx_) < 0)
+        & (gap_n > -0.5 * ln_)
+        & (gap_n < model.skin)
     )
     engaged = (seg >= 0) & state.active[sb] & inbox
     # relative velocity of P against the material point of the segment under it
     # the projection Q = P - gap_n n, from the image of the segment body's centroid nearest P
-    r_seg = d - gap_n[..., None] * nn + rotate(model.seg_a[s], ang[sb])
-    v_seg = vel[sb] + perp_velocity(om[sb], r_seg)
-    r_node = rotate(model.node_local, ang[nb])
-    v_node = vel[nb] + perp_velocity(om[nb], r_node)
-    v_rel = v_node[:, None, :] - v_seg
-    gap_t = contacts.gap_t_prev + model.dt * jnp.sum(v_rel * tt, -1)
+    rsx = dx - gap_n * nnx + g(sax)
+    rsy = dy - gap_n * nny + g(say)
+    om_s = om[sb]
+    vrx = nodes.vx[:, None] - (vel[sb, 0] - om_s * rsy)
+    vry = nodes.vy[:, None] - (vel[sb, 1] + om_s * rsx)
+    gap_t = contacts.gap_t_prev + model.dt * (vrx * ttx_ + vry * tty_)
     kind = model.kind[sb]
     dm, dd = model.laws.debris_matrix, model.debris_debris_per_side
     params = jax.tree_util.tree_map(lambda x, y: jnp.where(kind == 0, x, y), dm, dd)
@@ -127,22 +213,19 @@ def _debris_segment_forces(model, state, nlist, contacts):
     )
     pn, pt, new = law(params, contacts, gap_n, gap_t, model.relaxation)
     trib = jnp.where(engaged, model.node_trib[:, None], 0.0)
-    f_seg = (pn[..., None] * nn + pt[..., None] * tt) * trib[..., None]  # on the segment's body
+    fx = (pn * nnx + pt * ttx_) * trib  # on the segment's body
+    fy = (pn * nny + pt * tty_) * trib
     new = _fresh_where(engaged, new, gap_n)
     n_contact = jnp.sum(engaged & (gap_n < 0))
-    return f_seg, r_node, r_seg, sb, new, n_contact
+    return fx, fy, rsx * fy - rsy * fx, sb, new, n_contact
 
 
-def _wall_forces(model, state):
-    """Impact Mohr-Coulomb forces between the debris nodes and the workpiece plane."""
-    pos, ang, vel, om = state.position, state.angle, state.velocity, state.omega
-    P = node_positions(model, pos, ang)
-    nb = model.node_body
-    r = rotate(model.node_local, ang[nb])
+def _wall_terms(model, state, nodes):
+    """Impact Mohr-Coulomb forces between the debris nodes and the workpiece plane: the force
+    (N/m) on the workpiece (x, y components) and the new wall histories."""
     yw = state.workpiece[1]
-    gap_n = yw - P[:, 1]  # outward normal of the workpiece: -y
-    v_node = vel[nb] + perp_velocity(om[nb], r)
-    v_rel_t = v_node[:, 0] - model.velocity  # tangent t = +x
+    gap_n = yw - nodes.py  # outward normal of the workpiece: -y
+    v_rel_t = nodes.vx - model.velocity  # tangent t = +x
     engaged = gap_n < model.skin
     gap_t = state.wall.gap_t_prev + model.dt * v_rel_t
     pn, pt, new = jax.vmap(impact_mohr_coulomb, in_axes=(None, 0, 0, 0, None))(
@@ -150,44 +233,53 @@ def _wall_forces(model, state):
     )
     trib = jnp.where(engaged, model.node_trib, 0.0)
     # force on the workpiece: (p_n n + p_t t) trib with n = (0, -1), t = (1, 0)
-    f_w = jnp.stack([pt * trib, -pn * trib], -1)
     new = _fresh_where(engaged, new, gap_n)
-    return f_w, r, new
+    return pt * trib, -pn * trib, new
 
 
 def forces(model, state, nlist, contacts):
-    """Total force (n, 2) N/m and torque (n,) N on the bodies, workpiece force, new histories."""
+    """Total force (n, 2) N/m and torque (n,) N on the bodies, workpiece force, new histories.
+
+    Every body's cosine and sine are computed once; forces and torques are assembled component
+    by component (scatter-adds of (nb,) and (nc, K) arrays onto (n,) ones)."""
     n = model.n_bodies
-    F = model.external_force
-    T = jnp.zeros(n, F.dtype)
+    Fx, Fy = model.external_force[:, 0], model.external_force[:, 1]
+    T = jnp.zeros(n, Fx.dtype)
     bonds, new_contacts, wall = state.bonds, contacts, state.wall
-    wp_force = jnp.zeros(2, F.dtype)
+    wp_force = jnp.zeros(2, Fx.dtype)
     n_contacts = jnp.asarray(0)
     n_eval = 0
+    fr = _frames(state)
     if model.has_bonds:
-        f, ra, rb, base, bi, bonds = _bond_forces(model, state)
-        F = F.at[model.bond_a].add(f)
-        T = T.at[model.bond_a].add(cross(ra, f))
-        fb = jnp.where(base[:, None], 0.0, -f)
-        F = F.at[bi].add(fb)
-        T = T.at[bi].add(cross(rb, fb))
+        fx, fy, ta, fbx, fby, tb, bi, _, _, _, bonds = _bond_terms(model, state, fr)
+        a = model.bond_a
+        Fx = Fx.at[a].add(fx).at[bi].add(fbx)
+        Fy = Fy.at[a].add(fy).at[bi].add(fby)
+        T = T.at[a].add(ta).at[bi].add(tb)
         n_eval += model.n_bond_nodes
     if model.has_debris:
-        f_seg, r_node, r_seg, sb, new_contacts, n_contacts = _debris_segment_forces(
-            model, state, nlist, contacts
+        nodes = _nodes(model, state, fr)
+        fx, fy, ts, sb, new_contacts, n_contacts = _debris_segment_terms(
+            model, state, nodes, fr, nlist, contacts
         )
-        F = F.at[sb.reshape(-1)].add(f_seg.reshape(-1, 2))
-        T = T.at[sb.reshape(-1)].add(cross(r_seg, f_seg).reshape(-1))
-        f_node = -jnp.sum(f_seg, axis=1)
-        F = F.at[model.node_body].add(f_node)
-        T = T.at[model.node_body].add(cross(r_node, f_node))
+        sb = sb.reshape(-1)
+        Fx = Fx.at[sb].add(fx.reshape(-1))
+        Fy = Fy.at[sb].add(fy.reshape(-1))
+        T = T.at[sb].add(ts.reshape(-1))
+        fnx, fny = -jnp.sum(fx, axis=1), -jnp.sum(fy, axis=1)
+        nb = model.node_body
+        Fx = Fx.at[nb].add(fnx)
+        Fy = Fy.at[nb].add(fny)
+        T = T.at[nb].add(nodes.rx * fny - nodes.ry * fnx)
         n_eval += model.n_nodes * model.capacity
         if model.has_workpiece:
-            f_w, r, wall = _wall_forces(model, state)
-            F = F.at[model.node_body].add(-f_w)
-            T = T.at[model.node_body].add(cross(r, -f_w))
-            wp_force = jnp.sum(f_w, axis=0)
+            fwx, fwy, wall = _wall_terms(model, state, nodes)
+            Fx = Fx.at[nb].add(-fwx)
+            Fy = Fy.at[nb].add(-fwy)
+            T = T.at[nb].add(nodes.rx * -fwy - nodes.ry * -fwx)
+            wp_force = jnp.stack([jnp.sum(fwx), jnp.sum(fwy)])
             n_eval += model.n_nodes
+    F = jnp.stack([Fx, Fy], -1)
     return F, T, wp_force, bonds, new_contacts, wall, n_contacts, n_eval
 
 
