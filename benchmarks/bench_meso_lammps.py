@@ -76,6 +76,33 @@ D_RES = 2e-9  # m
 ZETA = 0.1  # dashpot damping ratio of jaxwear's bond_damping_ratio
 LMP_STEPS = 10  # LAMMPS timing runs are this many times longer than jaxwear's
 
+# Designs of the bonded step measured side by side (one process, interleaved rounds, best of
+# 3 x 2 repeats, wall / CPU time) on the 100 x 50 strip; written into the report as measured.
+DESIGNS = (
+    "Designs of the bonded step tried (100 x 50 strip, 39400 node pairs; one process, the "
+    "designs compiled side by side and timed in interleaved rounds, best wall time, ns per node "
+    "pair and step; 2026-12-16 18:23-18:25 UTC, load average 2.7-3.6 on the 2 cores, so "
+    "absolute figures are above those of a quiet machine; CPU times within 2 % of the wall "
+    "times): the engine before, two cosines and sines per rotation and per node pair (XLA "
+    "recomputed them in each fused consumer: 12 trigonometric evaluations a node pair), 122; "
+    "(a) one cosine and sine per grain, gathered per node pair, (nb, 2) arrays as before, 110; "
+    "(b) a packed per-grain state [x, y, cos, sin, v_x, v_y, omega, active] gathered once per "
+    "side, 162 (slower: the (nb, 8) gather is materialised and sliced); (a) with "
+    "`segment_sum(indices_are_sorted=True)` on the sorted a side instead of `.at[].add`, 106; "
+    "(c) structure of arrays: (a) with every vector as two (nb,) components and no reductions "
+    "over a trailing axis of 2 (XLA's CPU backend made each such `sum` a separate kernel), 101; "
+    "(c) with optimisation barriers that materialise the kinematics before the law, 101; (c) "
+    "with `segment_sum` on the a side, 104; (c) without the per-step finiteness check, 102 "
+    "(the check is on the n grains, not on the node pairs: nothing to gain by moving it to the "
+    "end of a chunk); (c) without the ejection test, 98. The default is (c) (102 in the same "
+    "run): 1.2x the engine before on this strip. In the RVE the same changes (one cosine and "
+    "sine per body, each segment placed once a step and gathered by the node-to-segment list) "
+    "and a new neighbour-list build (candidates compacted and ranked instead of `lax.top_k` "
+    "over 9 x (24 + 64) cell slots per node, which was nearly all of a build) gave, at "
+    "L_x = 20 um (same session, load 4): a build 40 -> 4.6 ms, the contact forces 1.6 -> 0.36 "
+    "ms, the full step 1.40 -> 0.75 ms; at 40 um the full step 3.5 -> 1.2 ms."
+)
+
 
 # ------------------------------------------------------------------------------------------
 # LAMMPS side (runs in the interpreter that has the lammps wheel: numpy and lammps only)
@@ -314,11 +341,14 @@ def _best(f, repeats):
 
 
 def profile_jaxwear(model, state, steps, repeats):
-    """Seconds per step of two parts of the bonded step, each in its own compiled scan whose
-    carry changes every step (so that nothing is hoisted out of the loop): the CZM law on every
-    node pair, and the cosines and sines of the two grains' angles per node pair that the
-    engine's rotations of the node vectors and of the contact frame evaluate, and the
-    scatter-adds of the forces and torques onto the grains."""
+    """Seconds per step of parts of the bonded step, each in its own compiled scan whose carry
+    changes every step (so that nothing is hoisted out of the loop): the CZM law on every node
+    pair; the cosines and sines of the two grains' angles evaluated per node pair (what the
+    engine's rotations did before it computed them once per grain) and, as the engine now
+    does, once per grain and gathered per node pair; the scatter-adds of the forces and
+    torques onto the grains; and the engine's whole node-pair kernel (``_bond_terms``: gathers,
+    rotations, gaps, CZM law, dashpot, forces and torques of every node pair, without the
+    assembly onto the grains and the integration)."""
     import equinox as eqx
     import jax
     import jax.numpy as jnp
@@ -350,6 +380,30 @@ def profile_jaxwear(model, state, steps, repeats):
         return jax.lax.scan(body, state.angle + 1e-3, None, length=steps)[0]
 
     @eqx.filter_jit
+    def trig_grain(model, state):
+        a, b = model.bond_a, jnp.maximum(model.bond_b, 0)
+        r = model.bond_ra
+
+        def body(ang, _):
+            c, s = jnp.cos(ang), jnp.sin(ang)
+            ca, sa, cb, sb = c[a], s[a], c[b], s[b]
+            x = ca * r[:, 0] - sa * r[:, 1] + cb * r[:, 0] - sb * r[:, 1]
+            return ang + 1e-30 * jnp.sum(x), None
+
+        return jax.lax.scan(body, state.angle + 1e-3, None, length=steps)[0]
+
+    @eqx.filter_jit
+    def pair_kernel(model, state):
+        from jaxwear._meso.engine.step import _bond_terms, _frames
+
+        def body(s, _):
+            fx, fy, ta, fbx, fby, tb, _, _, _, _, bonds = _bond_terms(model, s, _frames(s))
+            x = jnp.sum(fx + fy + ta + fbx + fby + tb)  # one reduction keeps every output
+            return eqx.tree_at(lambda s: (s.bonds, s.angle), s, (bonds, s.angle + 1e-30 * x)), None
+
+        return jax.lax.scan(body, state, None, length=steps)[0]
+
+    @eqx.filter_jit
     def scatter_only(model, state):
         a, b = model.bond_a, jnp.maximum(model.bond_b, 0)
         n = model.n_bodies
@@ -368,6 +422,8 @@ def profile_jaxwear(model, state, steps, repeats):
         scatter=_best(lambda: scatter_only(model, state), repeats) / steps,
         law=_best(lambda: law_only(model, state), repeats) / steps,
         trig=_best(lambda: trig_only(model, state), repeats) / steps,
+        trig_grain=_best(lambda: trig_grain(model, state), repeats) / steps,
+        pair_kernel=_best(lambda: pair_kernel(model, state), repeats) / steps,
     )
 
 
@@ -636,19 +692,24 @@ def write_report(
         r = prof[0]
         p, nbn = r["jw4"]["profile"], r["jw4"]["node_pairs"]
         tot = r["jw4"]["seconds_per_step"]
+        ns_ = lambda k: 1e9 * p[k] / nbn  # noqa: E731
         L += [
             "",
             f"Where jaxwear's step goes ({r['nx']} x {r['ny']} grains, {nbn} node pairs, ns per "
             "node pair and step, each part in its own compiled scan): the CZM law alone "
-            f"{1e9 * p['law'] / nbn:.0f}; the cosines and sines of the two grains' angles "
-            f"(gathered per node pair, as the engine's rotations do) {1e9 * p['trig'] / nbn:.0f}; "
-            "the four scatter-adds of forces and torques onto the grains (one gather to feed "
-            f"them) {1e9 * p['scatter'] / nbn:.0f}; "
-            f"the full `meso_step` {1e9 * tot / nbn:.0f} (the rest: gathers of positions and "
-            "velocities, node kinematics, dashpot, integration, ejection test, finiteness "
-            "checks). "
+            f"{ns_('law'):.0f}; the cosines and sines of the two grains' angles evaluated per "
+            f"node pair (as the engine's rotations did before) {ns_('trig'):.0f}, computed once "
+            f"per grain and gathered per node pair (as the engine now does) "
+            f"{ns_('trig_grain'):.0f}; the four scatter-adds of forces and torques onto the "
+            f"grains (one gather to feed them) {ns_('scatter'):.0f}; the engine's whole "
+            "node-pair kernel (gathers, rotations, gaps, CZM law, dashpot, forces and torques, "
+            f"without assembly and integration) {ns_('pair_kernel'):.0f}; the full `meso_step` "
+            f"{1e9 * tot / nbn:.0f} (the kernel plus the scatter-adds onto the grains, the "
+            "integration, the ejection test and the finiteness checks). "
             f"LAMMPS bpm/spring: {1e9 * r['bpm']['seconds_per_step'] / r['bpm']['bonds']:.0f} "
             "ns per bond and step, integration included.",
+            "",
+            DESIGNS,
         ]
     best = min(r["jw1"]["seconds_per_step"] / r["bpm"]["seconds_per_step"] for r in rows)
     best4 = min(r["jw4"]["seconds_per_step"] / r["bpm"]["seconds_per_step"] for r in rows)
