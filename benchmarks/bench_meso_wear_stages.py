@@ -17,17 +17,27 @@ Three groups of runs of the default reduced RVE of ``jaxwear/_meso/engine/scene.
 3. ``plim``: p_lim = 50 MPa at ``PLIM_DDF`` against the sweeps' 800 MPa runs at the same dD_f:
    damaged / ejected counts, matrix grains detached but still in the system (the thesis's matrix
    grains in the third body), where the damage sits (mean grain damage against depth).
+4. ``hm``: the matrix thickness h_m (thesis Annex IV: 10 and 20 um) at ``HM_DDF``, p_lim = 800
+   MPa, the deep tooth, the cases ``HM_CASES`` (h_m, steps, seed): same L_x and grain-size law
+   (so h_m = 16 um holds about twice the grains of 8 um). The tooth's depth is measured from the
+   matrix surface: h_m = 8 um, 15000 steps, seed 1 is the sweep's run (drop 2.5 um, reused when
+   the JSON holds it); the others' tooth is lowered so that its lowest point is as far below
+   their surface as in that run. Per h_m: grains, first ejection, ejections / us after it, fraction
+   ejected, max bond damage, mean damage of the grains left within the tooth's reach and below
+   it; stored under ``hm`` in the same JSON, table in section 4 of the same report, figures
+   ``meso_wear_stages_hm.png`` and ``meso_wear_stages_hm{4,8,16}_frames.png``.
 
 Each case is stored in ``meso_wear_stages.json`` as it finishes and skipped when the JSON already
 holds it with the same scene (``--only`` runs one group; ``--redo`` reruns); the table and the
 figures are rebuilt from the JSON every time.
 
-    .venv/bin/python benchmarks/bench_meso_wear_stages.py [--quick] [--only flow|sweep|plim]
+    .venv/bin/python benchmarks/bench_meso_wear_stages.py [--quick] [--only flow|sweep|plim|hm]
         [--redo] [--report-only]
 
 writes ``benchmarks/results/meso_wear_stages.md`` / ``.json`` and the figures
 ``meso_wear_stages_{flat,asperity}_curves.png``, ``meso_wear_stages_asperity_powerlaw.png``,
-``meso_wear_stages_{flat,asperity}_p{800,50}_frames.png``, ``meso_wear_stages_depth.png``
+``meso_wear_stages_{flat,asperity}_p{800,50}_frames.png``, ``meso_wear_stages_depth.png``,
+``meso_wear_stages_hm.png``, ``meso_wear_stages_hm{4,8,16}_frames.png``
 (``--quick``: a small subset, files ``meso_wear_stages_quick*``).
 """
 
@@ -87,11 +97,33 @@ SWEEP = {"flat": [1e-6, 1e-5, 1e-4], "asperity": [1e-7, 1e-6, 3e-6, 1e-5, 3e-5, 
 SWEEP_STEPS = {"flat": 20000, "asperity": 15000}
 SAVE_EVERY = 500
 PLIM_DDF = 1e-5
+# matrix thickness (Annex IV): dD_f, h_m values (m), steps; the tooth as in SETUPS["asperity"]
+HM_DDF = 1e-5
+HM_REF = (8e-6, 15000, 1)  # (h_m, steps, seed): the sweep's run; it sets the tooth's depth
+HM_CASES = [
+    HM_REF,
+    (16e-6, 15000, 1),
+    (4e-6, 15000, 1),
+    (16e-6, 30000, 1),
+    (8e-6, 30000, 1),
+    (8e-6, 15000, 2),
+    (16e-6, 15000, 2),
+    (8e-6, 30000, 2),
+    (16e-6, 30000, 2),
+]
+# cell capacity of the runs beside the reference: with the default 24 a debris cell overflowed
+# (25 segments at h_m = 4 um, step 13500; 46-59 in the 30000-step runs, the ejected grains
+# crowding); array sizes only: the counts up to the overflow were the same
+HM_NUMERICS = {"cell_capacity": 96}
+# (h_m, seed): h_m = 16 um, seed 2 has a matrix cell of 65 segments at step 0 (> 64)
+HM_NUMERICS_EXTRA = {(16e-6, 2): {"cell_capacity_matrix": 96}}
+HM_WINDOW = 4  # frame intervals of the peak ejection rate
 
 QUICK_FLOW = {k: FLOW[k] for k in list(FLOW)[:1]}
 QUICK_SWEEP = {"flat": [1e-5], "asperity": [1e-6, 1e-5, 1e-4]}
 QUICK_STEPS = {"flat": 5000, "asperity": 6000}
 QUICK_FLOW_STEPS = 4000
+QUICK_HM_CASES = [(8e-6, 6000, 1), (16e-6, 6000, 1)]
 
 
 def _scene(over, steps, every):
@@ -196,9 +228,13 @@ def add_teeth(model, state, n_teeth, drop, select="shallow"):
     return model, state, idx, top[idx - nm] - drop, bot[idx - nm] - drop
 
 
-def run_case(over, steps, every, teeth=0, drop=1.5e-6, settle=2500, select="shallow"):
+def run_case(
+    over, steps, every, teeth=0, drop=1.5e-6, settle=2500, select="shallow", depth=None
+):
     """One run; with `teeth`, the first `settle` steps compact the layer under the flat
-    workpiece, then the highest debris become workpiece asperities (:func:`add_teeth`)."""
+    workpiece, then the highest debris become workpiece asperities (:func:`add_teeth`),
+    lowered by `drop`, or, with `depth` (m), by what puts the lowest tooth point `depth` below
+    the initial matrix surface (y = h_m)."""
     cfg = load_scene(_scene(over, steps, every))
     micro, debris, model, info = build_scene(cfg)
     s0 = initial_state(model)
@@ -206,6 +242,9 @@ def run_case(over, steps, every, teeth=0, drop=1.5e-6, settle=2500, select="shal
     tooth = {}
     if teeth:
         pre = meso_simulate(model, s0, settle, save_every=every, throw=False)
+        if depth is not None:
+            *_, bots0 = add_teeth(model, pre.state, teeth, 0.0, select)
+            drop = float(bots0.min() - (micro.thickness - depth))
         model2, st, idx, tops, bots = add_teeth(model, pre.state, teeth, drop, select)
         run = meso_simulate(model2, st, steps - settle, save_every=every, throw=False)
         frames = pre.frames + run.frames
@@ -240,6 +279,7 @@ def run_case(over, steps, every, teeth=0, drop=1.5e-6, settle=2500, select="shal
         message=msg,
         steps_per_second=steps_per_second,
         wall_seconds=wall,
+        thickness=float(micro.thickness),
         dt=float(model.dt),
         time=hist.time.tolist(),
         z_w=hist.wear_level.tolist(),
@@ -331,6 +371,8 @@ def stages(res, rf):
     nm = res["n_matrix"]
     if ne[-1] >= 0.9 * nm:
         return "I, II, then the base reached (matrix worn through)"
+    if r1 <= 0:
+        return "I, a burst at the first ejection, then isolated ejections"
     if r2 < 0.5 * r1:
         return f"I, II (fast), slowing (rate {r2 / max(r1, 1e-30):.2f}x the first half's)"
     if r2 > 1.5 * r1:
@@ -439,6 +481,60 @@ def fig_depth(cases, path):
         a.set(xlabel="grain damage D (mean over its bonds)", ylabel="depth below the surface (µm)")
         a.set_title(name, fontsize=9)
         a.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig_hm(runs, path):
+    """Ejected (solid) and damaged (dotted) grains against time per h_m (the longest run of each
+    h_m and seed; seed 2 dashed): counts and fractions of the matrix grains."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    longest = {}
+    for (h, n, seed), r in runs.items():
+        if (h, seed) not in longest or n > longest[(h, seed)][0]:
+            longest[(h, seed)] = (n, r)
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4.8))
+    colors = {4e-6: "tab:orange", 8e-6: "tab:blue", 16e-6: "tab:green"}
+    for (h, seed) in sorted(longest):
+        n, r = longest[(h, seed)]
+        t = np.asarray(r["time"]) * 1e6
+        nm = r["n_matrix"]
+        c = colors.get(h)
+        ls = "-" if seed == 1 else "--"
+        lab = f"h_m = {h * 1e6:g} µm, seed {seed} ({nm} grains)"
+        ne, nd = np.asarray(r["n_ejected"]), np.asarray(r["n_damaged"])
+        ax[0].plot(t, ne, color=c, ls=ls, lw=2, label=lab)
+        ax[0].plot(t, nd, color=c, ls=":", lw=1)
+        ax[1].plot(t, ne / nm, color=c, ls=ls, lw=2, label=lab)
+    r0 = next(iter(runs.values()))
+    t_tooth = r0["tooth"]["settle"] * r0["dt"] * 1e6
+    n_short = min(k[1] for k in runs)
+    t_short = n_short * r0["dt"] * 1e6
+    for a in ax:
+        a.axvline(t_tooth, color="0.5", ls="--", lw=0.8)
+        a.axvline(t_short, color="0.5", ls=":", lw=0.8)
+        a.set_xlabel("t (µs)")
+        a.grid(alpha=0.3)
+    ax[0].text(t_tooth, 0.98, " tooth in", transform=ax[0].get_xaxis_transform(), va="top",
+               fontsize=8, color="0.3")
+    ax[0].text(t_short, 0.98, f"{n_short} steps ", transform=ax[0].get_xaxis_transform(),
+               ha="right", va="top", fontsize=8, color="0.3")
+    ax[0].set(ylabel="grains", title="ejected grains (solid / dashed), damaged D = 1 (dotted)")
+    ax[1].set(ylabel="ejected / matrix grains", title="fraction of the matrix grains ejected",
+              ylim=(0, 1))
+    ax[0].legend(fontsize=8, loc="upper left", bbox_to_anchor=(0.0, 0.92))
+    ax[1].legend(fontsize=8, loc="upper left")
+    depth = -r0["tooth"]["tooth_clearance"] * 1e6
+    fig.suptitle(
+        f"Reduced RVE, L_x = 40 µm, deep tooth {depth:.2f} µm into the matrix, "
+        f"dD_f = {HM_DDF * 1e6:g} MPa$^{{-1}}$, p_lim = 800 MPa, p_n = 3.4 MPa, v_t = 50 m/s",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -611,13 +707,136 @@ def report(data, quick):
                 f"{top:.3f} | {low:.3f} | {slope:+.3f} | {ej} |"
             )
         lines.append("")
+    hm = data.get("hm_runs", {})
+    if hm:
+        lines += hm_report(hm)
     return lines, all_pts
+
+
+def hm_where(r):
+    """Where the damage sits: mean damage of the grains left within the tooth's reach (reference
+    centroid less deep than the tooth's lowest point) and below it; ejected grains above / below
+    the tooth's lowest point and the deepest one's depth (m)."""
+    g = r["grain_damage_depth"]
+    d = np.asarray(g["depth"])
+    D = np.asarray(g["damage"])
+    pres = np.asarray(g["present"], bool)
+    reach = -r["tooth"]["tooth_clearance"]
+    up, low = pres & (d < reach), pres & (d >= reach)
+
+    def m(x):
+        return float(D[x].mean()) if x.any() else float("nan")
+
+    ej = ~pres
+    return dict(
+        reach=reach,
+        d_left_up=m(up),
+        d_left_low=m(low),
+        n_left_up=int(up.sum()),
+        n_left_low=int(low.sum()),
+        ej_up=int((ej & (d < reach)).sum()),
+        ej_low=int((ej & (d >= reach)).sum()),
+        n_up=int((d < reach).sum()),
+        n_low=int((d >= reach).sum()),
+        ej_deepest=float(d[ej].max()) if ej.any() else float("nan"),
+    )
+
+
+def peak_rate(r, k=HM_WINDOW):
+    """Largest ejected grains per us over `k` consecutive frame intervals."""
+    t, ne = np.asarray(r["time"]), np.asarray(r["n_ejected"])
+    if t.size <= k:
+        return float("nan")
+    return float(np.max((ne[k:] - ne[:-k]) / (t[k:] - t[:-k])) * 1e-6)
+
+
+def hm_left(r):
+    """Matrix grains still in the system at the last frame: in the matrix (0 <= y <= h_m + 2 um),
+    below the base's top (y < 0: passed into the rigid base), above h_m + 2 um (in the layer)."""
+    nm, h = r["n_matrix"], r.get("thickness", HM_REF[0])
+    f = r["frames_kept"][max(r["frames_kept"], key=int)]
+    y = np.asarray(f["position"])[:nm, 1]
+    a = np.asarray(f["active"], bool)[:nm]
+    below, above = a & (y < 0), a & (y > h + 2e-6)
+    return int((a & ~below & ~above).sum()), int(below.sum()), int(above.sum())
+
+
+def hm_report(runs):
+    lines = [
+        f"## 4. Matrix thickness h_m (thesis Annex IV), deep tooth, dD_f = {HM_DDF * 1e6:g} "
+        "MPa^-1, p_lim = 800 MPa",
+        "",
+        "Same L_x = 40 um and grain-size law; h_m = 8 um, seed 1, 15000 steps is the sweep's "
+        "run (2b, drop 2.5 um); the others' tooth is lowered so that its lowest point is as far "
+        "below their matrix surface (reach). Seed 2: another matrix and debris layer (so another "
+        "tooth grain). Depth: of a grain's reference centroid below the initial surface; mean D "
+        "left: mean damage of the grains still in the matrix within the reach / below it (their "
+        "number in brackets); ejected: within the reach / below it, of the grains there; peak: "
+        f"the largest count over {HM_WINDOW} frame intervals ({HM_WINDOW * SAVE_EVERY} steps, "
+        "0.16 us); left: the grains not ejected at the end, in place (0 <= y <= h_m + 2 um), "
+        "in the base (y < 0: a grain whose bonds to the base broke meets no contact there and "
+        "passes into it) and above h_m + 2 um (carried in the debris layer, still bonded to "
+        "another grain). The "
+        "generated surface is flat (R_a = 0 at t = 0), so the thesis's roughness comparison "
+        "(Tab. IV-1) has no counterpart here.",
+        "",
+        "| h_m (um) | seed | grains | steps | t (us) | tooth drop (um) | reach (um) | "
+        "tooth above base (um) | first ejection (us) | ejections / us | peak ejections / us | "
+        "ejected / grains | "
+        "damaged | max bond D | mean D left, within reach | mean D left, below | "
+        "ejected within reach / below | deepest ejected (um) | left: in place / in the base / "
+        "above | stages | steps/s |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+        "---:|---:|---|---:|",
+    ]
+    for (h, _n, seed), r in sorted(runs.items(), key=lambda kv: (kv[0][0], kv[0][2], kv[0][1])):
+        rf = rate_fit(r)
+        w = hm_where(r)
+        inc = "-" if rf["t_incubation"] is None else f"{rf['t_incubation'] * 1e6:.3f}"
+        ej = "-" if rf["ejections_per_us"] is None else f"{rf['ejections_per_us']:.1f}"
+        nm, ne, nd = r["n_matrix"], r["n_ejected"][-1], r["n_damaged"][-1]
+        lines.append(
+            f"| {h * 1e6:g} | {seed} | {nm} | {r['steps']} | {r['time'][-1] * 1e6:.3f} | "
+            f"{r['tooth']['drop'] * 1e6:.2f} | {w['reach'] * 1e6:.2f} | "
+            f"{(h - w['reach']) * 1e6:.2f} | {inc} | {ej} | {peak_rate(r):.0f} | "
+            f"{ne} / {nm} = {ne / nm:.2f} | {nd} | {r['max_bond_damage'][-1]:.3f} | "
+            f"{w['d_left_up']:.3f} ({w['n_left_up']}) | {w['d_left_low']:.3f} "
+            f"({w['n_left_low']}) | {w['ej_up']} of {w['n_up']} / {w['ej_low']} of {w['n_low']} | "
+            f"{w['ej_deepest'] * 1e6:.2f} | {' / '.join(map(str, hm_left(r)))} | "
+            f"{stages(r, rf)} | {r['steps_per_second']:.0f} |"
+        )
+        if not r["ok"]:
+            lines.append(f"| | | | stopped: {r['message']} | |||||||||||||||")
+    lines += [
+        "",
+        "Thesis (Annex IV): h_m = 10 and 20 um, dD_f = 0.05 MPa^-1, k0 = 1e6 MPa/um, flat "
+        "workpiece: the wear rate z_m^w/t is smaller for the thinner matrix (Fig. IV-2, no values "
+        "in the text); both show the three stages; at 10 um the damage reaches the "
+        "non-degradable base quickly and perturbs the steady stage from t = 10 s (Fig. IV-3), "
+        "so 10 um is judged too thin.",
+        "",
+    ]
+    return lines
+
+
+def hm_key(h, n, seed):
+    return f"h_m = {h * 1e6:g} um, {n} steps, seed {seed}"
+
+
+def hm_over(h, seed, h_ref):
+    over = {"bond": {"dD_f": HM_DDF}}
+    if h != h_ref:
+        over["matrix"] = {"thickness": h}
+    if seed != 1:
+        over["scene"] = {"seed": seed}
+    over["numerics"] = {**HM_NUMERICS, **HM_NUMERICS_EXTRA.get((h, seed), {})}
+    return over
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--only", choices=["flow", "sweep", "plim"])
+    ap.add_argument("--only", choices=["flow", "sweep", "plim", "hm"])
     ap.add_argument("--redo", action="store_true")
     ap.add_argument("--report-only", action="store_true")
     a = ap.parse_args(argv)
@@ -630,6 +849,7 @@ def main(argv=None):
     flow_steps = QUICK_FLOW_STEPS if a.quick else FLOW_STEPS
     sweep_vals = QUICK_SWEEP if a.quick else SWEEP
     steps = QUICK_STEPS if a.quick else SWEEP_STEPS
+    hm_cases = QUICK_HM_CASES if a.quick else HM_CASES
 
     def save():
         jpath.write_text(json.dumps(data))
@@ -681,6 +901,41 @@ def main(argv=None):
                 r["setup"] = [teeth, drop, sel]
                 store[setup] = r
                 save()
+    ref_case = hm_cases[0]  # HM_REF (QUICK: the quick sweep's run at HM_DDF)
+    if want("hm"):
+        # the reference is the sweep's run at HM_DDF (run here if missing); its tooth depth below
+        # the matrix surface is the one the other cases get
+        teeth, drop, sel = SETUPS["asperity"]
+        store = data.setdefault("sweep", {}).setdefault("asperity", {})
+        over = {"bond": {"dD_f": HM_DDF}}
+        if not done(store, repr(HM_DDF), over, ref_case[1], (teeth, drop, sel)):
+            print(f"hm: h_m = {ref_case[0] * 1e6:g} um (the sweep's run)", flush=True)
+            r = run_case(over, ref_case[1], SAVE_EVERY, teeth=teeth, drop=drop, select=sel)
+            r["setup"] = [teeth, drop, sel]
+            store[repr(HM_DDF)] = r
+            save()
+        depth = -store[repr(HM_DDF)]["tooth"]["tooth_clearance"]
+        store = data.setdefault("hm", {})
+        for h, n, seed in hm_cases[1:]:
+            over = hm_over(h, seed, ref_case[0])
+            setup = (teeth, "depth", depth, sel)
+            if done(store, hm_key(h, n, seed), over, n, setup):
+                continue
+            print(f"hm: {hm_key(h, n, seed)}, tooth {depth * 1e6:.2f} um deep", flush=True)
+            r = run_case(over, n, SAVE_EVERY, teeth=teeth, select=sel, depth=depth)
+            r["setup"] = list(setup)
+            r["case"] = [h, n, seed]
+            store[hm_key(h, n, seed)] = r
+            save()
+    hm_runs = {}
+    for h, n, seed in hm_cases:
+        if (h, n, seed) == ref_case:
+            r = data.get("sweep", {}).get("asperity", {}).get(repr(HM_DDF))
+        else:
+            r = data.get("hm", {}).get(hm_key(h, n, seed))
+        if r is not None and r["steps"] == n:
+            hm_runs[(h, n, seed)] = r
+    data["hm_runs"] = hm_runs
     # the 800 MPa partners of the contrast are the sweeps' runs at PLIM_DDF
     pairs = {}
     for setup in SETUPS:
@@ -714,7 +969,19 @@ def main(argv=None):
         p = OUT / f"{tag}_depth.png"
         fig_depth(pairs, p)
         figs.append(p.name)
+    if hm_runs:
+        p = OUT / f"{tag}_hm.png"
+        fig_hm(hm_runs, p)
+        figs.append(p.name)
+        # damage maps of the longest seed-1 run of each h_m
+        for h in sorted({k[0] for k in hm_runs}):
+            ks = [k for k in hm_runs if k[0] == h and k[2] == 1]
+            if ks:
+                p = OUT / f"{tag}_hm{h * 1e6:g}_frames.png"
+                fig_frames(hm_runs[max(ks, key=lambda k: k[1])], p)
+                figs.append(p.name)
     data.pop("plim_pairs")
+    data.pop("hm_runs")
     save()
     if figs:
         lines += ["Figures: " + ", ".join(f"`{f}`" for f in figs) + ".", ""]
