@@ -25,20 +25,12 @@ from pathlib import Path
 
 import diffrax as dfx
 import jax.numpy as jnp
-import numpy as np
+from bench_wear import SAVE, T_END, T_M, U2, grid  # the same grids and times
 
 import jaxwear as jw
 from jaxwear._macro.wear import transient as T
 
-B, U2, T_END, T_M = 187.5e-6, 2.67, 761.0, 367.0
-SAVE = np.array([0.0, T_M, T_END])
 RESULTS = Path(__file__).resolve().parent / "results"
-
-
-def grid(k, half=8 * B):
-    return jw.Grid.graded(
-        -half, half, -half, half, h_min=4e-6 / 2**k, growth=1 + 0.3 / 2**k, h_max=half / 8 / 2**k
-    )
 
 
 DESIGNS = {
