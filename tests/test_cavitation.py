@@ -189,3 +189,21 @@ def test_core_drill_unworn_gap_converges_on_the_report_grid():
     assert int(sol.newton_steps) <= 15
     assert float(sol.residual) <= 1e-10
     assert 0.10 < float(jnp.mean(sol.void_fraction > 1e-3)) < 0.25
+
+
+@pytest.mark.slow
+def test_slurry_warm_start_from_its_own_solution_converges_at_once():
+    # The report's 48^2 grid: the SF 32 % slurry's cavity is a film at rest (zero pressure
+    # gradient, tangent conductances at their 1e-30 floor); the V-cycle on those returned NaN
+    # and the warm-started solve failed its first line search. With floored preconditioner
+    # conductances it converges in 2 Newton steps, to the cold solution.
+    half = 8 * 187.5e-6
+    grid = Grid.graded(-half, half, -half, half, h_min=2e-6, growth=1.3, h_max=half / 8)
+    pr = ReynoldsProblem(grid, thesis_gap(), Papanastasiou(*SF32), 0.0, 2.67)
+    cold = solve_reynolds(pr, cavitation=JFO)
+    warm = solve_reynolds(pr, cavitation=JFO, initial_pressure=cold.pressure, throw=False)
+    assert warm.result == RESULTS.successful
+    assert int(warm.newton_steps) <= 3
+    scale = float(jnp.max(cold.pressure))
+    # both meet rtol 1e-10 on the mass balance: the pressures agree to ~1e-8 of the peak
+    np.testing.assert_allclose(warm.pressure, cold.pressure, rtol=0, atol=1e-7 * scale)

@@ -91,6 +91,12 @@ _VOID_SLACK = 1e-6
 # on a 16^2 grid crept through 30+ line-searched steps; 1e-2 took 35 steps, 1e-3 and 1e-4 11
 # (1e-4 with ~20 % more Krylov steps). The linear steps are cheap against a film evaluation.
 _ETA_MAX = 1e-3
+# The V-cycle of the pressure block sees conductances floored at this fraction of the largest.
+# A yield-stress film at rest (p = const over a cavity: zero gradient) has tangent conductances
+# of 1e-30 m^3/(Pa s) against ~1e-12 elsewhere, and the V-cycle returned NaN on every pressure
+# cell: a JFO solve warm-started from its own slurry solution failed its first step. The floor
+# changes the preconditioner only, not the solution.
+_K_FLOOR = 1e-8
 
 
 def fischer_burmeister(a, b):
@@ -280,6 +286,9 @@ def _elimination(p, s, phi, P, p_cav):
 
 
 def _block_preconditioner(grid, Kx, Ky, pcell, diag, off, um, smoother, transpose):
+    kmax = jnp.maximum(jnp.max(Kx), jnp.max(Ky))
+    Kx = jnp.maximum(Kx, _K_FLOOR * kmax)
+    Ky = jnp.maximum(Ky, _K_FLOOR * kmax)
     mg = multigrid_preconditioner(grid, Kx, Ky, smoother=smoother)
     void = ~pcell
 
