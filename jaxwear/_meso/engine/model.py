@@ -7,6 +7,11 @@ grains (rigid Voronoi blocks, indices ``0 .. n_matrix - 1``), then the debris gr
 the debris, ``y = workpiece_y``, with its normal pointing down, sliding at the imposed velocity
 and pressed down by the imposed pressure.
 
+A matrix grain whose base bonds are all broken (or that has none, and fell down to the base once
+the grains under it were ejected) rests on the base through a penalty contact of its contour
+vertices with the plane ``y = 0`` (switch `has_base_contact`, docs/mesoscale_engine.md): its
+broken base bonds then carry no compression, so that the base is never felt twice.
+
 Matrix grains are held together by the bond nodes of :class:`jaxwear.Microstructure`: one node
 pair per contact node (one-sided pair formulation: each pair carries the full interface strength,
 traction x tributary length). The elasticity of the matrix therefore lives in the bond stiffness
@@ -52,12 +57,16 @@ class LawSet(eqx.Module):
       segments of the other), so the engine uses ``per_side`` halves of it (stiffness and
       pressures halved).
     - `debris_workpiece`: impact Mohr-Coulomb of debris-workpiece contacts (``zeta = 0.1``).
+    - `matrix_base`: impact Mohr-Coulomb of the contour vertices of a loose matrix grain on the
+      base plane ``y = 0``; None (default): stiffness the bonds' compressive stiffness ``k0``
+      (the largest), friction ``mu`` of `debris_matrix`, ``zeta = 1`` (plain Mohr-Coulomb).
     """
 
     bond: CZMParams = CZMParams()
     debris_matrix: ImpactMohrCoulombParams = ImpactMohrCoulombParams(mu=0.3, zeta=1.0)
     debris_debris: ImpactMohrCoulombParams = ImpactMohrCoulombParams(mu=0.3, zeta=0.1)
     debris_workpiece: ImpactMohrCoulombParams = ImpactMohrCoulombParams(mu=0.3, zeta=0.1)
+    matrix_base: ImpactMohrCoulombParams | None = None
 
 
 def _halve(p: ImpactMohrCoulombParams) -> ImpactMohrCoulombParams:
@@ -87,14 +96,18 @@ class MesoModel(eqx.Module):
       frames of a and b (for the base: its world position), `bond_n0`, `bond_t0` (nb, 2): unit
       normal (a -> b) and tangent at t = 0, `bond_trib` (nb,) m, `bond_shift` (nb,) m: x offset
       of b seen from a (multiple of the period).
-    - `laws`: :class:`LawSet`; `relaxation`: exact or smooth contact switches.
+    - `vertex_body` (nv,), `vertex_local` (nv, 2) m, `vertex_trib` (nv,) m: contour vertices
+      of the matrix grains (half the two adjacent edges each), for the base contact.
+    - `laws`: :class:`LawSet`; `base_law`: the resolved matrix-base law (``laws.matrix_base``
+      or its default); `relaxation`: exact or smooth contact switches.
     - `pressure` Pa, `velocity` m/s: workpiece loading; `workpiece_mass` kg/m;
       `bond_damping` Pa s/m: viscous traction per unit relative velocity of a bond node pair
       (0: none); `dt` s; `ejection_length` m (l_de, C.19).
 
     Static: `length` (x period, m), `y_lo`, `y_hi` (m, extent of the cell grid), `n_matrix`,
     `n_debris`, `capacity` (segments kept per node), `cell_capacity`, `cell_size` (m), `skin` (m),
-    `node_batch`, and the switches `has_bonds`, `has_debris`, `has_workpiece`, `fatigue`.
+    `node_batch`, and the switches `has_bonds`, `has_debris`, `has_workpiece`, `fatigue`,
+    `has_base_contact` (the vertex contact of loose matrix grains with the base plane).
     """
 
     inv_mass: Float[Array, " n"]
@@ -124,7 +137,11 @@ class MesoModel(eqx.Module):
     bond_t0: Float[Array, "nb 2"]
     bond_trib: Float[Array, " nb"]
     bond_shift: Float[Array, " nb"]
+    vertex_body: Int[Array, " nv"]
+    vertex_local: Float[Array, "nv 2"]
+    vertex_trib: Float[Array, " nv"]
     laws: LawSet
+    base_law: ImpactMohrCoulombParams
     relaxation: AbstractRelaxation
     pressure: Float[Array, ""]
     velocity: Float[Array, ""]
@@ -148,6 +165,7 @@ class MesoModel(eqx.Module):
     has_debris: bool = eqx.field(static=True)
     has_workpiece: bool = eqx.field(static=True)
     fatigue: bool = eqx.field(static=True)
+    has_base_contact: bool = eqx.field(static=True, default=False)
 
     @property
     def n_bodies(self) -> int:
@@ -226,6 +244,7 @@ def build_model(
     driven: np.ndarray | None = None,
     driven_velocity: np.ndarray | None = None,
     external_force: np.ndarray | None = None,
+    base_contact: bool | None = None,
 ) -> MesoModel:
     """Assemble a :class:`MesoModel` from a microstructure and/or a debris layer.
 
@@ -257,6 +276,9 @@ def build_model(
     - `node_batch`: nodes per batch of the broad phase (memory bound).
     - `length`: x period, m (default: the microstructure's or the debris layer's).
     - `driven`, `driven_velocity`, `external_force`: per body (n,), (n, 2) m/s, (n, 2) N/m.
+    - `base_contact`: contact of the contour vertices of loose matrix grains (no base bond with
+      ``D < 1``) with the base plane ``y = 0`` (law ``laws.matrix_base``); None (default): on
+      when the microstructure has bonds to the base. Off, the step is the one without it.
 
     **Returns:** a :class:`MesoModel`.
     """
@@ -287,6 +309,7 @@ def build_model(
         )
     masses, inertias, kinds, radii, centroids = [], [], [], [], []
     seg_body, seg_a, seg_b, bis_a, bis_b, seg_len = [], [], [], [], [], []
+    vert_body, vert_local, vert_trib = [], [], []
     n_m = 0 if micro is None else micro.n_grains
     if micro is not None:
         verts = np.asarray(micro.vertices)
@@ -304,6 +327,9 @@ def build_model(
             radii.append(float(np.linalg.norm(poly - c, axis=1).max()))
             seg_body += [i] * len(p)
             seg_a.append(p), seg_b.append(q), bis_a.append(b0), bis_b.append(b1), seg_len.append(ln)
+            vert_body += [i] * len(p)
+            vert_local.append(p)
+            vert_trib.append(0.5 * (ln + np.roll(ln, 1)))
             if np.linalg.norm(c - cen[i]) > 1e-9 * L:
                 raise RuntimeError(f"grain {i}: centroid mismatch after removing repeated vertices")
     n_d = 0 if debris is None else int(debris.area.shape[0])
@@ -433,6 +459,16 @@ def build_model(
     inv_m = np.where(drv, 0.0, 1.0 / masses)
     inv_i = np.where(drv, 0.0, 1.0 / np.maximum(inertias, 1e-300))
 
+    has_base_bonds = bool(micro is not None and np.any(bb < 0))
+    if base_contact is None:
+        base_contact = has_base_bonds
+    base_contact = bool(base_contact and n_m > 0)
+    base_law = laws.matrix_base
+    if base_law is None:
+        base_law = ImpactMohrCoulombParams(
+            k0=k0b, mu=float(np.max(np.asarray(laws.debris_matrix.mu))), zeta=1.0
+        )
+
     f64 = lambda a: jnp.asarray(a, dtype=jnp.float64)  # noqa: E731
     i32 = lambda a: jnp.asarray(a, dtype=jnp.int32)  # noqa: E731
     cat2 = lambda xs: np.concatenate(xs) if xs else np.zeros((0, 2))  # noqa: E731
@@ -464,7 +500,11 @@ def build_model(
         bond_t0=f64(t0),
         bond_trib=f64(trib),
         bond_shift=f64(shift),
+        vertex_body=i32(vert_body),
+        vertex_local=f64(cat2(vert_local)),
+        vertex_trib=f64(np.concatenate(vert_trib) if vert_trib else np.zeros(0)),
         laws=laws,
+        base_law=base_law,
         relaxation=relaxation,
         pressure=f64(pressure),
         velocity=f64(velocity),
@@ -488,4 +528,5 @@ def build_model(
         has_debris=bool(n_d > 0),
         has_workpiece=bool(workpiece and n_d > 0),
         fatigue=bool(fatigue),
+        has_base_contact=base_contact,
     )

@@ -42,7 +42,8 @@ class MesoState(eqx.Module):
       `velocity` (n, 2) m/s, `omega` (n,) rad/s.
     - `workpiece` (3,): x (m, unwrapped), y (m) and vertical velocity (m/s) of the workpiece.
     - `bonds`: :class:`jaxwear.CZMState` (nb,); `contacts`: impact Mohr-Coulomb state of each
-      (node, slot) (nc, K); `wall`: of each node against the workpiece (nc,).
+      (node, slot) (nc, K); `wall`: of each node against the workpiece (nc,); `base`: of each
+      matrix contour vertex against the base plane (nv,).
     - `nlist`: :class:`NeighbourList`.
     - `active` (n,) bool: False once a matrix grain is ejected.
     - `ejected_at` (n,) s: time of ejection (inf if not ejected).
@@ -61,6 +62,7 @@ class MesoState(eqx.Module):
     bonds: CZMState
     contacts: ImpactMohrCoulombState
     wall: ImpactMohrCoulombState
+    base: ImpactMohrCoulombState
     nlist: NeighbourList
     active: Bool[Array, " n"]
     ejected_at: Float[Array, " n"]
@@ -124,6 +126,7 @@ def initial_state(model, *, velocity=None, workpiece_y=None, initial_damage=None
         bonds=bonds,
         contacts=impact_mohr_coulomb_initial_state((nc, K)),
         wall=impact_mohr_coulomb_initial_state((nc,)),
+        base=impact_mohr_coulomb_initial_state((int(model.vertex_body.shape[0]),)),
         nlist=empty,
         active=jnp.ones(n, bool),
         ejected_at=jnp.full((n,), jnp.inf, f),

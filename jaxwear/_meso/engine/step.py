@@ -66,7 +66,15 @@ def _frames(state):
     return _Frames(c=jnp.cos(state.angle), s=jnp.sin(state.angle))
 
 
-def _bond_terms(model, state, fr):
+def _loose(model, state):
+    """(n,) bool: no base bond with ``D < 1`` (all broken, or none): the grains that rest on
+    the base through the vertex contact of :func:`_base_terms` instead of their bonds."""
+    base = model.bond_b < 0
+    low = jnp.ones(model.n_bodies).at[model.bond_a].min(jnp.where(base, state.bonds.damage, 1.0))
+    return low >= 1.0
+
+
+def _bond_terms(model, state, fr, loose=None):
     """CZM forces of the bond node pairs, component by component.
 
     **Returns:** ``(fx, fy, ta, fbx, fby, tb, bi, base, (rax, ray), (rbx, rby), new)``: the force
@@ -102,6 +110,11 @@ def _bond_terms(model, state, fr):
     # viscous dashpot in parallel while the bond holds (and in compression)
     eta = model.bond_damping
     holding = (state.bonds.damage < 1.0) | (gap_n < 0)
+    if loose is not None:
+        # a loose grain's broken base bonds carry no compression: the base contact does
+        drop = base & loose[a]
+        pn = jnp.where(drop, jnp.maximum(pn, 0.0), pn)
+        holding = holding & ~drop
     pn = pn + jnp.where(holding, eta * (dvx * nx + dvy * ny), 0.0)
     pt = pt + jnp.where(holding, eta * (dvx * tx + dvy * ty), 0.0)
     trib = jnp.where(live, model.bond_trib, 0.0)
@@ -237,26 +250,55 @@ def _wall_terms(model, state, nodes):
     return pt * trib, -pn * trib, new
 
 
+def _base_terms(model, state, fr, loose):
+    """Impact Mohr-Coulomb forces between the contour vertices of the loose matrix grains and
+    the base plane ``y = 0`` (outward normal +y, tangent +x): the force (N/m) on each vertex's
+    grain, its torque (N) and the new base histories. A vertex is engaged while it is below the
+    plane and its grain is loose (:func:`_loose`) and active; intact grains feel nothing."""
+    vb = model.vertex_body
+    pos, vel, om = state.position, state.velocity, state.omega
+    rx, ry = rotate_xy(model.vertex_local[:, 0], model.vertex_local[:, 1], fr.c[vb], fr.s[vb])
+    gap_n = pos[vb, 1] + ry
+    v_t = vel[vb, 0] - om[vb] * ry
+    engaged = loose[vb] & state.active[vb] & (gap_n < 0)
+    gap_t = state.base.gap_t_prev + model.dt * v_t
+    pn, pt, new = jax.vmap(impact_mohr_coulomb, in_axes=(None, 0, 0, 0, None))(
+        model.base_law, state.base, gap_n, gap_t, model.relaxation
+    )
+    trib = jnp.where(engaged, model.vertex_trib, 0.0)
+    fx, fy = -pt * trib, -pn * trib  # on the vertex: -(p_n n + p_t t) with n = +y, t = +x
+    return fx, fy, rx * fy - ry * fx, _fresh_where(engaged, new, gap_n)
+
+
 def forces(model, state, nlist, contacts):
-    """Total force (n, 2) N/m and torque (n,) N on the bodies, workpiece force, new histories.
+    """Total force (n, 2) N/m and torque (n,) N on the bodies, workpiece force, new histories
+    (bonds, node-segment contacts, wall, base).
 
     Every body's cosine and sine are computed once; forces and torques are assembled component
     by component (scatter-adds of (nb,) and (nc, K) arrays onto (n,) ones)."""
     n = model.n_bodies
     Fx, Fy = model.external_force[:, 0], model.external_force[:, 1]
     T = jnp.zeros(n, Fx.dtype)
-    bonds, new_contacts, wall = state.bonds, contacts, state.wall
+    bonds, new_contacts, wall, base = state.bonds, contacts, state.wall, state.base
     wp_force = jnp.zeros(2, Fx.dtype)
     n_contacts = jnp.asarray(0)
     n_eval = 0
     fr = _frames(state)
+    loose = _loose(model, state) if model.has_base_contact else None
     if model.has_bonds:
-        fx, fy, ta, fbx, fby, tb, bi, _, _, _, bonds = _bond_terms(model, state, fr)
+        fx, fy, ta, fbx, fby, tb, bi, _, _, _, bonds = _bond_terms(model, state, fr, loose)
         a = model.bond_a
         Fx = Fx.at[a].add(fx).at[bi].add(fbx)
         Fy = Fy.at[a].add(fy).at[bi].add(fby)
         T = T.at[a].add(ta).at[bi].add(tb)
         n_eval += model.n_bond_nodes
+    if model.has_base_contact:
+        fx, fy, tv, base = _base_terms(model, state, fr, loose)
+        vb = model.vertex_body
+        Fx = Fx.at[vb].add(fx)
+        Fy = Fy.at[vb].add(fy)
+        T = T.at[vb].add(tv)
+        n_eval += int(vb.shape[0])
     if model.has_debris:
         nodes = _nodes(model, state, fr)
         fx, fy, ts, sb, new_contacts, n_contacts = _debris_segment_terms(
@@ -280,7 +322,7 @@ def forces(model, state, nlist, contacts):
             wp_force = jnp.stack([jnp.sum(fwx), jnp.sum(fwy)])
             n_eval += model.n_nodes
     F = jnp.stack([Fx, Fy], -1)
-    return F, T, wp_force, bonds, new_contacts, wall, n_contacts, n_eval
+    return F, T, wp_force, bonds, new_contacts, wall, base, n_contacts, n_eval
 
 
 def meso_step(model, state):
@@ -294,7 +336,7 @@ def meso_step(model, state):
             lambda: build_neighbour_list(model, state, state.nlist, state.contacts),
             lambda: (state.nlist, state.contacts),
         )
-    F, T, wp_force, bonds, contacts, wall, n_contacts, n_eval = forces(
+    F, T, wp_force, bonds, contacts, wall, base, n_contacts, n_eval = forces(
         model, state, nlist, contacts
     )
     free = state.active & ~model.driven
@@ -351,6 +393,7 @@ def meso_step(model, state):
             s.bonds,
             s.contacts,
             s.wall,
+            s.base,
             s.nlist,
             s.active,
             s.ejected_at,
@@ -369,6 +412,7 @@ def meso_step(model, state):
             bonds,
             contacts,
             wall,
+            base,
             nlist,
             active,
             ejected_at,

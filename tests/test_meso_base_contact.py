@@ -1,0 +1,135 @@
+"""Mesoscale engine: the contact of loose matrix grains with the base plane y = 0."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jaxwear as jw
+from jaxwear._meso.engine.geometry import square_grid_microstructure
+from jaxwear._meso.engine.kinematics import rotate_xy
+from jaxwear._meso.engine.model import LawSet, build_model
+from jaxwear._meso.engine.state import initial_state
+from jaxwear._meso.engine.step import meso_step
+
+K0 = 1e15  # Pa/m
+A = 2e-6  # m, side of the square grains
+P = 10e6  # Pa, pressure on the top of the grain
+
+
+def _laws():
+    return LawSet(bond=jw.CZMParams(k0=K0, p_lim=800e6, delta_res=2.5 * 800e6 / K0, dD_f_n=0.0))
+
+
+@eqx.filter_jit
+def _lowest_vertex(model, state, n):
+    """Run n steps; per step the lowest contour vertex (m) of the last matrix grain."""
+
+    def body(s, _):
+        s, _ = meso_step(model, s)
+        vb = model.vertex_body
+        _, ry = rotate_xy(
+            model.vertex_local[:, 0],
+            model.vertex_local[:, 1],
+            jnp.cos(s.angle[vb]),
+            jnp.sin(s.angle[vb]),
+        )
+        y = jnp.where(vb == model.n_matrix - 1, s.position[vb, 1] + ry, jnp.inf)
+        return s, jnp.min(y)
+
+    return jax.lax.scan(body, state, None, length=n)
+
+
+def test_loose_grain_pressed_on_the_base_penetrates_p_over_k0_at_most():
+    # one square grain on the base, its base bonds broken (D = 1), the pressure p applied at
+    # once: the two bottom vertices (tributary a each: half of the bottom and of a side) are a
+    # spring of stiffness 2 a k0 under the load p a, so the penetration oscillates between 0
+    # and twice the static p / (2 k0): it peaks at p / k0 (undamped, zeta = 1) and averages
+    # p / (2 k0). The broken bonds carry no compression: the base contact alone holds it.
+    micro = square_grid_microstructure(1, 1, A, periodic=False, base=True)
+    kw = dict(laws=_laws(), external_force=np.array([[0.0, -P * A]]), dt_safety=0.05)
+    model = build_model(micro, None, ejection_length=np.inf, **kw)
+    assert model.has_base_contact  # default on: the scene has bonds to the base
+    state = initial_state(model, initial_damage=np.ones(model.n_bond_nodes))
+    period = 2 * np.pi * np.sqrt(float(model.mass[0]) / (2 * A * K0))
+    n = int(4 * period / float(model.dt))
+    _, low = _lowest_vertex(model, state, n)
+    low = np.asarray(low)
+    assert low.min() >= -(P / K0) * (1 + 2e-3)  # measured 1.0006 p / k0
+    np.testing.assert_allclose(-low.min(), P / K0, rtol=2e-3)
+    np.testing.assert_allclose(-low.mean(), P / (2 * K0), rtol=2e-2)
+
+
+def test_grain_falling_on_the_base_after_the_one_under_it_left_is_stopped():
+    # a column of two grains: the bottom one is gone (ejected), the top one, pressed by p a, falls
+    # a height a onto the base. Without the base contact it falls through (its only bonds were
+    # to the ejected grain); with it, its two bottom vertices (stiffness k = 2 a k0) stop it at
+    # the depth of the energy balance F (a + d) = k d^2 / 2 (undamped law, zeta = 1).
+    micro = square_grid_microstructure(1, 2, A, periodic=False, base=True)
+    F = P * A
+    k = 2 * A * K0
+    d_max = (F + np.sqrt(F * F + 2 * k * F * A)) / k
+    low = {}
+    for on in (True, False):
+        model = build_model(
+            micro,
+            None,
+            laws=_laws(),
+            external_force=np.array([[0.0, 0.0], [0.0, -F]]),
+            ejection_length=np.inf,
+            dt_safety=0.05,
+            base_contact=on,
+        )
+        state = initial_state(model)
+        state = eqx.tree_at(lambda s: s.active, state, jnp.array([False, True]))
+        m = float(model.mass[1])
+        n = int((np.sqrt(2 * A * m / F) + 2 * np.pi * np.sqrt(m / k)) / float(model.dt))
+        low[on] = np.asarray(_lowest_vertex(model, state, n)[1])
+    assert low[False].min() < -0.4 * A  # falls through the base (-0.5 a by then)
+    np.testing.assert_allclose(-low[True].min(), d_max, rtol=1e-2)  # measured 2e-5
+    assert low[True][-1] > -d_max  # and came back up
+
+
+def test_intact_scene_is_unchanged_by_the_base_contact():
+    # a random matrix with base bonds under a debris layer and the workpiece, every grain set
+    # moving at random (up to 5 m/s, so that the bonds to the base are compressed and opened),
+    # 300 steps with the base contact on and off: no grain is loose from the base (every
+    # grain's base bonds hold), so the two runs agree to float64 rounding.
+    micro = jw.generate_microstructure(
+        5, length=24e-6, thickness=5e-6, ks_tolerance=0.2, node_spacing=0.5e-6
+    )
+    lay = jw.generate_debris_layer(
+        6,
+        n_grains=6,
+        length=24e-6,
+        thickness=7e-6,
+        bottom=5.1e-6,
+        target_solid_fraction=0.4,
+        spectrum=jw.FourierSpectrum(n_nodes=32, cutoff=8),
+    )
+    k0 = 2e15
+    laws = LawSet(
+        bond=jw.CZMParams(k0=k0, p_lim=50e6, delta_res=2.5 * 50e6 / k0, p_f=1e6, dD_f_n=1e-6),
+        debris_matrix=jw.ImpactMohrCoulombParams(k0=k0, mu=0.3, zeta=1.0),
+        debris_debris=jw.ImpactMohrCoulombParams(k0=k0, mu=0.3, zeta=0.1),
+        debris_workpiece=jw.ImpactMohrCoulombParams(k0=k0, mu=0.3, zeta=0.1),
+    )
+    kw = dict(laws=laws, bond_damping_ratio=0.1, workpiece_mass=1e-7, pressure=50e6)
+    on = build_model(micro, lay, **kw)
+    off = build_model(micro, lay, base_contact=False, **kw)
+    assert on.has_base_contact and not off.has_base_contact
+    from jaxwear._meso.engine.run import meso_simulate
+
+    v0 = np.random.default_rng(0).uniform(-5.0, 5.0, (on.n_bodies, 2))
+    r_on = meso_simulate(on, initial_state(on, velocity=v0), 300, save_every=100)
+    r_off = meso_simulate(off, initial_state(off, velocity=v0), 300, save_every=100)
+    D = np.asarray(r_on.state.bonds.damage)
+    assert D.max() < 1.0  # nothing broken
+    base = np.asarray(on.bond_b) < 0
+    assert np.any(np.asarray(r_on.state.bonds.p_n_prev)[base] > 0) or np.any(D > 0)
+    for x, y in (
+        (r_on.state.position, r_off.state.position),
+        (D, r_off.state.bonds.damage),
+        (r_on.state.velocity, r_off.state.velocity),
+    ):
+        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-12, atol=0)
