@@ -5,7 +5,9 @@ grains (rigid Voronoi blocks, indices ``0 .. n_matrix - 1``), then the debris gr
 ``n_matrix .. n_bodies - 1``). The non-degradable base is a fixed rigid half-plane ``y <= 0``
 (not a body: bonds to it are listed with ``bond_b = -1``); the workpiece is a rigid plane above
 the debris, ``y = workpiece_y``, with its normal pointing down, sliding at the imposed velocity
-and pressed down by the imposed pressure.
+and pressed down by the imposed pressure. A profiled workpiece (`workpiece_profile`) has the
+surface ``y = workpiece_y + z(x - x_w)`` instead, ``z`` periodic and piecewise linear
+(:mod:`jaxwear._meso.engine.profile`), moving with the workpiece.
 
 A matrix grain whose base bonds are all broken (or that has none, and fell down to the base once
 the grains under it were ejected) rests on the base through a penalty contact of its contour
@@ -100,6 +102,8 @@ class MesoModel(eqx.Module):
       of the matrix grains (half the two adjacent edges each), for the base contact.
     - `laws`: :class:`LawSet`; `base_law`: the resolved matrix-base law (``laws.matrix_base``
       or its default); `relaxation`: exact or smooth contact switches.
+    - `profile_z` (n_w,) m, `profile_slope` (n_w,) -: heights of a profiled workpiece at
+      ``k L / n_w`` and the slopes of the segments after them (empty for the plane).
     - `pressure` Pa, `velocity` m/s: workpiece loading; `workpiece_mass` kg/m;
       `bond_damping` Pa s/m: viscous traction per unit relative velocity of a bond node pair
       (0: none); `dt` s; `ejection_length` m (l_de, C.19).
@@ -107,7 +111,8 @@ class MesoModel(eqx.Module):
     Static: `length` (x period, m), `y_lo`, `y_hi` (m, extent of the cell grid), `n_matrix`,
     `n_debris`, `capacity` (segments kept per node), `cell_capacity`, `cell_size` (m), `skin` (m),
     `node_batch`, and the switches `has_bonds`, `has_debris`, `has_workpiece`, `fatigue`,
-    `has_base_contact` (the vertex contact of loose matrix grains with the base plane).
+    `has_base_contact` (the vertex contact of loose matrix grains with the base plane),
+    `has_profile` (a profiled workpiece instead of the plane).
     """
 
     inv_mass: Float[Array, " n"]
@@ -137,6 +142,8 @@ class MesoModel(eqx.Module):
     bond_t0: Float[Array, "nb 2"]
     bond_trib: Float[Array, " nb"]
     bond_shift: Float[Array, " nb"]
+    profile_z: Float[Array, " nw"]
+    profile_slope: Float[Array, " nw"]
     vertex_body: Int[Array, " nv"]
     vertex_local: Float[Array, "nv 2"]
     vertex_trib: Float[Array, " nv"]
@@ -166,6 +173,7 @@ class MesoModel(eqx.Module):
     has_workpiece: bool = eqx.field(static=True)
     fatigue: bool = eqx.field(static=True)
     has_base_contact: bool = eqx.field(static=True, default=False)
+    has_profile: bool = eqx.field(static=True, default=False)
 
     @property
     def n_bodies(self) -> int:
@@ -245,6 +253,7 @@ def build_model(
     driven_velocity: np.ndarray | None = None,
     external_force: np.ndarray | None = None,
     base_contact: bool | None = None,
+    workpiece_profile: np.ndarray | None = None,
 ) -> MesoModel:
     """Assemble a :class:`MesoModel` from a microstructure and/or a debris layer.
 
@@ -279,6 +288,9 @@ def build_model(
     - `base_contact`: contact of the contour vertices of loose matrix grains (no base bond with
       ``D < 1``) with the base plane ``y = 0`` (law ``laws.matrix_base``); None (default): on
       when the microstructure has bonds to the base. Off, the step is the one without it.
+    - `workpiece_profile`: (n_w,) heights z_k (m) of a profiled workpiece at ``k L / n_w``
+      (periodic, linear between; slopes at most 1, :func:`check_profile`), e.g. from
+      :func:`sinusoid_profile`; None (default): the flat plane. Needs `workpiece`.
 
     **Returns:** a :class:`MesoModel`.
     """
@@ -459,6 +471,18 @@ def build_model(
     inv_m = np.where(drv, 0.0, 1.0 / masses)
     inv_i = np.where(drv, 0.0, 1.0 / np.maximum(inertias, 1e-300))
 
+    if workpiece_profile is not None:
+        from .profile import check_profile
+
+        if not (workpiece and n_d > 0):
+            raise ValueError(
+                "workpiece_profile is given but the scene has no workpiece (workpiece = "
+                f"{workpiece}, {n_d} debris grains): a profile needs the workpiece and debris"
+            )
+        prof_z = check_profile(workpiece_profile, L)
+        prof_s = (np.roll(prof_z, -1) - prof_z) / (L / prof_z.shape[0])
+    else:
+        prof_z = prof_s = np.zeros(0)
     has_base_bonds = bool(micro is not None and np.any(bb < 0))
     if base_contact is None:
         base_contact = has_base_bonds
@@ -500,6 +524,8 @@ def build_model(
         bond_t0=f64(t0),
         bond_trib=f64(trib),
         bond_shift=f64(shift),
+        profile_z=f64(prof_z),
+        profile_slope=f64(prof_s),
         vertex_body=i32(vert_body),
         vertex_local=f64(cat2(vert_local)),
         vertex_trib=f64(np.concatenate(vert_trib) if vert_trib else np.zeros(0)),
@@ -529,4 +555,5 @@ def build_model(
         has_workpiece=bool(workpiece and n_d > 0),
         fatigue=bool(fatigue),
         has_base_contact=base_contact,
+        has_profile=workpiece_profile is not None,
     )

@@ -3,7 +3,9 @@
 Every value is SI (m, Pa, Pa/m, 1/Pa, kg/m^3, m/s, s) and every key optional; the defaults are a
 reduced RVE with the thesis's dimensionless groups (``docs/mesoscale_engine.md``): the matrix
 stiffness set by E_m / 100 (``k0 = E / (1.06 d_m)``), the law's shape ``delta_res / delta_lim``
-of Tab. C-5 kept, p_n = 3.4 MPa, v_t = 50 m/s, rho_d = 27 kg/m^3. Unknown sections or keys are
+of Tab. C-5 kept, p_n = 3.4 MPa, v_t = 50 m/s, rho_d = 27 kg/m^3, a flat workpiece
+(``[workpiece] amplitude = 0``; > 0: a sinusoidal profile of that amplitude and `wavelength`,
+:func:`jaxwear._meso.engine.profile.sinusoid_profile`). Unknown sections or keys are
 refused (a typo must not silently fall back to a default).
 """
 
@@ -55,6 +57,7 @@ DEFAULTS: dict[str, dict[str, float | int]] = {
     },
     "friction": {"k0": 0.0, "mu_matrix": 0.3, "mu_debris": 0.3, "zeta": 0.1},
     "loading": {"pressure": 3.4e6, "velocity": 50.0, "workpiece_mass": 0.0},
+    "workpiece": {"amplitude": 0.0, "wavelength": 10e-6, "points_per_wavelength": 32},
     "numerics": {
         "dt_safety": 0.2,
         "mass_scale": 1.0,
@@ -81,6 +84,8 @@ _UNITS = {
     "pressure": "Pa",
     "velocity": "m/s",
     "workpiece_mass": "kg/m",
+    "amplitude": "m",
+    "wavelength": "m",
 }
 
 
@@ -185,6 +190,28 @@ def _validate(v):
         name("numerics", "dt_safety"), v["numerics"]["dt_safety"], 0.0, 1.0, unit="-", lo_open=True
     )
     check_positive(name("numerics", "mass_scale"), v["numerics"]["mass_scale"], "-")
+    w = v["workpiece"]
+    check_range(name("workpiece", "amplitude"), w["amplitude"], 0.0, 1e-3, unit="m")
+    check_positive(name("workpiece", "wavelength"), w["wavelength"], "m")
+    check_range(
+        name("workpiece", "points_per_wavelength"), w["points_per_wavelength"], 4, 4096, unit="-"
+    )
+    if w["amplitude"] > 0:
+        from .profile import MAX_PROFILE_SLOPE
+
+        periods = v["matrix"]["length"] / w["wavelength"]
+        if abs(periods - round(periods)) > 1e-9 * max(periods, 1.0) or round(periods) < 1:
+            raise ValueError(
+                f"[workpiece] wavelength = {w['wavelength']:.6g} m must divide [matrix] length = "
+                f"{v['matrix']['length']:.6g} m a whole number of times (ratio {periods:.6g})"
+            )
+        slope = 2 * math.pi * w["amplitude"] / w["wavelength"]
+        if slope > MAX_PROFILE_SLOPE:
+            raise ValueError(
+                f"[workpiece] amplitude = {w['amplitude']:.6g} m with wavelength = "
+                f"{w['wavelength']:.6g} m gives the slope 2 pi A / lambda = {slope:.6g}: the "
+                f"valid range is <= {MAX_PROFILE_SLOPE} (45 degrees)"
+            )
 
 
 def build_scene(cfg: SceneConfig):
@@ -198,8 +225,8 @@ def build_scene(cfg: SceneConfig):
     from .model import LawSet, build_model
     from .run import MODULUS_COEFFICIENT, scene_checks
 
-    m, d, b, fr, ld, nu = (
-        cfg[s] for s in ("matrix", "debris", "bond", "friction", "loading", "numerics")
+    m, d, b, fr, ld, nu, wk = (
+        cfg[s] for s in ("matrix", "debris", "bond", "friction", "loading", "numerics", "workpiece")
     )
     seed = int(cfg["scene"]["seed"])
     micro = jw.generate_microstructure(
@@ -245,6 +272,13 @@ def build_scene(cfg: SceneConfig):
     wm = ld["workpiece_mass"] if ld["workpiece_mass"] > 0 else None
     if wm is None and debris is not None:
         wm = 10.0 * d["density"] * float(np.sum(np.asarray(debris.area))) * nu["mass_scale"]
+    profile = None
+    if wk["amplitude"] > 0 and debris is not None:
+        from .profile import sinusoid_profile
+
+        profile = sinusoid_profile(
+            wk["amplitude"], wk["wavelength"], m["length"], int(wk["points_per_wavelength"])
+        )
     model = build_model(
         micro,
         debris,
@@ -261,6 +295,7 @@ def build_scene(cfg: SceneConfig):
         cell_capacity=int(nu["cell_capacity"]),
         cell_capacity_matrix=int(nu["cell_capacity_matrix"]),
         fatigue=b["dD_f"] > 0,
+        workpiece_profile=profile,
     )
     dd = float(np.mean(np.asarray(debris.diameter))) if debris is not None else d["mean_diameter"]
     checks = scene_checks(

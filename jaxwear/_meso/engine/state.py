@@ -78,7 +78,8 @@ def initial_state(model, *, velocity=None, workpiece_y=None, initial_damage=None
     - `model`: the :class:`MesoModel`.
     - `velocity`: optional (n, 2) initial body velocities, m/s.
     - `workpiece_y`: height of the workpiece plane, m (default: the top of the highest debris
-      grain, so that it just touches).
+      grain, so that it just touches; for a profiled workpiece, the lowest height at which no
+      debris node is above the surface ``workpiece_y + z(x)``).
     - `initial_damage`: optional (nb,) initial bond damage (-), e.g. 1 for a pre-cut bond.
 
     **Returns:** a :class:`MesoState` whose neighbour list still has to be built
@@ -94,7 +95,14 @@ def initial_state(model, *, velocity=None, workpiece_y=None, initial_damage=None
         if model.has_debris:
             from .kinematics import node_positions
 
-            workpiece_y = jnp.max(node_positions(model, pos, jnp.zeros(n, f))[:, 1])
+            xy = node_positions(model, pos, jnp.zeros(n, f))
+            if model.has_profile:
+                from .profile import profile_height
+
+                z = profile_height(model.profile_z, model.length, xy[:, 0])
+                workpiece_y = jnp.max(xy[:, 1] - z)
+            else:
+                workpiece_y = jnp.max(xy[:, 1])
         else:
             workpiece_y = model.y_hi
     nc, K = model.n_nodes, model.capacity

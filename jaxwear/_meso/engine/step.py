@@ -14,6 +14,10 @@ deeper by an impact (soft penalties of a reduced scene) is still pushed back ins
 through the grain. The tangential gap is the relative tangential displacement accumulated
 since the pair came into contact (``dt v_rel . t`` per step); a pair that leaves the box starts
 afresh.
+
+Two plane-like contacts need no detection: the debris nodes against the workpiece (a plane, or
+the segment of a profiled workpiece under each node, :func:`_wall_terms`) and the contour
+vertices of loose matrix grains against the base plane ``y = 0`` (:func:`_base_terms`).
 """
 
 from __future__ import annotations
@@ -234,19 +238,42 @@ def _debris_segment_terms(model, state, nodes, fr, nlist, contacts):
 
 
 def _wall_terms(model, state, nodes):
-    """Impact Mohr-Coulomb forces between the debris nodes and the workpiece plane: the force
-    (N/m) on the workpiece (x, y components) and the new wall histories."""
+    """Impact Mohr-Coulomb forces between the debris nodes and the workpiece surface: the force
+    (N/m) on the workpiece (x, y components) and the new wall histories.
+
+    Plane: gap ``y_w - p_y`` along the normal ``n = (0, -1)``, tangent ``t = (1, 0)``, slip rate
+    ``v_x - v_t``. Profiled workpiece (`has_profile`): the segment under the node's x (periodic
+    index ``floor(((p_x - x_w) mod L) / dx)``), of slope ``s``: ``t = (1, s) / r``,
+    ``n = (s, -1) / r`` (out of the workpiece, downwards), ``r = sqrt(1 + s^2)``; the gap is the
+    node's distance from the segment's line along n (> 0 below the surface, apart), the slip
+    rate ``(v - (v_t, v_wy)) . t``. A flat profile gives the plane's numbers bit for bit."""
     yw = state.workpiece[1]
-    gap_n = yw - nodes.py  # outward normal of the workpiece: -y
-    v_rel_t = nodes.vx - model.velocity  # tangent t = +x
+    if model.has_profile:
+        L = model.length
+        n_w = model.profile_z.shape[0]
+        dx = L / n_w
+        u = nodes.px - state.workpiece[0]
+        u = u - L * jnp.floor(u / L)
+        k = jnp.clip(jnp.floor(u / dx).astype(jnp.int32), 0, n_w - 1)
+        s = model.profile_slope[k]
+        r = jnp.sqrt(1.0 + s * s)
+        y_line = yw + model.profile_z[k] + s * (u - k * dx)
+        gap_n = (y_line - nodes.py) / r
+        v_rel_t = ((nodes.vx - model.velocity) + (nodes.vy - state.workpiece[2]) * s) / r
+    else:
+        gap_n = yw - nodes.py  # outward normal of the workpiece: -y
+        v_rel_t = nodes.vx - model.velocity  # tangent t = +x
     engaged = gap_n < model.skin
     gap_t = state.wall.gap_t_prev + model.dt * v_rel_t
     pn, pt, new = jax.vmap(impact_mohr_coulomb, in_axes=(None, 0, 0, 0, None))(
         model.laws.debris_workpiece, state.wall, gap_n, gap_t, model.relaxation
     )
     trib = jnp.where(engaged, model.node_trib, 0.0)
-    # force on the workpiece: (p_n n + p_t t) trib with n = (0, -1), t = (1, 0)
     new = _fresh_where(engaged, new, gap_n)
+    if model.has_profile:
+        # force on the workpiece: (p_n n + p_t t) trib
+        return (pn * s + pt) / r * trib, (pt * s - pn) / r * trib, new
+    # force on the workpiece: (p_n n + p_t t) trib with n = (0, -1), t = (1, 0)
     return pt * trib, -pn * trib, new
 
 
