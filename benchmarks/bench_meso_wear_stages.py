@@ -6,8 +6,10 @@ Three groups of runs of the default reduced RVE of ``jaxwear/_meso/engine/scene.
 1. ``flow``: why the debris layer does not flow. Short runs (``FLOW_STEPS``) of the default scene
    and of variants (impact law without its unloading branch, ``zeta = 1``; debris contact
    stiffness x10; a workpiece 100x heavier; 40 smaller debris; a rigid asperity of the
-   workpiece, :func:`add_teeth`); for each: the debris mean x-velocity / v_t over the second
-   half and the plane's mean tangential force / (p_n L) (from the drive's work, ``mu_eff``).
+   workpiece, :func:`add_teeth`; a rough (sinusoidal) workpiece under pressure control,
+   ``[workpiece] amplitude / wavelength`` of the scene); for each: the debris mean
+   x-velocity / v_t over the second half and the workpiece's mean tangential force / (p_n L)
+   (from the drive's work, ``mu_eff``).
 2. ``sweep``: p_lim = 800 MPa, dD_f = ``SWEEP`` (1/Pa) under the flat workpiece (the thesis's
    loading) and with the deep asperity (``SETUPS``), ``SWEEP_STEPS`` steps: wear level z_w(t),
    damage level z_d(t), damaged / ejected grains; the wear rate after the incubation (ejected
@@ -87,6 +89,24 @@ FLOW = {
     "asperity: shallow tooth, 0.5 um below the plane": ({}, 1, 0.5e-6, "shallow"),
     "asperity: shallow tooth, 1.5 um below the plane": ({}, 1, 1.5e-6, "shallow"),
     "asperity: deep tooth, 2.5 um below the plane": ({}, 1, 2.5e-6, "highest"),
+    "rough workpiece: sinusoid A = 0.5 um, lambda = 10 um": (
+        {"workpiece": {"amplitude": 0.5e-6, "wavelength": 10e-6}},
+        0,
+        0.0,
+        "",
+    ),
+    "rough workpiece: sinusoid A = 1 um, lambda = 10 um": (
+        {"workpiece": {"amplitude": 1e-6, "wavelength": 10e-6}},
+        0,
+        0.0,
+        "",
+    ),
+    "rough workpiece: sinusoid A = 0.5 um, lambda = 5 um": (
+        {"workpiece": {"amplitude": 0.5e-6, "wavelength": 5e-6}},
+        0,
+        0.0,
+        "",
+    ),
 }
 # the two workpieces of the sweeps: (teeth, drop, selection)
 SETUPS = {
@@ -597,8 +617,10 @@ def report(data, quick):
         lines += [
             "## 1. Debris flow: mean x-velocity and the workpiece's friction",
             "",
-            "Second half of each run; mu_eff = mean tangential force of the plane (from the "
-            "drive's work) / (p_n L_x) (a tooth's force is not in it); plane on tooth: fraction "
+            "Second half of each run; mu_eff = mean tangential force of the workpiece, plane or "
+            "rough (from the drive's work) / (p_n L_x) (a tooth's force is not in it); rough "
+            "workpiece: a sinusoidal profile of amplitude A and wavelength lambda (largest slope "
+            "2 pi A / lambda), pressure-controlled like the plane; plane on tooth: fraction "
             "of frames with the plane resting on the tooth; tooth clearance: its lowest point "
             "above the initial matrix surface (y = h_m).",
             "",
@@ -774,8 +796,9 @@ def hm_report(runs):
         "number in brackets); ejected: within the reach / below it, of the grains there; peak: "
         f"the largest count over {HM_WINDOW} frame intervals ({HM_WINDOW * SAVE_EVERY} steps, "
         "0.16 us); left: the grains not ejected at the end, in place (0 <= y <= h_m + 2 um), "
-        "in the base (y < 0: a grain whose bonds to the base broke meets no contact there and "
-        "passes into it) and above h_m + 2 um (carried in the debris layer, still bonded to "
+        "in the base (y < 0: these runs predate the base contact of loose grains, so a grain "
+        "whose bonds to the base broke met no contact there and passed into it) and above "
+        "h_m + 2 um (carried in the debris layer, still bonded to "
         "another grain). The "
         "generated surface is flat (R_a = 0 at t = 0), so the thesis's roughness comparison "
         "(Tab. IV-1) has no counterpart here.",
