@@ -205,7 +205,8 @@ def plot_wear(history: WearHistory, path: str, title: str = "") -> None:
 
 def plot_frames(micro, model, frames, path: str, *, n: int = 4, debris_vertices=None) -> None:
     """Damage maps: a strip of `n` frames, grains coloured by their mean bond damage, ejected
-    grains left out, debris in grey, written to `path`."""
+    grains left out, debris in grey, the workpiece's surface in blue (a profiled workpiece drawn
+    as its profile at the frame's position), written to `path`."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -220,6 +221,7 @@ def plot_frames(micro, model, frames, path: str, *, n: int = 4, debris_vertices=
     )
     for ax, k in zip(axes[:, 0], idx, strict=True):
         f = frames[k]
+        top = f.workpiece[1]  # the workpiece's highest surface point (a profile's crests)
         polys = grain_polygons(micro, f)
         dmg, _ = grain_damage(model, f.damage)
         keep = f.active[:nm]
@@ -251,9 +253,19 @@ def plot_frames(micro, model, frames, path: str, *, n: int = 4, debris_vertices=
                         linewidths=0.2,
                     )
                 )
-            ax.axhline(f.workpiece[1] * 1e6, color="tab:blue", lw=1)
+            if model.has_profile:
+                # the profiled surface y_w + z(x - x_w), periodic (linear between the nodes)
+                xs = np.linspace(0.0, micro.length, 801)
+                u = np.mod(xs - f.workpiece[0], micro.length)
+                zk = np.asarray(model.profile_z)
+                xk = np.arange(zk.size + 1) * (micro.length / zk.size)
+                ys = f.workpiece[1] + np.interp(u, xk, np.r_[zk, zk[0]])
+                ax.plot(xs * 1e6, ys * 1e6, color="tab:blue", lw=1)
+                top = f.workpiece[1] + zk.max()
+            else:
+                ax.axhline(f.workpiece[1] * 1e6, color="tab:blue", lw=1)
         ax.set_xlim(0, micro.length * 1e6)
-        ax.set_ylim(-1, (f.workpiece[1] if model.has_workpiece else micro.thickness) * 1e6 + 1)
+        ax.set_ylim(-1, (top if model.has_workpiece else micro.thickness) * 1e6 + 1)
         ax.set_aspect("equal")
         ax.set_title(f"t = {f.time * 1e6:.3g} µs", fontsize=9)
         ax.set_ylabel("y (µm)")
