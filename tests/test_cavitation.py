@@ -207,3 +207,54 @@ def test_slurry_warm_start_from_its_own_solution_converges_at_once():
     scale = float(jnp.max(cold.pressure))
     # both meet rtol 1e-10 on the mass balance: the pressures agree to ~1e-8 of the peak
     np.testing.assert_allclose(warm.pressure, cold.pressure, rtol=0, atol=1e-7 * scale)
+    # with the void fraction too, the start is the solution itself (measured: 1 step)
+    both = solve_reynolds(pr, cavitation=JFO, initial_pressure=cold.pressure,
+                          initial_void_fraction=cold.void_fraction, throw=False)
+    assert both.result == RESULTS.successful
+    assert int(both.newton_steps) <= 1
+    np.testing.assert_allclose(both.pressure, cold.pressure, rtol=0, atol=1e-7 * scale)
+
+
+@pytest.mark.slow
+def test_slurry_warm_start_that_stalls_is_redone_cold_in_the_transient():
+    # On the report's 48^2 grid the SF 32 % slurry's JFO film, started from the unworn film on
+    # a gap worn for 12 s, stalls (GMRES runs out its 200 steps at every Newton step; measured:
+    # stalled after 16 steps at a merit of 2.3e-7) while the cold solve converges in 9. The
+    # transient's vector field then solves the film cold: its rate is the cold one.
+    from jaxwear._macro.film import FilmQuadrature
+    from jaxwear._macro.wear.multiscale import MultiscaleWearLaw
+    from jaxwear._macro.wear.transient import _vector_field, wear_fields
+
+    half = 8 * 187.5e-6
+    grid = Grid.graded(-half, half, -half, half, h_min=2e-6, growth=1.3, h_max=half / 8)
+    pr = ReynoldsProblem(grid, thesis_gap(), Papanastasiou(*SF32), 0.0, 2.67)
+    law = MultiscaleWearLaw(attack_angle_law="consistent")
+    f0 = wear_fields(pr, law, cavitation=JFO)
+    worn = f0.rate * 12.0
+    warm_alone = wear_fields(pr, law, worn, cavitation=JFO, initial_pressure=f0.film_pressure,
+                             initial_void_fraction=f0.void_fraction)
+    assert not bool(warm_alone.film_converged)  # the case this test is about
+    cold = wear_fields(pr, law, worn, cavitation=JFO)
+    assert bool(cold.film_converged)
+    args = (pr, law, JFO, FilmQuadrature(), NewtonSettings(), jnp.asarray(93.75e-6), True)
+    start = jnp.stack([f0.film_pressure, f0.void_fraction])
+    rate, aux = eqx.filter_jit(_vector_field)(0.0, (worn, start), (args, start))
+    assert bool(jnp.all(jnp.isfinite(rate)))
+    # both films meet rtol 1e-10: the rates agree far below the transient's rtol 1e-3
+    np.testing.assert_allclose(rate, cold.rate, rtol=0, atol=1e-6 * float(jnp.max(cold.rate)))
+    np.testing.assert_allclose(aux[1], cold.void_fraction, rtol=0, atol=1e-6)
+
+
+def test_initial_void_fraction_is_checked_before_solving():
+    pr = ReynoldsProblem(GRID, thesis_gap(), Newtonian(0.02), 0.0, 2.67)
+    z = jnp.zeros(GRID.shape)
+    with pytest.raises(ValueError, match="NoCavitation.*no void fraction"):
+        solve_reynolds(pr, initial_pressure=z, initial_void_fraction=z)
+    with pytest.raises(ValueError, match="without initial_pressure"):
+        solve_reynolds(pr, cavitation=JFO, initial_void_fraction=z)
+    with pytest.raises(ValueError, match=r"shape \(3, 3\)"):
+        solve_reynolds(pr, cavitation=JFO, initial_pressure=z,
+                       initial_void_fraction=jnp.zeros((3, 3)))
+    with pytest.raises(ValueError, match=r"spans \[0.0, 1.5\].*\[0, 1\]"):
+        solve_reynolds(pr, cavitation=JFO, initial_pressure=z,
+                       initial_void_fraction=z.at[0, 0].set(1.5))

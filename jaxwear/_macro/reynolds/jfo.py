@@ -385,7 +385,12 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
     # A warm start may be a JFO solution, whose cavity sits at p_c up to the tolerance: those
     # cells start void too.
     void0 = jnp.where(warm, p_fl <= p_cav + settings.rtol * P, p_fl < p_cav)
-    s0 = jnp.where(void0, _VOID_START, 0.0)
+    s_void = jnp.full(shape, _VOID_START)
+    if start.warm and start.void_field is not None:
+        # the given void fraction (e.g. the previous solution's): a cavity whose extent and
+        # liquid content are already close, instead of 0.1 everywhere in it
+        s_void = jnp.where(warm, jnp.clip(start.void_field, 0.0, 1.0), s_void)
+    s0 = jnp.where(void0, s_void, 0.0)
     r0, (g0, film0) = mass(p0, s0, guess0)
     phi0 = comp(p0, s0)
     m0 = merit(r0, phi0)
@@ -572,6 +577,7 @@ def solve_jfo(
     cavitation_pressure: Float[Array, ""] | float = 0.0,
     throw: bool = True,
     initial_pressure: Float[Array, "ny nx"] | None = None,
+    initial_void_fraction: Float[Array, "ny nx"] | None = None,
 ) -> JFOResult:
     """Solve the film with the mass-conserving JFO cavitation condition (module notes).
 
@@ -592,6 +598,9 @@ def solve_jfo(
       pressure, 0 elsewhere); not differentiated (``stop_gradient``), and changing its values
       does not recompile. An identically zero field carries no cavity and no pressure scale:
       the solve then starts cold, as with None.
+    - `initial_void_fraction`: -, ``(ny, nx)``, in [0, 1], or None: with `initial_pressure`,
+      the void fraction the cells at or below the cavity pressure start from instead of 0.1
+      (e.g. the previous solution's `void_fraction`, with its `pressure`); not differentiated.
 
     **Returns:** :class:`JFOResult`.
     """
@@ -607,7 +616,8 @@ def solve_jfo(
     p_cav = jnp.asarray(cavitation_pressure, jnp.float64)
     check_cavitation_pressure(p_cav)
     p_init = check_initial_pressure(grid, initial_pressure)
-    start = settings.start if p_init is None else WarmStart(p_init)
+    s_init = check_initial_void_fraction(grid, initial_void_fraction, p_init)
+    start = settings.start if p_init is None else WarmStart(p_init, s_init)
     out = _solve_jit(
         (fg, rheology, u1, u2, p_cav),
         grid,
@@ -620,6 +630,34 @@ def solve_jfo(
         p = raise_if_failed(out.pressure, out.result, "mass-conserving (JFO) Reynolds solve")
         out = eqx.tree_at(lambda o: o.pressure, out, p)
     return out
+
+
+def check_initial_void_fraction(grid: Grid, initial_void_fraction, initial_pressure):
+    """`initial_void_fraction` as a float64 array of the grid's shape (or None); `ValueError`
+    naming it for a wrong shape, values outside [0, 1] (when concrete), or no pressure."""
+    if initial_void_fraction is None:
+        return None
+    if initial_pressure is None:
+        raise ValueError(
+            "initial_void_fraction is given without initial_pressure: a warm start needs both "
+            "(the void fraction of the cells at or below the cavity pressure of that pressure)"
+        )
+    s0 = jnp.asarray(initial_void_fraction, jnp.float64)
+    if s0.shape != tuple(grid.shape):
+        raise ValueError(
+            f"initial_void_fraction has shape {s0.shape}; it must be the grid's cell shape "
+            f"(ny, nx) = {tuple(grid.shape)}"
+        )
+    if is_concrete(s0):
+        lo, hi = float(jnp.min(s0)), float(jnp.max(s0))
+        # a converged solution's void fraction lies in [0, 1] to within 1e-6 (its test)
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo >= -1e-6 and hi <= 1.0 + 1e-6):
+            raise ValueError(
+                f"initial_void_fraction spans [{lo}, {hi}]; it must be finite and in [0, 1] "
+                "(the part of the gap not filled with liquid; 1e-6 either side is accepted and "
+                "clipped, as a converged solution's)"
+            )
+    return s0
 
 
 def check_cavitation_pressure(value) -> None:

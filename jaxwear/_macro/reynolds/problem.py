@@ -183,6 +183,7 @@ def solve_reynolds(
     settings: NewtonSettings = NewtonSettings(),
     throw: bool = True,
     initial_pressure: Float[Array, "ny nx"] | None = None,
+    initial_void_fraction: Float[Array, "ny nx"] | None = None,
 ) -> ReynoldsSolution:
     """Solve the stationary film of `problem` for its pressure (see module notes).
 
@@ -203,10 +204,19 @@ def solve_reynolds(
       the cavity pressure). The same tolerance applies, so the answer changes only within it.
       No gradient flows through it (``stop_gradient``); changing its values does not
       recompile.
+    - `initial_void_fraction`: -, ``(ny, nx)``, in [0, 1], or None: with `initial_pressure` and
+      a mass-conserving cavitation, the void fraction the cavity starts from (e.g. the
+      previous solution's `void_fraction`; default 0.1 in the cells at or below the cavity
+      pressure). Only the JFO path has a void fraction: with another cavitation it is an error.
 
     **Returns:** :class:`ReynoldsSolution`.
     """
     pr = problem
+    if initial_void_fraction is not None and not cavitation.mass_conserving:
+        raise ValueError(
+            f"initial_void_fraction is given with cavitation = {type(cavitation).__name__}(), "
+            "which has no void fraction; it is a warm start of JFOCavitation() only"
+        )
     if pr.rheology.is_newtonian and not cavitation.mass_conserving:
         sol = solve_classical_reynolds(
             pr.grid,
@@ -244,6 +254,7 @@ def solve_reynolds(
             cavitation_pressure=cavitation.cavitation_pressure,
             throw=throw,
             initial_pressure=initial_pressure,
+            initial_void_fraction=initial_void_fraction,
         )
         return ReynoldsSolution(
             pr,

@@ -106,14 +106,19 @@ class B30Start(AbstractStart):
 
 
 class WarmStart(AbstractStart):
-    """A given starting pressure `pressure` (Pa, ``(ny, nx)``), not differentiated; changing its
-    values does not recompile."""
+    """A given starting pressure `pressure` (Pa, ``(ny, nx)``), and optionally a void fraction
+    `void` (-, ``(ny, nx)``, used by the mass-conserving solve only), not differentiated;
+    changing their values does not recompile."""
 
     warm: ClassVar[bool] = True
     pressure_field: Float[Array, "ny nx"]
+    void_field: Float[Array, "ny nx"] | None
 
-    def __init__(self, pressure):
+    def __init__(self, pressure, void=None):
         self.pressure_field = jax.lax.stop_gradient(jnp.asarray(pressure, jnp.float64))
+        self.void_field = (
+            None if void is None else jax.lax.stop_gradient(jnp.asarray(void, jnp.float64))
+        )
 
     def pressure(self, grid, fg, rheology, u1, u2, smoother):
         return jax.lax.stop_gradient(self.pressure_field)

@@ -20,15 +20,20 @@ diffrax's explicit adaptive ``Bosh3`` (3 film solves a step, FSAL) with a PID co
 RMS of the worn depth. An implicit solver would need forward-mode derivatives of the film
 solve, which its implicit gradient (a custom VJP) does not provide.
 
-Warm start (``warm_start=True``, default): each step's film solves start from the pressure of
-the previous accepted step (``solve_reynolds(initial_pressure=...)``). diffrax's vector field is
-a pure function of ``(t, y, args)``, so the pressure travels with the state: ``y = (w, aux)``
-and the field returns ``(rate, p)``; :class:`_WarmStarted` wraps the Runge–Kutta solver, reads
-``(aux1 - aux0) / dt`` after a step (the step's weighted mean stage pressure), hands it to the
+Warm start (``warm_start=True``, default): each step's film solves start from the film of the
+previous accepted step: its pressure (the film's own, not the wearing ``p+``: the negative lobe
+is kept) and, with JFO, its void fraction (``solve_reynolds(initial_pressure=...,
+initial_void_fraction=...)``; from the pressure alone JFO restarts every cavity cell at a void
+fraction of 0.1, and on the slurry's slightly worn gap its semismooth Newton then stalled).
+diffrax's vector field is a pure function of ``(t, y, args)``, so the film travels with the
+state: ``y = (w, aux)``, ``aux`` of shape ``(2, ny, nx)`` (pressure, void fraction), and the
+field returns ``(rate, (p, s))``; :class:`_WarmStarted` wraps the Runge–Kutta solver, reads
+``(aux1 - aux0) / dt`` after a step (the step's weighted mean stage film), hands it to the
 next step's stages through ``args``, and zeroes ``aux``'s error so that the step control sees
 the worn depth only. The first step starts from ``p = 0`` (Newton's first step from there is
-the Couette start). No gradient flows through a start (it only changes the iterate, not the
-converged pressure, within the film's tolerance).
+the Couette start; JFO starts cold). A warm JFO solve that stalls is redone cold
+(:func:`_warm_jfo_settings`). No gradient flows through a start (it only changes the iterate,
+not the converged pressure, within the film's tolerance).
 
 Failures are reported: a film that does not converge gives a NaN rate, which diffrax rejects
 (the step shrinks); an integration that cannot proceed, or that stops because the diamond is
@@ -37,6 +42,8 @@ out), sets ``result`` and raises with ``throw=True``.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import diffrax as dfx
 import equinox as eqx
@@ -65,6 +72,9 @@ class WearFields(eqx.Module):
     - `specific_wear_rate`: ``k_w``, 1/Pa. `attack_angle`: rad (NaN for laws without one).
     - `matrix`: exposed matrix (wears). `saturated`: attack angle capped at pi/2.
     - `worn`: the capped worn depth the film saw, m. `film_converged`, `newton_steps`: scalars.
+    - `film_pressure`: the film's own pressure, Pa (negative where ``NoCavitation`` cuts it to
+      ``p+``). `void_fraction`: JFO's ``1 - theta`` (-; 0 without a cavitation model). The two
+      warm-start the next film solve of a transient.
     """
 
     rate: Array
@@ -77,6 +87,8 @@ class WearFields(eqx.Module):
     worn: Array
     film_converged: Array
     newton_steps: Array
+    film_pressure: Array
+    void_fraction: Array
 
     def saturated_fraction(self, area) -> Array:
         """Fraction of the wearing area (matrix, ``p > 0``; `area` in m^2 per cell) saturated."""
@@ -108,13 +120,15 @@ def wear_fields(
     quadrature: FilmQuadrature = FilmQuadrature(),
     settings: NewtonSettings = NewtonSettings(),
     initial_pressure=None,
+    initial_void_fraction=None,
 ) -> WearFields:
     """Film solve + wear law at worn depth `worn` (m, ``(ny, nx)``; default ``problem.worn`` or 0).
 
     **Arguments:** `problem` (its `gap` must be a :class:`~jaxwear._macro.geometry.Gap`),
     `law` (:class:`~jaxwear._macro.wear.base.AbstractWearLaw`), `worn`; the film's strategies
     by keyword as in :func:`~jaxwear._macro.reynolds.problem.solve_reynolds`, including its
-    warm start `initial_pressure` (Pa, ``(ny, nx)``, or None).
+    warm start `initial_pressure` (Pa, ``(ny, nx)``, or None) and, with JFO, its
+    `initial_void_fraction` (-).
 
     **Returns:** :class:`WearFields`. Differentiable; never raises on a failed film (the rate
     is NaN and `film_converged` false).
@@ -126,7 +140,8 @@ def wear_fields(
     film = ReynoldsProblem(problem.grid, problem.gap, problem.rheology, problem.u1, problem.u2,
                            worn=w, n_quad=problem.n_quad)
     sol = solve_reynolds(film, cavitation=cavitation, quadrature=quadrature, settings=settings,
-                         throw=False, initial_pressure=initial_pressure)
+                         throw=False, initial_pressure=initial_pressure,
+                         initial_void_fraction=initial_void_fraction)
     p = sol.wear_pressure
     u, v = sol.velocity_at_depth(law.R_d)
     slip = _safe_hypot(problem.u2 - u, -v)
@@ -135,18 +150,42 @@ def wear_fields(
     rate = jnp.where(matrix, law.rate(p, slip), 0.0)
     rate = jnp.where(ok, rate, jnp.nan)
     return WearFields(rate, p, slip, law.specific_wear_rate(p), law.attack_angle(p), matrix,
-                      law.saturated(p), w, ok, sol.newton_steps)
+                      law.saturated(p), w, ok, sol.newton_steps, sol.pressure, sol.void_fraction)
+
+
+_WARM_STALL = 3
+
+
+def _warm_jfo_settings(settings: NewtonSettings) -> NewtonSettings:
+    """The settings of a warm JFO attempt: `settings` with at most `_WARM_STALL` non-halving
+    Newton steps before it gives up (and the film is solved cold)."""
+    return dataclasses.replace(settings, max_stall=min(settings.max_stall, _WARM_STALL))
 
 
 def _vector_field(t, y, args):
     if len(args) == 2:  # from _WarmStarted: (args, warm pressure)
         args, p_start = args
     else:  # diffrax's own calls (term checks) with the plain args
-        p_start = jnp.zeros_like(y[0])
+        p_start = jnp.zeros_like(y[1])
     problem, law, cavitation, quadrature, settings, _limit, warm = args
+    jfo_warm = warm and cavitation.mass_conserving
+    void = p_start[1] if jfo_warm else None
     f = wear_fields(problem, law, y[0], cavitation=cavitation, quadrature=quadrature,
-                    settings=settings, initial_pressure=p_start if warm else None)
-    return f.rate, jnp.where(jnp.isfinite(f.pressure), f.pressure, 0.0)
+                    settings=_warm_jfo_settings(settings) if jfo_warm else settings,
+                    initial_pressure=p_start[0] if warm else None, initial_void_fraction=void)
+    if jfo_warm:
+        # A warm JFO solve can stall where a cold one converges (the SF 32 % slurry on the
+        # 48^2 report grid: from the previous step's film on a gap worn for 0.1-12 s, GMRES
+        # ran out its steps at every Newton step, while the cold solve converged in 9): it
+        # gives up after `_WARM_STALL` non-halving steps and the film is solved cold.
+        f = jax.lax.cond(
+            f.film_converged,
+            lambda: f,
+            lambda: wear_fields(problem, law, y[0], cavitation=cavitation,
+                                quadrature=quadrature, settings=settings),
+        )
+    aux = jnp.stack([f.film_pressure, f.void_fraction])
+    return f.rate, jnp.where(jnp.isfinite(aux), aux, 0.0)
 
 
 def _exposed(t, y, args, **kwargs):
@@ -185,7 +224,7 @@ class _WarmStarted(dfx.AbstractAdaptiveSolver, dfx.AbstractWrappedSolver):
         return self.solver.error_order(terms)
 
     def init(self, terms, t0, t1, y0, args):
-        p0 = jnp.zeros_like(y0[0])
+        p0 = jnp.zeros_like(y0[1])
         return self.solver.init(terms, t0, t1, y0, (args, p0)), p0
 
     def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
@@ -198,7 +237,7 @@ class _WarmStarted(dfx.AbstractAdaptiveSolver, dfx.AbstractWrappedSolver):
         return y1, err, dense, (inner, p_next), result
 
     def func(self, terms, t0, y0, args):
-        return self.solver.func(terms, t0, y0, (args, jnp.zeros_like(y0[0])))
+        return self.solver.func(terms, t0, y0, (args, jnp.zeros_like(y0[1])))
 
 
 class WearSolution(eqx.Module):
@@ -326,7 +365,7 @@ def solve_wear(
     worn0 = problem.worn if problem.worn is not None else jnp.zeros(problem.grid.shape)
     args = (problem, law, cavitation, quadrature, settings, jnp.asarray(limit, jnp.float64),
             bool(warm_start))
-    y0 = (jnp.asarray(worn0, jnp.float64), jnp.zeros(problem.grid.shape))
+    y0 = (jnp.asarray(worn0, jnp.float64), jnp.zeros((2, *problem.grid.shape)))
     sol = dfx.diffeqsolve(
         dfx.ODETerm(_vector_field), _WarmStarted(solver), t0=0.0, t1=t1,
         dt0=t1 / 64 if dt0 is None else dt0, y0=y0, args=args,
