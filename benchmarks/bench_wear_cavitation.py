@@ -34,10 +34,20 @@ THESIS = (0.04, 0.017, 2.35)  # Tab. B-10, model: PWR, CWR (um/m), PWR/CWR
 EXPERIMENT = ((0.043, 0.003), (0.020, 0.002), (2.11, 0.08))  # Tab. B-10, diamond S1D2
 
 
+def jw_progress(on):
+    import diffrax as dfx
+
+    return dfx.TextProgressMeter() if on else dfx.NoProgressMeter()
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--progress", action="store_true", help="diffrax's text progress meter")
+    ap.add_argument("--only", nargs=2, metavar=("CAVITATION", "READING"),
+                    help="run one row (e.g. JFOCavitation printed) and merge it into the JSON")
     args = ap.parse_args(argv)
+    meter = jw_progress(args.progress)
     slurry = jw.Papanastasiou(61.01, 5.26, 0.48, 2.0)
     if args.quick:
         eta = float(jw.newtonian_equivalent_viscosity(slurry, 0.0, U2, 80e-6))
@@ -49,13 +59,20 @@ def main(argv=None):
     half = 8 * B
     grid = jw.Grid.graded(-half, half, -half, half, h_min=2e-6, growth=1.3, h_max=half / 8)
     problem = jw.ReynoldsProblem(grid, jw.thesis_gap(), rheology, 0.0, U2)
+    name = "wear_cavitation_quick" if args.quick else "wear_cavitation"
+    RESULTS.mkdir(exist_ok=True)
     rows = []
+    if args.only:
+        rows = [r for r in json.loads((RESULTS / f"{name}.json").read_text())
+                if [r["cavitation"], r["reading"]] != list(args.only)]
     for cav in (jw.NoCavitation(), jw.JFOCavitation()):
         for reading in ("consistent", "printed"):
+            if args.only and [type(cav).__name__, reading] != list(args.only):
+                continue
             law = jw.MultiscaleWearLaw(attack_angle_law=reading)
             t0 = time.perf_counter()
             sol = jw.solve_wear(problem, law, T_END, save_times=[0.0, T_M, T_END],
-                                cavitation=cav, throw=False)
+                                cavitation=cav, throw=False, progress_meter=meter)
             sol.worn.block_until_ready()
             wall = time.perf_counter() - t0
             ok = sol.result == jw.RESULTS.successful
@@ -71,9 +88,8 @@ def main(argv=None):
                 )
             )
             print(rows[-1], flush=True)
-    name = "wear_cavitation_quick" if args.quick else "wear_cavitation"
-    RESULTS.mkdir(exist_ok=True)
-    (RESULTS / f"{name}.json").write_text(json.dumps(rows, indent=1))
+            # Each row is kept as it comes: a slurry JFO transient runs for tens of minutes.
+            (RESULTS / f"{name}.json").write_text(json.dumps(rows, indent=1))
     lines = [
         "# Core-drill wear rates: cavitation model and B.38 reading",
         "",
@@ -87,6 +103,8 @@ def main(argv=None):
         "| cavitation | B.38 | result | steps | wall (s) | PWR (um/m) | CWR (um/m) | PWR/CWR |",
         "|---|---|---|---|---|---|---|---|",
     ]
+    order = [(c, r) for c in ("NoCavitation", "JFOCavitation") for r in ("consistent", "printed")]
+    rows = sorted(rows, key=lambda r: order.index((r["cavitation"], r["reading"])))
     for r in rows:
         lines.append(
             f"| {r['cavitation']} | {r['reading']} | {r['result']} | {r['steps']} "
