@@ -11,12 +11,18 @@ Three groups of runs of the default reduced RVE of ``jaxwear/_meso/engine/scene.
    x-velocity / v_t over the second half and the workpiece's mean tangential force / (p_n L)
    (from the drive's work, ``mu_eff``).
 2. ``sweep``: p_lim = 800 MPa, dD_f = ``SWEEP`` (1/Pa) under the flat workpiece (the thesis's
-   loading) and with the deep asperity (``SETUPS``), ``SWEEP_STEPS`` steps: wear level z_w(t),
+   loading), with the deep asperity and under the rough workpiece (the third-body set-up: the
+   sinusoid A = 1 um, lambda = 10 um of ``SETUP_SCENE``, pressure-controlled, no tooth; its runs
+   go in segments of ``SEGMENT`` steps and stop at ``--deadline``) (``SETUPS``),
+   ``SWEEP_STEPS`` steps: wear level z_w(t),
    damage level z_d(t), damaged / ejected grains; the wear rate after the incubation (ejected
    grains per us after the first ejection; the least-squares slope of z_w with its standard
    error beside it) and a power law ``rate = chi_1 dD_f^chi_2`` fitted in log-log (chi_2 with its
    standard error), beside the thesis's chi_2 = 0.4363 (Fig. C-30, dD_f = 1e-4 ... 1e-1 MPa^-1).
-3. ``plim``: p_lim = 50 MPa at ``PLIM_DDF`` against the sweeps' 800 MPa runs at the same dD_f:
+3. ``plim``: p_lim = 50 MPa at ``PLIM_DDF`` (and, for the set-ups of ``PLIM_SWEEP``, at further
+   dD_f: a 50 MPa sweep with its own power law, stored under ``plim_sweep``; figures
+   ``meso_wear_stages_rough_p50sweep_{curves,powerlaw}.png``) against the sweeps' 800 MPa runs at
+   the same dD_f:
    damaged / ejected counts, matrix grains detached but still in the system (the thesis's matrix
    grains in the third body), where the damage sits (mean grain damage against depth).
 4. ``hm``: the matrix thickness h_m (thesis Annex IV: 10 and 20 um) at ``HM_DDF``, p_lim = 800
@@ -34,11 +40,11 @@ holds it with the same scene (``--only`` runs one group; ``--redo`` reruns); the
 figures are rebuilt from the JSON every time.
 
     .venv/bin/python benchmarks/bench_meso_wear_stages.py [--quick] [--only flow|sweep|plim|hm]
-        [--redo] [--report-only]
+        [--redo] [--report-only] [--setup flat|asperity|rough] [--deadline 2026-12-16T22:31]
 
 writes ``benchmarks/results/meso_wear_stages.md`` / ``.json`` and the figures
-``meso_wear_stages_{flat,asperity}_curves.png``, ``meso_wear_stages_asperity_powerlaw.png``,
-``meso_wear_stages_{flat,asperity}_p{800,50}_frames.png``, ``meso_wear_stages_depth.png``,
+``meso_wear_stages_{flat,asperity,rough}_curves.png``, ``meso_wear_stages_asperity_powerlaw.png``,
+``meso_wear_stages_{flat,asperity,rough}_p{800,50}_frames.png``, ``meso_wear_stages_depth.png``,
 ``meso_wear_stages_hm.png``, ``meso_wear_stages_hm{4,8,16}_frames.png``
 (``--quick``: a small subset, files ``meso_wear_stages_quick*``).
 """
@@ -108,15 +114,30 @@ FLOW = {
         "",
     ),
 }
-# the two workpieces of the sweeps: (teeth, drop, selection)
+# the three workpieces of the sweeps: (teeth, drop, selection); "rough": the third-body set-up,
+# the sinusoidal workpiece (SETUP_SCENE) under pressure control, no tooth
 SETUPS = {
     "flat": (0, 0.0, ""),
     "asperity": (1, 2.5e-6, "highest"),
+    "rough": (0, 0.0, ""),
 }
-SWEEP = {"flat": [1e-6, 1e-5, 1e-4], "asperity": [1e-7, 1e-6, 3e-6, 1e-5, 3e-5, 1e-4]}  # 1/Pa
-SWEEP_STEPS = {"flat": 20000, "asperity": 15000}
+# scene overrides of a set-up, beside dD_f / p_lim
+SETUP_SCENE = {"rough": {"workpiece": {"amplitude": 1e-6, "wavelength": 10e-6}}}
+# run order (the rough runs: PLIM_DDF first, its 50 MPa partner right after, then the others)
+SWEEP = {
+    "flat": [1e-6, 1e-5, 1e-4],
+    "asperity": [1e-7, 1e-6, 3e-6, 1e-5, 3e-5, 1e-4],
+    "rough": [1e-5, 1e-4, 1e-6, 1e-7],
+}  # 1/Pa
+SWEEP_STEPS = {"flat": 20000, "asperity": 15000, "rough": 300000}
+# the rough runs are cut in segments of this many steps; past --deadline (UTC) a run stops at
+# the end of a segment and is stored as it is ("truncated")
+SEGMENT = 50000
 SAVE_EVERY = 500
 PLIM_DDF = 1e-5
+# p_lim = 50 MPa at further dD_f (1/Pa), beside the plim run at PLIM_DDF: a power law at 50 MPa
+# (same steps as the set-up's sweep; stored under "plim_sweep")
+PLIM_SWEEP = {"rough": [1e-4, 1e-6, 1e-7, 3e-5, 3e-6]}
 # matrix thickness (Annex IV): dD_f, h_m values (m), steps; the tooth as in SETUPS["asperity"]
 HM_DDF = 1e-5
 HM_REF = (8e-6, 15000, 1)  # (h_m, steps, seed): the sweep's run; it sets the tooth's depth
@@ -140,8 +161,8 @@ HM_NUMERICS_EXTRA = {(16e-6, 2): {"cell_capacity_matrix": 96}}
 HM_WINDOW = 4  # frame intervals of the peak ejection rate
 
 QUICK_FLOW = {k: FLOW[k] for k in list(FLOW)[:1]}
-QUICK_SWEEP = {"flat": [1e-5], "asperity": [1e-6, 1e-5, 1e-4]}
-QUICK_STEPS = {"flat": 5000, "asperity": 6000}
+QUICK_SWEEP = {"flat": [1e-5], "asperity": [1e-6, 1e-5, 1e-4], "rough": [1e-5]}
+QUICK_STEPS = {"flat": 5000, "asperity": 6000, "rough": 5000}
 QUICK_FLOW_STEPS = 4000
 QUICK_HM_CASES = [(8e-6, 6000, 1), (16e-6, 6000, 1)]
 
@@ -249,17 +270,29 @@ def add_teeth(model, state, n_teeth, drop, select="shallow"):
 
 
 def run_case(
-    over, steps, every, teeth=0, drop=1.5e-6, settle=2500, select="shallow", depth=None
+    over,
+    steps,
+    every,
+    teeth=0,
+    drop=1.5e-6,
+    settle=2500,
+    select="shallow",
+    depth=None,
+    segment=None,
+    deadline=None,
 ):
     """One run; with `teeth`, the first `settle` steps compact the layer under the flat
     workpiece, then the highest debris become workpiece asperities (:func:`add_teeth`),
     lowered by `drop`, or, with `depth` (m), by what puts the lowest tooth point `depth` below
-    the initial matrix surface (y = h_m)."""
+    the initial matrix surface (y = h_m). Without teeth, `segment` steps per call of
+    :func:`meso_simulate`; past `deadline` (a UTC datetime) the run stops after a segment
+    (``truncated``; ``steps`` is then the steps done)."""
     cfg = load_scene(_scene(over, steps, every))
     micro, debris, model, info = build_scene(cfg)
     s0 = initial_state(model)
     t0 = time.perf_counter()
     tooth = {}
+    truncated, steps_requested = False, steps
     if teeth:
         pre = meso_simulate(model, s0, settle, save_every=every, throw=False)
         if depth is not None:
@@ -283,6 +316,21 @@ def run_case(
         )
         steps_per_second = steps / (pre.run_seconds + run.run_seconds)
         ok, msg = pre.ok and run.ok, pre.message + run.message
+    elif segment:
+        frames, st, done, secs, ok, msg = [], s0, 0, 0.0, True, ""
+        while done < steps and ok:
+            if deadline is not None and datetime.datetime.now(datetime.UTC) > deadline:
+                msg = f"truncated at the deadline after {done} of {steps} steps"
+                break
+            n = min(segment, steps - done)
+            run = meso_simulate(model, st, n, save_every=every, throw=False)
+            frames += run.frames
+            st, secs, ok, msg = run.state, secs + run.run_seconds, run.ok, run.message
+            done += len(run.frames) * every
+            print(f"  {done} steps, {done / max(secs, 1e-9):.0f} steps/s", flush=True)
+        truncated = done < steps
+        steps = done
+        steps_per_second = done / max(secs, 1e-9)
     else:
         run = meso_simulate(model, s0, steps, save_every=every, throw=False)
         frames = run.frames
@@ -313,6 +361,8 @@ def run_case(
         broken_bonds=[int(np.sum(f.damage >= 1)) for f in frames],
         frames_kept={},
         n_matrix=model.n_matrix,
+        truncated=truncated,
+        steps_requested=steps_requested,
         **flow_stats(model, frames, exclude=tooth.get("teeth", [])),
     )
     # a few frames for the maps (and the last one for the depth profile of damage)
@@ -403,13 +453,14 @@ def stages(res, rf):
 # ------------------------------------------------------------------ figures
 
 
-def fig_curves(sweep, path, plim=None, setup=""):
+def fig_curves(sweep, path, plim=None, setup="", plim_mpa=800):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
+    rough = setup in SETUP_SCENE
+    fig, ax = plt.subplots(1, 3 if rough else 2, figsize=(16 if rough else 11, 4.2))
     cmap = plt.get_cmap("viridis")
     keys = sorted(sweep, key=float)
     for k, key in enumerate(keys):
@@ -421,6 +472,8 @@ def fig_curves(sweep, path, plim=None, setup=""):
         ax[0].plot(t, np.asarray(r["z_d"]) * 1e6, color=c, ls=":", lw=1)
         ax[1].plot(t, r["n_ejected"], color=c, label=lab)
         ax[1].plot(t, r["n_damaged"], color=c, ls=":", lw=1)
+        if rough:
+            ax[2].plot(t[1:], r["max_bond_damage"], color=c, label=lab)  # t: initial state first
     if plim is not None:
         t = np.asarray(plim["time"]) * 1e6
         lab = f"p_lim = 50 MPa, dD_f = {PLIM_DDF * 1e6:g} MPa$^{{-1}}$"
@@ -428,6 +481,10 @@ def fig_curves(sweep, path, plim=None, setup=""):
         ax[0].plot(t, np.asarray(plim["z_d"]) * 1e6, color="tab:red", ls=":", lw=1)
         ax[1].plot(t, plim["n_ejected"], color="tab:red", label=lab)
         ax[1].plot(t, plim["n_damaged"], color="tab:red", ls=":", lw=1)
+        if rough:
+            ax[2].plot(t[1:], plim["max_bond_damage"], color="tab:red", label=lab)
+    if rough:
+        ax[2].set(xlabel="t (µs)", ylabel="D", title="max bond damage", ylim=(0, 1.03))
     ax[0].set(
         xlabel="t (µs)",
         ylabel="µm",
@@ -439,8 +496,14 @@ def fig_curves(sweep, path, plim=None, setup=""):
         title="ejected (solid), damaged D = 1 (dotted)",
     )
     ax[0].legend(fontsize=8)
+    wp = (
+        f"rough workpiece (A = {SETUP_SCENE[setup]['workpiece']['amplitude'] * 1e6:g} µm, "
+        f"λ = {SETUP_SCENE[setup]['workpiece']['wavelength'] * 1e6:g} µm, no tooth)"
+        if rough
+        else f"{setup} workpiece"
+    )
     fig.suptitle(
-        f"Reduced RVE, {setup} workpiece, p_lim = 800 MPa unless marked, "
+        f"Reduced RVE, {wp}, p_lim = {plim_mpa} MPa unless marked, "
         "p_n = 3.4 MPa, v_t = 50 m/s"
     )
     fig.tight_layout()
@@ -595,6 +658,87 @@ def _where(r):
     )
 
 
+def damage_growth(r):
+    """At the kept frames: time, max / mean bond damage, bonds with D >= 0.5, broken bonds; and
+    the least-squares slope of the max bond damage over the second half of the frames (1/us)."""
+    rows = []
+    for k in sorted(r["frames_kept"], key=int):
+        f = r["frames_kept"][k]
+        D = np.asarray(f["damage"])
+        rows.append((f["time"] * 1e6, float(D.max()), float(D.mean()), int((D >= 0.5).sum()),
+                     int((D >= 1).sum()), D.size))
+    m = np.asarray(r["max_bond_damage"])
+    t = np.asarray(r["time"])[-m.size:] * 1e6  # time has the initial state first
+    h = t.size // 2
+    slope = float(np.polyfit(t[h:], m[h:], 1)[0]) if t.size - h >= 3 else float("nan")
+    g = np.asarray(r["grain_damage_depth"]["damage"])
+    pres = np.asarray(r["grain_damage_depth"]["present"], bool)
+    return rows, slope, int((pres & (g >= 0.5)).sum()), int(pres.sum())
+
+
+def damage_growth_table(runs):
+    lines = [
+        "Damage growth (the frames kept: 4 evenly spaced; bonds: matrix-matrix and matrix-base "
+        "bond nodes): max / mean bond D, bonds at D >= 0.5 / broken (D = 1), and the slope of the "
+        "max bond D over the second half of the run; grains left (not ejected) whose mean bond "
+        "damage is >= 0.5 at the end.",
+        "",
+        "| run | t (us) | max bond D | mean bond D | bonds D >= 0.5 | broken | "
+        "d(max D)/dt, 2nd half (1/us) | grains left with mean D >= 0.5, end |",
+        "|---|---|---|---|---|---|---:|---:|",
+    ]
+    for name, r in runs.items():
+        rows, slope, n_half, n_left = damage_growth(r)
+        col = [" / ".join(fmt.format(x[i]) for x in rows)
+               for i, fmt in ((0, "{:.3g}"), (1, "{:.3f}"), (2, "{:.4f}"), (3, "{}"), (4, "{}"))]
+        lines.append(f"| {name} | {col[0]} | {col[1]} | {col[2]} | {col[3]} | {col[4]} of "
+                     f"{rows[0][5]} | {slope:+.3g} | {n_half} of {n_left} |")
+    lines.append("")
+    return lines
+
+
+def common_window_rates(sweep, pts):
+    """Ejected grains per us over the same span W after each first ejection (from the last frame
+    before it), W the shortest such span of the runs `pts`: (W in s, [(dD_f, rate)], power law or
+    None)."""
+    spans = {}
+    for x, _, _rf in pts:
+        r = sweep[repr(x)]
+        t, ne = np.asarray(r["time"]), np.asarray(r["n_ejected"])
+        i0 = max(int(np.nonzero(ne > 0)[0][0]) - 1, 0)
+        spans[x] = (t, ne, i0)
+    if len(spans) < 3:
+        return None
+    w = min(t[-1] - t[i0] for t, ne, i0 in spans.values())
+    if w <= 0:
+        return None
+    rates = []
+    for x, (t, ne, i0) in sorted(spans.items()):
+        n_w = np.interp(t[i0] + w, t, ne)
+        rates.append((x, float((n_w - ne[i0]) / (w * 1e6))))
+    ok = [(x, y) for x, y in rates if y > 0]
+    fit = power_law(*zip(*ok, strict=True)) if len(ok) >= 3 else None
+    return w, rates, fit
+
+
+def sweep_series(data):
+    """The dD_f sweeps of the report: name -> (set-up, {repr(dD_f): run}, p_lim in MPa); the 800
+    MPa sweeps under their set-up's name, the 50 MPa ones (the plim run at PLIM_DDF and the
+    plim_sweep runs) as "<set-up>, p_lim = 50 MPa"."""
+    out = {}
+    for setup in SETUPS:
+        sweep = data.get("sweep", {}).get(setup, {})
+        if sweep:
+            out[setup] = (setup, sweep, 800)
+    for setup in PLIM_SWEEP:
+        s50 = dict(data.get("plim_sweep", {}).get(setup, {}))
+        if setup in data.get("plim", {}):
+            s50[repr(PLIM_DDF)] = data["plim"][setup]
+        if len(s50) > 1:
+            out[f"{setup}, p_lim = 50 MPa"] = (setup, s50, 50)
+    return out
+
+
 def report(data, quick):
     stamp = data.get("stamp", "")
     lines = [
@@ -609,7 +753,9 @@ def report(data, quick):
         "grain becomes a rigid tooth of the workpiece (moved at (v_t, 0), no rotation), lowered "
         "by the drop given; *shallow*: the grain touching the plane that reaches least far down, "
         "*deep*: the grain reaching highest (it spans the layer, so the drop pushes it into the "
-        "matrix).",
+        "matrix). *Rough*: the third-body set-up, no tooth: a sinusoidal workpiece of amplitude "
+        "A = 1 um and wavelength lambda = 10 um (largest slope 0.63, `[workpiece] amplitude / "
+        "wavelength`), pressure-controlled at p_n like the plane, the debris free.",
         "",
     ]
     flow = data.get("flow", {})
@@ -640,14 +786,11 @@ def report(data, quick):
             )
         lines.append("")
     all_pts = {}
-    for setup in SETUPS:
-        sweep = data.get("sweep", {}).get(setup, {})
-        if not sweep:
-            continue
+    for series, (setup, sweep, plim_mpa) in sweep_series(data).items():
         pts = []
         lines += [
-            f"## 2{'ab'[list(SETUPS).index(setup)]}. dD_f sweep, {setup} workpiece "
-            "(p_lim = 800 MPa)",
+            f"## 2{'abcd'[list(sweep_series(data)).index(series)]}. dD_f sweep, {setup} "
+            f"workpiece (p_lim = {plim_mpa} MPa)",
             "",
             "Rates from the last frame before the first ejection to the end: ejected grains / us "
             "(the power law's quantity) and the least-squares slope of z_w (± its standard error; "
@@ -673,16 +816,24 @@ def report(data, quick):
                 f"{ej} | "
                 f"{r['debris_vx_ratio']:.3f} | {stages(r, rf)} |"
             )
+            if r.get("truncated") or not r["ok"]:
+                lines.append(f"| | stopped: {r['message']} | |||||||||||||")
             if rf["ejections_per_us"] is not None and rf["ejections_per_us"] > 0:
                 pts.append((float(key), rf["ejections_per_us"], rf))
         lines.append("")
-        all_pts[setup] = pts
+        if setup in SETUP_SCENE:
+            runs = {
+                f"dD_f = {float(k) * 1e6:g} MPa^-1, p_lim = {plim_mpa} MPa": sweep[k]
+                for k in sorted(sweep, key=float)
+            }
+            lines += damage_growth_table(runs)
+        all_pts[series] = pts
         fit = None
         if len(pts) >= 3:
             fit = power_law([p[0] for p in pts], [p[1] for p in pts])
             zr = [(p[0], p[2]["rate"]) for p in pts if p[2]["rate"] and p[2]["rate"] > 0]
             fit_z = power_law(*zip(*zr, strict=True)) if len(zr) >= 3 else None
-            data.setdefault("fit", {})[setup] = dict(ejections=fit, z_w=fit_z)
+            data.setdefault("fit", {})[series] = dict(ejections=fit, z_w=fit_z)
             lines += [
                 f"Power law over dD_f = {min(p[0] for p in pts) * 1e6:g} ... "
                 f"{max(p[0] for p in pts) * 1e6:g} MPa^-1 ({fit['n']} runs with ejections): "
@@ -699,6 +850,22 @@ def report(data, quick):
                 f"chi_2 = {THESIS_CHI2}, R^2 = 0.9099.",
                 "",
             ]
+            # the runs end at different times (stopped by an overflow, or their step budget): the
+            # same rate over a common window, the shortest span after a first ejection
+            win = common_window_rates(sweep, pts)
+            if win is not None:
+                w, rates, fit_w = win
+                data["fit"][series]["ejections_common_window"] = dict(window=w, **fit_w)
+                lines += [
+                    f"Over a common window of {w * 1e6:.2f} us from the last frame before each "
+                    "first ejection (the shortest such span of these runs): ejections / us = "
+                    + ", ".join(f"{y:.1f} (dD_f = {x * 1e6:g})" for x, y in rates)
+                    + f"; chi_2 = {fit_w['chi2']:.3f} ± {fit_w['chi2_se']:.3f}, "
+                    f"R^2 = {fit_w['r2']:.3f}"
+                    if fit_w
+                    else "",
+                    "",
+                ]
         else:
             lines += [f"Power law: fewer than 3 runs with ejections ({len(pts)}).", ""]
     plim = data.get("plim_pairs", {})
@@ -862,6 +1029,10 @@ def main(argv=None):
     ap.add_argument("--only", choices=["flow", "sweep", "plim", "hm"])
     ap.add_argument("--redo", action="store_true")
     ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--setup", choices=list(SETUPS),
+                    help="run only this set-up's sweep and plim runs (no flow, no hm)")
+    ap.add_argument("--deadline", help="UTC time (ISO, e.g. 2026-12-16T22:33) after which a "
+                    "segmented run stops at the end of its segment")
     a = ap.parse_args(argv)
     tag = "meso_wear_stages_quick" if a.quick else "meso_wear_stages"
     jpath = OUT / f"{tag}.json"
@@ -877,16 +1048,21 @@ def main(argv=None):
     def save():
         jpath.write_text(json.dumps(data))
 
-    def want(group):
+    def want(group, setup=None):
+        if a.setup is not None and (group in ("flow", "hm") or setup != a.setup):
+            return False
         return not a.report_only and (a.only is None or a.only == group)
 
     def done(store, key, over, n, setup=None):
+        # a run stopped (overflow) or truncated (deadline) counts as done for the steps it was
+        # asked for (--redo reruns it)
         r = store.get(key)
+        asked = None if r is None else r.get("steps_requested", n if not r["ok"] else r["steps"])
         return (
             (not a.redo)
             and r is not None
             and r["scene"] == over
-            and r["steps"] == n
+            and asked == n
             and (setup is None or r.get("setup") == list(setup))
         )
 
@@ -901,29 +1077,42 @@ def main(argv=None):
             r["setup"] = [teeth, drop, sel]
             store[name] = r
             save()
+    deadline = (
+        datetime.datetime.fromisoformat(a.deadline).replace(tzinfo=datetime.UTC)
+        if a.deadline
+        else None
+    )
     for setup, (teeth, drop, sel) in SETUPS.items():
-        if want("sweep"):
-            store = data.setdefault("sweep", {}).setdefault(setup, {})
-            for ddf in sweep_vals[setup]:
-                over = {"bond": {"dD_f": ddf}}
-                if done(store, repr(ddf), over, steps[setup], (teeth, drop, sel)):
-                    continue
-                print(f"sweep ({setup}): dD_f = {ddf}", flush=True)
-                r = run_case(over, steps[setup], SAVE_EVERY, teeth=teeth, drop=drop,
-                             select=sel or "shallow")
-                r["setup"] = [teeth, drop, sel]
-                store[repr(ddf)] = r
-                save()
-        if want("plim"):
-            store = data.setdefault("plim", {})
-            over = {"bond": {"dD_f": PLIM_DDF, "p_lim": 50e6}}
-            if not done(store, setup, over, steps[setup], (teeth, drop, sel)):
-                print(f"plim ({setup}): 50 MPa", flush=True)
-                r = run_case(over, steps[setup], SAVE_EVERY, teeth=teeth, drop=drop,
-                             select=sel or "shallow")
-                r["setup"] = [teeth, drop, sel]
-                store[setup] = r
-                save()
+        extra = SETUP_SCENE.get(setup, {})
+        seg = SEGMENT if (setup in SETUP_SCENE and not a.quick) else None
+        # (group, dD_f): the sweep's values in order, the 50 MPa run right after PLIM_DDF's
+        jobs = [("sweep", d) for d in sweep_vals[setup]]
+        k = next((i for i, j in enumerate(jobs) if j[1] == PLIM_DDF), len(jobs) - 1)
+        jobs.insert(k + 1, ("plim", PLIM_DDF))
+        jobs[k + 2 : k + 2] = [("plim_sweep", d) for d in PLIM_SWEEP.get(setup, [])]
+        for group, ddf in jobs:
+            if not want("plim" if group == "plim_sweep" else group, setup):
+                continue
+            if group == "plim_sweep":
+                store = data.setdefault("plim_sweep", {}).setdefault(setup, {})
+                key, over = repr(ddf), {"bond": {"dD_f": ddf, "p_lim": 50e6}, **extra}
+                label = f"plim ({setup}): 50 MPa, dD_f = {ddf}"
+            elif group == "sweep":
+                store = data.setdefault("sweep", {}).setdefault(setup, {})
+                key, over = repr(ddf), {"bond": {"dD_f": ddf}, **extra}
+                label = f"sweep ({setup}): dD_f = {ddf}"
+            else:
+                store = data.setdefault("plim", {})
+                key, over = setup, {"bond": {"dD_f": PLIM_DDF, "p_lim": 50e6}, **extra}
+                label = f"plim ({setup}): 50 MPa"
+            if done(store, key, over, steps[setup], (teeth, drop, sel)):
+                continue
+            print(label, flush=True)
+            r = run_case(over, steps[setup], SAVE_EVERY, teeth=teeth, drop=drop,
+                         select=sel or "shallow", segment=seg, deadline=deadline)
+            r["setup"] = [teeth, drop, sel]
+            store[key] = r
+            save()
     ref_case = hm_cases[0]  # HM_REF (QUICK: the quick sweep's run at HM_DDF)
     if want("hm"):
         # the reference is the sweep's run at HM_DDF (run here if missing); its tooth depth below
@@ -970,17 +1159,18 @@ def main(argv=None):
     data["plim_pairs"] = pairs
     lines, all_pts = report(data, a.quick)
     figs = []
-    for setup in SETUPS:
-        sweep = data.get("sweep", {}).get(setup, {})
-        if not sweep:
-            continue
-        p = OUT / f"{tag}_{setup}_curves.png"
-        fig_curves(sweep, p, data.get("plim", {}).get(setup), setup)
+    for series, (setup, sweep, plim_mpa) in sweep_series(data).items():
+        sfx = setup if plim_mpa == 800 else f"{setup}_p50sweep"
+        p = OUT / f"{tag}_{sfx}_curves.png"
+        if plim_mpa == 800:
+            fig_curves(sweep, p, data.get("plim", {}).get(setup), setup)
+        else:
+            fig_curves(sweep, p, None, setup, plim_mpa=plim_mpa)
         figs.append(p.name)
-        pts = all_pts.get(setup, [])
-        fit = data.get("fit", {}).get(setup, {}).get("ejections")
+        pts = all_pts.get(series, [])
+        fit = data.get("fit", {}).get(series, {}).get("ejections")
         if len(pts) >= 3:
-            p = OUT / f"{tag}_{setup}_powerlaw.png"
+            p = OUT / f"{tag}_{sfx}_powerlaw.png"
             fig_powerlaw([(x, y, 0.0) for x, y, _ in pts], fit, p)
             figs.append(p.name)
     if pairs:
