@@ -41,6 +41,7 @@ RESULTS = Path(__file__).resolve().parent / "results"
 
 
 COARSE = "Bosh3, film rtol 1e-7, 2 x 8 points"
+COARSER = "Bosh3, film rtol 1e-7, 2 x 6 points"
 # design: (solver, film settings, film quadrature across the film, Gauss points per face)
 DESIGNS = {
     "Bosh3, film rtol 1e-10 (default)": (dfx.Bosh3(), jw.NewtonSettings(), jw.FilmQuadrature(), 3),
@@ -49,6 +50,8 @@ DESIGNS = {
     # fewer film points: 2 Gauss points per face (3 by default) and 4 per film part (6), so
     # 2 x 8 = 16 stress solves per face instead of 3 x 12 = 36
     COARSE: (dfx.Bosh3(), jw.NewtonSettings(rtol=1e-7), jw.FilmQuadrature(n_points=4), 2),
+    # fewer still: 3 per film part, 2 x 6 = 12 stress solves per face
+    COARSER: (dfx.Bosh3(), jw.NewtonSettings(rtol=1e-7), jw.FilmQuadrature(n_points=3), 2),
 }
 # (grid level, design, transient rtol). The transient's tolerances are arrays: a case that only
 # changes rtol reuses the program its design compiled (timed once, no compile column).
@@ -63,7 +66,8 @@ HEUN_EARLIER = (
     "rerun; ``--heun``): 63 steps, 11 rejected, 414 s after compilation, PWR 0.03140, CWR 0.01522 "
     "um/m: slower than Bosh3 (its 2nd-order error estimate needs about 4x the steps)."
 )
-FINE = (2, COARSE, 1e-2)  # --fine: the fast design on the reference grid
+# --fine: the fast designs on the reference grid (those not yet in the JSON)
+FINE = [(2, COARSE, 1e-2), (2, COARSE, 3e-2), (2, COARSER, 1e-2)]
 REFERENCE = (2, "Bosh3, film rtol 1e-7", 1e-3)  # --reference: the 144^2 run
 
 
@@ -107,17 +111,17 @@ def main(argv=None):
         return reference()
     slurry = jw.Papanastasiou(61.01, 5.26, 0.48, 2.0)
     law = jw.MultiscaleWearLaw(attack_angle_law="printed")
-    rows, compiled = [], set()
+    rows, compiled, done = [], set(), set()
     RESULTS.mkdir(exist_ok=True)
     if args.report_only or args.fine:
         rows = json.loads((RESULTS / "wear_slurry_time.json").read_text())
-    if args.fine:
-        rows = [r for r in rows if not (r["grid"] == "144x144" and r["design"] == COARSE)]
+    done = {(r["grid"], r["design"], r["rtol"]) for r in rows}
     if args.report_only:
         pass
     else:
+        fine = [c for c in FINE if (f"{grid(c[0]).nx}x{grid(c[0]).ny}", c[1], c[2]) not in done]
         cases = (
-            [FINE]
+            fine
             if args.fine
             else CASES + ([(1, "Heun, film rtol 1e-7", 1e-3)] if args.heun else [])
         )
