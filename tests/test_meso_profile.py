@@ -4,6 +4,7 @@ import equinox as eqx
 import jax
 import numpy as np
 import pytest
+from _meso_scene import small_laws, small_matrix_and_layer
 
 import jaxwear as jw
 from jaxwear._meso.engine.geometry import debris_from_polygons, regular_polygon
@@ -93,26 +94,8 @@ def test_dragged_block_reaches_the_mohr_coulomb_ratio_on_the_slope():
 
 def test_flat_profile_equals_the_plane():
     # every z_k = 0: the profile's gap, slip rate and force reduce to the plane's, bit for bit
-    micro = jw.generate_microstructure(
-        5, length=24e-6, thickness=5e-6, ks_tolerance=0.2, node_spacing=0.5e-6
-    )
-    lay = jw.generate_debris_layer(
-        6,
-        n_grains=6,
-        length=24e-6,
-        thickness=7e-6,
-        bottom=5.1e-6,
-        target_solid_fraction=0.4,
-        spectrum=jw.FourierSpectrum(n_nodes=32, cutoff=8),
-    )
-    k0 = 2e15
-    p = jw.ImpactMohrCoulombParams(k0=k0, mu=0.3, zeta=0.1)
-    laws = LawSet(
-        bond=jw.CZMParams(k0=k0, p_lim=50e6, delta_res=2.5 * 50e6 / k0, p_f=1e6, dD_f_n=1e-6),
-        debris_matrix=jw.ImpactMohrCoulombParams(k0=k0, mu=0.3, zeta=1.0),
-        debris_debris=p,
-        debris_workpiece=p,
-    )
+    micro, lay = small_matrix_and_layer()
+    laws = small_laws()
     kw = dict(laws=laws, bond_damping_ratio=0.1, workpiece_mass=1e-7, pressure=50e6)
     plane = build_model(micro, lay, **kw)
     flat = build_model(micro, lay, workpiece_profile=np.zeros(12), **kw)

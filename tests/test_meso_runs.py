@@ -6,6 +6,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from _meso_scene import small_laws, small_matrix_and_layer
 
 import jaxwear as jw
 from jaxwear._meso.engine.geometry import square_grid_microstructure
@@ -60,25 +61,8 @@ def test_gradient_through_time_loop_matches_central_differences():
 
 
 def _small_scene():
-    micro = jw.generate_microstructure(
-        5, length=24e-6, thickness=5e-6, ks_tolerance=0.2, node_spacing=0.5e-6
-    )
-    lay = jw.generate_debris_layer(
-        6,
-        n_grains=6,
-        length=24e-6,
-        thickness=7e-6,
-        bottom=5.1e-6,
-        target_solid_fraction=0.4,
-        spectrum=jw.FourierSpectrum(n_nodes=32, cutoff=8),
-    )
-    k0 = 2e15
-    laws = LawSet(
-        bond=jw.CZMParams(k0=k0, p_lim=50e6, delta_res=2.5 * 50e6 / k0, p_f=1e6, dD_f_n=1e-6),
-        debris_matrix=jw.ImpactMohrCoulombParams(k0=k0, mu=0.3, zeta=1.0),
-        debris_debris=jw.ImpactMohrCoulombParams(k0=k0, mu=0.3, zeta=0.1),
-        debris_workpiece=jw.ImpactMohrCoulombParams(k0=k0, mu=0.3, zeta=0.1),
-    )
+    micro, lay = small_matrix_and_layer()
+    laws = small_laws()
     return build_model(micro, lay, laws=laws, bond_damping_ratio=0.1, workpiece_mass=1e-7)
 
 
