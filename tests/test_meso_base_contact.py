@@ -4,6 +4,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from _meso_scene import small_laws, small_matrix_and_layer
 
 import jaxwear as jw
@@ -91,6 +92,7 @@ def test_grain_falling_on_the_base_after_the_one_under_it_left_is_stopped():
     assert low[True][-1] > -d_max  # and came back up
 
 
+@pytest.mark.slow  # 16 s: 2 x 300 steps of a random scene
 def test_intact_scene_is_unchanged_by_the_base_contact():
     # a random matrix with base bonds under a debris layer and the workpiece, every grain set
     # moving at random (up to 5 m/s, so that the bonds to the base are compressed and opened),
