@@ -46,6 +46,8 @@ def main(argv=None):
     ap.add_argument("--progress", action="store_true", help="diffrax's text progress meter")
     ap.add_argument("--only", nargs=2, metavar=("CAVITATION", "READING"),
                     help="run one row (e.g. JFOCavitation printed) and merge it into the JSON")
+    ap.add_argument("--report-only", action="store_true",
+                    help="rebuild the table from the JSON (rows it lacks: did not finish)")
     args = ap.parse_args(argv)
     meter = jw_progress(args.progress)
     slurry = jw.Papanastasiou(61.01, 5.26, 0.48, 2.0)
@@ -62,12 +64,16 @@ def main(argv=None):
     name = "wear_cavitation_quick" if args.quick else "wear_cavitation"
     RESULTS.mkdir(exist_ok=True)
     rows = []
+    if args.report_only:
+        rows = json.loads((RESULTS / f"{name}.json").read_text())
     if args.only:
         rows = [r for r in json.loads((RESULTS / f"{name}.json").read_text())
                 if [r["cavitation"], r["reading"]] != list(args.only)]
     for cav in (jw.NoCavitation(), jw.JFOCavitation()):
         for reading in ("consistent", "printed"):
-            if args.only and [type(cav).__name__, reading] != list(args.only):
+            if args.report_only or (
+                args.only and [type(cav).__name__, reading] != list(args.only)
+            ):
                 continue
             law = jw.MultiscaleWearLaw(attack_angle_law=reading)
             t0 = time.perf_counter()
@@ -111,6 +117,10 @@ def main(argv=None):
             f"| {r['wall_s']:.1f} "
             f"| {r['PWR']:.5f} | {r['CWR']:.5f} | {r['PWR'] / r['CWR']:.2f} |"
         )
+    have = {(r["cavitation"], r["reading"]) for r in rows}
+    for c, rd in order:
+        if (c, rd) not in have:
+            lines.append(f"| {c} | {rd} | did not finish (see docs/wear.md) | | | | | |")
     (pe, pu), (ce, cu), (re, ru) = EXPERIMENT
     lines += [
         f"| thesis model (Tab. B-10) | | | | | {THESIS[0]} | {THESIS[1]} | {THESIS[2]} |",
