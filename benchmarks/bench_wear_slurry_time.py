@@ -111,7 +111,7 @@ def main(argv=None):
         return reference()
     slurry = jw.Papanastasiou(61.01, 5.26, 0.48, 2.0)
     law = jw.MultiscaleWearLaw(attack_angle_law="printed")
-    rows, compiled, done = [], set(), set()
+    rows, compiled = [], set()
     RESULTS.mkdir(exist_ok=True)
     if args.report_only or args.fine:
         rows = json.loads((RESULTS / "wear_slurry_time.json").read_text())

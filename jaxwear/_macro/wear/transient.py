@@ -23,8 +23,8 @@ solve, which its implicit gradient (a custom VJP) does not provide.
 Warm start (``warm_start=True``, default): each step's film solves start from the film of the
 previous accepted step: its pressure (the film's own, not the wearing ``p+``: the negative lobe
 is kept) and, with JFO, its void fraction (``solve_reynolds(initial_pressure=...,
-initial_void_fraction=...)``; from the pressure alone JFO restarts every cavity cell at a void
-fraction of 0.1, and on the slurry's slightly worn gap its semismooth Newton then stalled).
+initial_void_fraction=...)``; from the pressure alone JFO would restart every cavity cell at a
+void fraction of 0.1).
 diffrax's vector field is a pure function of ``(t, y, args)``, so the film travels with the
 state: ``y = (w, aux)``, ``aux`` of shape ``(2, ny, nx)`` (pressure, void fraction), and the
 field returns ``(rate, (p, s))``; :class:`_WarmStarted` wraps the Runge–Kutta solver, reads
