@@ -165,10 +165,14 @@ def test_bad_input_and_failure_are_reported():
 @pytest.mark.slow
 def test_a_solve_that_cannot_reach_its_tolerance_stops_as_stalled():
     # rtol 1e-17 is below float64 rounding of the mass residual: the merit stops halving and
-    # Newton stops after max_stall steps instead of running out max_newton line searches.
+    # Newton stops, after max_stall steps or at a line search that finds no decrease in the
+    # rounding noise (which comes first depends on the rounding: the min-function steps
+    # close to the solution reach the noise floor in one step), instead of running out
+    # max_newton line searches.
     unreachable = NewtonSettings(rtol=1e-17, max_stall=3, max_newton=60)
     sol = _solve(Newtonian(0.02), settings=unreachable, throw=False)
-    assert sol.result == RESULTS.stalled
+    assert sol.result in (RESULTS.stalled, RESULTS.line_search_failed)
+    assert float(sol.residual) < 1e-13
     assert int(sol.newton_steps) < 30
     # ... and the iterate it stopped at is the converged solution of a reachable tolerance
     ref = _solve(Newtonian(0.02))
@@ -216,14 +220,14 @@ def test_slurry_warm_start_from_its_own_solution_converges_at_once():
 
 
 @pytest.mark.slow
-def test_slurry_warm_start_that_stalls_is_redone_cold_in_the_transient():
+def test_slurry_warm_start_on_a_worn_gap_converges_and_a_failed_one_is_redone_cold():
     # On the report's 48^2 grid the SF 32 % slurry's JFO film, started from the unworn film on
-    # a gap worn for 12 s, stalls (GMRES runs out its 200 steps at every Newton step; measured:
-    # stalled after 16 steps at a merit of 2.3e-7) while the cold solve converges in 9. The
-    # transient's vector field then solves the film cold: its rate is the cold one.
+    # a gap worn for 12 s, used to stall (16 Newton steps, GMRES out of its 200 steps at each:
+    # the Fischer-Burmeister steps near the cavity's border). With the min-function steps close
+    # to the solution it converges in 2 (measured), to the cold solve's rate.
     from jaxwear._macro.film import FilmQuadrature
     from jaxwear._macro.wear.multiscale import MultiscaleWearLaw
-    from jaxwear._macro.wear.transient import _vector_field, wear_fields
+    from jaxwear._macro.wear.transient import _vector_field, _warm_jfo_settings, wear_fields
 
     half = 8 * 187.5e-6
     grid = Grid.graded(-half, half, -half, half, h_min=2e-6, growth=1.3, h_max=half / 8)
@@ -231,17 +235,26 @@ def test_slurry_warm_start_that_stalls_is_redone_cold_in_the_transient():
     law = MultiscaleWearLaw(attack_angle_law="consistent")
     f0 = wear_fields(pr, law, cavitation=JFO)
     worn = f0.rate * 12.0
-    warm_alone = wear_fields(pr, law, worn, cavitation=JFO, initial_pressure=f0.film_pressure,
-                             initial_void_fraction=f0.void_fraction)
-    assert not bool(warm_alone.film_converged)  # the case this test is about
     cold = wear_fields(pr, law, worn, cavitation=JFO)
     assert bool(cold.film_converged)
-    args = (pr, law, JFO, FilmQuadrature(), NewtonSettings(), jnp.asarray(93.75e-6), True)
-    start = jnp.stack([f0.film_pressure, f0.void_fraction])
-    rate, aux = eqx.filter_jit(_vector_field)(0.0, (worn, start), (args, start))
-    assert bool(jnp.all(jnp.isfinite(rate)))
+    warm = wear_fields(pr, law, worn, cavitation=JFO, initial_pressure=f0.film_pressure,
+                       initial_void_fraction=f0.void_fraction)
+    assert bool(warm.film_converged)
+    assert int(warm.newton_steps) <= 3
     # both films meet rtol 1e-10: the rates agree far below the transient's rtol 1e-3
-    np.testing.assert_allclose(rate, cold.rate, rtol=0, atol=1e-6 * float(jnp.max(cold.rate)))
+    peak = float(jnp.max(cold.rate))
+    np.testing.assert_allclose(warm.rate, cold.rate, rtol=0, atol=1e-6 * peak)
+    # A start far from the solution (30x the film's pressure) fails the warm attempt (at most
+    # 3 steps that do not halve the merit); the transient's vector field then solves cold.
+    bad = jnp.stack([30.0 * f0.film_pressure, f0.void_fraction])
+    attempt = wear_fields(pr, law, worn, cavitation=JFO,
+                          settings=_warm_jfo_settings(NewtonSettings()),
+                          initial_pressure=bad[0], initial_void_fraction=bad[1])
+    assert not bool(attempt.film_converged)  # the case the redo is for
+    args = (pr, law, JFO, FilmQuadrature(), NewtonSettings(), jnp.asarray(93.75e-6), True)
+    rate, aux = eqx.filter_jit(_vector_field)(0.0, (worn, bad), (args, bad))
+    assert bool(jnp.all(jnp.isfinite(rate)))
+    np.testing.assert_allclose(rate, cold.rate, rtol=0, atol=1e-6 * peak)
     np.testing.assert_allclose(aux[1], cold.void_fraction, rtol=0, atol=1e-6)
 
 

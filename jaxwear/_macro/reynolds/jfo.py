@@ -35,8 +35,26 @@ on the pressure cells, an exact upwind sweep along x (a ``lax.scan``) of the voi
 void cells. Globalisation: backtracking (:func:`~jaxwear._numerics.newton.backtracking`) on the
 merit ``sqrt((||r|| / ||b||)^2 + ||phi||^2 / N)``, ``b`` the Couette divergence of the flooded
 problem; stopped, flagged ``RESULTS.stalled``, after ``NewtonSettings.max_stall`` consecutive
-steps that do not halve the merit. Each Krylov solve reaches
-``max(eta_k ||rhs||, rtol ||b|| / 2)``, ``eta_k <= 1e-3`` the forcing of the start. Converged when
+steps that do not halve the merit.
+
+Close to the solution (merit <= 1e-3, and from the start of a warm start) the steps linearise
+``phi = min(a, b)`` instead (the same complementarity set; ``|min| <= |phi_FB| <= 3.5 |min|``),
+and the merit is taken with it: the primal-dual active-set step, which fixes ``p = p_c`` on the
+cavity and ``s = 0`` on the full film and leaves one clean unknown per cell. Fischer-Burmeister's
+own derivative mixes the two near its kink at ``a = b = 0`` (``dp = -P (db / da) ds`` with any
+ratio up to 1 on the cells along the cavity's border), a column that the block preconditioner
+(transport only, on a void cell) does not see: GMRES then made little progress (residual 0.4-0.8
+after 200 steps) and Newton stalled at merits of 1e-5-1e-7, on the SF 32 % slurry's worn gaps
+(48^2) from a warm start and, after 160 s of wear, cold. Far from the solution ``min`` changes
+its active set abruptly and the line search fails (the same cold slurry solve stopped at a merit
+of 0.13), so the iteration starts with Fischer-Burmeister.
+
+Each Krylov solve reaches ``max(eta_k min(merit ||b||, ||rhs||), rtol ||b|| / 2)``: the inexact
+Newton condition on the nonlinear residual, whose mass part is ``merit ||b||`` at most, not on
+``||rhs||``, which near the solution is dominated by the eliminated complementarity rows (``P phi
+/ dphi_a`` on void cells, 10-60x the merit): relative to ``||rhs||`` a forcing of 1e-3 let the
+linear error exceed the residual it was to reduce (the cold slurry solve above failed its line
+search at a merit of 9e-6). ``eta_k <= 1e-3`` is the forcing of the start. Converged when
 ``||r|| <= rtol ||b||`` and ``||phi|| / sqrt(N) <= rtol`` and ``-1e-6 <= s <= 1 + 1e-6`` (a
 liquid fraction in [0, 1]).
 
@@ -97,6 +115,10 @@ _ETA_MAX = 1e-3
 # cell: a JFO solve warm-started from its own slurry solution failed its first step. The floor
 # changes the preconditioner only, not the solution.
 _K_FLOOR = 1e-8
+# Merit below which the Newton steps linearise min(a, b) (module notes). On the cold slurry
+# solves of the worn core-drill gap the active set (the void cells) no longer changed below
+# ~2e-3; switching from the start failed there at a merit of 0.13.
+_LOCAL_MERIT = 1e-3
 
 
 def fischer_burmeister(a, b):
@@ -113,6 +135,24 @@ def _fb_partials(a, b):
     pos = r2 > 0
     r = jnp.sqrt(jnp.where(pos, r2, 1.0))
     return jnp.where(pos, 1.0 - a / r, 1.0), jnp.where(pos, 1.0 - b / r, 1.0)
+
+
+def _min_partials(a, b):
+    """Partials of ``min(a, b)``: ``(1, 0)`` where ``a < b``, else ``(0, 1)``."""
+    da = jnp.where(a < b, 1.0, 0.0)
+    return da, 1.0 - da
+
+
+def _ncp(a, b, local):
+    """The complementarity function of a Newton step: Fischer-Burmeister, or ``min(a, b)`` once
+    `local` (traced scalar)."""
+    return jnp.where(local, jnp.minimum(a, b), fischer_burmeister(a, b))
+
+
+def _ncp_partials(a, b, local):
+    fa, fb = _fb_partials(a, b)
+    ma, mb = _min_partials(a, b)
+    return jnp.where(local, ma, fa), jnp.where(local, mb, fb)
 
 
 def _upwind_x(s, um):
@@ -254,8 +294,8 @@ def _system(flooded: _Flooded, P, p_cav):
         r, aux = flooded.residual(p, guess)
         return r - divergence(grid, c * _upwind_x(s, um), zero_y), aux
 
-    def comp(p, s):
-        return fischer_burmeister((p - p_cav) / P, s)
+    def comp(p, s, local=False):
+        return _ncp((p - p_cav) / P, s, local)
 
     return mass, comp, c, um
 
@@ -271,10 +311,11 @@ def _mass_jacobian(grid, jp, c, um):
     return apply
 
 
-def _elimination(p, s, phi, P, p_cav):
-    """Per-cell elimination of the Fischer-Burmeister row: ``dp = Dp y + ep``,
-    ``ds = Ds y + es`` with y = dp on pressure cells and y = ds on void cells."""
-    da, db = _fb_partials((p - p_cav) / P, s)
+def _elimination(p, s, phi, P, p_cav, local=False):
+    """Per-cell elimination of the complementarity row (Fischer-Burmeister, or ``min`` once
+    `local`): ``dp = Dp y + ep``, ``ds = Ds y + es`` with y = dp on pressure cells and y = ds
+    on void cells."""
+    da, db = _ncp_partials((p - p_cav) / P, s, local)
     pcell = db >= da
     da_s = jnp.where(pcell, 1.0, da)
     db_s = jnp.where(pcell, db, 1.0)
@@ -354,6 +395,7 @@ class _JFOState(eqx.Module):
     ok: Bool[Array, ""]  # last line search accepted a step (and the start was finite)
     mark: Float[Array, ""]  # merit at the last halving (stall stop)
     stall: Int[Array, ""]  # steps since the last halving
+    local: Bool[Array, ""]  # the steps linearise min(a, b) (close to the solution)
 
 
 class _JFOTrial(eqx.Module):
@@ -409,10 +451,18 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
         )
 
     def body(st: _JFOState):
-        p, s, mk = st.p, st.s, st.merit
+        p, s = st.p, st.s
+        # Close to the solution the steps linearise min(a, b) instead of Fischer-Burmeister
+        # (module notes): the merit and the stall count restart from its value there.
+        local = st.local | (st.merit <= _LOCAL_MERIT)
+        switch = local & ~st.local
+        phi = comp(p, s, local)
+        mk = jnp.where(switch, merit(st.r, phi), st.merit)
+        mark0 = jnp.where(switch, mk, st.mark)
+        stall0 = jnp.where(switch, 0, st.stall)
         guess, Kx, Ky, jp = flooded.linear(p, st.guess)
         jvp = _mass_jacobian(grid, jp, c, um)
-        pcell, Dp, ep, Ds, es = _elimination(p, s, st.phi, P, p_cav)
+        pcell, Dp, ep, Ds, es = _elimination(p, s, phi, P, p_cav, local)
         precond = _block_preconditioner(
             grid, Kx, Ky, pcell, diag, off, um, settings.smoother, transpose=False
         )
@@ -421,11 +471,14 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
         # 0.5 rtol ||b|| in absolute terms: relative to ||rhs||, not to the merit. Near the
         # solution ||rhs|| is dominated by the eliminated complementarity rows (P phi / dphi_a
         # on void cells) and can be 50x the merit; a floor of rtol / merit then let each step
-        # trade mass residual for complementarity and Newton stalled at a few rtol.
+        # trade mass residual for complementarity and Newton stalled at a few rtol. For the
+        # same reason the forcing applies to the merit's scale, mk ||b||, not to ||rhs||.
         rn = jnp.linalg.norm(rhs)
-        floor = 0.5 * settings.rtol * bn / jnp.where(rn > 0, rn, 1.0)
-        eta_k = jnp.clip(start.forcing(mk, m0, 1.0), floor, _ETA_MAX)
-        eta_k = jnp.clip(eta_k, 1e-12, _ETA_MAX)
+        rn = jnp.where(rn > 0, rn, 1.0)
+        floor = 0.5 * settings.rtol * bn / rn
+        scale = jnp.minimum(mk * bn / rn, 1.0)
+        eta_k = jnp.minimum(start.forcing(mk, m0, 1.0), _ETA_MAX) * scale
+        eta_k = jnp.clip(jnp.maximum(eta_k, floor), 1e-12, _ETA_MAX)
         lin = krylov.solve(lambda v: jvp(Dp * v, Ds * v), rhs, precond, eta_k)
         y = jnp.where(jnp.isfinite(lin.x), lin.x, 0.0)
         dp, ds = Dp * y + ep, Ds * y + es
@@ -433,7 +486,7 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
         def evaluate(t):
             p_t, s_t = p + t * dp, s + t * ds
             r_t, (_, film_t) = mass(p_t, s_t, guess)
-            phi_t = comp(p_t, s_t)
+            phi_t = comp(p_t, s_t, local)
             m_t = merit(r_t, phi_t)
             return m_t, _JFOTrial(p_t, s_t, r_t, phi_t, m_t, film_t)
 
@@ -441,11 +494,11 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
         ls = backtracking(
             evaluate,
             mk,
-            _JFOTrial(p, s, st.r, st.phi, mk, st.film_ok),
+            _JFOTrial(p, s, st.r, phi, mk, st.film_ok),
             max_trials=settings.max_backtracks,
         )
         new = ls.out
-        mark, stall = stall_update(new.merit, st.mark, st.stall)
+        mark, stall = stall_update(new.merit, mark0, stall0)
         return _JFOState(
             k=st.k + 1,
             p=new.p,
@@ -459,6 +512,7 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
             ok=ls.accepted,
             mark=mark,
             stall=stall,
+            local=local,
         )
 
     init = _JFOState(
@@ -474,6 +528,7 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
         ok=jnp.isfinite(m0),
         mark=m0,
         stall=jnp.asarray(0),
+        local=jnp.asarray(warm),
     )
     st = jax.lax.while_loop(cond, body, init)
     p, s, r, phi = st.p, st.s, st.r, st.phi

@@ -31,9 +31,10 @@ field returns ``(rate, (p, s))``; :class:`_WarmStarted` wraps the Runge–Kutta 
 ``(aux1 - aux0) / dt`` after a step (the step's weighted mean stage film), hands it to the
 next step's stages through ``args``, and zeroes ``aux``'s error so that the step control sees
 the worn depth only. The first step starts from ``p = 0`` (Newton's first step from there is
-the Couette start; JFO starts cold). A warm JFO solve that stalls is redone cold
-(:func:`_warm_jfo_settings`). No gradient flows through a start (it only changes the iterate,
-not the converged pressure, within the film's tolerance).
+the Couette start; JFO starts cold). A warm JFO solve that fails is redone cold
+(:func:`_warm_jfo_settings`; a safety net: since the JFO solver's min-function steps near the
+solution, the slurry's warm solves converge in 2-4 Newton steps). No gradient flows through a
+start (it only changes the iterate, not the converged pressure, within the film's tolerance).
 
 Failures are reported: a film that does not converge gives a NaN rate, which diffrax rejects
 (the step shrinks); an integration that cannot proceed, or that stops because the diamond is
@@ -174,10 +175,11 @@ def _vector_field(t, y, args):
                     settings=_warm_jfo_settings(settings) if jfo_warm else settings,
                     initial_pressure=p_start[0] if warm else None, initial_void_fraction=void)
     if jfo_warm:
-        # A warm JFO solve can stall where a cold one converges (the SF 32 % slurry on the
-        # 48^2 report grid: from the previous step's film on a gap worn for 0.1-12 s, GMRES
-        # ran out its steps at every Newton step, while the cold solve converged in 9): it
-        # gives up after `_WARM_STALL` non-halving steps and the film is solved cold.
+        # A warm JFO solve that fails (a start too far from the solution: the line search
+        # of its min-function steps finds no decrease) gives up after `_WARM_STALL`
+        # non-halving steps and the film is solved cold. (The SF 32 % slurry's warm solves
+        # used to stall here at every step, from the Fischer-Burmeister steps near the
+        # cavity's border; see the JFO module notes.)
         f = jax.lax.cond(
             f.film_converged,
             lambda: f,
