@@ -165,14 +165,10 @@ def test_bad_input_and_failure_are_reported():
 @pytest.mark.slow
 def test_a_solve_that_cannot_reach_its_tolerance_stops_as_stalled():
     # rtol 1e-17 is below float64 rounding of the mass residual: the merit stops halving and
-    # Newton stops, after max_stall steps or at a line search that finds no decrease in the
-    # rounding noise (which comes first depends on the rounding: the min-function steps
-    # close to the solution reach the noise floor in one step), instead of running out
-    # max_newton line searches.
+    # Newton stops after max_stall steps instead of running out max_newton line searches.
     unreachable = NewtonSettings(rtol=1e-17, max_stall=3, max_newton=60)
     sol = _solve(Newtonian(0.02), settings=unreachable, throw=False)
-    assert sol.result in (RESULTS.stalled, RESULTS.line_search_failed)
-    assert float(sol.residual) < 1e-13
+    assert sol.result == RESULTS.stalled
     assert int(sol.newton_steps) < 30
     # ... and the iterate it stopped at is the converged solution of a reachable tolerance
     ref = _solve(Newtonian(0.02))
@@ -223,8 +219,8 @@ def test_slurry_warm_start_from_its_own_solution_converges_at_once():
 def test_slurry_warm_start_on_a_worn_gap_converges_and_a_failed_one_is_redone_cold():
     # On the report's 48^2 grid the SF 32 % slurry's JFO film, started from the unworn film on
     # a gap worn for 12 s, used to stall (16 Newton steps, GMRES out of its 200 steps at each:
-    # the Fischer-Burmeister steps near the cavity's border). With the min-function steps close
-    # to the solution it converges in 2 (measured), to the cold solve's rate.
+    # the Fischer-Burmeister steps near the cavity's border). With the min-function steps of a
+    # warm start it converges in 2 (measured), to the cold solve's rate.
     from jaxwear._macro.film import FilmQuadrature
     from jaxwear._macro.wear.multiscale import MultiscaleWearLaw
     from jaxwear._macro.wear.transient import _vector_field, _warm_jfo_settings, wear_fields
@@ -256,6 +252,34 @@ def test_slurry_warm_start_on_a_worn_gap_converges_and_a_failed_one_is_redone_co
     assert bool(jnp.all(jnp.isfinite(rate)))
     np.testing.assert_allclose(rate, cold.rate, rtol=0, atol=1e-6 * peak)
     np.testing.assert_allclose(aux[1], cold.void_fraction, rtol=0, atol=1e-6)
+
+
+@pytest.mark.slow
+def test_slurry_jfo_on_a_gap_worn_for_159_s_converges_cold_and_warm():
+    # tests/data/jfo_slurry_worn_159s.npz: a stage state of the printed-B.38 JFO transient of
+    # the SF 32 % slurry (48^2 report grid) at t = 159 s, with the film it started from, saved
+    # where the film failed before the JFO solver's min-function steps and forcing: cold, the
+    # line search found no decrease at a merit of 9.3e-6 after 16 steps; warm, it stalled.
+    # Measured now: cold 11 Newton steps, warm 4.
+    from pathlib import Path
+
+    d = np.load(Path(__file__).parent / "data" / "jfo_slurry_worn_159s.npz")
+    half = 8 * 187.5e-6
+    grid = Grid.graded(-half, half, -half, half, h_min=2e-6, growth=1.3, h_max=half / 8)
+    pr = ReynoldsProblem(grid, thesis_gap(), Papanastasiou(*SF32), 0.0, 2.67,
+                         worn=jnp.asarray(d["worn"]))
+    cold = solve_reynolds(pr, cavitation=JFO, throw=False)
+    assert cold.result == RESULTS.successful
+    assert int(cold.newton_steps) <= 14
+    warm = solve_reynolds(pr, cavitation=JFO, initial_pressure=jnp.asarray(d["start_pressure"]),
+                          initial_void_fraction=jnp.asarray(d["start_void_fraction"]),
+                          throw=False)
+    assert warm.result == RESULTS.successful
+    assert int(warm.newton_steps) <= 6
+    # both meet rtol 1e-10 on the mass balance: the pressures agree far below the peak
+    scale = float(jnp.max(cold.pressure))
+    np.testing.assert_allclose(warm.pressure, cold.pressure, rtol=0, atol=1e-7 * scale)
+    np.testing.assert_allclose(warm.void_fraction, cold.void_fraction, rtol=0, atol=1e-6)
 
 
 def test_initial_void_fraction_is_checked_before_solving():

@@ -37,26 +37,30 @@ merit ``sqrt((||r|| / ||b||)^2 + ||phi||^2 / N)``, ``b`` the Couette divergence 
 problem; stopped, flagged ``RESULTS.stalled``, after ``NewtonSettings.max_stall`` consecutive
 steps that do not halve the merit.
 
-Close to the solution (merit <= 1e-3, and from the start of a warm start) the steps linearise
-``phi = min(a, b)`` instead (the same complementarity set; ``|min| <= |phi_FB| <= 3.5 |min|``),
-and the merit is taken with it: the primal-dual active-set step, which fixes ``p = p_c`` on the
-cavity and ``s = 0`` on the full film and leaves one clean unknown per cell. Fischer-Burmeister's
-own derivative mixes the two near its kink at ``a = b = 0`` (``dp = -P (db / da) ds`` with any
-ratio up to 1 on the cells along the cavity's border), a column that the block preconditioner
-(transport only, on a void cell) does not see: GMRES then made little progress (residual 0.4-0.8
-after 200 steps) and Newton stalled at merits of 1e-5-1e-7, on the SF 32 % slurry's worn gaps
-(48^2) from a warm start and, after 160 s of wear, cold. Far from the solution ``min`` changes
-its active set abruptly and the line search fails (the same cold slurry solve stopped at a merit
-of 0.13), so the iteration starts with Fischer-Burmeister.
+From a warm start the steps linearise ``phi = min(a, b)`` instead (the same complementarity
+set; ``|min| <= |phi_FB| <= 3.5 |min|``), and the merit is taken with it: the primal-dual
+active-set step, which fixes ``p = p_c`` on the cavity and ``s = 0`` on the full film and leaves
+one clean unknown per cell. Fischer-Burmeister's own derivative near its kink at ``a = b = 0``
+mixes the two (``dp = -P (db / da) ds`` with any ratio up to 1 on the cells along the cavity's
+border), a column the block preconditioner (transport only, on a void cell) does not see; from a
+warm start, whose border cells all sit at that kink, GMRES made little progress (residual
+0.4-0.8 after 200 steps) and Newton stalled at merits of 1e-5-1e-9 (the SF 32 % slurry's worn
+gaps, 48^2). A min step whose line search finds no decrease is not taken, and the solve goes on
+with Fischer-Burmeister steps. A cold solve takes Fischer-Burmeister steps throughout: with min
+steps from the start the worn slurry gap's cold solve failed at a merit of 0.13 (the active set
+jumps far from the solution), and switched to below a merit of 1e-3 the unworn slurry's 80^2
+thesis grid failed at 2e-7 (GMRES broke down on the reduced system of the iterate a min step
+left, its cavity at exactly ``p_c``, and Fischer-Burmeister failed from there too), where
+Fischer-Burmeister alone converges in 10 steps.
 
 Each Krylov solve reaches ``max(eta_k min(merit ||b||, ||rhs||), rtol ||b|| / 2)``: the inexact
 Newton condition on the nonlinear residual, whose mass part is ``merit ||b||`` at most, not on
 ``||rhs||``, which near the solution is dominated by the eliminated complementarity rows (``P phi
 / dphi_a`` on void cells, 10-60x the merit): relative to ``||rhs||`` a forcing of 1e-3 let the
-linear error exceed the residual it was to reduce (the cold slurry solve above failed its line
-search at a merit of 9e-6). ``eta_k <= 1e-3`` is the forcing of the start. Converged when
-``||r|| <= rtol ||b||`` and ``||phi|| / sqrt(N) <= rtol`` and ``-1e-6 <= s <= 1 + 1e-6`` (a
-liquid fraction in [0, 1]).
+linear error exceed the residual it was to reduce (the cold solve of the slurry's gap worn for
+159 s failed its line search at a merit of 9e-6; now: 12 steps). ``eta_k <= 1e-3`` is the
+forcing of the start. Converged when ``||r|| <= rtol ||b||`` and ``||phi|| / sqrt(N) <= rtol``
+and ``-1e-6 <= s <= 1 + 1e-6`` (a liquid fraction in [0, 1]).
 
 Gradients: implicit function theorem (``equinox.filter_custom_vjp``). The backward pass solves the
 transposed reduced system (the same elimination) for the mass-balance multiplier ``lam`` and pulls
@@ -115,10 +119,6 @@ _ETA_MAX = 1e-3
 # cell: a JFO solve warm-started from its own slurry solution failed its first step. The floor
 # changes the preconditioner only, not the solution.
 _K_FLOOR = 1e-8
-# Merit below which the Newton steps linearise min(a, b) (module notes). On the cold slurry
-# solves of the worn core-drill gap the active set (the void cells) no longer changed below
-# ~2e-3; switching from the start failed there at a merit of 0.13.
-_LOCAL_MERIT = 1e-3
 
 
 def fischer_burmeister(a, b):
@@ -395,7 +395,8 @@ class _JFOState(eqx.Module):
     ok: Bool[Array, ""]  # last line search accepted a step (and the start was finite)
     mark: Float[Array, ""]  # merit at the last halving (stall stop)
     stall: Int[Array, ""]  # steps since the last halving
-    local: Bool[Array, ""]  # the steps linearise min(a, b) (close to the solution)
+    local: Bool[Array, ""]  # the steps linearise min(a, b) (a warm start)
+    fallback: Bool[Array, ""]  # a min step failed: Fischer-Burmeister to the end
 
 
 class _JFOTrial(eqx.Module):
@@ -452,12 +453,13 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
 
     def body(st: _JFOState):
         p, s = st.p, st.s
-        # Close to the solution the steps linearise min(a, b) instead of Fischer-Burmeister
-        # (module notes): the merit and the stall count restart from its value there.
-        local = st.local | (st.merit <= _LOCAL_MERIT)
-        switch = local & ~st.local
+        # From a warm start the steps linearise min(a, b) instead of Fischer-Burmeister
+        # (module notes) until a min step fails its line search: the merit and the stall
+        # count restart from Fischer-Burmeister's value there.
+        local = st.local & ~st.fallback
+        switch = local != st.local
         phi = comp(p, s, local)
-        mk = jnp.where(switch, merit(st.r, phi), st.merit)
+        mk = merit(st.r, phi)
         mark0 = jnp.where(switch, mk, st.mark)
         stall0 = jnp.where(switch, 0, st.stall)
         guess, Kx, Ky, jp = flooded.linear(p, st.guess)
@@ -497,7 +499,14 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
             _JFOTrial(p, s, st.r, phi, mk, st.film_ok),
             max_trials=settings.max_backtracks,
         )
-        new = ls.out
+        # A min step that finds no decrease is not taken: the next steps are
+        # Fischer-Burmeister's from the same iterate.
+        retreat = local & ~ls.accepted
+        new = jax.tree.map(
+            lambda a, b: jnp.where(retreat, a, b),
+            _JFOTrial(p, s, st.r, phi, mk, st.film_ok),
+            ls.out,
+        )
         mark, stall = stall_update(new.merit, mark0, stall0)
         return _JFOState(
             k=st.k + 1,
@@ -509,10 +518,11 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
             guess=guess,
             linear_steps=st.linear_steps + lin.steps,
             film_ok=new.film_ok,
-            ok=ls.accepted,
+            ok=ls.accepted | retreat,
             mark=mark,
             stall=stall,
             local=local,
+            fallback=st.fallback | retreat,
         )
 
     init = _JFOState(
@@ -529,6 +539,7 @@ def _newton(flooded: _Flooded, settings: NewtonSettings, p_cav, start: AbstractS
         mark=m0,
         stall=jnp.asarray(0),
         local=jnp.asarray(warm),
+        fallback=jnp.asarray(False),
     )
     st = jax.lax.while_loop(cond, body, init)
     p, s, r, phi = st.p, st.s, st.r, st.phi
