@@ -18,6 +18,8 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
+from ._calibration.instruments import ExportError, _value, read_flow_curve, read_text
+
 __all__ = ["main"]
 
 _RHEOLOGY_MODELS = ("hb", "bingham", "power", "hbp")
@@ -37,8 +39,12 @@ _DESCRIPTION = """\
 Calibrate jaxwear's input laws from measured curves. All quantities are SI.
 
   rheology: fit a flow curve to a CSV with columns shear_rate (1/s) and shear_stress (Pa)
-            (extra columns are ignored). Models: hb = Herschel-Bulkley tau_y [Pa], C [Pa s^n],
-            n [-]; bingham = tau_y [Pa], eta0 [Pa s]; power = Ostwald-de Waele C [Pa s^n], n [-];
+            (extra columns are ignored), or to a rheometer's own export, detected and read
+            with its units row: TA Instruments TRIOS text or CSV, Anton Paar RheoCompass
+            CSV/TXT (Pa, mPa, kPa, MPa; 1/s, 1/min; a viscosity in Pa s or mPa s gives the
+            stress as viscosity x shear rate); --step picks one step or interval.
+            Models: hb = Herschel-Bulkley tau_y [Pa], C [Pa s^n], n [-]; bingham = tau_y
+            [Pa], eta0 [Pa s]; power = Ostwald-de Waele C [Pa s^n], n [-];
             hbp = Herschel-Bulkley-Papanastasiou tau_y, C, n, m [s]; all = every model.
   scratch:  fit H_s = H_star + delta_H exp(-kappa n) (H_star, delta_H in Pa, kappa [-]) to a CSV
             with columns pass and either residual_depth (m) or scratch_hardness (Pa); the
@@ -101,7 +107,13 @@ _MAX_STEPS_HELP = (
 
 
 def _rheology_arguments(r: argparse.ArgumentParser) -> None:
-    r.add_argument("file", type=Path, metavar="FILE.csv", help="CSV with a header row")
+    r.add_argument("file", type=Path, metavar="FILE",
+                   help="CSV with a header row shear_rate,shear_stress, or a TRIOS text/CSV "
+                   "or RheoCompass CSV/TXT export (layout detected)")
+    r.add_argument("--step", metavar="NAME|INDEX",
+                   help="the step (TRIOS) or interval (RheoCompass) to fit, by name or by its "
+                   "1-based position in the file (default: the only flow step; a file with "
+                   "several lists them)")
     r.add_argument(
         "--model",
         choices=(*_RHEOLOGY_MODELS, "all"),
@@ -153,16 +165,10 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _read_csv(path: Path) -> tuple[list[str], list[dict[str, str]]]:
-    if not path.exists():
-        raise InputError(f"{path}: no such file")
-    if not path.is_file():
-        raise InputError(f"{path}: not a regular file")
     try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read as text ({exc.__class__.__name__})") from None
-    if not text.strip():
-        raise InputError(f"{path}: file is empty")
+        text, _ = read_text(path)
+    except ExportError as exc:
+        raise InputError(str(exc)) from None
     reader = csv.DictReader(text.splitlines())
     header = [h.strip() for h in (reader.fieldnames or [])]
     reader.fieldnames = header
@@ -175,28 +181,11 @@ def _read_csv(path: Path) -> tuple[list[str], list[dict[str, str]]]:
 def _column(path, header, rows, name, unit, *, positive=True):
     if name not in header:
         raise InputError(f"{path}: missing column {name!r} (found: {', '.join(header) or 'none'})")
-    values = []
-    for i, row in enumerate(rows, start=2):
-        raw = row.get(name)
-        raw = "" if raw is None else raw.strip()
-        if raw == "":
-            raise InputError(f"{path}: line {i}, column {name!r}: empty value")
-        try:
-            v = float(raw)
-        except ValueError:
-            raise InputError(
-                f"{path}: line {i}, column {name!r}: cannot parse {raw!r} as a number"
-            ) from None
-        if not math.isfinite(v):
-            raise InputError(
-                f"{path}: line {i}, column {name!r}: non-finite value {raw!r} ({unit})"
-            )
-        if positive and v <= 0:
-            raise InputError(
-                f"{path}: line {i}, column {name!r}: non-positive value {raw} {unit} (must be > 0)"
-            )
-        values.append(v)
-    return np.asarray(values, dtype=float)
+    try:
+        return np.asarray([_value(path, i, name, row.get(name), unit, positive=positive)
+                           for i, row in enumerate(rows, start=2)], dtype=float)
+    except ExportError as exc:
+        raise InputError(str(exc)) from None
 
 
 # ----------------------------------------------------------------------------------------------
@@ -266,9 +255,11 @@ def _write(target: Path, payload: dict, figure) -> None:
 def _rheology(args) -> int:
     from ._calibration.flow_curve_fit import FLOW_CURVE_MODELS, fit_flow_curve
 
-    header, rows = _read_csv(args.file)
-    g = _column(args.file, header, rows, "shear_rate", "1/s")
-    t = _column(args.file, header, rows, "shear_stress", "Pa")
+    try:
+        curve = read_flow_curve(args.file, step=args.step)
+    except ExportError as exc:
+        raise InputError(str(exc)) from None
+    g, t = curve.shear_rate, curve.shear_stress
     models = _RHEOLOGY_MODELS if args.model == "all" else (args.model,)
     need = max(len(FLOW_CURVE_MODELS[m][1]) for m in models)
     if g.size < need:
@@ -301,6 +292,7 @@ def _rheology(args) -> int:
                    "input": str(args.file)}
     else:
         payload = {**entries[0], "input": str(args.file)}
+    payload["source"] = curve.provenance()
 
     import matplotlib
 
@@ -314,11 +306,14 @@ def _rheology(args) -> int:
         ax.loglog(gg, f.predict(gg), label=f"{m}  R$^2$ = {f.r2:.4f}")
     ax.set_xlabel("shear rate (1/s)")
     ax.set_ylabel("shear stress (Pa)")
-    ax.set_title(f"{args.file.name}: flow-curve fit ({args.residual} residuals)")
+    step = "" if curve.step is None else f", {curve.step}"
+    ax.set_title(f"{args.file.name}{step}: flow-curve fit ({args.residual} residuals)",
+                 fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
     _write(target, payload, fig)
     plt.close(fig)
+    print(curve.describe())
     _print_table(entries)
     print(f"wrote {target / 'fit.json'} and {target / 'fit.png'}")
     return 0
@@ -510,8 +505,11 @@ class _Command(NamedTuple):
 #: The subcommands, in the order ``--help`` lists them. A new one is one entry here.
 _COMMANDS: dict[str, _Command] = {
     "rheology": _Command(
-        help="fit a flow curve: columns shear_rate (1/s), shear_stress (Pa)",
-        description="Fit a flow-curve model to columns shear_rate (1/s) and shear_stress (Pa).",
+        help="fit a flow curve: columns shear_rate (1/s), shear_stress (Pa), or a TRIOS or "
+        "RheoCompass export",
+        description="Fit a flow-curve model to columns shear_rate (1/s) and shear_stress (Pa) "
+        "of a CSV, or to the flow step of a TA Instruments TRIOS text/CSV or Anton Paar "
+        "RheoCompass CSV/TXT export (layout detected, units converted from its units row).",
         arguments=_rheology_arguments,
         run=_rheology,
     ),
