@@ -29,8 +29,9 @@ import argparse
 import sys
 import time
 from pathlib import Path
-from typing import Callable
+from typing import IO, Callable
 
+from .._progress import progress_bar
 from ._document import MARKER as MARKER
 from ._document import _prepare_out, _Report
 from .cavitation import _section_cavitation
@@ -53,6 +54,33 @@ SECTIONS: list[tuple[str, Callable[[_Report], None]]] = [
     ("mesoscale", _section_mesoscale),
     ("wear", _section_wear),
 ]
+
+
+def _run_sections(
+    rep: _Report,
+    sections: list[tuple[str, Callable[[_Report], None]]],
+    *,
+    stream: IO | None = None,
+) -> dict[str, float]:
+    """Run `sections` in order on `rep`; returns their wall times, s.
+
+    Each section's start and end are printed on stdout; on a terminal `stream` (default
+    stderr) a bar over the sections shows the one running, the time spent and an estimate of
+    the time left (from the mean time per section so far; the wear section adds diffrax's own
+    bar over its transients). Off a terminal the bar is silent.
+    """
+    timings: dict[str, float] = {}
+    with progress_bar(len(sections), "report", unit="section", stream=stream) as bar:
+        for name, section in sections:
+            bar.set_postfix_str(name, refresh=True)
+            t0 = time.perf_counter()
+            bar.write(f"[report] {name} ...", file=sys.stdout)
+            section(rep)
+            timings[name] = time.perf_counter() - t0
+            bar.write(f"[report] {name}: {timings[name]:.1f} s", file=sys.stdout)
+            sys.stdout.flush()
+            bar.update(1)
+    return timings
 
 
 def build_report(
@@ -88,15 +116,7 @@ def build_report(
         "diamond tools wear*, INSA Lyon 2021.",
         "",
     )
-    timings = {}
-    for name, section in SECTIONS:
-        if name not in chosen:
-            continue
-        t0 = time.perf_counter()
-        print(f"[report] {name} ...", flush=True)
-        section(rep)
-        timings[name] = time.perf_counter() - t0
-        print(f"[report] {name}: {timings[name]:.1f} s", flush=True)
+    timings = _run_sections(rep, [(n, f) for n, f in SECTIONS if n in chosen])
     rep.md("## Run time", "")
     rep.table(["section", "wall time (s)"], [[k, f"{v:.1f}"] for k, v in timings.items()])
     rep.results["timings_s"] = timings

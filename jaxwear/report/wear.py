@@ -13,6 +13,7 @@ import numpy as np  # noqa: E402
 
 import jaxwear as jw  # noqa: E402
 
+from .._progress import wear_progress_meter
 from ._document import _Report
 
 _B = 187.5e-6  # b = L_D / 2 of Tab. B-4, m
@@ -66,7 +67,8 @@ def _section_wear(rep: _Report) -> None:
         for reading in ("consistent", "printed"):
             law = jw.MultiscaleWearLaw(attack_angle_law=reading)
             t0 = time.perf_counter()
-            sol = jw.solve_wear(problem, law, _T_END, save_times=save, cavitation=cav)
+            sol = jw.solve_wear(problem, law, _T_END, save_times=save, cavitation=cav,
+                                progress_meter=wear_progress_meter())
             sol.worn.block_until_ready()
             wall = time.perf_counter() - t0
             f0 = sol.fields(0)
