@@ -247,6 +247,23 @@ def _write(target: Path, payload: dict, figure) -> None:
     figure.savefig(target / "fit.png", dpi=120)
 
 
+def _pyplot():
+    """matplotlib's pyplot on the file-only Agg backend (imported when a figure is drawn)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _finish(target: Path, payload: dict, figure) -> None:
+    """The end of a command: write fit.json and fit.png, close the figure, say where."""
+    _write(target, payload, figure)
+    _pyplot().close(figure)
+    print(f"wrote {target / 'fit.json'} and {target / 'fit.png'}")
+
+
 # ----------------------------------------------------------------------------------------------
 # Commands
 # ----------------------------------------------------------------------------------------------
@@ -294,11 +311,7 @@ def _rheology(args) -> int:
         payload = {**entries[0], "input": str(args.file)}
     payload["source"] = curve.provenance()
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6, 4.2))
     ax.loglog(g, t, "o", ms=4, mfc="none", color="k", label="data")
     gg = np.logspace(np.log10(g.min()), np.log10(g.max()), 200)
@@ -311,11 +324,9 @@ def _rheology(args) -> int:
                  fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    _write(target, payload, fig)
-    plt.close(fig)
     print(curve.describe())
     _print_table(entries)
-    print(f"wrote {target / 'fit.json'} and {target / 'fit.png'}")
+    _finish(target, payload, fig)
     return 0
 
 
@@ -366,11 +377,7 @@ def _scratch(args) -> int:
         "input": str(args.file),
     }
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6, 4.2))
     used_mask = np.isin(n, f.passes)
     ax.plot(n[used_mask], H[used_mask] / 1e9, "o", color="k", label="fitted passes")
@@ -385,10 +392,8 @@ def _scratch(args) -> int:
     ax.set_title(f"{args.file.name}: scratch hardening fit, R$^2$ = {f.r2:.4f}")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    _write(target, payload, fig)
-    plt.close(fig)
     _print_table([payload])
-    print(f"wrote {target / 'fit.json'} and {target / 'fit.png'}")
+    _finish(target, payload, fig)
     return 0
 
 
