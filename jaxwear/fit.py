@@ -56,7 +56,8 @@ Calibrate jaxwear's input laws from measured curves. All quantities are SI.
             are the slopes of straight lines through them (>= 3 rows).
 
 Writes fit.json ({"model", "params", "stderr", "r2", "aic", ...}; with --model all:
-{"model": "all", "models": [one such entry per model], "best_by_aic"}) and fit.png into
+{"model": "all", "models": [one such entry per model], "best_by_aic"}; rheology adds
+"source": the layout, step, columns and units read) and fit.png into
 the output folder, and prints a table. Exit code 2 on bad input or options (one line,
 nothing written), 1 if a fit does not converge within --max-steps Levenberg-Marquardt steps
 (one line, nothing written).

@@ -144,6 +144,30 @@ def test_rheocompass_bracket_units_and_comma_separator(tmp_path):
     np.testing.assert_array_equal(c.shear_rate, [0.5, 2.5])
 
 
+_AP = ("Project:\tx\nInterval and data points:\t1\t2\n"
+       "Interval data:\tPoint No.\tShear Rate\tViscosity\tStatus\n"
+       "\t\t[1/s]\t[mPa·s]\t[]\n\t1\t0,5\t{a}\tDy_auto\n\t2\t2,5\t{b}\tDy_auto\n")
+
+
+@pytest.mark.parametrize("encoding", ["utf-16-le", "utf-16-be", "cp1252"])
+def test_rheocompass_encodings_without_bom(tmp_path, encoding):
+    # UTF-16 without its byte-order mark (told by the zero bytes), and Windows-1252 (the
+    # middle dot of [mPa·s] is byte 0xB7, not UTF-8)
+    p = tmp_path / "ap.txt"
+    p.write_bytes(_AP.format(a="122020", b="28000").encode(encoding))
+    c = read_flow_curve(p)
+    assert c.encoding == encoding and c.stress_column == ("Viscosity", "mPa·s")
+    # 122.02 Pa s x 0.5 1/s and 28 Pa s x 2.5 1/s
+    np.testing.assert_allclose(c.shear_stress, [61.01, 70.0], rtol=1e-15, atol=0)
+
+
+def test_an_interval_of_only_na_rows_is_refused(tmp_path):
+    p = tmp_path / "ap.txt"
+    p.write_text(_AP.format(a="n.a.", b="n.a."))
+    with pytest.raises(ExportError, match=r"line 4: interval 1 'interval 1': every row is n.a."):
+        read_flow_curve(p)
+
+
 BAD = {
     # fixture, --step, words, including the line and the column named
     "truncated trios row": ("bad_trios_truncated.txt", None,

@@ -30,7 +30,7 @@ import codecs
 import csv
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -84,7 +84,8 @@ class FlowCurveExport:
     - `rate_column`, `stress_column`: (name, unit) as written in the file;
     - `stress_source`: ``"column"`` or ``"viscosity x shear rate"`` (derived);
     - `dropped_lines`: lines skipped because the rate or the stress (viscosity) is ``n.a.``;
-    - `encoding`, `separator`, `decimal`: how the text was read.
+    - `encoding`, `separator`, `decimal`: how the text was read;
+    - `steps`: the names of all the file's steps (intervals), in file order.
     """
 
     shear_rate: np.ndarray
@@ -101,7 +102,7 @@ class FlowCurveExport:
     encoding: str = "utf-8"
     separator: str = ","
     decimal: str = "."
-    steps: tuple[str, ...] = field(default=())
+    steps: tuple[str, ...] = ()
 
     def describe(self) -> str:
         """One line for the command line's output."""
