@@ -247,3 +247,13 @@ def test_cli_fits_an_export_like_its_plain_csv(tmp_path, capsys):
     assert src["stress_column"] == {"name": "Viscosity", "unit": "mPa·s"}
     for k, v in plain["params"].items():
         assert data["params"][k] == pytest.approx(v, rel=1e-10)
+
+
+def test_trios_text_with_decimal_commas(tmp_path):
+    # a TRIOS text export from a decimal-comma locale reads as the decimal-point one
+    p = tmp_path / "t.txt"
+    p.write_text(_trios_text("1/s", "Stress", "Pa", ["0,5", "2,5"], ["61,01", "70"]))
+    c = read_flow_curve(p)
+    assert c.decimal == "," and c.format == "TA Instruments TRIOS text export"
+    np.testing.assert_array_equal(c.shear_rate, [0.5, 2.5])
+    np.testing.assert_array_equal(c.shear_stress, [61.01, 70.0])
