@@ -9,12 +9,15 @@ from jaxwear._meso.engine.geometry import square_grid_microstructure
 
 
 def test_square_grid_has_closed_form_modulus():
-    # a column of blocks of side a on node-pair springs k0 per unit interface (tangential = normal):
-    # each interface shortens by p / k0 per block height a, so M = E = k0 a and nu = 0 (no
-    # lateral coupling); the solve is exact up to rounding of the linear system.
-    a, k0 = 2e-6, 1e18
-    r = compression_test(square_grid_microstructure(6, 4, a), k0)
-    np.testing.assert_allclose(r.youngs_modulus, k0 * a, rtol=1e-10)
+    # a column of blocks of side a on node pairs: the interface k0 in series with the grains'
+    # spring k_e, k_s = k0 k_e / (k0 + k_e) per unit interface (tangential = normal): each
+    # interface shortens by p / k_s per block height a, so M = E = k_s a and nu = 0 (no lateral
+    # coupling); the solve is exact up to rounding of the linear system.
+    a, k0, k_e = 2e-6, 1e18, 8.66e14
+    r = compression_test(square_grid_microstructure(6, 4, a), k0, k_e=k_e)
+    k_s = k0 * k_e / (k0 + k_e)
+    np.testing.assert_allclose(r.series_stiffness, k_s, rtol=1e-12)
+    np.testing.assert_allclose(r.youngs_modulus, k_s * a, rtol=1e-10)
     assert abs(r.poisson_ratio) < 1e-8
 
 

@@ -76,18 +76,32 @@ def test_elastic_collision_conserves_energy_and_momentum():
     )
 
 
-def test_bonded_pair_breaks_at_peak_and_dissipates_fracture_energy():
+# the scene's grains' spring: pair stiffness E_m/100 / (1.06 d_m) less the interface's 1 / k0
+K_E_SCENE = 1.0 / (1.06 * 2.3e-6 / 2.11e9 - 1.0 / 1e18)
+
+
+@pytest.mark.parametrize("k_e", [np.inf, 1e19, K_E_SCENE])
+def test_bonded_pair_breaks_at_peak_and_dissipates_fracture_energy(k_e):
     # two square grains side by side, one held, the other pulled away at a constant velocity:
     # every node pair opens by the same gap, so the force is p(gap) x bond length: its peak is
-    # p_lim l and the work to full separation G_c l = p_lim delta_res l / 2 (C.14). The gap
-    # grows by delta_res / 2000 per step: the rectangle-rule work is exact to O(1/2000).
+    # p_lim l. The Tab. C-5 interface alone (k_e = inf) or in series with a stiff spring
+    # (k_e = 1e19 Pa/m > the softening slope s = 6.7e17 Pa/m: stable softening) takes the work
+    # G_c l = p_lim delta_res l / 2 (C.14) to full separation. In series with the scene's matrix
+    # spring (k_e = 8.66e14 Pa/m < s) the pair snaps back at its peak gap p_lim / k_s: the work
+    # is p_lim^2 l / (2 k_s), G_c l of it in the interface, the rest the spring's energy
+    # released at the snap. The gap grows by about 1/2000 of its scale per step: the
+    # rectangle-rule work is exact to O(1/2000).
     a = 2e-6
     micro = square_grid_microstructure(2, 1, a, periodic=False, base=False)
     p_lim, d_res = 800e6, 2e-9
     k0 = 1e18
-    laws = LawSet(bond=jw.CZMParams(k0=k0, p_lim=p_lim, delta_res=d_res, dD_f_n=0.0))
+    bond = jw.CZMParams(k0=k0, p_lim=p_lim, delta_res=d_res, dD_f_n=0.0, k_e=k_e)
+    laws = LawSet(bond=bond)
+    k_s = float(bond.series_stiffness)
+    stable = k_e > float(bond.softening_slope)
+    scale = d_res + p_lim / k_e if stable else p_lim / k_s  # gap at full damage / at the peak
     v = 1.0
-    dt = d_res / 2000 / v
+    dt = scale / 2000 / v
     model = build_model(
         micro,
         None,
@@ -102,9 +116,10 @@ def test_bonded_pair_breaks_at_peak_and_dissipates_fracture_energy():
     fx = -np.asarray(force)[:, 1, 0]  # the drive balances the bond's pull on grain 1
     gap = np.arange(n) * v * dt  # gap at the start of each step (forces are computed there)
     np.testing.assert_allclose(fx.max(), p_lim * a, rtol=2e-3)
-    np.testing.assert_allclose(gap[np.argmax(fx)], p_lim / k0, atol=2 * v * dt)
+    np.testing.assert_allclose(gap[np.argmax(fx)], p_lim / k_s, atol=2 * v * dt)
     work = np.sum(fx * v * dt)
-    np.testing.assert_allclose(work, 0.5 * p_lim * d_res * a, rtol=2e-3)
+    expected = 0.5 * p_lim * d_res * a if stable else 0.5 * p_lim**2 / k_s * a
+    np.testing.assert_allclose(work, expected, rtol=2e-3)
     assert abs(fx[-1]) < 1e-9 * p_lim * a  # fully broken, no residual cohesion
 
 

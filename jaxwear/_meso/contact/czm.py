@@ -15,9 +15,33 @@ case by case:
 
 Compression (``gap_n < 0``) is always carried by the contact stiffness ``k0``. Every decision the
 thesis leaves open is listed in ``docs/contact_laws.md``.
+
+**The grain's compliance in series** (``k_e < inf``). With rigid grains the matrix's elasticity
+cannot live in the interface (k0 = 1e18 Pa/m makes the blocks 1000x too stiff); it lives in an
+elastic spring of stiffness ``k_e`` per unit interface in series with the interface law. The
+gaps the kernel receives are the node pair's total relative displacement ``g = u_e + delta``
+(spring stretch plus interface opening) and the law is condensed: the interface opening
+``delta`` is solved from the equilibrium ``k_e (g - delta) = T(delta)`` of the two springs, in
+closed form per branch (the law is piecewise linear):
+
+- elastic (A1, B, compression): ``p = k_s g`` with the series stiffness
+  ``k_s = k / (1 + k c_e)``, ``c_e = 1 / k_e``, ``k`` the interface's current (secant or
+  penalty) stiffness;
+- damage (A2-A4): with the governing total gap ``G = max(g_n, |g_t| / NT)`` and the softening
+  slope ``s = (p_lim - p_res) / (delta_res - delta_lim)``, the interface's governing opening is
+  ``x = g_max + (G - g_max - c_e p_max) / (1 - s c_e)`` if that lies below ``delta_res`` with
+  ``1 - s c_e > 0`` (stable softening); otherwise (``s > k_e``: snap-back, or past
+  ``delta_res``) the bond breaks in this step (``D = 1``), as a displacement-driven pair of a
+  stiff interface and a soft spring does: the spring's energy ``p^2 / (2 k_e)`` is released at
+  the snap (see ``docs/contact_laws.md``).
+
+Everything is written with compliances, so that ``k_e = inf`` (``c_e = 0``, the default) is the
+thesis's law itself, and no ``1 / k0`` difference of large numbers appears when ``k0 >> k_e``.
 """
 
 from __future__ import annotations
+
+import math
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -27,7 +51,14 @@ from jaxtyping import Array, ArrayLike, Float
 from ..._validation import check_nonnegative, check_positive, is_concrete
 from .base import EXACT, AbstractRelaxation, on_contacts
 
-__all__ = ["CZMParams", "CZMState", "czm_fatigue", "czm_fatigue_contacts", "czm_initial_state"]
+__all__ = [
+    "CZMParams",
+    "CZMState",
+    "czm_fatigue",
+    "czm_fatigue_contacts",
+    "czm_initial_state",
+    "czm_interface_opening",
+]
 
 _F = jnp.float64
 
@@ -55,6 +86,10 @@ class CZMParams(eqx.Module):
     - `dD_f_t`: tangential fatigue-damage rate, 1/Pa (>= 0); defaults to `dD_f_n`.
     - `nt_ratio`: ratio tangential / normal of the strengths and extensions (> 0): the
       tangential ``p_lim``, ``p_res`` and ``delta_res`` are the normal ones times `nt_ratio`.
+    - `k_e`: stiffness per unit interface of the elastic spring in series with the interface
+      (the grains' compliance), Pa/m, the same normal and tangential (> 0; ``math.inf``, the
+      default: none, the interface law alone). Stored as its inverse, the field `compliance`
+      (m/Pa).
     """
 
     k0: Float[Array, "*n"]
@@ -65,6 +100,7 @@ class CZMParams(eqx.Module):
     dD_f_n: Float[Array, "*n"]
     dD_f_t: Float[Array, "*n"]
     nt_ratio: Float[Array, "*n"]
+    compliance: Float[Array, "*n"]
 
     def __init__(
         self,
@@ -76,6 +112,7 @@ class CZMParams(eqx.Module):
         dD_f_n: ArrayLike = 1e-9,
         dD_f_t: ArrayLike | None = None,
         nt_ratio: ArrayLike = 1.0,
+        k_e: ArrayLike = math.inf,
     ):
         dD_f_t = dD_f_n if dD_f_t is None else dD_f_t
         check_positive("k0", k0, "Pa/m")
@@ -86,6 +123,16 @@ class CZMParams(eqx.Module):
         check_nonnegative("dD_f_n", dD_f_n, "1/Pa")
         check_nonnegative("dD_f_t", dD_f_t, "1/Pa")
         check_positive("nt_ratio", nt_ratio, "(dimensionless)")
+        if is_concrete(k_e):
+            ke = np.asarray(k_e, dtype=float)
+            if not np.all(ke > 0):  # inf allowed (no spring); NaN, 0 and negatives refused
+                raise ValueError(
+                    f"k_e = {float(np.min(ke)):.6g} Pa/m is out of range: valid range is "
+                    "(0, inf] Pa/m (inf: no elastic spring in series)"
+                )
+            compliance = 1.0 / ke
+        else:
+            compliance = 1.0 / jnp.asarray(k_e, dtype=_F)
         if is_concrete((k0, p_lim, delta_res)):
             # numpy, not jnp: under jit a jnp result is traced even from constant inputs
             d_lim = np.asarray(p_lim, dtype=float) / np.asarray(k0, dtype=float)
@@ -104,6 +151,26 @@ class CZMParams(eqx.Module):
         self.dD_f_n = _arr(dD_f_n)
         self.dD_f_t = _arr(dD_f_t)
         self.nt_ratio = _arr(nt_ratio)
+        self.compliance = _arr(compliance)
+
+    @property
+    def k_e(self) -> Array:
+        """Stiffness of the elastic spring in series, ``1 / compliance``, Pa/m (inf: none)."""
+        c = self.compliance
+        return jnp.where(c > 0, 1.0 / jnp.where(c > 0, c, 1.0), jnp.inf)
+
+    @property
+    def series_stiffness(self) -> Array:
+        """Stiffness of an intact (or compressed) node pair, ``k0 / (1 + k0 c_e)``, Pa/m: the
+        interface's ``k0`` in series with the spring ``k_e`` (the stiffness that acts, which
+        sets the stable time step and the matrix's modulus)."""
+        return self.k0 / (1.0 + self.k0 * self.compliance)
+
+    @property
+    def softening_slope(self) -> Array:
+        """Slope ``s = (p_lim - p_res) / (delta_res - delta_lim)`` of the softening branch,
+        Pa/m; with ``k_e < s`` the bond snaps back (breaks in one step at its peak)."""
+        return (self.p_lim - self.p_res) / (self.delta_res - self.delta_lim)
 
     @property
     def delta_lim(self) -> Array:
@@ -138,11 +205,12 @@ class CZMParams(eqx.Module):
         if int(sides) != sides or sides < 1:
             raise ValueError(f"sides = {sides} must be an integer >= 1")
         f = float(sides)
-        return CZMParams(
+        out = CZMParams(
             k0=self.k0 / f, p_lim=self.p_lim / f, delta_res=self.delta_res,
             p_res=self.p_res / f, p_f=self.p_f / f, dD_f_n=self.dD_f_n * f,
             dD_f_t=self.dD_f_t * f, nt_ratio=self.nt_ratio,
         )
+        return eqx.tree_at(lambda p: p.compliance, out, self.compliance * f)
 
     @property
     def fracture_energy_t(self) -> Array:
@@ -182,9 +250,18 @@ def czm_initial_state(shape: int | tuple[int, ...] = ()) -> CZMState:
     return CZMState(damage=z, p_n_prev=z, p_t_prev=z, slip_t=z)
 
 
-def _tractions(rel, gap_n, gap_t, k, k0, p_max, nt, s_g, s_p):
-    """Secant tractions of a bond whose damage gives stiffness ``k`` and strength ``p_max``."""
-    p_n = rel.select(gap_n, s_g, rel.minimum(k * gap_n, p_max, s_p), k0 * gap_n)
+def _series(k, c_e):
+    """Stiffness of an interface of stiffness ``k`` in series with a spring of compliance
+    ``c_e``: ``k / (1 + k c_e)`` (= ``k`` for ``c_e = 0``; no difference of large numbers)."""
+    return k / (1.0 + k * c_e)
+
+
+def _tractions(rel, gap_n, gap_t, k, k_c, p_max, nt, s_g, s_p):
+    """Secant tractions of a bond whose damage gives the (series) stiffness ``k`` and strength
+    ``p_max``; ``k_c`` is the (series) compressive stiffness. The interface law
+    ``min(k_i delta, p_max)`` is monotone, so in series with a linear spring it stays
+    ``min(k g, p_max)`` with the series stiffness ``k``."""
+    p_n = rel.select(gap_n, s_g, rel.minimum(k * gap_n, p_max, s_p), k_c * gap_n)
     p_t = rel.clip(k * gap_t, -nt * p_max, nt * p_max, s_p)
     return p_n, p_t
 
@@ -232,21 +309,25 @@ def czm_fatigue(
     gap_t = jnp.asarray(gap_t, dtype=_F)
     rel = relaxation
     k0, nt, p_f = params.k0, params.nt_ratio, params.p_f
+    c_e = params.compliance  # 0: the interface law alone
     d_lim = params.p_lim / k0
     d_res = params.delta_res
     s_g = d_lim  # width of the gap switches (smooth relaxation only)
     s_p = params.p_lim  # width of the pressure switches
     D = state.damage
+    k_c = _series(k0, c_e)  # compression: k0 in series with the spring
 
     # --- CASE A: the bond is not broken; current elastic limit from the damage
     g_max = d_lim * (1.0 - D) + d_res * D
     p_max = params.p_lim * (1.0 - D) + params.p_res * D
     k = p_max / g_max
-    # the more damaging direction: tangential gaps compare through their own limits NT * g_max
-    r = rel.maximum(gap_n, rel.absolute(gap_t, s_g) / nt, s_g)
+    # the governing total gap: tangential gaps compare through their own limits NT * g_max
+    G = rel.maximum(gap_n, rel.absolute(gap_t, s_g) / nt, s_g)
+    # the interface's share of it on the current secant branch: G k_e / (k_e + k)
+    r = G / (1.0 + k * c_e)
 
     # A1: elastic, damage by fatigue only (tractions with the damage at the start of the step)
-    pn_1, pt_1 = _tractions(rel, gap_n, gap_t, k, k0, p_max, nt, s_g, s_p)
+    pn_1, pt_1 = _tractions(rel, gap_n, gap_t, _series(k, c_e), k_c, p_max, nt, s_g, s_p)
     if fatigue:
         dD_n = _fatigue_increment(
             rel, rel.relu(pn_1, s_p), state.p_n_prev, p_f, p_max, params.dD_f_n, s_p
@@ -258,24 +339,37 @@ def czm_fatigue(
     else:
         D_1 = D
 
-    # A2 / A3 / A4: monotonic damage from the more damaging direction (C.18)
-    D_m = rel.maximum(rel.clip((r - d_lim) / (d_res - d_lim), 0.0, 1.0, 1.0), D, 1.0)
+    # A2 / A3 / A4: monotonic damage from the more damaging direction (C.18). The interface's
+    # governing opening x solves k_e (G - x) = p_max - s (x - g_max) (the softening line through
+    # (g_max, p_max)): x = g_max + (G - g_max - c_e p_max) / (1 - s c_e) while 1 - s c_e > 0
+    # (stable softening); a snap-back (s c_e >= 1) or an x past delta_res breaks the bond (D = 1).
+    # With c_e = 0: x = G, the thesis's law.
+    slope = (params.p_lim - params.p_res) / (d_res - d_lim)
+    den = 1.0 - slope * c_e
+    stable = den > 0
+    x = jnp.where(
+        stable, g_max + (G - g_max - c_e * p_max) / jnp.where(stable, den, 1.0), d_res
+    )
+    D_m = rel.maximum(rel.clip((x - d_lim) / (d_res - d_lim), 0.0, 1.0, 1.0), D, 1.0)
     D_m = jnp.minimum(D_m, 1.0)  # exact bound, so that D stays in [0, 1] when relaxed too
     g_max_m = d_lim * (1.0 - D_m) + d_res * D_m
     p_max_m = params.p_lim * (1.0 - D_m) + params.p_res * D_m
-    pn_m, pt_m = _tractions(rel, gap_n, gap_t, p_max_m / g_max_m, k0, p_max_m, nt, s_g, s_p)
+    k_m = _series(p_max_m / g_max_m, c_e)
+    pn_m, pt_m = _tractions(rel, gap_n, gap_t, k_m, k_c, p_max_m, nt, s_g, s_p)
 
     over = r - g_max  # > 0: a current elastic limit is exceeded (A2-A4)
     pn_a = rel.select(over, s_g, pn_m, pn_1)
     pt_a = rel.select(over, s_g, pt_m, pt_1)
     D_a = rel.select(over, s_g, D_m, D_1)
 
-    # --- CASE B: broken bond, plain cohesive contact (cut-off p_res, shear cap NT p_res)
+    # --- CASE B: broken bond, plain cohesive contact (cut-off p_res, shear cap NT p_res), its
+    # penalty k0 in series with the spring; the slip is the total tangential gap less the elastic
+    # part p_t / k_c of both springs
     p_res = params.p_res
-    pn_b = rel.select(gap_n, s_g, rel.minimum(k0 * gap_n, p_res, s_p), k0 * gap_n)
+    pn_b = rel.select(gap_n, s_g, rel.minimum(k_c * gap_n, p_res, s_p), k_c * gap_n)
     cap = nt * p_res
-    pt_b = rel.clip(k0 * (gap_t - state.slip_t), -cap, cap, s_p)
-    slip_b = gap_t - pt_b / k0
+    pt_b = rel.clip(k_c * (gap_t - state.slip_t), -cap, cap, s_p)
+    slip_b = gap_t - pt_b / k_c
 
     broken = D >= 1.0
     p_n = jnp.where(broken, pn_b, pn_a)
@@ -287,6 +381,22 @@ def czm_fatigue(
         slip_t=jnp.where(broken, slip_b, state.slip_t),
     )
     return p_n, p_t, new_state
+
+
+def czm_interface_opening(
+    params: CZMParams, gap_n: Float[ArrayLike, ""], gap_t: Float[ArrayLike, ""],
+    traction_n: Float[ArrayLike, ""], traction_t: Float[ArrayLike, ""],
+) -> tuple[Float[Array, ""], Float[Array, ""]]:
+    """Interface opening ``delta = g - c_e p`` (normal, tangential), m, of a node pair whose total
+    gaps are ``g`` (m) and tractions ``p`` (Pa): the gap less the elastic spring's stretch.
+
+    **Returns:** ``(delta_n, delta_t)``, m (equal to the gaps when ``k_e = inf``).
+    """
+    c_e = params.compliance
+    return (
+        jnp.asarray(gap_n, _F) - c_e * jnp.asarray(traction_n, _F),
+        jnp.asarray(gap_t, _F) - c_e * jnp.asarray(traction_t, _F),
+    )
 
 
 czm_fatigue_contacts = on_contacts(czm_fatigue)

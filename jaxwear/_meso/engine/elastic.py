@@ -13,11 +13,16 @@ oedometric (plane strain, ``eps_xx = 0``):
   branch vector from a's centroid to b's, or from the base point to the grain's centroid);
 - plane strain: ``sigma_xx / sigma_yy = nu / (1 - nu)`` and ``sigma_yy / eps_yy = M =
   E (1 - nu) / ((1 + nu)(1 - 2 nu))``.
+
+Each node pair acts with its series stiffness ``k_s = k0 / (1 + k0 / k_e)`` (the interface in
+series with the grain's spring, :class:`jaxwear.CZMParams`), normal and tangential alike, so
+``E = c k_s d_m`` with one constant ``c`` of the packing.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import equinox as eqx
 import jax
@@ -37,7 +42,8 @@ class ElasticConstants:
     """Outcome of :func:`compression_test` (plane strain, SI).
 
     `youngs_modulus` Pa, `poisson_ratio` -, `oedometric_modulus` M Pa, `k0` Pa/m,
-    `mean_diameter` m, `coefficient` = ``E / (k0 d_m)`` (-), `strain` eps_yy (-) under
+    `k_e` Pa/m (inf: no spring), `series_stiffness` ``k_s = k0 / (1 + k0 / k_e)`` Pa/m,
+    `mean_diameter` m, `coefficient` = ``E / (k_s d_m)`` (-), `strain` eps_yy (-) under
     `pressure` Pa,
     `stress_yy` Pa: sigma_yy recovered from the bond forces and loads (equals ``-pressure``
     when the stress recovery that gives sigma_xx is right).
@@ -47,6 +53,8 @@ class ElasticConstants:
     poisson_ratio: float
     oedometric_modulus: float
     k0: float
+    k_e: float
+    series_stiffness: float
     mean_diameter: float
     coefficient: float
     strain: float
@@ -73,31 +81,27 @@ def _surface_edges(micro: Microstructure):
 
 
 def compression_test(
-    micro: Microstructure, k0: float = 1e18, *, pressure: float = 1e6
+    micro: Microstructure, k0: float = 1e18, *, k_e: float = math.inf, pressure: float = 1e6
 ) -> ElasticConstants:
     """Effective elastic constants of the bonded matrix by a static oedometric compression.
 
     **Arguments:**
 
     - `micro`: the :class:`jaxwear.Microstructure` (periodic in x, bonded to the base).
-    - `k0`: bond stiffness per unit interface, Pa/m.
+    - `k0`: bond (interface) stiffness per unit interface, Pa/m.
+    - `k_e`: stiffness of the grains' elastic spring in series, Pa/m (default inf: none).
     - `pressure`: pressure on the free surface, Pa (small: the response is linear).
 
     **Returns:** :class:`ElasticConstants`.
     """
-    laws = LawSet(bond=eqx.tree_at(lambda b: b.k0, LawSet().bond, jnp.asarray(k0, jnp.float64)))
-    # p_lim / k0 must stay below delta_res: a strength that keeps every bond in its elastic range
-    p_lim = 1e-3 * k0 * 2e-9
     from ..contact.czm import CZMParams
 
+    # a strength that keeps every bond in its elastic range (p_lim >> pressure)
+    p_lim = max(1e-3 * k0 * 2e-9, 1e3 * pressure)
     laws = LawSet(
-        bond=CZMParams(
-            k0=k0,
-            p_lim=max(p_lim, 1e3 * pressure),
-            delta_res=2.5 * max(p_lim, 1e3 * pressure) / k0,
-            dD_f_n=0.0,
-        )
+        bond=CZMParams(k0=k0, p_lim=p_lim, delta_res=2.5 * p_lim / k0, dD_f_n=0.0, k_e=k_e)
     )
+    k_s = float(laws.bond.series_stiffness)
     model = build_model(micro, None, laws=laws, dt=1.0)
     state = initial_state(model)
     n = micro.n_grains
@@ -114,7 +118,7 @@ def compression_test(
         return jnp.concatenate([F, T[:, None]], axis=1).reshape(-1)
 
     u0 = jnp.zeros((n, 3))
-    Kmat = -jax.jacfwd(lambda x: force(x.reshape(n, 3)))(u0.reshape(-1))
+    Kmat = -jax.jit(jax.jacfwd(lambda x: force(x.reshape(n, 3))))(u0.reshape(-1))
     ls, xs = _surface_edges(micro)
     c = np.asarray(micro.centroid)
     fext = np.zeros((n, 3))
@@ -154,8 +158,10 @@ def compression_test(
         poisson_ratio=nu,
         oedometric_modulus=M,
         k0=float(k0),
+        k_e=float(k_e),
+        series_stiffness=k_s,
         mean_diameter=dm,
-        coefficient=E / (k0 * dm),
+        coefficient=E / (k_s * dm),
         strain=eps,
         pressure=float(pressure),
         stress_yy=syy_check,

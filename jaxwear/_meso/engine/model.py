@@ -16,8 +16,10 @@ broken base bonds then carry no compression, so that the base is never felt twic
 
 Matrix grains are held together by the bond nodes of :class:`jaxwear.Microstructure`: one node
 pair per contact node (one-sided pair formulation: each pair carries the full interface strength,
-traction x tributary length). The elasticity of the matrix therefore lives in the bond stiffness
-``k0``; ``docs/mesoscale_engine.md`` gives the measured effective modulus.
+traction x tributary length). The elasticity of the matrix lives in the node pair's stiffness: the
+grains' elastic spring ``k_e`` in series with the interface's ``k0``
+(:class:`jaxwear.CZMParams`, ``series_stiffness``); ``docs/mesoscale_engine.md`` gives the
+measured effective modulus.
 
 Geometry is assembled on the host (numpy) once; :class:`MesoModel` holds float64 / int32 arrays
 and the static switches and capacities.
@@ -60,8 +62,9 @@ class LawSet(eqx.Module):
       pressures halved).
     - `debris_workpiece`: impact Mohr-Coulomb of debris-workpiece contacts (``zeta = 0.1``).
     - `matrix_base`: impact Mohr-Coulomb of the contour vertices of a loose matrix grain on the
-      base plane ``y = 0``; None (default): stiffness the bonds' compressive stiffness ``k0``
-      (the largest), friction ``mu`` of `debris_matrix`, ``zeta = 1`` (plain Mohr-Coulomb).
+      base plane ``y = 0``; None (default): stiffness the bonds' compressive stiffness (the
+      largest series stiffness ``k0`` with ``k_e``), friction ``mu`` of `debris_matrix`,
+      ``zeta = 1`` (plain Mohr-Coulomb).
     """
 
     bond: CZMParams = CZMParams()
@@ -272,7 +275,8 @@ def build_model(
     - `workpiece`: include the workpiece (only with debris).
     - `workpiece_mass`: kg/m per unit depth; default the mass of the debris layer.
     - `bond_damping_ratio`: damping ratio of a viscous dashpot in parallel with each bond node
-      pair, relative to ``2 sqrt(k0 rho d_m / 2)`` (-); 0 (default) adds none.
+      pair, relative to ``2 sqrt(k_s rho d_m / 2)`` with ``k_s`` the bonds' series stiffness
+      (-); 0 (default) adds none.
     - `dt`: time step, s; default `dt_safety` times the critical step ``2 / omega_max``.
     - `ejection_length`: l_de, m; default half the mean equivalent diameter of the grains
       (C.19).
@@ -398,8 +402,9 @@ def build_model(
         )
         laws = eqx.tree_at(lambda s: s.bond, laws, bond)
 
-    # critical time step: translational and rotational stiffness of each body
-    k0b = float(np.max(np.asarray(bond.k0)))
+    # critical time step: translational and rotational stiffness of each body; a node pair's
+    # stiffest response is k0 in series with the grain's spring (intact or compressed)
+    k0b = float(np.max(np.asarray(bond.series_stiffness)))
     k_lin = np.zeros(n)
     k_rot = np.zeros(n)
     if micro is not None:
@@ -457,7 +462,7 @@ def build_model(
             if debris is not None
             else 1.0
         )
-    k0_bond = float(np.mean(np.asarray(bond.k0)))
+    k0_bond = float(np.mean(np.asarray(bond.series_stiffness)))
     dm = float(np.mean(np.asarray(micro.diameter))) if micro is not None else 1.0
     damping = 2.0 * bond_damping_ratio * math.sqrt(k0_bond * matrix_density * mass_scale * dm / 2.0)
 

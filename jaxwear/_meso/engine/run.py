@@ -286,8 +286,9 @@ class SceneChecks:
     """Numerical-acceleration checks of C.1.1.4 for a scene (SI).
 
     - `dt` s, `dt_critical` s (``2 / omega_max``), `stability` = ``dt omega_max`` (stable < 2).
-    - `youngs_modulus` Pa: effective matrix modulus ``E_eff = c k0 d_m`` (the constant c from the
-      compression test, ``docs/mesoscale_engine.md``); `matrix_density` kg/m^3 after mass scaling.
+    - `youngs_modulus` Pa: effective matrix modulus ``E_eff = c k_s d_m`` (``k_s`` the bonds'
+      series stiffness, c from the compression test, ``docs/mesoscale_engine.md``);
+      `matrix_density` kg/m^3 after mass scaling.
     - `wave_speed` m/s ``sqrt(E_eff / rho_m)`` (C.8); `velocity_ratio` ``v_t / v_waves``.
     - `shear_rate` 1/s ``v_t / h_TB``; `inertial_number` ``gdot d_d / sqrt(p_n / rho_d)`` (C.9),
       dense-flow range 1e-3 .. 1e-1; `dense_flow` whether it lies there.
@@ -335,8 +336,8 @@ def scene_checks(
     """Compute the C.1.1.4 checks of a scene (see :class:`SceneChecks`; arguments in SI:
     densities kg/m^3 before mass scaling, diameters and the debris-layer thickness h_TB in m)."""
     c = MODULUS_COEFFICIENT if modulus_coefficient is None else modulus_coefficient
-    k0 = float(np.mean(np.asarray(model.laws.bond.k0)))
-    E = c * k0 * mean_grain_diameter
+    k_s = float(np.mean(np.asarray(model.laws.bond.series_stiffness)))  # the stiffness that acts
+    E = c * k_s * mean_grain_diameter
     rho = matrix_density * mass_scale
     vw = math.sqrt(E / rho)
     om = _omega_max(model)

@@ -1,9 +1,11 @@
 """The RVE wear scene (thesis C.1-C.2) from a TOML file: geometry, laws, loading, duration, outputs.
 
 Every value is SI (m, Pa, Pa/m, 1/Pa, kg/m^3, m/s, s) and every key optional; the defaults are a
-reduced RVE with the thesis's dimensionless groups (``docs/mesoscale_engine.md``): the matrix
-stiffness set by E_m / 100 (``k0 = E / (1.06 d_m)``), the law's shape ``delta_res / delta_lim``
-of Tab. C-5 kept, p_n = 3.4 MPa, v_t = 50 m/s, rho_d = 27 kg/m^3, a flat workpiece
+reduced RVE with the thesis's dimensionless groups (``docs/mesoscale_engine.md``): the bonds'
+interface is Tab. C-5's (k0 = 1e18 Pa/m, p_lim 800 MPa, ``delta_res = 2.5 p_lim / k0`` =
+0.002 um) in series with the grains' spring ``k_e`` that gives the matrix E_m / 100
+(``1 / k_e = 1.06 d_m / E - 1 / k0``; ``[bond] k0 = 0``: one spring ``k0 = E / (1.06 d_m)``),
+p_n = 3.4 MPa, v_t = 50 m/s, rho_d = 27 kg/m^3, a flat workpiece
 (``[workpiece] amplitude = 0``; > 0: a sinusoidal profile of that amplitude and `wavelength`,
 :func:`jaxwear._meso.engine.profile.sinusoid_profile`). Unknown sections or keys are
 refused (a typo must not silently fall back to a default).
@@ -46,7 +48,7 @@ DEFAULTS: dict[str, dict[str, float | int]] = {
     },
     "bond": {
         "youngs_modulus": 2.11e9,
-        "k0": 0.0,
+        "k0": 1e18,
         "p_lim": 800e6,
         "delta_ratio": 2.5,
         "p_res": 0.0,
@@ -240,9 +242,20 @@ def build_scene(cfg: SceneConfig):
         ks_tolerance=m["ks_tolerance"],
     )
     dm = float(np.mean(np.asarray(micro.diameter)))
-    k0 = b["k0"] if b["k0"] > 0 else b["youngs_modulus"] / (MODULUS_COEFFICIENT * dm)
+    # the node pair's stiffness k_s = E / (c d_m) gives the matrix E; with an interface k0 > 0
+    # (Tab. C-5: 1e18 Pa/m) the grains' spring k_e in series supplies the rest of the compliance
+    # (1 / k_e = 1 / k_s - 1 / k0); k0 = 0: one spring k0 = k_s, no series spring
+    k_s = b["youngs_modulus"] / (MODULUS_COEFFICIENT * dm)
+    k0 = b["k0"] if b["k0"] > 0 else k_s
+    if b["k0"] > 0 and k0 <= k_s:
+        raise ValueError(
+            f"[bond] k0 = {k0:.6g} Pa/m must exceed the node pair stiffness E / (c d_m) = "
+            f"{k_s:.6g} Pa/m that [bond] youngs_modulus = {b['youngs_modulus']:.6g} Pa asks for "
+            "(the interface is in series with the grains' spring): raise k0, or set k0 = 0"
+        )
+    k_e = 1.0 / (1.0 / k_s - 1.0 / k0) if b["k0"] > 0 else math.inf
     d_res = b["delta_ratio"] * b["p_lim"] / k0
-    kf = fr["k0"] if fr["k0"] > 0 else k0
+    kf = fr["k0"] if fr["k0"] > 0 else k_s
     laws = LawSet(
         bond=jw.CZMParams(
             k0=k0,
@@ -252,6 +265,7 @@ def build_scene(cfg: SceneConfig):
             p_f=b["p_f"],
             dD_f_n=b["dD_f"],
             nt_ratio=b["nt_ratio"],
+            k_e=k_e,
         ),
         debris_matrix=jw.ImpactMohrCoulombParams(k0=kf, mu=fr["mu_matrix"], zeta=1.0),
         debris_debris=jw.ImpactMohrCoulombParams(k0=kf, mu=fr["mu_debris"], zeta=fr["zeta"]),
@@ -313,6 +327,7 @@ def build_scene(cfg: SceneConfig):
         model,
         {
             "k0": k0,
+            "k_e": k_e,
             "delta_res": d_res,
             "checks": checks,
             "debris_diameter": dd,
