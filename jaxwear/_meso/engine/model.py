@@ -40,6 +40,7 @@ from ..contact.czm import CZMParams
 from ..contact.mohr_coulomb import ImpactMohrCoulombParams
 from ..debris import DebrisLayer, polygon_properties
 from ..microstructure import Microstructure
+from .stability import critical_frequency
 
 __all__ = ["MesoModel", "build_model", "LawSet"]
 
@@ -402,35 +403,8 @@ def build_model(
         )
         laws = eqx.tree_at(lambda s: s.bond, laws, bond)
 
-    # critical time step: translational and rotational stiffness of each body; a node pair's
-    # stiffest response is k0 in series with the grain's spring (intact or compressed)
-    k0b = float(np.max(np.asarray(bond.series_stiffness)))
-    k_lin = np.zeros(n)
-    k_rot = np.zeros(n)
-    if micro is not None:
-        np.add.at(k_lin, ba, k0b * trib)
-        np.add.at(k_rot, ba, k0b * trib * (ra**2).sum(1))
-        inner = bb >= 0
-        np.add.at(k_lin, bb[inner], k0b * trib[inner])
-        np.add.at(k_rot, bb[inner], k0b * trib[inner] * (rb[inner] ** 2).sum(1))
-    if debris is not None:
-        kd = max(
-            float(np.max(np.asarray(laws.debris_matrix.k0))),
-            float(np.max(np.asarray(laws.debris_workpiece.k0))),
-        )
-        for j in range(n_d):
-            b = n_m + j
-            # a debris grain in contact over a tenth of its perimeter (a few contact patches)
-            per = np.sum(np.asarray(node_trib[j]))
-            k_lin[b] += kd * 0.1 * per
-            k_rot[b] += kd * 0.1 * per * radii[b] ** 2
-    omega = np.sqrt(np.maximum(k_lin / masses, k_rot / np.maximum(inertias, 1e-300)))
-    omega_max = float(np.max(omega)) if n else 0.0
-    if dt is None:
-        if omega_max <= 0:
-            raise ValueError("no stiffness in the scene: pass dt")
-        dt = dt_safety * 2.0 / omega_max
-    check_positive("dt", dt, "s")
+    if dt is not None:
+        check_positive("dt", dt, "s")
 
     if ejection_length is None:
         dm = float(np.mean(np.asarray(micro.diameter))) if micro is not None else 0.0
@@ -494,6 +468,8 @@ def build_model(
     base_contact = bool(base_contact and n_m > 0)
     base_law = laws.matrix_base
     if base_law is None:
+        # the bonds' stiffest response: k0 in series with the grain's spring
+        k0b = float(np.max(np.asarray(bond.series_stiffness)))
         base_law = ImpactMohrCoulombParams(
             k0=k0b, mu=float(np.max(np.asarray(laws.debris_matrix.mu))), zeta=1.0
         )
@@ -501,7 +477,7 @@ def build_model(
     f64 = lambda a: jnp.asarray(a, dtype=jnp.float64)  # noqa: E731
     i32 = lambda a: jnp.asarray(a, dtype=jnp.int32)  # noqa: E731
     cat2 = lambda xs: np.concatenate(xs) if xs else np.zeros((0, 2))  # noqa: E731
-    return MesoModel(
+    model = MesoModel(
         inv_mass=f64(inv_m),
         inv_inertia=f64(inv_i),
         mass=f64(masses),
@@ -541,7 +517,7 @@ def build_model(
         velocity=f64(velocity),
         workpiece_mass=f64(workpiece_mass),
         bond_damping=f64(damping),
-        dt=f64(dt),
+        dt=f64(1.0 if dt is None else dt),
         ejection_length=f64(ejection_length),
         length=L,
         y_lo=float(y_lo),
@@ -562,3 +538,9 @@ def build_model(
         has_base_contact=base_contact,
         has_profile=workpiece_profile is not None,
     )
+    if dt is None:
+        omega_max = critical_frequency(model)
+        if omega_max <= 0:
+            raise ValueError("no stiffness in the scene: pass dt")
+        model = eqx.tree_at(lambda m: m.dt, model, f64(dt_safety * 2.0 / omega_max))
+    return model

@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .stability import critical_frequency
 from .step import meso_step
 
 __all__ = [
@@ -340,7 +341,7 @@ def scene_checks(
     E = c * k_s * mean_grain_diameter
     rho = matrix_density * mass_scale
     vw = math.sqrt(E / rho)
-    om = _omega_max(model)
+    om = critical_frequency(model)
     dt = float(model.dt)
     v = abs(float(model.velocity))
     gdot = v / layer_thickness
@@ -360,36 +361,3 @@ def scene_checks(
         inertial_number=inum,
         dense_flow=bool(1e-3 <= inum <= 1e-1),
     )
-
-
-def _omega_max(model) -> float:
-    """Largest natural frequency estimate (rad/s) of the bodies on their bonds and contacts."""
-    inv_m = np.asarray(model.inv_mass)
-    inv_i = np.asarray(model.inv_inertia)
-    m = np.asarray(model.mass)
-    inertia = np.asarray(model.inertia)
-    n = m.size
-    k_lin = np.zeros(n)
-    k_rot = np.zeros(n)
-    if model.has_bonds:
-        k0 = float(np.max(np.asarray(model.laws.bond.k0)))
-        a, b = np.asarray(model.bond_a), np.asarray(model.bond_b)
-        tr = np.asarray(model.bond_trib)
-        ra, rb = np.asarray(model.bond_ra), np.asarray(model.bond_rb)
-        np.add.at(k_lin, a, k0 * tr)
-        np.add.at(k_rot, a, k0 * tr * (ra**2).sum(1))
-        inner = b >= 0
-        np.add.at(k_lin, b[inner], k0 * tr[inner])
-        np.add.at(k_rot, b[inner], k0 * tr[inner] * (rb[inner] ** 2).sum(1))
-    if model.has_debris:
-        kd = float(np.max(np.asarray(model.laws.debris_matrix.k0)))
-        nb = np.asarray(model.node_body)
-        per = np.zeros(n)
-        np.add.at(per, nb, np.asarray(model.node_trib))
-        r = np.asarray(model.radius)
-        k_lin += kd * 0.1 * per
-        k_rot += kd * 0.1 * per * r**2
-    free = (inv_m > 0) | (inv_i > 0)
-    om = np.sqrt(np.maximum(k_lin / m, k_rot / np.maximum(inertia, 1e-300)))
-    om = om[free] if free.any() else om
-    return float(np.max(om))
