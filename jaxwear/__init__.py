@@ -103,7 +103,7 @@ from ._meso.engine.geometry import debris_from_polygons as debris_from_polygons
 from ._meso.engine.geometry import square_grid_microstructure as square_grid_microstructure
 from ._meso.engine.model import LawSet as LawSet
 from ._meso.engine.model import MesoModel as MesoModel
-from ._meso.engine.model import build_model as build_meso_model
+from ._meso.engine.model import build_meso_model as build_meso_model
 from ._meso.engine.outputs import WearHistory as WearHistory
 from ._meso.engine.outputs import wear_history as wear_history
 from ._meso.engine.run import MesoRun as MesoRun

@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..microstructure import Microstructure
-from .model import LawSet, build_model
+from .model import LawSet, build_meso_model
 from .state import initial_state
 from .step import _bond_forces
 
@@ -102,7 +102,7 @@ def compression_test(
         bond=CZMParams(k0=k0, p_lim=p_lim, delta_res=2.5 * p_lim / k0, dD_f_n=0.0, k_e=k_e)
     )
     k_s = float(laws.bond.series_stiffness)
-    model = build_model(micro, None, laws=laws, dt=1.0)
+    model = build_meso_model(micro, None, laws=laws, dt=1.0)
     state = initial_state(model)
     n = micro.n_grains
     ref = state.position

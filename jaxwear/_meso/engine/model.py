@@ -27,6 +27,7 @@ and the static switches and capacities.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import equinox as eqx
@@ -42,7 +43,7 @@ from ..debris import DebrisLayer, polygon_properties
 from ..microstructure import Microstructure
 from .stability import critical_frequency
 
-__all__ = ["MesoModel", "build_model", "LawSet"]
+__all__ = ["MesoModel", "build_meso_model", "build_model", "LawSet"]
 
 MATRIX = 0
 DEBRIS = 1
@@ -228,7 +229,7 @@ def _dedupe(poly: np.ndarray, nv: int, tol: float):
     return np.array(keep)
 
 
-def build_model(
+def build_meso_model(
     micro: Microstructure | None = None,
     debris: DebrisLayer | None = None,
     *,
@@ -299,8 +300,61 @@ def build_model(
 
     **Returns:** a :class:`MesoModel`.
     """
+    L = _check_inputs(
+        micro, debris, length, matrix_density=matrix_density, debris_density=debris_density,
+        mass_scale=mass_scale, pressure=pressure, velocity=velocity,
+        bond_damping_ratio=bond_damping_ratio, dt=dt, dt_safety=dt_safety, capacity=capacity,
+        cell_capacity=cell_capacity,
+    )
+    bodies = _bodies(micro, debris, L, matrix_density, debris_density, mass_scale)
+    bonds = _bonds(micro, bodies.centroids, L)
+    laws = _resolve_laws(laws, fatigue)
+    grid = _grid(micro, debris, bodies, L, skin, y_hi)
+    loading = _loading(
+        micro, debris, bodies, bonds, laws, L, matrix_density=matrix_density,
+        debris_density=debris_density, mass_scale=mass_scale, workpiece=workpiece,
+        workpiece_mass=workpiece_mass, bond_damping_ratio=bond_damping_ratio,
+        ejection_length=ejection_length, driven=driven, driven_velocity=driven_velocity,
+        external_force=external_force, base_contact=base_contact,
+        workpiece_profile=workpiece_profile,
+    )
+    model = _assemble(
+        bodies, bonds, grid, loading, laws, L, relaxation=relaxation, pressure=pressure,
+        velocity=velocity, dt=dt, capacity=capacity, cell_capacity=cell_capacity,
+        cell_capacity_matrix=cell_capacity_matrix, node_batch=node_batch,
+        workpiece=workpiece, fatigue=fatigue, has_bonds=bool(micro is not None and bonds.a.size),
+        has_profile=workpiece_profile is not None,
+    )
+    if dt is None:
+        omega_max = critical_frequency(model)
+        if omega_max <= 0:
+            raise ValueError("no stiffness in the scene: pass dt")
+        model = eqx.tree_at(lambda m: m.dt, model, _f64(dt_safety * 2.0 / omega_max))
+    return model
+
+
+build_model = build_meso_model  # the engine's modules call it by its former name
+
+
+def _f64(a):
+    return jnp.asarray(a, dtype=jnp.float64)
+
+
+def _i32(a):
+    return jnp.asarray(a, dtype=jnp.int32)
+
+
+def _cat2(xs):
+    return np.concatenate(xs) if xs else np.zeros((0, 2))
+
+
+def _check_inputs(
+    micro, debris, length, *, matrix_density, debris_density, mass_scale, pressure, velocity,
+    bond_damping_ratio, dt, dt_safety, capacity, cell_capacity,
+) -> float:
+    """Stage 1: refuse bad arguments before anything is built; **returns** the x period L, m."""
     if micro is None and debris is None:
-        raise ValueError("build_model needs a microstructure, a debris layer, or both")
+        raise ValueError("build_meso_model needs a microstructure, a debris layer, or both")
     check_positive("matrix_density", matrix_density, "kg/m^3")
     check_positive("debris_density", debris_density, "kg/m^3")
     check_positive("mass_scale", mass_scale, "(dimensionless)")
@@ -310,6 +364,8 @@ def build_model(
     check_range("dt_safety", dt_safety, 0.0, 1.0, unit="(dimensionless)", lo_open=True)
     check_range("capacity", capacity, 1, 256, unit="segments")
     check_range("cell_capacity", cell_capacity, 1, 4096, unit="segments")
+    if dt is not None:
+        check_positive("dt", dt, "s")
     explicit = length is not None
     if length is None:
         length = micro.length if micro is not None else debris.length
@@ -324,6 +380,37 @@ def build_model(
             f"debris layer length = {debris.length:.6g} m differs from the microstructure length = "
             f"{micro.length:.6g} m: generate both with the same period"
         )
+    return L
+
+
+@dataclasses.dataclass(frozen=True)
+class _BodyArrays:
+    """Stage 2's output (host numpy): per body, per segment, per debris node, per matrix vertex."""
+
+    n_m: int
+    n_d: int
+    masses: np.ndarray
+    inertias: np.ndarray
+    kinds: list
+    radii: list
+    centroids: np.ndarray
+    seg_body: list
+    seg_a: list
+    seg_b: list
+    bis_a: list
+    bis_b: list
+    seg_len: np.ndarray
+    vert_body: list
+    vert_local: list
+    vert_trib: list
+    node_body: list
+    node_local: list
+    node_trib: list
+
+
+def _bodies(micro, debris, L, matrix_density, debris_density, mass_scale) -> _BodyArrays:
+    """Stage 2: masses, inertias, centroids, contour segments (with the bisectors closing their
+    detection boxes), the matrix grains' contour vertices and the debris contour nodes."""
     masses, inertias, kinds, radii, centroids = [], [], [], [], []
     seg_body, seg_a, seg_b, bis_a, bis_b, seg_len = [], [], [], [], [], []
     vert_body, vert_local, vert_trib = [], [], []
@@ -371,44 +458,78 @@ def build_model(
             node_local.append(p)
             node_trib.append(0.5 * (ln + np.roll(ln, 1)))
     n = n_m + n_d
-    masses = np.array(masses)
-    inertias = np.array(inertias)
-    centroids = np.array(centroids).reshape(n, 2)
-    seg_len = np.concatenate(seg_len)
+    return _BodyArrays(
+        n_m=int(n_m), n_d=n_d, masses=np.array(masses), inertias=np.array(inertias),
+        kinds=kinds, radii=radii, centroids=np.array(centroids).reshape(n, 2),
+        seg_body=seg_body, seg_a=seg_a, seg_b=seg_b, bis_a=bis_a, bis_b=bis_b,
+        seg_len=np.concatenate(seg_len), vert_body=vert_body, vert_local=vert_local,
+        vert_trib=vert_trib, node_body=node_body, node_local=node_local, node_trib=node_trib,
+    )
 
-    # bonds
-    if micro is not None:
-        nb_bond = np.asarray(micro.node_bond)
-        ba = np.asarray(micro.bond_a)[nb_bond]
-        bb = np.asarray(micro.bond_b)[nb_bond]
-        shift = np.asarray(micro.bond_shift)[nb_bond] * L
-        pos_node = np.asarray(micro.node_position)
-        ra = pos_node - centroids[ba]
-        cb = np.where(
-            bb[:, None] >= 0, centroids[np.maximum(bb, 0)] + np.c_[shift, np.zeros_like(shift)], 0.0
-        )
-        rb = pos_node - cb  # for the base (b = -1): the world position of the node
-        n0 = np.asarray(micro.bond_normal)[nb_bond]
-        t0 = np.asarray(micro.bond_tangent)[nb_bond]
-        trib = np.asarray(micro.node_tributary)
-    else:
-        ba = bb = np.zeros(0, int)
-        shift = trib = np.zeros(0)
-        ra = rb = n0 = t0 = np.zeros((0, 2))
 
+@dataclasses.dataclass(frozen=True)
+class _BondArrays:
+    """Stage 3's output (host numpy, per bond node pair; see :class:`MesoModel`'s ``bond_*``)."""
+
+    a: np.ndarray
+    b: np.ndarray
+    shift: np.ndarray
+    ra: np.ndarray
+    rb: np.ndarray
+    n0: np.ndarray
+    t0: np.ndarray
+    trib: np.ndarray
+
+
+def _bonds(micro, centroids, L) -> _BondArrays:
+    """Stage 3: the bond node pairs, each node in the frames of its two grains (the base: its
+    world position), the normal and tangent at t = 0, the tributary length and the x shift."""
+    if micro is None:
+        z1, z2 = np.zeros(0), np.zeros((0, 2))
+        zi = np.zeros(0, int)
+        return _BondArrays(a=zi, b=zi, shift=z1, ra=z2, rb=z2, n0=z2, t0=z2, trib=z1)
+    nb_bond = np.asarray(micro.node_bond)
+    ba = np.asarray(micro.bond_a)[nb_bond]
+    bb = np.asarray(micro.bond_b)[nb_bond]
+    shift = np.asarray(micro.bond_shift)[nb_bond] * L
+    pos_node = np.asarray(micro.node_position)
+    ra = pos_node - centroids[ba]
+    cb = np.where(
+        bb[:, None] >= 0, centroids[np.maximum(bb, 0)] + np.c_[shift, np.zeros_like(shift)], 0.0
+    )
+    rb = pos_node - cb  # for the base (b = -1): the world position of the node
+    return _BondArrays(
+        a=ba, b=bb, shift=shift, ra=ra, rb=rb,
+        n0=np.asarray(micro.bond_normal)[nb_bond], t0=np.asarray(micro.bond_tangent)[nb_bond],
+        trib=np.asarray(micro.node_tributary),
+    )
+
+
+def _resolve_laws(laws: LawSet, fatigue: bool) -> LawSet:
+    """Stage 4: the laws as the step uses them (no fatigue: the bonds' fatigue rates zero)."""
+    if fatigue:
+        return laws
     bond = laws.bond
-    if not fatigue:
-        bond = eqx.tree_at(
-            lambda b: (b.dD_f_n, b.dD_f_t), bond, (bond.dD_f_n * 0.0, bond.dD_f_t * 0.0)
-        )
-        laws = eqx.tree_at(lambda s: s.bond, laws, bond)
+    bond = eqx.tree_at(
+        lambda b: (b.dD_f_n, b.dD_f_t), bond, (bond.dD_f_n * 0.0, bond.dD_f_t * 0.0)
+    )
+    return eqx.tree_at(lambda s: s.bond, laws, bond)
 
-    if dt is not None:
-        check_positive("dt", dt, "s")
 
-    if ejection_length is None:
-        dm = float(np.mean(np.asarray(micro.diameter))) if micro is not None else 0.0
-        ejection_length = 0.5 * dm if dm > 0 else math.inf
+@dataclasses.dataclass(frozen=True)
+class _Grid:
+    """Stage 5's output: the cell grid's extent and cell sizes, the neighbour-list skin (m)."""
+
+    y_lo: float
+    y_hi: float
+    skin: float
+    cell_size: float
+    cell_size_matrix: float
+
+
+def _grid(micro, debris, bodies: _BodyArrays, L, skin, y_hi) -> _Grid:
+    """Stage 5: extent of the cell grid, skin, and the cells' side (``skin + l_max / 2`` of the
+    debris and of the matrix segments)."""
     h_top = micro.thickness if micro is not None else 0.0
     if debris is not None:
         top = debris.bottom + debris.thickness
@@ -425,11 +546,51 @@ def build_model(
     if skin is None:
         skin = 0.25 * float(np.min(np.asarray(debris.diameter))) if debris is not None else 0.1 * L
         skin = min(skin, 0.5e-6)
-    kinds_seg = np.asarray(kinds)[np.asarray(seg_body, int)] if seg_len.size else np.zeros(0, int)
+    seg_len = bodies.seg_len
+    kinds_seg = (
+        np.asarray(bodies.kinds)[np.asarray(bodies.seg_body, int)]
+        if seg_len.size
+        else np.zeros(0, int)
+    )
     l_deb = float(seg_len[kinds_seg == DEBRIS].max()) if np.any(kinds_seg == DEBRIS) else 0.0
     l_mat = float(seg_len[kinds_seg == MATRIX].max()) if np.any(kinds_seg == MATRIX) else 0.0
-    cell_size = skin + 0.5 * l_deb + 1e-12
-    cell_size_matrix = skin + 0.5 * l_mat + 1e-12
+    return _Grid(
+        y_lo=float(y_lo), y_hi=y_hi, skin=float(skin),
+        cell_size=float(skin + 0.5 * l_deb + 1e-12),
+        cell_size_matrix=float(skin + 0.5 * l_mat + 1e-12),
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class _Loading:
+    """Stage 6's output: drives and loads, damping, workpiece profile, base contact and law."""
+
+    workpiece_mass: float
+    damping: float
+    ejection_length: float
+    drv: np.ndarray
+    dvel: np.ndarray
+    fext: np.ndarray
+    inv_m: np.ndarray
+    inv_i: np.ndarray
+    prof_z: np.ndarray
+    prof_s: np.ndarray
+    base_contact: bool
+    base_law: ImpactMohrCoulombParams
+
+
+def _loading(
+    micro, debris, bodies: _BodyArrays, bonds: _BondArrays, laws: LawSet, L, *,
+    matrix_density, debris_density, mass_scale, workpiece, workpiece_mass, bond_damping_ratio,
+    ejection_length, driven, driven_velocity, external_force, base_contact, workpiece_profile,
+) -> _Loading:
+    """Stage 6: ejection length, workpiece mass, bond dashpot, imposed motions and forces,
+    inverse masses, the workpiece profile, the base contact switch and its law."""
+    n, n_m, n_d = bodies.n_m + bodies.n_d, bodies.n_m, bodies.n_d
+    bond = laws.bond
+    if ejection_length is None:
+        dm = float(np.mean(np.asarray(micro.diameter))) if micro is not None else 0.0
+        ejection_length = 0.5 * dm if dm > 0 else math.inf
     if workpiece_mass is None:
         workpiece_mass = (
             debris_density * float(np.sum(np.asarray(debris.area))) * mass_scale
@@ -447,8 +608,8 @@ def build_model(
         raise ValueError(
             f"driven (n,), driven_velocity and external_force (n, 2) must match the {n} bodies"
         )
-    inv_m = np.where(drv, 0.0, 1.0 / masses)
-    inv_i = np.where(drv, 0.0, 1.0 / np.maximum(inertias, 1e-300))
+    inv_m = np.where(drv, 0.0, 1.0 / bodies.masses)
+    inv_i = np.where(drv, 0.0, 1.0 / np.maximum(bodies.inertias, 1e-300))
 
     if workpiece_profile is not None:
         from .profile import check_profile
@@ -462,7 +623,7 @@ def build_model(
         prof_s = (np.roll(prof_z, -1) - prof_z) / (L / prof_z.shape[0])
     else:
         prof_z = prof_s = np.zeros(0)
-    has_base_bonds = bool(micro is not None and np.any(bb < 0))
+    has_base_bonds = bool(micro is not None and np.any(bonds.b < 0))
     if base_contact is None:
         base_contact = has_base_bonds
     base_contact = bool(base_contact and n_m > 0)
@@ -473,74 +634,79 @@ def build_model(
         base_law = ImpactMohrCoulombParams(
             k0=k0b, mu=float(np.max(np.asarray(laws.debris_matrix.mu))), zeta=1.0
         )
+    return _Loading(
+        workpiece_mass=workpiece_mass, damping=damping, ejection_length=ejection_length,
+        drv=drv, dvel=dvel, fext=fext, inv_m=inv_m, inv_i=inv_i, prof_z=prof_z, prof_s=prof_s,
+        base_contact=base_contact, base_law=base_law,
+    )
 
-    f64 = lambda a: jnp.asarray(a, dtype=jnp.float64)  # noqa: E731
-    i32 = lambda a: jnp.asarray(a, dtype=jnp.int32)  # noqa: E731
-    cat2 = lambda xs: np.concatenate(xs) if xs else np.zeros((0, 2))  # noqa: E731
-    model = MesoModel(
-        inv_mass=f64(inv_m),
-        inv_inertia=f64(inv_i),
-        mass=f64(masses),
-        inertia=f64(inertias),
-        kind=i32(kinds),
-        radius=f64(radii),
-        ref_position=f64(centroids),
-        driven=jnp.asarray(drv),
-        driven_velocity=f64(dvel),
-        external_force=f64(fext),
-        seg_body=i32(seg_body),
-        seg_a=f64(cat2(seg_a)),
-        seg_b=f64(cat2(seg_b)),
-        seg_bis_a=f64(cat2(bis_a)),
-        seg_bis_b=f64(cat2(bis_b)),
-        seg_valid=jnp.asarray(seg_len > 0),
-        node_body=i32(node_body),
-        node_local=f64(cat2(node_local)),
-        node_trib=f64(np.concatenate(node_trib) if node_trib else np.zeros(0)),
-        bond_a=i32(ba),
-        bond_b=i32(bb),
-        bond_ra=f64(ra),
-        bond_rb=f64(rb),
-        bond_n0=f64(n0),
-        bond_t0=f64(t0),
-        bond_trib=f64(trib),
-        bond_shift=f64(shift),
-        profile_z=f64(prof_z),
-        profile_slope=f64(prof_s),
-        vertex_body=i32(vert_body),
-        vertex_local=f64(cat2(vert_local)),
-        vertex_trib=f64(np.concatenate(vert_trib) if vert_trib else np.zeros(0)),
+
+def _assemble(
+    bodies: _BodyArrays, bonds: _BondArrays, grid: _Grid, loading: _Loading, laws: LawSet, L,
+    *, relaxation, pressure, velocity, dt, capacity, cell_capacity, cell_capacity_matrix,
+    node_batch, workpiece, fatigue, has_bonds, has_profile,
+) -> MesoModel:
+    """The device arrays and static switches of :class:`MesoModel` (a step of 1 s stands in
+    when `dt` is None: :func:`build_meso_model` sets it from the critical frequency)."""
+    n_d = bodies.n_d
+    return MesoModel(
+        inv_mass=_f64(loading.inv_m),
+        inv_inertia=_f64(loading.inv_i),
+        mass=_f64(bodies.masses),
+        inertia=_f64(bodies.inertias),
+        kind=_i32(bodies.kinds),
+        radius=_f64(bodies.radii),
+        ref_position=_f64(bodies.centroids),
+        driven=jnp.asarray(loading.drv),
+        driven_velocity=_f64(loading.dvel),
+        external_force=_f64(loading.fext),
+        seg_body=_i32(bodies.seg_body),
+        seg_a=_f64(_cat2(bodies.seg_a)),
+        seg_b=_f64(_cat2(bodies.seg_b)),
+        seg_bis_a=_f64(_cat2(bodies.bis_a)),
+        seg_bis_b=_f64(_cat2(bodies.bis_b)),
+        seg_valid=jnp.asarray(bodies.seg_len > 0),
+        node_body=_i32(bodies.node_body),
+        node_local=_f64(_cat2(bodies.node_local)),
+        node_trib=_f64(np.concatenate(bodies.node_trib) if bodies.node_trib else np.zeros(0)),
+        bond_a=_i32(bonds.a),
+        bond_b=_i32(bonds.b),
+        bond_ra=_f64(bonds.ra),
+        bond_rb=_f64(bonds.rb),
+        bond_n0=_f64(bonds.n0),
+        bond_t0=_f64(bonds.t0),
+        bond_trib=_f64(bonds.trib),
+        bond_shift=_f64(bonds.shift),
+        profile_z=_f64(loading.prof_z),
+        profile_slope=_f64(loading.prof_s),
+        vertex_body=_i32(bodies.vert_body),
+        vertex_local=_f64(_cat2(bodies.vert_local)),
+        vertex_trib=_f64(np.concatenate(bodies.vert_trib) if bodies.vert_trib else np.zeros(0)),
         laws=laws,
-        base_law=base_law,
+        base_law=loading.base_law,
         relaxation=relaxation,
-        pressure=f64(pressure),
-        velocity=f64(velocity),
-        workpiece_mass=f64(workpiece_mass),
-        bond_damping=f64(damping),
-        dt=f64(1.0 if dt is None else dt),
-        ejection_length=f64(ejection_length),
+        pressure=_f64(pressure),
+        velocity=_f64(velocity),
+        workpiece_mass=_f64(loading.workpiece_mass),
+        bond_damping=_f64(loading.damping),
+        dt=_f64(1.0 if dt is None else dt),
+        ejection_length=_f64(loading.ejection_length),
         length=L,
-        y_lo=float(y_lo),
-        y_hi=y_hi,
-        n_matrix=int(n_m),
+        y_lo=grid.y_lo,
+        y_hi=grid.y_hi,
+        n_matrix=bodies.n_m,
         n_debris=int(n_d),
         capacity=int(capacity),
         cell_capacity=int(cell_capacity),
-        cell_size=float(cell_size),
+        cell_size=grid.cell_size,
         cell_capacity_matrix=int(cell_capacity_matrix),
-        cell_size_matrix=float(cell_size_matrix),
-        skin=float(skin),
+        cell_size_matrix=grid.cell_size_matrix,
+        skin=grid.skin,
         node_batch=int(node_batch),
-        has_bonds=bool(micro is not None and ba.size > 0),
+        has_bonds=has_bonds,
         has_debris=bool(n_d > 0),
         has_workpiece=bool(workpiece and n_d > 0),
         fatigue=bool(fatigue),
-        has_base_contact=base_contact,
-        has_profile=workpiece_profile is not None,
+        has_base_contact=loading.base_contact,
+        has_profile=has_profile,
     )
-    if dt is None:
-        omega_max = critical_frequency(model)
-        if omega_max <= 0:
-            raise ValueError("no stiffness in the scene: pass dt")
-        model = eqx.tree_at(lambda m: m.dt, model, f64(dt_safety * 2.0 / omega_max))
-    return model
