@@ -127,12 +127,17 @@ def compression_test(
     u = np.linalg.solve(np.asarray(Kmat), fext.reshape(-1)).reshape(n, 3)
     uy_surf = u[:, 1] + u[:, 2] * (xs - c[:, 0])
     eps = float(np.sum(uy_surf * ls) / np.sum(ls) / micro.thickness)
-    # average horizontal stress from the bond forces at the solved configuration
-    s = eqx.tree_at(lambda s: (s.position, s.angle), state, (ref + u[:, :2], jnp.asarray(u[:, 2])))
-    f, ra, rb, base, bi, _ = _bond_forces(model, s)
-    f = np.asarray(f)
+    # average horizontal stress from the bond forces of the linear solution (the forces' first
+    # order in u about the unloaded reference, with its branch vectors: the same linear theory
+    # as the solve, so that sigma_yy comes back to rounding however soft the pairs are)
+    def bond_force(x):
+        s = eqx.tree_at(lambda s: (s.position, s.angle), state, (ref + x[:, :2], x[:, 2]))
+        return _bond_forces(model, s)[0]
+
+    f = np.asarray(jax.jvp(bond_force, (u0,), (jnp.asarray(u),))[1])
+    _, _, _, base, bi, _ = _bond_forces(model, state)
     a_idx = np.asarray(model.bond_a)
-    pos = np.asarray(s.position)
+    pos = np.asarray(state.position)
     shift = np.asarray(model.bond_shift)
     base = np.asarray(base)
     cb = pos[np.asarray(bi)] + np.c_[shift, 0 * shift]
