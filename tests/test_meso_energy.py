@@ -109,3 +109,76 @@ def test_fatigue_damage_converges_at_first_order_in_the_step():
     e2 = np.abs(damage[1] - damage[2]).sum()
     assert 0.8 <= np.log2(e1 / e2) <= 1.3
     np.testing.assert_allclose(damage[1], damage[2], rtol=0.1)
+
+
+def _stored_and_kinetic(model, s, k_s, k_dm, k_dw):
+    """Kinetic energy (bodies and workpiece) and the elastic energy of the intact bonds
+    (``k_s trib |g|^2 / 2``) and of the penalty contacts (``k trib min(g, 0)^2 / 2``), J/m."""
+    act = s.active
+    m, J = model.mass, model.inertia
+    kin = 0.5 * jnp.sum(jnp.where(act, m * jnp.sum(s.velocity**2, 1) + J * s.omega**2, 0.0))
+    kin = kin + 0.5 * model.workpiece_mass * s.workpiece[2] ** 2
+    a, b = model.bond_a, model.bond_b
+    base = b < 0
+    bi = jnp.maximum(b, 0)
+
+    def rot(r, th):
+        c, sn = jnp.cos(th), jnp.sin(th)
+        return jnp.stack([c * r[:, 0] - sn * r[:, 1], sn * r[:, 0] + c * r[:, 1]], -1)
+
+    pa = s.position[a] + rot(model.bond_ra, s.angle[a])
+    shift = jnp.stack([model.bond_shift, 0 * model.bond_shift], -1)
+    pb = jnp.where(
+        base[:, None], model.bond_rb, s.position[bi] + rot(model.bond_rb, s.angle[bi]) + shift
+    )
+    e_bond = 0.5 * k_s * jnp.sum(model.bond_trib * jnp.sum((pb - pa) ** 2, 1))
+    sb = model.seg_body[jnp.maximum(s.nlist.segment, 0)]
+    k_seg = jnp.where(model.kind[sb] == 0, k_dm, k_dm / 2)  # debris-debris: per-side halves
+    g = jnp.minimum(s.contacts.gap_n_prev, 0.0)
+    e_c = 0.5 * jnp.sum(k_seg * model.node_trib[:, None] * g**2)
+    e_w = 0.5 * k_dw * jnp.sum(model.node_trib * jnp.minimum(s.wall.gap_n_prev, 0.0) ** 2)
+    return kin, e_bond + e_c + e_w
+
+
+@pytest.mark.slow  # 3-4 min on a loaded machine: one compile of 3000 steps of the small scene
+def test_small_scene_energy_balance_without_dissipation():
+    # the shared small scene with every dissipation off (mu = 0, zeta = 1: elastic penalty
+    # contacts; bonds of Tab. C-5's interface in series with a spring, too strong to damage; no
+    # dashpot), the workpiece launched down at 5 m/s onto the debris under 3.4 MPa: the load's
+    # work plus the initial kinetic energy equals kinetic + elastic energy at every step, up to
+    # the scheme's O(dt) offset. For the workpiece under its constant load f (mass M,
+    # a = f / M), symplectic Euler's work f dt sum v_k exceeds its kinetic-energy gain by
+    # f a dt^2 n / 2 = M a^2 t dt / 2 (1.25e-5 of the initial energy here); the residual is
+    # asked within 1.5x that offset (measured 1.00x), and the contacts' elastic energy (5e-5 of
+    # it) shows they were loaded: an impact law that dissipated would break the balance.
+    from _meso_scene import K0, small_matrix_and_layer
+
+    micro, lay = small_matrix_and_layer()
+    el = jw.ImpactMohrCoulombParams(k0=K0, mu=0.0, zeta=1.0)
+    bond = jw.CZMParams(
+        k0=1e18, p_lim=1e11, delta_res=2.5e-7, dD_f_n=0.0, k_e=1.0 / (1.0 / K0 - 1e-18)
+    )
+    laws = LawSet(bond=bond, debris_matrix=el, debris_debris=el, debris_workpiece=el)
+    model = build_meso_model(
+        micro, lay, laws=laws, workpiece_mass=1e-5, fatigue=False, pressure=3.4e6, velocity=0.0
+    )
+    state = initial_state(model)
+    state = eqx.tree_at(lambda s: s.workpiece, state, state.workpiece.at[2].set(-5.0))
+    k_s = float(bond.series_stiffness)
+
+    @eqx.filter_jit
+    def run(model, s):
+        def body(s, _):
+            s = meso_step(model, s)[0]
+            return s, (s.work,) + _stored_and_kinetic(model, s, k_s, K0, K0)
+
+        return jax.lax.scan(body, s, None, length=3000)
+
+    s, (work, kin, stored) = run(model, state)
+    e0 = float(_stored_and_kinetic(model, state, k_s, K0, K0)[0])
+    assert not bool(s.nlist.overflow)
+    resid = np.asarray(work) + e0 - np.asarray(kin) - np.asarray(stored)
+    f = float(model.pressure) * model.length
+    offset = 0.5 * f**2 / float(model.workpiece_mass) * 3000 * float(model.dt) ** 2
+    assert np.asarray(stored).max() > 1e-5 * e0  # contacts were loaded
+    assert np.abs(resid).max() < 1.5 * offset
