@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .stability import critical_frequency
 from .step import meso_step
 
 __all__ = [
@@ -286,8 +287,9 @@ class SceneChecks:
     """Numerical-acceleration checks of C.1.1.4 for a scene (SI).
 
     - `dt` s, `dt_critical` s (``2 / omega_max``), `stability` = ``dt omega_max`` (stable < 2).
-    - `youngs_modulus` Pa: effective matrix modulus ``E_eff = c k0 d_m`` (the constant c from the
-      compression test, ``docs/mesoscale_engine.md``); `matrix_density` kg/m^3 after mass scaling.
+    - `youngs_modulus` Pa: effective matrix modulus ``E_eff = c k_s d_m`` (``k_s`` the bonds'
+      series stiffness, c from the compression test, ``docs/mesoscale_engine.md``);
+      `matrix_density` kg/m^3 after mass scaling.
     - `wave_speed` m/s ``sqrt(E_eff / rho_m)`` (C.8); `velocity_ratio` ``v_t / v_waves``.
     - `shear_rate` 1/s ``v_t / h_TB``; `inertial_number` ``gdot d_d / sqrt(p_n / rho_d)`` (C.9),
       dense-flow range 1e-3 .. 1e-1; `dense_flow` whether it lies there.
@@ -335,11 +337,11 @@ def scene_checks(
     """Compute the C.1.1.4 checks of a scene (see :class:`SceneChecks`; arguments in SI:
     densities kg/m^3 before mass scaling, diameters and the debris-layer thickness h_TB in m)."""
     c = MODULUS_COEFFICIENT if modulus_coefficient is None else modulus_coefficient
-    k0 = float(np.mean(np.asarray(model.laws.bond.k0)))
-    E = c * k0 * mean_grain_diameter
+    k_s = float(np.mean(np.asarray(model.laws.bond.series_stiffness)))  # the stiffness that acts
+    E = c * k_s * mean_grain_diameter
     rho = matrix_density * mass_scale
     vw = math.sqrt(E / rho)
-    om = _omega_max(model)
+    om = critical_frequency(model)
     dt = float(model.dt)
     v = abs(float(model.velocity))
     gdot = v / layer_thickness
@@ -359,36 +361,3 @@ def scene_checks(
         inertial_number=inum,
         dense_flow=bool(1e-3 <= inum <= 1e-1),
     )
-
-
-def _omega_max(model) -> float:
-    """Largest natural frequency estimate (rad/s) of the bodies on their bonds and contacts."""
-    inv_m = np.asarray(model.inv_mass)
-    inv_i = np.asarray(model.inv_inertia)
-    m = np.asarray(model.mass)
-    inertia = np.asarray(model.inertia)
-    n = m.size
-    k_lin = np.zeros(n)
-    k_rot = np.zeros(n)
-    if model.has_bonds:
-        k0 = float(np.max(np.asarray(model.laws.bond.k0)))
-        a, b = np.asarray(model.bond_a), np.asarray(model.bond_b)
-        tr = np.asarray(model.bond_trib)
-        ra, rb = np.asarray(model.bond_ra), np.asarray(model.bond_rb)
-        np.add.at(k_lin, a, k0 * tr)
-        np.add.at(k_rot, a, k0 * tr * (ra**2).sum(1))
-        inner = b >= 0
-        np.add.at(k_lin, b[inner], k0 * tr[inner])
-        np.add.at(k_rot, b[inner], k0 * tr[inner] * (rb[inner] ** 2).sum(1))
-    if model.has_debris:
-        kd = float(np.max(np.asarray(model.laws.debris_matrix.k0)))
-        nb = np.asarray(model.node_body)
-        per = np.zeros(n)
-        np.add.at(per, nb, np.asarray(model.node_trib))
-        r = np.asarray(model.radius)
-        k_lin += kd * 0.1 * per
-        k_rot += kd * 0.1 * per * r**2
-    free = (inv_m > 0) | (inv_i > 0)
-    om = np.sqrt(np.maximum(k_lin / m, k_rot / np.maximum(inertia, 1e-300)))
-    om = om[free] if free.any() else om
-    return float(np.max(om))
