@@ -24,9 +24,15 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 from jaxtyping import Array, Float
 
+from .._numerics.stencil import (
+    diffusion_diagonal,
+    diffusion_matrix_scipy,
+    jumps_x,
+    jumps_y,
+    stencil_apply,
+)
 from .grid import Grid
 
 __all__ = [
@@ -54,17 +60,6 @@ class FaceGradients(eqx.Module):
     xface_gy: Float[Array, "ny nxp1"]
     yface_gx: Float[Array, "nyp1 nx"]
     yface_gy: Float[Array, "nyp1 nx"]
-
-
-def _jumps_x(p):
-    """p_right - p_left on every x-face (boundary value 0), shape (ny, nx+1)."""
-    pp = jnp.pad(p, ((0, 0), (1, 1)))
-    return pp[:, 1:] - pp[:, :-1]
-
-
-def _jumps_y(p):
-    pp = jnp.pad(p, ((1, 1), (0, 0)))
-    return pp[1:, :] - pp[:-1, :]
 
 
 def _cell_gradient(faces, centres, widths, p, axis):
@@ -101,8 +96,8 @@ def face_gradients(grid: Grid, p: Float[Array, "ny nx"]) -> FaceGradients:
 
     **Returns:** :class:`FaceGradients`, Pa/m.
     """
-    gx_n = _jumps_x(p) / grid.x_dist[None, :]
-    gy_n = _jumps_y(p) / grid.y_dist[:, None]
+    gx_n = jumps_x(p) / grid.x_dist[None, :]
+    gy_n = jumps_y(p) / grid.y_dist[:, None]
     gx_cell = _cell_gradient(grid.x_faces, grid.x_centres, grid.dx, p, axis=1)
     gy_cell = _cell_gradient(grid.y_faces, grid.y_centres, grid.dy, p, axis=0)
     return FaceGradients(
@@ -151,7 +146,8 @@ def apply_diffusion(grid: Grid, Kx, Ky, p) -> Float[Array, "ny nx"]:
     """Matrix-free SPD diffusion operator `A p` (m^3/s), p = 0 on the boundary.
 
     `(A p)_P = sum over the faces of P of K_f (p_P - p_neighbour)` with `p_neighbour = 0` beyond
-    a boundary face: minus the cell integral of div(k grad p).
+    a boundary face: minus the cell integral of div(k grad p). The stencil itself is
+    :func:`jaxwear._numerics.stencil.stencil_apply`.
 
     **Arguments:**
 
@@ -161,41 +157,7 @@ def apply_diffusion(grid: Grid, Kx, Ky, p) -> Float[Array, "ny nx"]:
     - `p`: `(ny, nx)`, Pa.
     """
     del grid
-    fx = -Kx * _jumps_x(p)
-    fy = -Ky * _jumps_y(p)
-    return (fx[:, 1:] - fx[:, :-1]) + (fy[1:, :] - fy[:-1, :])
-
-
-def diffusion_diagonal(Kx, Ky):
-    """Diagonal of :func:`apply_diffusion`, `(ny, nx)`, m^3/(Pa s)."""
-    return Kx[:, 1:] + Kx[:, :-1] + Ky[1:, :] + Ky[:-1, :]
-
-
-def diffusion_matrix_scipy(Kx, Ky):
-    """The matrix of :func:`apply_diffusion` as a `scipy.sparse` CSR matrix (host, numpy).
-
-    Unknowns are numbered row-major, `k = j * nx + i`. Used as the reference discretisation
-    for `scipy.sparse.linalg.spsolve`.
-    """
-    import scipy.sparse as sp
-
-    Kx, Ky = np.asarray(Kx), np.asarray(Ky)
-    ny, nx = Kx.shape[0], Ky.shape[1]
-    n = nx * ny
-    idx = np.arange(n).reshape(ny, nx)
-    diag = (Kx[:, 1:] + Kx[:, :-1] + Ky[1:, :] + Ky[:-1, :]).ravel()
-    rows, cols, vals = [idx.ravel()], [idx.ravel()], [diag]
-    kxi = Kx[:, 1:-1]  # interior x-faces between (j, i-1) and (j, i)
-    rows += [idx[:, :-1].ravel(), idx[:, 1:].ravel()]
-    cols += [idx[:, 1:].ravel(), idx[:, :-1].ravel()]
-    vals += [-kxi.ravel(), -kxi.ravel()]
-    kyi = Ky[1:-1, :]
-    rows += [idx[:-1, :].ravel(), idx[1:, :].ravel()]
-    cols += [idx[1:, :].ravel(), idx[:-1, :].ravel()]
-    vals += [-kyi.ravel(), -kyi.ravel()]
-    return sp.csr_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
-    )
+    return stencil_apply(Kx, Ky, p)
 
 
 def classical_conductances(grid: Grid, fg, eta):

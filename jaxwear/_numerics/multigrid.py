@@ -1,7 +1,7 @@
 """Geometric multigrid for the cell-centred diffusion operator (the preconditioner of every CG
 and GMRES solve; CG itself is :mod:`jaxwear._numerics.cg`).
 
-The operator is :func:`~jaxwear._macro.finite_volume.apply_diffusion` with positive face
+The operator is :func:`~jaxwear._numerics.stencil.stencil_apply` with positive face
 conductances ``Kx (ny, nx+1)``, ``Ky (ny+1, nx)`` (m^3/(Pa s)) and p = 0 beyond the boundary.
 
 Hierarchy. Cells are agglomerated in pairs along each axis that has more than two cells (the
@@ -45,10 +45,10 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from .._macro.finite_volume import apply_diffusion, diffusion_diagonal
 from .._validation import check_range
 from .cg import PCGResult, pcg  # noqa: F401  (former home of the CG solver)
 from .smoother import AbstractSmoother, as_smoother
+from .stencil import diffusion_diagonal, stencil_apply
 
 __all__ = ["coarsen_conductances", "multigrid_preconditioner"]
 
@@ -280,7 +280,7 @@ def _dense_operator(lev: _Level):
     ny, nx = lev.diag.shape
     n = nx * ny
     eye = jnp.eye(n).reshape(n, ny, nx)
-    cols = jax.vmap(lambda e: apply_diffusion(None, lev.Kx, lev.Ky, e).ravel())(eye)
+    cols = jax.vmap(lambda e: stencil_apply(lev.Kx, lev.Ky, e).ravel())(eye)
     return cols.T
 
 
@@ -294,7 +294,7 @@ def multigrid_preconditioner(
     smoother: AbstractSmoother | str = "line",
 ):
     """A symmetric V-cycle approximating the inverse of
-    :func:`~jaxwear._macro.finite_volume.apply_diffusion`.
+    :func:`~jaxwear._numerics.stencil.stencil_apply`.
 
     **Arguments:**
 
@@ -332,7 +332,7 @@ def multigrid_preconditioner(
         z = None  # z = 0: the first step needs no residual
         for _ in range(n_smooth):
             z = _sweeps(lev, r, z, pre, omega)
-        res = r - apply_diffusion(None, lev.Kx, lev.Ky, z)
+        res = r - stencil_apply(lev.Kx, lev.Ky, z)
         z = z + _prolong(vcycle(level + 1, _restrict(res)), r.shape)
         for _ in range(n_smooth):
             z = _sweeps(lev, r, z, post, omega)
