@@ -218,7 +218,7 @@ def _flow_core(model, solver, g, t, mask, use_log, p0, use_p0, gtol, n, max_step
     out = _curve_core(
         fn, names, (True,) * len(names), solver, g, t, mask, use_log, start, gtol, n, max_steps
     )
-    p = out[0]
+    p = out.params
     return out, cls(**{k: p[i] for i, k in enumerate(names)}), start
 
 
@@ -384,17 +384,16 @@ def _batch_core(model, solver, residual, g, t, mask, gtol, n, max_steps):
     out, rheology, start = _flow_core(
         model, solver, g, t, mask, use_log, jnp.ones(len(names)), False, gtol, n, max_steps
     )
-    p, se, _, rss, _, aic, steps, _, _, result, r2 = out
     return FlowCurveFits(
         model=model,
         residual=residual,
-        params={k: p[i] for i, k in enumerate(names)},
-        stderr={k: se[i] for i, k in enumerate(names)},
-        r2=r2,
-        aic=aic,
-        rss=rss,
-        steps=steps,
-        result=result,
+        params={k: out.params[i] for i, k in enumerate(names)},
+        stderr={k: out.stderr[i] for i, k in enumerate(names)},
+        r2=out.r2,
+        aic=out.aic,
+        rss=out.rss,
+        steps=out.steps,
+        result=out.result,
         start=start,
         rheology=rheology,
     )

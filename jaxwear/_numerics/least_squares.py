@@ -182,10 +182,31 @@ def _lbfgs(objective, theta0, gtol, max_steps, solver: LBFGS):
     return final.theta, otu.tree_get(final.opt_state, "count")
 
 
+class _FitOutcome(eqx.Module):
+    """What the traced fit returns, in natural parameters (in the order of the names), before
+    the host builds a :class:`LeastSquaresResult` from it: ``params``, ``stderr`` (P,),
+    ``residuals`` (N), ``rss``, ``covariance`` (P, P), ``aic``, ``steps``, ``grad_norm``,
+    ``converged`` (bool), ``result`` (:class:`~jaxwear._numerics.results.RESULTS`) and ``r2``
+    (NaN unless filled in by a curve fit)."""
+
+    params: Float[Array, " P"]
+    stderr: Float[Array, " P"]
+    residuals: Float[Array, " N"]
+    rss: Float[Array, ""]
+    covariance: Float[Array, "P P"]
+    aic: Float[Array, ""]
+    steps: Array
+    grad_norm: Float[Array, ""]
+    converged: Bool[Array, ""]
+    result: RESULTS
+    r2: Float[Array, ""]
+
+
 def _fit_core(residual_fn, names, positive, solver, p0, data, gtol, n_eff, max_steps):
     """The fit and its statistics as one traced function (jit- and vmap-able).
 
-    Returns ``(p, se, r, rss, cov, aic, steps, grad_norm, converged, result)``.
+    **Returns:** :class:`_FitOutcome` (``r2`` NaN: it needs the data scale, see
+    :func:`_curve_core`).
     """
     solver = _as_solver(solver)
 
@@ -243,7 +264,19 @@ def _fit_core(residual_fn, names, positive, solver, p0, data, gtol, n_eff, max_s
         (stalled, RESULTS.stalled),
         (True, RESULTS.max_steps_reached),
     )
-    return p, se, r, rss, cov, aic, steps, gn, converged, result
+    return _FitOutcome(
+        params=p,
+        stderr=se,
+        residuals=r,
+        rss=rss,
+        covariance=cov,
+        aic=aic,
+        steps=steps,
+        grad_norm=gn,
+        converged=converged,
+        result=result,
+        r2=jnp.asarray(jnp.nan),
+    )
 
 
 # For the L-BFGS fits of least_squares XLA's backend optimisations cost ~40 % of the compile
@@ -366,7 +399,7 @@ def least_squares(
             f"{n_eff} residuals: need a 1-D vector with at least as many entries as the "
             f"{len(names)} parameters {names}"
         )
-    *out, result = _solve(
+    out = _solve(
         residual_fn,
         names,
         pos,
@@ -377,7 +410,20 @@ def least_squares(
         np.float64(n_eff),
         max_steps,
     )
-    p, se, r, rss, cov, aic, steps, gn, conv = jax.device_get(out)
+    result = out.result
+    p, se, r, rss, cov, aic, steps, gn, conv = jax.device_get(
+        (
+            out.params,
+            out.stderr,
+            out.residuals,
+            out.rss,
+            out.covariance,
+            out.aic,
+            out.steps,
+            out.grad_norm,
+            out.converged,
+        )
+    )
     if throw and not conv:
         _raise_not_converged(names, p, gn, gtol, steps, result, solver)
     return LeastSquaresResult(
@@ -441,7 +487,8 @@ def _r2(r, y, mask, use_log, n):
 
 
 def _curve_core(model_fn, names, positive, solver, x, y, mask, use_log, p0, gtol, n, max_steps):
-    """:func:`_fit_core` for ``y ~ model_fn(params, x)`` plus R² (traced; vmap-able)."""
+    """:func:`_fit_core` for ``y ~ model_fn(params, x)`` with its R² (traced; vmap-able):
+    a :class:`_FitOutcome`."""
     out = _fit_core(
         _curve_residual,
         names,
@@ -453,15 +500,20 @@ def _curve_core(model_fn, names, positive, solver, x, y, mask, use_log, p0, gtol
         n,
         max_steps,
     )
-    return (*out, _r2(out[2], y, mask, use_log, n))
+    return dataclasses.replace(out, r2=_r2(out.residuals, y, mask, use_log, n))
 
 
-def _pack(out):
+def _pack(out: _FitOutcome):
     """:func:`_curve_core`'s numbers in one float vector (one device-to-host transfer) and its
     result code: ``[p, se, rss, aic, steps, grad_norm, converged, r2, cov, residuals]``."""
-    p, se, r, rss, cov, aic, steps, gn, conv, result, r2 = out
-    scalars = jnp.stack([rss, aic, steps.astype(float), gn, conv.astype(float), r2])
-    return jnp.concatenate([p, se, scalars, cov.ravel(), r]), result
+    scalars = jnp.stack(
+        [out.rss, out.aic, out.steps.astype(float), out.grad_norm, out.converged.astype(float),
+         out.r2]
+    )
+    return (
+        jnp.concatenate([out.params, out.stderr, scalars, out.covariance.ravel(), out.residuals]),
+        out.result,
+    )
 
 
 @functools.lru_cache(maxsize=256)

@@ -231,15 +231,15 @@ def solve_reynolds(
             initial_pressure=initial_pressure,
         )
         return ReynoldsSolution(
-            pr,
-            cavitation,
-            quadrature,
-            sol.pressure,
-            sol.result,
-            sol.residual,
-            jnp.asarray(0),
-            sol.iterations,
-            jnp.zeros_like(sol.pressure),
+            problem=pr,
+            cavitation=cavitation,
+            quadrature=quadrature,
+            pressure=sol.pressure,
+            result=sol.result,
+            residual=sol.residual,
+            newton_steps=jnp.asarray(0),
+            linear_steps=sol.iterations,
+            void_fraction=jnp.zeros_like(sol.pressure),
         )
     fg = face_gaps(pr.gap, pr.grid, pr.worn, pr.n_quad)
     if cavitation.mass_conserving:
@@ -257,15 +257,15 @@ def solve_reynolds(
             initial_void_fraction=initial_void_fraction,
         )
         return ReynoldsSolution(
-            pr,
-            cavitation,
-            quadrature,
-            sol.pressure,
-            sol.result,
-            jnp.maximum(sol.residual, sol.complementarity),
-            sol.newton_steps,
-            sol.linear_steps,
-            sol.void_fraction,
+            problem=pr,
+            cavitation=cavitation,
+            quadrature=quadrature,
+            pressure=sol.pressure,
+            result=sol.result,
+            residual=jnp.maximum(sol.residual, sol.complementarity),
+            newton_steps=sol.newton_steps,
+            linear_steps=sol.linear_steps,
+            void_fraction=sol.void_fraction,
         )
     sol = solve_generalised(
         pr.grid,
@@ -279,13 +279,13 @@ def solve_reynolds(
         initial_pressure=initial_pressure,
     )
     return ReynoldsSolution(
-        pr,
-        cavitation,
-        quadrature,
-        sol.pressure,
-        sol.result,
-        sol.residual,
-        sol.newton_steps,
-        sol.linear_steps,
-        jnp.zeros_like(sol.pressure),
+        problem=pr,
+        cavitation=cavitation,
+        quadrature=quadrature,
+        pressure=sol.pressure,
+        result=sol.result,
+        residual=sol.residual,
+        newton_steps=sol.newton_steps,
+        linear_steps=sol.linear_steps,
+        void_fraction=jnp.zeros_like(sol.pressure),
     )
