@@ -31,7 +31,8 @@ from jaxwear import (
     generate_microstructure,
     lognormal_parameters,
 )
-from jaxwear._meso.microstructure import _extend, _inverse_monte_carlo
+from jaxwear._meso.microstructure.inverse_monte_carlo import _inverse_monte_carlo
+from jaxwear._meso.microstructure.mesh import _extend
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -28,11 +28,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.colors import Normalize, SymLogNorm  # noqa: E402
 
 import jaxwear  # noqa: E402,F401
-from jaxwear._calibration.rheology import Newtonian, Papanastasiou  # noqa: E402
 from jaxwear._macro.cavitation import JFOCavitation, NoCavitation  # noqa: E402
 from jaxwear._macro.geometry import thesis_gap  # noqa: E402
 from jaxwear._macro.grid import Grid  # noqa: E402
 from jaxwear._macro.reynolds.problem import ReynoldsProblem, solve_reynolds  # noqa: E402
+from jaxwear._rheology import Newtonian, Papanastasiou  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))

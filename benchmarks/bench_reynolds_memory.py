@@ -120,10 +120,10 @@ def _child(case: str) -> dict:
     import jax.numpy as jnp
 
     import jaxwear  # noqa: F401
-    from jaxwear._calibration.rheology import Newtonian, Papanastasiou
     from jaxwear._macro.geometry import thesis_gap
     from jaxwear._macro.grid import Grid
     from jaxwear._macro.reynolds.problem import ReynoldsProblem, solve_reynolds
+    from jaxwear._rheology import Newtonian, Papanastasiou
 
     if gridkind == "uniform":
         grid = Grid.uniform(-L, L, -L, L, n, n)

@@ -23,10 +23,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from stress_reynolds import CENTRE, CORNERS, graded  # noqa: E402
 
 import jaxwear  # noqa: E402,F401
-from jaxwear._calibration.rheology import Newtonian, Papanastasiou  # noqa: E402
 from jaxwear._macro.cavitation import JFOCavitation  # noqa: E402
 from jaxwear._macro.geometry import thesis_gap  # noqa: E402
 from jaxwear._macro.reynolds.problem import ReynoldsProblem, solve_reynolds  # noqa: E402
+from jaxwear._rheology import Newtonian, Papanastasiou  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 C = 5.26

@@ -25,11 +25,11 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxwear  # noqa: F401
-from jaxwear._calibration.rheology import Papanastasiou
 from jaxwear._macro.geometry import thesis_gap
 from jaxwear._macro.grid import Grid
 from jaxwear._macro.reynolds.generalised import NewtonSettings
 from jaxwear._macro.reynolds.problem import ReynoldsProblem, solve_reynolds
+from jaxwear._rheology import Papanastasiou
 
 ROOT = Path(__file__).resolve().parents[1]
 L = 1.5e-3

@@ -14,12 +14,12 @@ from ._compilation_cache import compilation_cache_dir as compilation_cache_dir
 from ._compilation_cache import enable_compilation_cache as enable_compilation_cache
 
 # --- rheology, flow-curve and scratch calibration (foundation) ---
-from ._calibration.rheology import AbstractRheology as AbstractRheology
-from ._calibration.rheology import Bingham as Bingham
-from ._calibration.rheology import HerschelBulkley as HerschelBulkley
-from ._calibration.rheology import Newtonian as Newtonian
-from ._calibration.rheology import Papanastasiou as Papanastasiou
-from ._calibration.rheology import PowerLaw as PowerLaw
+from ._rheology import AbstractRheology as AbstractRheology
+from ._rheology import Bingham as Bingham
+from ._rheology import HerschelBulkley as HerschelBulkley
+from ._rheology import Newtonian as Newtonian
+from ._rheology import Papanastasiou as Papanastasiou
+from ._rheology import PowerLaw as PowerLaw
 from ._calibration.rheometry import characteristic_shear_rate as characteristic_shear_rate
 from ._calibration.rheometry import cone_plate as cone_plate
 from ._calibration.rheometry import dimensionless_viscosity as dimensionless_viscosity
@@ -27,7 +27,7 @@ from ._calibration.rheometry import herschel_bulkley_number as herschel_bulkley_
 from ._calibration.rheometry import newtonian_equivalent_viscosity as newtonian_equivalent_viscosity
 from ._calibration.rheometry import solid_fraction as solid_fraction
 from ._numerics.least_squares import LeastSquaresResult as LeastSquaresResult
-from ._numerics.least_squares import curve_fit as curve_fit
+from ._numerics.curve_fit import curve_fit as curve_fit
 from ._numerics.least_squares import least_squares as least_squares
 from ._numerics.least_squares import AbstractLeastSquaresSolver as AbstractLeastSquaresSolver
 from ._numerics.least_squares import LBFGS as LBFGS

@@ -7,7 +7,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxwear._calibration.rheology import Newtonian, Papanastasiou
 from jaxwear._macro.cavitation import JFOCavitation, NoCavitation
 from jaxwear._macro.geometry import thesis_gap
 from jaxwear._macro.grid import Grid
@@ -15,6 +14,7 @@ from jaxwear._macro.reynolds.generalised import NewtonSettings
 from jaxwear._macro.reynolds.jfo import fischer_burmeister
 from jaxwear._macro.reynolds.problem import ReynoldsProblem, solve_reynolds
 from jaxwear._numerics.results import RESULTS
+from jaxwear._rheology import Newtonian, Papanastasiou
 
 from _fd import central_difference
 from _jfo_reference import CosineGap, swift_stieber

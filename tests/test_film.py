@@ -6,14 +6,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxwear._calibration.rheology import Bingham, Newtonian, Papanastasiou, PowerLaw
-from jaxwear._macro.film import (
-    FilmQuadrature,
-    film_profiles,
-    film_rheology,
-    film_state,
-    velocity_at,
-)
+from jaxwear._macro.film import FilmQuadrature, film_state
+from jaxwear._macro.film_inverse import film_rheology
+from jaxwear._macro.film_profiles import film_profiles, velocity_at
+from jaxwear._rheology import Bingham, Newtonian, Papanastasiou, PowerLaw
 
 from _fd import central_difference
 

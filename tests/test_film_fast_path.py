@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 import jaxwear as jw
-from jaxwear._macro.film import FilmQuadrature, film_rheology, film_state
+from jaxwear._macro.film import FilmQuadrature, film_state
+from jaxwear._macro.film_inverse import film_rheology
 
 SF32 = (61.01, 5.26, 0.48, 2.0)  # Tab. B-2 / B-6: tau_y Pa, C Pa s^n, n -, m s
 REF_QUAD = FilmQuadrature(tangents="per_direction", newton="reference", table_points=4097)

@@ -6,7 +6,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxwear._calibration.rheology import Newtonian, Papanastasiou
 from jaxwear._macro.cavitation import NoCavitation
 from jaxwear._macro.geometry import thesis_gap
 from jaxwear._macro.grid import Grid
@@ -14,6 +13,7 @@ from jaxwear._macro.reynolds.classical import solve_classical_reynolds
 from jaxwear._macro.reynolds.generalised import NewtonSettings
 from jaxwear._macro.reynolds.problem import ReynoldsProblem, solve_reynolds
 from jaxwear._numerics.results import RESULTS
+from jaxwear._rheology import Newtonian, Papanastasiou
 
 from _fd import central_difference
 

@@ -8,7 +8,8 @@ import scipy.spatial
 import scipy.stats
 
 from jaxwear import BASE, generate_microstructure, lognormal_parameters, surface_profile
-from jaxwear._meso.microstructure import _cell_areas, _extend
+from jaxwear._meso.microstructure.inverse_monte_carlo import _cell_areas
+from jaxwear._meso.microstructure.mesh import _extend
 
 L, H, DM, CV = 30e-6, 8e-6, 2.3e-6, 0.54
 
@@ -248,7 +249,7 @@ def test_bad_input():
 def test_local_area_updates_follow_the_full_rebuild():
     # a long thin strip, so the local updates (radius 6 spacings < L/2) are used; the IMC path
     # (same random numbers, same acceptances) must be identical to rebuilding every tessellation
-    from jaxwear._meso.microstructure import _inverse_monte_carlo
+    from jaxwear._meso.microstructure.inverse_monte_carlo import _inverse_monte_carlo
 
     Ls, Hs = 90e-6, 4e-6
     n = round(Ls * Hs / (0.25 * np.pi * DM**2 * (1 + CV**2)))

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 import jaxwear as jw
-from jaxwear._calibration.rheology import Newtonian, Papanastasiou
 from jaxwear._macro.cavitation import JFOCavitation
 from jaxwear._macro.film import FilmQuadrature
 from jaxwear._macro.geometry import thesis_gap
@@ -16,8 +15,9 @@ from jaxwear._macro.grid import Grid
 from jaxwear._macro.reynolds.classical import solve_classical_reynolds
 from jaxwear._macro.reynolds.generalised import NewtonSettings
 from jaxwear._macro.reynolds.problem import ReynoldsProblem, solve_reynolds
-from jaxwear._numerics.least_squares import curve_fit
+from jaxwear._numerics.curve_fit import curve_fit
 from jaxwear._numerics.results import RESULTS
+from jaxwear._rheology import Newtonian, Papanastasiou
 
 L = 1.0e-3
 TINY = Grid.graded(-L, L, -L, L, h_min=40e-6, growth=1.5, multiple=8)  # 16 x 16 cells

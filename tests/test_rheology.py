@@ -9,14 +9,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxwear._calibration.rheology import (
-    FLUIDITY_STRESS_FLOOR,
-    Bingham,
-    HerschelBulkley,
-    Newtonian,
-    Papanastasiou,
-    PowerLaw,
-)
 from jaxwear._calibration.rheometry import (
     characteristic_shear_rate,
     cone_plate,
@@ -24,6 +16,14 @@ from jaxwear._calibration.rheometry import (
     herschel_bulkley_number,
     newtonian_equivalent_viscosity,
     solid_fraction,
+)
+from jaxwear._rheology import (
+    FLUIDITY_STRESS_FLOOR,
+    Bingham,
+    HerschelBulkley,
+    Newtonian,
+    Papanastasiou,
+    PowerLaw,
 )
 
 SF32 = dict(tau_y=61.01, C=5.26, n=0.48)  # Tab. B-2 / B-6

@@ -24,8 +24,9 @@ from jaxwear._calibration.flow_curve_fit import (
     compare_flow_curve_models,
     fit_flow_curve,
 )
-from jaxwear._calibration.rheology import HerschelBulkley
-from jaxwear._numerics.least_squares import curve_fit, least_squares
+from jaxwear._numerics.curve_fit import curve_fit
+from jaxwear._numerics.least_squares import least_squares
+from jaxwear._rheology import HerschelBulkley
 
 SHARED_REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "real-flow-curves"
 

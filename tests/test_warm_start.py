@@ -6,11 +6,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxwear._calibration.rheology import Newtonian, Papanastasiou
 from jaxwear._macro.cavitation import JFOCavitation
 from jaxwear._macro.geometry import thesis_gap
 from jaxwear._macro.grid import Grid
 from jaxwear._macro.reynolds.problem import ReynoldsProblem, solve_reynolds
+from jaxwear._rheology import Newtonian, Papanastasiou
 
 L = 1.5e-3
 GRID = Grid.graded(-L, L, -L, L, h_min=40e-6, growth=1.5, multiple=8)

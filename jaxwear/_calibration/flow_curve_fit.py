@@ -21,20 +21,17 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from .._numerics.curve_fit import _curve_core, _pack, _pad, _unpack
 from .._numerics.least_squares import (
     AbstractLeastSquaresSolver,
     LeastSquaresResult,
     LevenbergMarquardt,
     _check_solver,
-    _curve_core,
-    _pack,
-    _pad,
     _solver_key,
     _start,
-    _unpack,
 )
 from .._numerics.results import RESULTS
-from .rheology import AbstractRheology, Bingham, HerschelBulkley, Papanastasiou, PowerLaw
+from .._rheology import AbstractRheology, Bingham, HerschelBulkley, Papanastasiou, PowerLaw
 
 __all__ = [
     "FLOW_CURVE_MODELS",

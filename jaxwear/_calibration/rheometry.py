@@ -11,8 +11,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
+from .._rheology import AbstractRheology, Bingham, HerschelBulkley, Papanastasiou, _f
 from .._validation import check_positive
-from .rheology import AbstractRheology, Bingham, HerschelBulkley, Papanastasiou, _f
 
 __all__ = [
     "solid_fraction",

@@ -22,7 +22,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from .._numerics.least_squares import LeastSquaresResult, curve_fit
+from .._numerics.curve_fit import curve_fit
+from .._numerics.least_squares import LeastSquaresResult
 from .._numerics.results import RESULTS
 from .._validation import check_positive, check_range
 

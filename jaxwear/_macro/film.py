@@ -44,46 +44,15 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from .._calibration.rheology import FLUIDITY_STRESS_FLOOR, Papanastasiou
 from .._numerics.newton import backtracking
+from .film_inverse import film_rheology
 
 __all__ = [
     "FilmQuadrature",
     "FilmState",
     "film_state",
     "film_flux",
-    "velocity_at",
-    "film_profiles",
 ]
-
-
-# Fast inverse of the Papanastasiou flow curve for the film integrals. The film solve evaluates
-# the fluidity at ~10^7 points per Newton step, and a bracketed Newton iteration per point from
-# scratch is far too slow there. jaxwear tabulates log g and its slope d log g / d log|tau|
-# against log|tau| on a uniform grid (the rheology's own inverse at 16385 stresses from 1e-12
-# to 1e12 Pa, once per film solve), interpolates by cubic Hermite in log-log, polishes with Newton
-# steps on log g kept inside the table's bracket (bisection where a sharp yield transition,
-# m = 1000 s, defeats Newton) until |log F(g) - log|tau|| <= 1e-13, and ends with one Newton
-# step in g that carries the derivatives: at the root the derivative of a Newton step with
-# respect to (|tau|, tau_y, C, n, m) is the implicit-function derivative exactly.
-_TAB_RANGE = (np.log(1e-12), np.log(1e12))
-_POLISH_MAX = 40
-
-
-def _tab_log_tau(n: int) -> np.ndarray:
-    """The table's uniform grid of log |tau| (log Pa), `n` points."""
-    return np.linspace(_TAB_RANGE[0], _TAB_RANGE[1], n)
-
-
-class _PolishState(eqx.Module):
-    """Loop state of the Newton-bisection polish of the tabulated inverse."""
-
-    k: Any  # steps taken
-    log_g: Array  # iterate, log of the shear rate
-    lo: Array  # bracket of log g
-    hi: Array
-    res: Array  # log F(g) - log |tau|
-    slope: Array  # d log F / d log g
 
 
 class _FilmNewtonState(eqx.Module):
@@ -95,105 +64,6 @@ class _FilmNewtonState(eqx.Module):
     scale: Array  # residual scale of each point
     done: Array  # points converged
     jac: Any  # dR/da at a (m/(Pa s)), or None (the reference path evaluates it in the step)
-
-
-class _TabulatedPapanastasiou(eqx.Module):
-    """A Papanastasiou law with a tabulated inverse (see the note above); same flow curve."""
-
-    law: Papanastasiou
-    log_g: Array
-    slope: Array
-
-    @classmethod
-    def build(cls, law: Papanastasiou, points: int = 16385) -> _TabulatedPapanastasiou:
-        sg = jax.lax.stop_gradient
-        tau_y, C, n, m = sg(law.tau_y), sg(law.C), sg(law.n), sg(law.m)
-        g = sg(law.shear_rate(jnp.exp(jnp.asarray(_tab_log_tau(points)))))
-        pw = C * g**n
-        F = pw - tau_y * jnp.expm1(-m * g)
-        dlog = (n * pw + tau_y * m * g * jnp.exp(-m * g)) / F
-        return cls(law, jnp.log(g), 1.0 / dlog)
-
-    def stress(self, shear_rate):
-        return self.law.stress(shear_rate)
-
-    def fluidity(self, t: Array) -> Array:
-        law = self.law
-        tau_y, C, n, m = law.tau_y, law.C, law.n, law.m
-        t = jnp.abs(jnp.asarray(t, float))
-        ym = tau_y * m
-        held = (n > 1) & (ym <= 0)
-        te = jnp.where(held, jnp.maximum(t, FLUIDITY_STRESS_FLOOR), t)
-        pos = te > 0
-        ts = jnp.where(pos, te, 1.0)
-
-        sg = jax.lax.stop_gradient
-        lt = jnp.log(sg(ts))
-        last = self.log_g.shape[0] - 1
-        step = (_TAB_RANGE[1] - _TAB_RANGE[0]) / last
-        u = (lt - _TAB_RANGE[0]) / step
-        i = jnp.clip(jnp.floor(u), 0, last - 1).astype(int)
-        x = u - i
-        y0, y1 = self.log_g[i], self.log_g[i + 1]
-        m0, m1 = self.slope[i] * step, self.slope[i + 1] * step
-        inside = (u >= 0) & (u <= last)
-        x2, x3 = x * x, x * x * x
-        herm = (
-            (2 * x3 - 3 * x2 + 1) * y0
-            + (x3 - 2 * x2 + x) * m0
-            + (-2 * x3 + 3 * x2) * y1
-            + (x3 - x2) * m1
-        )
-        lin_end = jnp.where(u < 0, y0 + (u - i) * m0, y1 + (u - i - 1) * m1)
-        s = jnp.where(inside, herm, lin_end)
-        lo = jnp.where(u >= 0, y0, -jnp.inf)
-        hi = jnp.where(u <= last, y1, jnp.inf)
-        tyc, Cc, nc, mc = sg(tau_y), sg(C), sg(n), sg(m)
-
-        def residual(s):
-            g = jnp.exp(s)
-            pw = Cc * jnp.exp(nc * s)
-            F = pw - tyc * jnp.expm1(-mc * g)
-            dF = (nc * pw + tyc * mc * g * jnp.exp(-mc * g)) / F
-            return jnp.log(F) - lt, dF
-
-        def cond(st: _PolishState):
-            return (st.k < _POLISH_MAX) & jnp.any(jnp.abs(st.res) > 1e-13)
-
-        def body(st: _PolishState):
-            s, res = st.log_g, st.res
-            lo = jnp.where(res < 0, s, st.lo)
-            hi = jnp.where(res >= 0, s, st.hi)
-            newton = s - res / st.slope
-            finite = jnp.isfinite(lo) & jnp.isfinite(hi)
-            bad = finite & ~((newton >= lo) & (newton <= hi))
-            s_new = jnp.where(bad, 0.5 * (lo + hi), newton)
-            s_new = jnp.where(jnp.abs(res) > 1e-15, s_new, s)
-            res_new, dF_new = residual(s_new)
-            return _PolishState(k=st.k + 1, log_g=s_new, lo=lo, hi=hi, res=res_new, slope=dF_new)
-
-        res, dF = residual(s)
-        # one step always (Hermite start: ~1e-10)
-        state = body(_PolishState(k=0, log_g=s, lo=lo, hi=hi, res=res, slope=dF))
-        s = jax.lax.while_loop(cond, body, state).log_g
-        g0 = sg(jnp.exp(s))
-        gn = g0**n
-        F = C * gn - tau_y * jnp.expm1(-m * g0)
-        dF = n * C * gn / g0 + tau_y * m * jnp.exp(-m * g0)
-        g = g0 - (F - ts) / dF
-        val = g / ts
-        zero_limit = jnp.where(
-            n < 1, 0.0, jnp.where(n == 1, 1.0 / (C + ym), 1.0 / jnp.where(ym > 0, ym, 1.0))
-        )
-        return jnp.where(pos, val, zero_limit)
-
-
-def film_rheology(rheology: Any, table_points: int = 16385) -> Any:
-    """The rheology as the film integrals evaluate it (a tabulated inverse of `table_points`
-    stresses for Papanastasiou)."""
-    if isinstance(rheology, Papanastasiou):
-        return _TabulatedPapanastasiou.build(rheology, table_points)
-    return rheology
 
 
 def _fluidity(rheology: Any, t: Array) -> Array:
@@ -534,92 +404,3 @@ def film_flux(
     """Flux per unit width ``(q_x, q_y)`` (m^2/s) of the film; arguments as `film_state`."""
     st = film_state(rheology, h, gx, gy, u1, u2, quadrature)
     return st.qx, st.qy
-
-
-def _velocity(rheology, tau_x0, tau_y0, gx, gy, u1, z, quadrature):
-    """u(z), v(z) by quadrature of du/dz = phi tau_x on [0, z] (cut at z_m as the film is)."""
-    xi_np, wi_np = quadrature.unit_rule()
-    xi = jnp.asarray(xi_np)
-    wi = jnp.asarray(wi_np)
-    zz, ww = _nodes(z, gx, gy, tau_x0, tau_y0, xi, wi, quadrature.split)
-    tx = gx[..., None] * zz + tau_x0[..., None]
-    ty = gy[..., None] * zz + tau_y0[..., None]
-    phi = _fluidity(rheology, _safe_norm(tx, ty))
-    u = u1 + jnp.sum(ww * phi * tx, axis=-1)
-    v = jnp.sum(ww * phi * ty, axis=-1)
-    return u, v
-
-
-def velocity_at(
-    rheology: Any,
-    state: FilmState,
-    h: ArrayLike,
-    gx: ArrayLike,
-    gy: ArrayLike,
-    u1: ArrayLike,
-    z: ArrayLike,
-    quadrature: FilmQuadrature = FilmQuadrature(),
-) -> tuple[Array, Array]:
-    """Fluid velocity ``(u(z), v(z))`` (m/s) at height `z` (m, ``0 <= z <= h``) in a solved film.
-
-    B.16: ``u(z) = u1 + int_0^z phi tau_x dz'``, ``v(z) = int_0^z phi tau_y dz'``, by Gauss-Legendre
-    on ``[0, z]`` with the points of `quadrature`. `state` is `film_state`'s result for the same
-    `h`, `gx`, `gy`, `u1`; `z` broadcasts with `h` (e.g. ``h - R_d`` for the wear law, B.33).
-    """
-    h, gx, gy, z = jnp.broadcast_arrays(
-        jnp.asarray(h, float), jnp.asarray(gx, float), jnp.asarray(gy, float), jnp.asarray(z, float)
-    )
-    z = jnp.clip(z, 0.0, h)
-    rheology = film_rheology(rheology, quadrature.table_points)
-    tx0 = jnp.broadcast_to(state.tau_x0, h.shape)
-    ty0 = jnp.broadcast_to(state.tau_y0, h.shape)
-    return _velocity(rheology, tx0, ty0, gx, gy, jnp.asarray(u1, float), z, quadrature)
-
-
-def film_profiles(
-    rheology: Any,
-    state: FilmState,
-    h: ArrayLike,
-    gx: ArrayLike,
-    gy: ArrayLike,
-    u1: ArrayLike,
-    n_heights: int = 33,
-    quadrature: FilmQuadrature = FilmQuadrature(),
-) -> dict[str, Array]:
-    """Profiles across a solved film at ``n_heights`` equally spaced heights from 0 to h.
-
-    **Returns:** a dict of arrays of shape ``shape + (n_heights,)``: ``z`` (m), ``u``, ``v`` (m/s),
-    ``tau`` = ``|tau|`` (Pa), ``shear_rate`` (1/s) and ``viscosity`` (Pa s, apparent, ``1/phi``).
-    """
-    h, gx, gy = jnp.broadcast_arrays(
-        jnp.asarray(h, float), jnp.asarray(gx, float), jnp.asarray(gy, float)
-    )
-    rheology = film_rheology(rheology, quadrature.table_points)
-    frac = jnp.linspace(0.0, 1.0, n_heights)
-    z = h[..., None] * frac
-    tx = gx[..., None] * z + state.tau_x0[..., None]
-    ty = gy[..., None] * z + state.tau_y0[..., None]
-    tau = _safe_norm(tx, ty)
-    phi = _fluidity(rheology, tau)
-
-    def ex(a):
-        return jnp.broadcast_to(a[..., None], z.shape)
-
-    u, v = _velocity(
-        rheology,
-        ex(state.tau_x0),
-        ex(state.tau_y0),
-        ex(gx),
-        ex(gy),
-        jnp.asarray(u1, float),
-        z,
-        quadrature,
-    )
-    return {
-        "z": z,
-        "u": u,
-        "v": v,
-        "tau": tau,
-        "shear_rate": tau * phi,
-        "viscosity": 1.0 / phi,
-    }

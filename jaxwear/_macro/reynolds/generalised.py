@@ -372,7 +372,7 @@ def solve_generalised(
 
     - `grid`: the :class:`~jaxwear._macro.grid.Grid` (m).
     - `fg`: the :class:`~jaxwear._macro.geometry.FaceGaps` (m).
-    - `rheology`: an :class:`~jaxwear._calibration.rheology.AbstractRheology`.
+    - `rheology`: an :class:`~jaxwear._rheology.AbstractRheology`.
     - `u1`, `u2`: velocities along +x of the workpiece (z = 0) and the segment (z = h), m/s.
     - `quadrature`: the :class:`~jaxwear._macro.film.FilmQuadrature` across the film.
     - `settings`: :class:`NewtonSettings`.

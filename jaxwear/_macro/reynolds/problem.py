@@ -27,11 +27,12 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
-from ..._calibration.rheology import AbstractRheology
 from ..._numerics.results import RESULTS
+from ..._rheology import AbstractRheology
 from ..._validation import check_finite, check_nonnegative
 from ..cavitation import AbstractCavitation, NoCavitation
-from ..film import FilmQuadrature, film_profiles, film_state, velocity_at
+from ..film import FilmQuadrature, film_state
+from ..film_profiles import film_profiles, velocity_at
 from ..finite_volume import _cell_gradient
 from ..geometry import AbstractGap, face_gaps
 from ..grid import Grid
@@ -50,7 +51,7 @@ class ReynoldsProblem(eqx.Module):
     - `grid`: the :class:`~jaxwear._macro.grid.Grid` (m).
     - `gap`: an :class:`~jaxwear._macro.geometry.AbstractGap`
       (:class:`~jaxwear._macro.geometry.Gap`, or any module ``gap(x, y, worn) -> h``, m).
-    - `rheology`: an :class:`~jaxwear._calibration.rheology.AbstractRheology`.
+    - `rheology`: an :class:`~jaxwear._rheology.AbstractRheology`.
     - `u1`, `u2`: velocities along +x of the workpiece (z = 0) and the segment (z = h), m/s.
     - `worn`: worn depth of the matrix per cell, ``(ny, nx)``, m (>= 0), or None.
     - `n_quad`: Gauss points per face for the face means (static, default 3).

@@ -1,4 +1,5 @@
-"""Slurry rheology: the flow curves and their inverse (the rheometry side is in ``rheometry``).
+"""Slurry rheology, the constitutive law of the film at run time: the flow curves and their
+inverse (their calibration from rheometer data is in ``_calibration``).
 
 Models (thesis B.1.1, B.2.2; shear rate ``g`` in 1/s, shear stress ``tau`` in Pa):
 
@@ -32,7 +33,7 @@ import jax.numpy as jnp
 from jax import lax
 from jaxtyping import Array, ArrayLike, Float
 
-from .._validation import check_nonnegative, check_positive, is_concrete
+from ._validation import check_nonnegative, check_positive, is_concrete
 
 __all__ = [
     "AbstractRheology",
