@@ -96,17 +96,18 @@ class FilmQuadrature(eqx.Module):
     - `tangents`: how the Reynolds solves get the derivatives of a face film's flux with
       respect to its pressure gradient (static): ``"linearise"`` (default: one film solve,
       linearised once, its tangent map applied to ``gx`` and ``gy``) or ``"per_direction"``
-      (one forward derivative, hence one film solve, per direction; the former path, kept as
-      the reference).
+      (one forward derivative, hence one film solve, per direction; the reference).
     - `newton`: the per-point Newton step (static): ``"fused"`` (default: each line-search
       trial evaluates the residual with its 2x2 Jacobian, so an accepted trial brings the
       next step's Jacobian, one film evaluation per step) or ``"reference"`` (the Jacobian
       evaluated at the start of every step, the trials without it: two evaluations per step).
       Both take the same iterates.
-    - `table_points`: stresses of the tabulated inverse of a Papanastasiou flow curve (static,
-      default 16385; 4097 was the former table). On the finer table the cubic Hermite start
-      is within ~1e-8 of log g (thesis slurries), so one Newton polish step meets 1e-13 and
-      the polish loop ends at once; 4097 points start within ~2e-6 and need two.
+    - `table_points`: stresses of the tabulated inverse of a Papanastasiou flow curve
+      (:mod:`jaxwear._macro.film_inverse`; static, default 16385, >= 2). The table sets where
+      the Newton polish of each inversion starts, not the converged fluidity.
+
+    The options and what each saved are measured in docs/reynolds_generalised.md ("Speed of
+    the slurry solve: profile and designs").
     """
 
     n_points: int = eqx.field(static=True, default=6)

@@ -123,10 +123,10 @@ class LevenbergMarquardt(AbstractLeastSquaresSolver):
     step with a forward-mode Jacobian; a few steps on small problems (the default of
     :func:`curve_fit`).
 
-    **Arguments:** ``tau``: initial damping relative to ``max diag(J^T J)`` (default 1e-6: the
-    closed-form starts of the flow-curve fits are close enough for nearly undamped Gauss–Newton
-    steps; measured over 60 fits of the real and reconstructed curves, 10 steps on average
-    against 17 with 1e-3, none failing; the damping still grows on every rejected step).
+    **Arguments:** ``tau``: initial damping relative to ``max diag(J^T J)``, dimensionless,
+    finite and > 0 (default 1e-6, nearly undamped Gauss–Newton steps from the closed-form
+    starts of the flow-curve fits; the damping grows on every rejected step; the choice is
+    measured in docs/rheology.md).
     """
 
     tau: float = eqx.field(static=True, default=1e-6)

@@ -40,27 +40,18 @@ steps that do not halve the merit.
 From a warm start the steps linearise ``phi = min(a, b)`` instead (the same complementarity
 set; ``|min| <= |phi_FB| <= 3.5 |min|``), and the merit is taken with it: the primal-dual
 active-set step, which fixes ``p = p_c`` on the cavity and ``s = 0`` on the full film and leaves
-one clean unknown per cell. Fischer-Burmeister's own derivative near its kink at ``a = b = 0``
-mixes the two (``dp = -P (db / da) ds`` with any ratio up to 1 on the cells along the cavity's
-border), a column the block preconditioner (transport only, on a void cell) does not see; from a
-warm start, whose border cells all sit at that kink, GMRES made little progress (residual
-0.4-0.8 after 200 steps) and Newton stalled at merits of 1e-5-1e-9 (the SF 32 % slurry's worn
-gaps, 48^2). A min step whose line search finds no decrease is not taken, and the solve goes on
-with Fischer-Burmeister steps. A cold solve takes Fischer-Burmeister steps throughout: with min
-steps from the start the worn slurry gap's cold solve failed at a merit of 0.13 (the active set
-jumps far from the solution), and switched to below a merit of 1e-3 the unworn slurry's 80^2
-thesis grid failed at 2e-7 (GMRES broke down on the reduced system of the iterate a min step
-left, its cavity at exactly ``p_c``, and Fischer-Burmeister failed from there too), where
-Fischer-Burmeister alone converges in 10 steps.
+one clean unknown per cell (Fischer-Burmeister's own derivative mixes the two on the cells of
+the cavity's border, where a warm start sits at its kink). A min step whose line search finds
+no decrease is not taken, and the solve goes on with Fischer-Burmeister steps to the end. A cold
+solve takes Fischer-Burmeister steps throughout (why, with the measurements: docs/cavitation.md,
+"Decisions").
 
 Each Krylov solve reaches ``max(eta_k min(merit ||b||, ||rhs||), rtol ||b|| / 2)``: the inexact
 Newton condition on the nonlinear residual, whose mass part is ``merit ||b||`` at most, not on
 ``||rhs||``, which near the solution is dominated by the eliminated complementarity rows (``P phi
-/ dphi_a`` on void cells, 10-60x the merit): relative to ``||rhs||`` a forcing of 1e-3 let the
-linear error exceed the residual it was to reduce (the cold solve of the slurry's gap worn for
-159 s failed its line search at a merit of 9e-6; now: 12 steps). ``eta_k <= 1e-3`` is the
-forcing of the start. Converged when ``||r|| <= rtol ||b||`` and ``||phi|| / sqrt(N) <= rtol``
-and ``-1e-6 <= s <= 1 + 1e-6`` (a liquid fraction in [0, 1]).
+/ dphi_a`` on void cells, 10-60x the merit). ``eta_k <= 1e-3`` is the forcing of the start.
+Converged when ``||r|| <= rtol ||b||`` and ``||phi|| / sqrt(N) <= rtol`` and
+``-1e-6 <= s <= 1 + 1e-6`` (a liquid fraction in [0, 1]).
 
 Gradients: implicit function theorem (``equinox.filter_custom_vjp``). The backward pass solves the
 transposed reduced system (the same elimination) for the mass-balance multiplier ``lam`` and pulls

@@ -32,9 +32,8 @@ field returns ``(rate, (p, s))``; :class:`_WarmStarted` wraps the Runge–Kutta 
 next step's stages through ``args``, and zeroes ``aux``'s error so that the step control sees
 the worn depth only. The first step starts from ``p = 0`` (Newton's first step from there is
 the Couette start; JFO starts cold). A warm JFO solve that fails is redone cold
-(:func:`_warm_jfo_settings`; a safety net: since the JFO solver's min-function steps from a
-warm start, the slurry's warm solves converge in 2-4 Newton steps). No gradient flows through a
-start (it only changes the iterate, not the converged pressure, within the film's tolerance).
+(:func:`_warm_jfo_settings`; a safety net, measured in docs/wear.md). No gradient flows through
+a start (it only changes the iterate, not the converged pressure, within the film's tolerance).
 
 Failures are reported: a film that does not converge gives a NaN rate, which diffrax rejects
 (the step shrinks); an integration that cannot proceed, or that stops because the diamond is
