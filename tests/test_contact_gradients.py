@@ -17,22 +17,17 @@ from jaxwear._meso.contact.mohr_coulomb import (
     mohr_coulomb_initial_state,
 )
 
+from _fd import central_difference_field
+
 H = 1e-6  # relative FD step: truncation ~H^2 = 1e-12, rounding ~1e-16 / H = 1e-10
 RTOL = 1e-6
-
-
-def _fd(f, params, name):
-    v = float(getattr(params, name))
-    plus = eqx.tree_at(lambda p: getattr(p, name), params, jnp.asarray(v * (1 + H)))
-    minus = eqx.tree_at(lambda p: getattr(p, name), params, jnp.asarray(v * (1 - H)))
-    return (f(plus) - f(minus)) / (2 * v * H)
 
 
 def _check(f, params, names):
     g = jax.jit(jax.grad(f))(params)
     f = jax.jit(f)  # the FD evaluations reuse one compilation
     for n in names:
-        ad, fd = float(getattr(g, n)), float(_fd(f, params, n))
+        ad, fd = float(getattr(g, n)), float(central_difference_field(f, params, n, H))
         assert ad == pytest.approx(fd, rel=RTOL, abs=1e-12 * abs(fd) + 1e-300), n
         assert ad != 0.0, n  # the check is not vacuous
 

@@ -26,6 +26,8 @@ from jaxwear._rheology import (
     PowerLaw,
 )
 
+from _fd import central_difference_at
+
 SF32 = dict(tau_y=61.01, C=5.26, n=0.48)  # Tab. B-2 / B-6
 
 # jit-compiled entry points, reused across parameter values (models are array pytrees).
@@ -284,10 +286,6 @@ def test_fluidity_is_rate_over_stress():
 # --- gradients against finite differences -------------------------------------------------
 
 
-def _fd(f, x, h):
-    return (f(x + h) - f(x - h)) / (2 * h)
-
-
 @pytest.mark.parametrize("tau", [1e-6, 5.0, 61.0, 80.0, 1e4])
 def test_hbp_inverse_gradients_against_finite_differences(tau):
     p0 = dict(tau_y=61.01, C=5.26, n=0.48, m=2.0)
@@ -299,12 +297,12 @@ def test_hbp_inverse_gradients_against_finite_differences(tau):
     for name in p0:
         # central differences, step 1e-5 relative: truncation ~1e-10, rounding ~1e-11 relative.
         v = p0[name]
-        ref = _fd(g_of(name), v, 1e-5 * v)
+        ref = central_difference_at(g_of(name), v, 1e-5 * v)
         # rounding of the difference quotient: ~eps g / (1e-5 v); allow 1e-9 g / v absolute.
         g0 = float(_sr(Papanastasiou(**p0), tau))
         assert float(getattr(grads, name)) == pytest.approx(ref, rel=1e-6, abs=1e-9 * g0 / v)
     model = Papanastasiou(**p0)
-    ref_t = _fd(lambda t: float(_sr(model, t)), tau, 1e-5 * tau)
+    ref_t = central_difference_at(lambda t: float(_sr(model, t)), tau, 1e-5 * tau)
     dgdt = float(_dsr_dtau(jnp.asarray(tau), model))
     assert dgdt == pytest.approx(ref_t, rel=1e-6)
     # and the inverse-function identity dg/dtau = 1 / (dtau/dg) exactly (implicit derivative).

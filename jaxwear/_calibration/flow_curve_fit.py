@@ -21,9 +21,10 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from .._numerics.curve_fit import _curve_core, _pack, _pad, _unpack
+from .._numerics.curve_fit import _curve_core, _pack, _pad, _unpack, check_positive_data
 from .._numerics.least_squares import (
     AbstractLeastSquaresSolver,
+    FitReport,
     LeastSquaresResult,
     LevenbergMarquardt,
     _check_solver,
@@ -75,7 +76,7 @@ FLOW_CURVE_MODELS = {
 
 
 @dataclasses.dataclass(frozen=True)
-class FlowCurveFit:
+class FlowCurveFit(FitReport):
     """A fitted flow curve.
 
     ``model`` (key of :data:`FLOW_CURVE_MODELS`), ``rheology`` (the fitted
@@ -94,16 +95,6 @@ class FlowCurveFit:
     residual: str
     n_data: int
     lsq: LeastSquaresResult
-
-    @property
-    def result(self) -> RESULTS:
-        """The fit's :class:`~jaxwear.RESULTS` code (that of `lsq`)."""
-        return self.lsq.result
-
-    @property
-    def converged(self) -> bool:
-        """Whether the fit converged (``result == RESULTS.successful``)."""
-        return bool(self.lsq.result == RESULTS.successful)
 
     def predict(self, shear_rate) -> np.ndarray:
         """Shear stress (Pa) of the fitted law at ``shear_rate`` (1/s)."""
@@ -233,19 +224,7 @@ def _flow_solve(model, solver, g, t, mask, use_log, p0, use_p0, gtol, n, max_ste
 
 
 def _check_data(g, t, n_params):
-    g = np.asarray(g, dtype=float)
-    t = np.asarray(t, dtype=float)
-    if g.ndim != 1 or g.shape != t.shape:
-        raise ValueError(
-            f"shear_rate and shear_stress must be 1-D of equal length, got {g.shape}, {t.shape}"
-        )
-    for name, v, unit in (("shear_rate", g, "1/s"), ("shear_stress", t, "Pa")):
-        if not np.all(np.isfinite(v)):
-            raise ValueError(f"{name} has {np.sum(~np.isfinite(v))} non-finite values ({unit})")
-        if np.any(v <= 0):
-            raise ValueError(
-                f"{name} has non-positive values (min {v.min():.6g} {unit}); must be > 0"
-            )
+    g, t = check_positive_data(g, t, "shear_rate", "1/s", "shear_stress", "Pa")
     if g.size < n_params:
         raise ValueError(f"{g.size} data points are fewer than the {n_params} parameters")
     return g, t

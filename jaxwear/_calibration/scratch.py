@@ -22,9 +22,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from .._numerics.curve_fit import curve_fit
-from .._numerics.least_squares import LeastSquaresResult
-from .._numerics.results import RESULTS
+from .._numerics.curve_fit import check_positive_data, curve_fit
+from .._numerics.least_squares import FitReport, LeastSquaresResult
 from .._validation import check_positive, check_range
 
 __all__ = [
@@ -106,7 +105,7 @@ def hardening_law(params: dict, n_pass: Array) -> Array:
 
 
 @dataclasses.dataclass(frozen=True)
-class ScratchFit:
+class ScratchFit(FitReport):
     """Fitted hardening law: ``params`` / ``stderr`` with ``H_star`` (Pa), ``delta_H`` (Pa),
     ``kappa`` (-); ``r2``, ``aic`` (from linear residuals expressed in GPa), ``passes`` and
     ``hardness`` (Pa) of the points used, ``skip_first``, and the raw :class:`LeastSquaresResult`
@@ -120,16 +119,6 @@ class ScratchFit:
     hardness: np.ndarray
     skip_first: bool
     lsq: LeastSquaresResult
-
-    @property
-    def result(self) -> RESULTS:
-        """The fit's :class:`~jaxwear.RESULTS` code (that of `lsq`)."""
-        return self.lsq.result
-
-    @property
-    def converged(self) -> bool:
-        """Whether the fit converged (``result == RESULTS.successful``)."""
-        return bool(self.lsq.result == RESULTS.successful)
 
     def predict(self, n_pass) -> np.ndarray:
         """Scratch hardness (Pa) of the fitted law at pass numbers ``n_pass``."""
@@ -149,19 +138,7 @@ def fit_scratch_hardness(
     ``ValueError`` on bad data (non-finite, non-positive, fewer than 3 points used) and
     ``RuntimeError`` if the fit has not converged within ``max_steps``.
     """
-    n = np.asarray(passes, dtype=float)
-    H = np.asarray(hardness, dtype=float)
-    if n.ndim != 1 or n.shape != H.shape:
-        raise ValueError(
-            f"passes and hardness must be 1-D of equal length, got {n.shape}, {H.shape}"
-        )
-    for name, v, unit in (("passes", n, "-"), ("hardness", H, "Pa")):
-        if not np.all(np.isfinite(v)):
-            raise ValueError(f"{name} has non-finite values ({unit})")
-        if np.any(v <= 0):
-            raise ValueError(
-                f"{name} has non-positive values (min {v.min():.6g} {unit}); must be > 0"
-            )
+    n, H = check_positive_data(passes, hardness, "passes", "-", "hardness", "Pa")
     if skip_first:
         keep = n != 1
         n, H = n[keep], H[keep]

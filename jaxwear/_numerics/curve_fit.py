@@ -32,7 +32,32 @@ from .least_squares import (
 )
 from .results import RESULTS
 
-__all__ = ["curve_fit"]
+__all__ = ["curve_fit", "check_positive_data"]
+
+
+def check_positive_data(x, y, x_name: str, x_unit: str, y_name: str, y_unit: str):
+    """The data of a fit as float arrays, checked: 1-D, of equal length, finite and > 0.
+
+    **Arguments:** ``x``, ``y``: the data; ``x_name``, ``y_name``: their names and ``x_unit``,
+    ``y_unit`` their units, for the messages.
+
+    **Returns:** ``(x, y)`` as float64 numpy arrays. Raises ``ValueError`` naming the array, its
+    unit and what is wrong.
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if x.ndim != 1 or x.shape != y.shape:
+        raise ValueError(
+            f"{x_name} and {y_name} must be 1-D of equal length, got {x.shape}, {y.shape}"
+        )
+    for name, v, unit in ((x_name, x, x_unit), (y_name, y, y_unit)):
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"{name} has {np.sum(~np.isfinite(v))} non-finite values ({unit})")
+        if np.any(v <= 0):
+            raise ValueError(
+                f"{name} has non-positive values (min {v.min():.6g} {unit}); must be > 0"
+            )
+    return x, y
 
 
 class _Bound(eqx.Module):

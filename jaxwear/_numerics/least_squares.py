@@ -80,6 +80,23 @@ class LeastSquaresResult(eqx.Module):
         return self.result == RESULTS.successful
 
 
+class FitReport:
+    """What every calibration's report reads from its :class:`LeastSquaresResult`: a mixin for
+    the frozen dataclasses (flow-curve and scratch fits) that hold it as ``lsq``."""
+
+    lsq: LeastSquaresResult
+
+    @property
+    def result(self) -> RESULTS:
+        """The fit's :class:`~jaxwear.RESULTS` code (that of `lsq`)."""
+        return self.lsq.result
+
+    @property
+    def converged(self) -> bool:
+        """Whether the fit converged (``result == RESULTS.successful``)."""
+        return bool(self.lsq.result == RESULTS.successful)
+
+
 class _FitState(eqx.Module):
     """Loop state of the L-BFGS iteration."""
 
