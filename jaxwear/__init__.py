@@ -107,15 +107,15 @@ from ._meso.engine.model import build_model as build_meso_model
 from ._meso.engine.outputs import WearHistory as WearHistory
 from ._meso.engine.outputs import wear_history as wear_history
 from ._meso.engine.run import MesoRun as MesoRun
-from ._meso.engine.run import frame_of as meso_frame
-from ._meso.engine.run import load_checkpoint as load_meso_checkpoint
+from ._meso.engine.run import meso_frame as meso_frame
+from ._meso.engine.run import load_meso_checkpoint as load_meso_checkpoint
 from ._meso.engine.run import meso_rollout as meso_rollout
 from ._meso.engine.run import meso_simulate as meso_simulate
-from ._meso.engine.run import scene_checks as meso_scene_checks
-from ._meso.engine.scene import build_scene as build_meso_scene
-from ._meso.engine.scene import load_scene as load_meso_scene
+from ._meso.engine.run import meso_scene_checks as meso_scene_checks
+from ._meso.engine.scene import build_meso_scene as build_meso_scene
+from ._meso.engine.scene import load_meso_scene as load_meso_scene
 from ._meso.engine.state import MesoState as MesoState
-from ._meso.engine.state import initial_state as meso_initial_state
+from ._meso.engine.state import meso_initial_state as meso_initial_state
 from ._meso.engine.step import meso_step as meso_step
 
 # --- macroscale: grid, geometry, classical Reynolds ---

@@ -84,7 +84,7 @@ class MesoRun:
     message: str
 
 
-def frame_of(state) -> Frame:
+def meso_frame(state) -> Frame:
     """A :class:`Frame` of a state (e.g. the initial one, the reference of :func:`wear_history`);
     the per-step fields (`workpiece_force`, `n_contacts`) are zero."""
 
@@ -93,6 +93,9 @@ def frame_of(state) -> Frame:
         n_contacts = 0
 
     return _frame(state, _NoInfo())
+
+
+frame_of = meso_frame  # the name inside the engine
 
 
 def _frame(state, info) -> Frame:
@@ -145,7 +148,7 @@ def save_checkpoint(path: str, state) -> None:
     os.replace(tmp, path)
 
 
-def load_checkpoint(path: str, like):
+def load_meso_checkpoint(path: str, like):
     """Read a state written by :func:`save_checkpoint`; ``like`` gives its structure (any state
     of the same model)."""
     leaves, tree = jax.tree_util.tree_flatten(like)
@@ -161,6 +164,9 @@ def load_checkpoint(path: str, like):
         tree,
         [jnp.asarray(a, dtype=jnp.asarray(b).dtype) for a, b in zip(arrs, leaves, strict=True)],
     )
+
+
+load_checkpoint = load_meso_checkpoint  # the name inside the engine
 
 
 def _bar(done, total, t0, stream):
@@ -321,7 +327,7 @@ class SceneChecks:
 MODULUS_COEFFICIENT = 1.06
 
 
-def scene_checks(
+def meso_scene_checks(
     model,
     *,
     matrix_density: float,
@@ -359,6 +365,9 @@ def scene_checks(
         inertial_number=inum,
         dense_flow=bool(1e-3 <= inum <= 1e-1),
     )
+
+
+scene_checks = meso_scene_checks  # the name inside the engine
 
 
 def _omega_max(model) -> float:

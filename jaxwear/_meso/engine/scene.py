@@ -99,7 +99,7 @@ class SceneConfig:
         return self.values[section]
 
 
-def load_scene(source: str | dict) -> SceneConfig:
+def load_meso_scene(source: str | dict) -> SceneConfig:
     """Read a scene from a TOML file path (or a dict of sections) and validate it.
 
     Raises ``ValueError`` naming the section, key, value, unit and valid range on bad input.
@@ -128,6 +128,9 @@ def load_scene(source: str | dict) -> SceneConfig:
             values[sec][k] = v
     _validate(values)
     return SceneConfig(values)
+
+
+load_scene = load_meso_scene  # the name inside the engine
 
 
 def _validate(v):
@@ -214,7 +217,7 @@ def _validate(v):
             )
 
 
-def build_scene(cfg: SceneConfig):
+def build_meso_scene(cfg: SceneConfig):
     """Microstructure, debris layer and :class:`MesoModel` of a scene.
 
     **Returns:** ``(micro, debris, model, info)`` with `info` a dict of the derived values
@@ -319,3 +322,6 @@ def build_scene(cfg: SceneConfig):
             "grain_diameter": dm,
         },
     )
+
+
+build_scene = build_meso_scene  # the name inside the engine

@@ -70,7 +70,7 @@ class MesoState(eqx.Module):
     nonfinite: Bool[Array, ""]
 
 
-def initial_state(model, *, velocity=None, workpiece_y=None, initial_damage=None) -> MesoState:
+def meso_initial_state(model, *, velocity=None, workpiece_y=None, initial_damage=None) -> MesoState:
     """State at t = 0: bodies at rest at their reference poses, intact bonds, no contacts.
 
     **Arguments:**
@@ -148,3 +148,6 @@ def initial_state(model, *, velocity=None, workpiece_y=None, initial_damage=None
             build_neighbour_list(model, state, state.nlist, state.contacts)[0],
         )
     return state
+
+
+initial_state = meso_initial_state  # the name inside the engine
