@@ -14,12 +14,12 @@ from ._compilation_cache import compilation_cache_dir as compilation_cache_dir
 from ._compilation_cache import enable_compilation_cache as enable_compilation_cache
 
 # --- rheology, flow-curve and scratch calibration (foundation) ---
-from ._calibration.rheology import AbstractRheology as AbstractRheology
-from ._calibration.rheology import Bingham as Bingham
-from ._calibration.rheology import HerschelBulkley as HerschelBulkley
-from ._calibration.rheology import Newtonian as Newtonian
-from ._calibration.rheology import Papanastasiou as Papanastasiou
-from ._calibration.rheology import PowerLaw as PowerLaw
+from ._rheology import AbstractRheology as AbstractRheology
+from ._rheology import Bingham as Bingham
+from ._rheology import HerschelBulkley as HerschelBulkley
+from ._rheology import Newtonian as Newtonian
+from ._rheology import Papanastasiou as Papanastasiou
+from ._rheology import PowerLaw as PowerLaw
 from ._calibration.rheometry import characteristic_shear_rate as characteristic_shear_rate
 from ._calibration.rheometry import cone_plate as cone_plate
 from ._calibration.rheometry import dimensionless_viscosity as dimensionless_viscosity
@@ -27,7 +27,7 @@ from ._calibration.rheometry import herschel_bulkley_number as herschel_bulkley_
 from ._calibration.rheometry import newtonian_equivalent_viscosity as newtonian_equivalent_viscosity
 from ._calibration.rheometry import solid_fraction as solid_fraction
 from ._numerics.least_squares import LeastSquaresResult as LeastSquaresResult
-from ._numerics.least_squares import curve_fit as curve_fit
+from ._numerics.curve_fit import curve_fit as curve_fit
 from ._numerics.least_squares import least_squares as least_squares
 from ._numerics.least_squares import AbstractLeastSquaresSolver as AbstractLeastSquaresSolver
 from ._numerics.least_squares import LBFGS as LBFGS
@@ -107,15 +107,15 @@ from ._meso.engine.model import build_meso_model as build_meso_model
 from ._meso.engine.outputs import WearHistory as WearHistory
 from ._meso.engine.outputs import wear_history as wear_history
 from ._meso.engine.run import MesoRun as MesoRun
-from ._meso.engine.run import frame_of as meso_frame
-from ._meso.engine.run import load_checkpoint as load_meso_checkpoint
+from ._meso.engine.run import meso_frame as meso_frame
+from ._meso.engine.run import load_meso_checkpoint as load_meso_checkpoint
 from ._meso.engine.run import meso_rollout as meso_rollout
 from ._meso.engine.run import meso_simulate as meso_simulate
-from ._meso.engine.run import scene_checks as meso_scene_checks
-from ._meso.engine.scene import build_scene as build_meso_scene
-from ._meso.engine.scene import load_scene as load_meso_scene
+from ._meso.engine.run import meso_scene_checks as meso_scene_checks
+from ._meso.engine.scene import build_meso_scene as build_meso_scene
+from ._meso.engine.scene import load_meso_scene as load_meso_scene
 from ._meso.engine.state import MesoState as MesoState
-from ._meso.engine.state import initial_state as meso_initial_state
+from ._meso.engine.state import meso_initial_state as meso_initial_state
 from ._meso.engine.step import meso_step as meso_step
 
 # --- macroscale: grid, geometry, classical Reynolds ---
