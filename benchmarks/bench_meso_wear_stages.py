@@ -63,6 +63,7 @@ import numpy as np
 
 import jaxwear  # noqa: F401  (x64)
 from jaxwear._meso.engine.outputs import (
+    fit_steady_rate,
     grain_damage,
     plot_frames,
     wear_history,
@@ -351,6 +352,7 @@ def run_case(
         dt=float(model.dt),
         time=hist.time.tolist(),
         z_w=hist.wear_level.tolist(),
+        z_s=hist.surface_level.tolist(),
         z_d=hist.damage_level.tolist(),
         n_damaged=hist.n_damaged.tolist(),
         n_ejected=hist.n_ejected.tolist(),
@@ -386,7 +388,9 @@ def damage_depth(micro, model, frame, s0):
 
 def rate_fit(res):
     """Wear rate after the incubation: slope of z_w (m/s) over the frames from the first
-    ejection on, with its standard error; also the ejected grains per us after it."""
+    ejection on, with its standard error corrected for correlated frames (None when
+    :func:`fit_steady_rate` refuses the window as noise, the reason in ``rate_refused``); also
+    the ejected grains per us after it."""
     t = np.asarray(res["time"])
     z = np.asarray(res["z_w"])
     ne = np.asarray(res["n_ejected"])
@@ -401,12 +405,10 @@ def rate_fit(res):
     ts, zs = t[sel], z[sel]
     out["n_fit"] = int(ts.size)
     if ts.size >= 3 and ts[-1] > ts[0]:
-        A = np.c_[ts - ts.mean(), np.ones_like(ts)]
-        coef, *_ = np.linalg.lstsq(A, zs, rcond=None)
-        resid = zs - A @ coef
-        s2 = float(resid @ resid) / max(ts.size - 2, 1)
-        out["rate"] = float(coef[0])
-        out["rate_se"] = float(math.sqrt(s2 / float(((ts - ts.mean()) ** 2).sum())))
+        fit = fit_steady_rate(ts, zs)
+        out["rate"] = fit.rate if fit.ok else None
+        out["rate_se"] = fit.stderr
+        out["rate_refused"] = fit.reason
         out["ejections_per_us"] = float((ne[-1] - ne[i0]) / ((ts[-1] - ts[0]) * 1e6))
     return out
 

@@ -1,14 +1,27 @@
 """Command line: run a mesoscale wear scene from a TOML file.
 
-    python -m jaxwear.meso SCENE.toml [--out DIR] [--steps N] [--restart CHECKPOINT] [--no-progress]
+    python -m jaxwear.meso SCENE.toml [--out DIR] [--steps N] [--restart DIR] [--vtk]
+                                      [--no-progress]
 
 Writes into a new folder (default ``SCENE_meso/`` beside the file; an existing folder is never
-written into): ``checks.txt`` (the C.1.1.4 numerical-acceleration checks), ``history.csv``
-(t, z_w, z_d, Q_d, Q_w, Ra, Rq, Rsk, Rku, work per unit depth; SI), ``summary.json``,
-``wear.png`` (levels, counts, roughness), ``frames.png`` (damage maps), ``trajectory.npz``
-(body poses, ejection mask, bond damage and workpiece at every saved frame), ``checkpoint.npz``
-(the final state, to go on with ``--restart``). Bad input: a one-line message on stderr, exit
-code 2, nothing written.
+written into, except by ``--restart`` into the run's own folder):
+
+- ``scene.json`` (the resolved scene and its digest), ``checks.txt`` (the C.1.1.4
+  numerical-acceleration checks), ``initial.npz`` (the state at t = 0), written first;
+- after every chunk of ``[scene] save_every`` steps: ``frames/NNNNNNNNN.npz`` (the frame at step
+  N), ``history.csv`` (t, z_w, z_d, Q_d, Q_w, Ra, Rq, Rsk, Rku, work per unit depth, z_s; SI;
+  rewritten atomically; the levels are defined in ``jaxwear._meso.engine.outputs``), the
+  ``vtk/`` frames with ``--vtk``, then ``checkpoint.npz`` (the state, tied to the scene by its
+  digest);
+- at the end: ``trajectory.npz`` (body poses, ejection mask, bond damage and workpiece at every
+  saved frame), ``summary.json``, ``wear.png`` (levels, counts, roughness), ``frames.png``
+  (damage maps), and with ``--vtk`` ``vtk/frames.pvd`` (the ParaView collection of the frames).
+
+An interrupted run (Ctrl-C, a kill, a crash) keeps every chunk it finished; ``--restart DIR``
+(or DIR/checkpoint.npz) continues it in DIR to ``[scene] steps`` (``--steps N``: to step N, the
+run's new end), with the same scene file (any other value is refused), and reports from the
+initial surface: its outputs equal those of the uninterrupted run. Bad input: a one-line
+message on stderr, exit code 2, nothing written.
 """
 
 from __future__ import annotations
@@ -20,109 +33,292 @@ import sys
 
 __all__ = ["main"]
 
+_COLUMNS = [
+    "time",
+    "wear_level",
+    "damage_level",
+    "damaged_fraction",
+    "ejected_fraction",
+    "ra",
+    "rq",
+    "rsk",
+    "rku",
+    "work",
+    "surface_level",
+]
+
 
 def _fail(msg: str) -> int:
     print(f"jaxwear.meso: error: {msg}", file=sys.stderr)
     return 2
 
 
-def main(argv=None) -> int:
+def _parser():
     ap = argparse.ArgumentParser(
-        prog="python -m jaxwear.meso", description="Run a mesoscale wear scene (TOML, SI units)."
+        prog="python -m jaxwear.meso",
+        description="Run a mesoscale wear scene (TOML, SI units) into a folder of its own; "
+        "an interrupted run continues with --restart.",
+        epilog="Writes scene.json, checks.txt, initial.npz; after every chunk frames/N.npz, "
+        "history.csv, checkpoint.npz (and vtk/ with --vtk); at the end trajectory.npz, "
+        "summary.json, wear.png, frames.png. Exit codes: 0 done, 1 stopped by a failure (its "
+        "result code in summary.json), 2 bad input (one line on stderr, nothing written), "
+        "130 interrupted (every finished chunk kept: go on with --restart).",
     )
     ap.add_argument("scene", help="scene file (.toml)")
-    ap.add_argument("--out", help="output folder (must not exist)")
-    ap.add_argument("--steps", type=int, help="override [scene] steps")
+    ap.add_argument("--out", help="output folder (must not exist; default SCENE_meso)")
     ap.add_argument(
-        "--restart", help="checkpoint.npz of an earlier run of the same scene to continue from"
+        "--steps",
+        type=int,
+        help="the run's total number of steps (overrides [scene] steps; a multiple of "
+        "[scene] save_every)",
+    )
+    ap.add_argument(
+        "--restart",
+        metavar="DIR",
+        help="continue the run in DIR (or DIR/checkpoint.npz) of this same scene, in DIR, to "
+        "[scene] steps or --steps",
+    )
+    ap.add_argument(
+        "--vtk",
+        action="store_true",
+        help="also write the frames for ParaView: vtk/*.vtu and the collection vtk/frames.pvd",
     )
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
     if not os.path.isfile(args.scene):
         return _fail(f"scene file {args.scene} does not exist")
-    out = args.out or os.path.splitext(args.scene)[0] + "_meso"
-    if os.path.exists(out):
-        return _fail(
-            f"output folder {out} exists: choose another with --out (files are never overwritten)"
-        )
-    if args.restart is not None and not os.path.isfile(args.restart):
-        return _fail(f"checkpoint {args.restart} does not exist")
     try:
-        from ._meso.engine.scene import load_scene
+        from ._meso.engine.scene import _validate, load_scene, scene_digest
 
         cfg = load_scene(args.scene)
         if args.steps is not None:
             cfg.values["scene"]["steps"] = args.steps
-            from ._meso.engine.scene import _validate
-
             _validate(cfg.values)
-        from ._meso.engine.outputs import plot_frames, plot_wear, wear_history
-        from ._meso.engine.run import frame_of, load_checkpoint, meso_simulate
+    except ValueError as e:
+        return _fail(str(e).splitlines()[0])
+    from ._meso.engine import runfolder as rf
+    from ._meso.engine.run import read_checkpoint
+
+    digest = scene_digest(cfg)
+    total = int(cfg["scene"]["steps"])
+    every = int(cfg["scene"]["save_every"])
+    resume = args.restart is not None
+    vtk = args.vtk
+    if resume:
+        target = args.restart
+        if os.path.isfile(target):
+            out, ckpt = os.path.dirname(os.path.abspath(target)), target
+        elif os.path.isdir(target):
+            out, ckpt = target, os.path.join(target, "checkpoint.npz")
+        else:
+            return _fail(f"--restart {target}: no such run folder or checkpoint")
+        if args.out is not None and os.path.realpath(args.out) != os.path.realpath(out):
+            return _fail(
+                f"--out {args.out} with --restart: a run continues in its own folder {out}"
+            )
+        try:
+            manifest = rf.read_manifest(out)
+            if manifest["digest"] != digest:
+                diff = rf.scene_differences(manifest["scene"], cfg.values)
+                raise ValueError(
+                    f"the run in {out} is of another scene: "
+                    + ("; ".join(diff[:4]) if diff else "its digest differs")
+                    + " (the run's scene is in its scene.json)"
+                )
+            if not os.path.isfile(ckpt):
+                raise ValueError(f"checkpoint {ckpt} does not exist (the run saved no chunk)")
+            _, done = read_checkpoint(ckpt, scene_digest=digest)
+            if done >= total:
+                raise ValueError(
+                    f"the run in {out} is at step {done}, its end ([scene] steps = {total}): "
+                    f"pass --steps N > {done} (a multiple of {every}) to go on"
+                )
+        except ValueError as e:
+            return _fail(str(e).splitlines()[0])
+        vtk = vtk or bool(manifest.get("vtk"))
+    else:
+        out = args.out or os.path.splitext(args.scene)[0] + "_meso"
+        if os.path.exists(out):
+            return _fail(
+                f"output folder {out} exists: choose another with --out (files are never "
+                "overwritten), or continue the run in it with --restart"
+            )
+    try:
+        from ._meso.engine.run import load_checkpoint
         from ._meso.engine.scene import build_scene
         from ._meso.engine.state import initial_state
 
         micro, debris, model, info = build_scene(cfg)
         state0 = initial_state(model)
-        state = load_checkpoint(args.restart, state0) if args.restart else state0
+        if resume:
+            init_state = load_checkpoint(
+                os.path.join(out, "initial.npz"), state0, scene_digest=digest
+            )
+            state = load_checkpoint(ckpt, state0, scene_digest=digest)
+            frames = _saved_frames(rf, out, int(state.step), every)
     except ValueError as e:
         return _fail(str(e).splitlines()[0])
+    return _run(
+        args,
+        cfg,
+        digest,
+        out,
+        resume,
+        vtk,
+        micro,
+        debris,
+        model,
+        info,
+        *((init_state, state, frames) if resume else (state0, state0, [])),
+        total,
+    )
+
+
+def _saved_frames(rf, out, step, every):
+    """The frames of a run folder up to `step` (one every `every` steps, all present); frames
+    past `step` (written before a kill that came before their checkpoint) are removed."""
+    steps = rf.saved_frame_steps(out)
+    want = list(range(every, step + 1, every))
+    have = [s for s in steps if s <= step]
+    if have != want:
+        missing = sorted(set(want) - set(have))
+        raise ValueError(
+            f"the run in {out} lacks frames/ of step(s) {missing[:3]} before its checkpoint "
+            f"(step {step})"
+        )
+    for s in steps:
+        if s > step:
+            os.remove(rf.frame_path(out, s))
+    return [rf.load_frame(rf.frame_path(out, s)) for s in want]
+
+
+def _run(
+    args,
+    cfg,
+    digest,
+    out,
+    resume,
+    vtk,
+    micro,
+    debris,
+    model,
+    info,
+    init_state,
+    state,
+    frames,
+    total,
+) -> int:
     import numpy as np
 
-    os.makedirs(out)
+    from ._meso.engine import runfolder as rf
+    from ._meso.engine.outputs import (
+        history_from_rows,
+        history_row,
+        plot_frames,
+        plot_wear,
+        sample_points,
+    )
+    from ._meso.engine.run import frame_of, meso_simulate, save_checkpoint
+
     checks = info["checks"]
-    with open(os.path.join(out, "checks.txt"), "w") as fh:
-        fh.write("\n".join(checks.lines()) + "\n")
+    if not resume:
+        os.makedirs(out)
+        rf.write_manifest(out, cfg.values, digest, os.path.abspath(args.scene), vtk)
+        with open(os.path.join(out, "checks.txt"), "w") as fh:
+            fh.write("\n".join(checks.lines()) + "\n")
+        save_checkpoint(os.path.join(out, "initial.npz"), init_state, scene_digest=digest)
+    elif vtk:
+        rf.write_manifest(out, cfg.values, digest, os.path.abspath(args.scene), vtk)
     for line in checks.lines():
         print(line)
-    sc = cfg["scene"]
-    run = meso_simulate(
-        model,
-        state,
-        int(sc["steps"]),
-        save_every=int(sc["save_every"]),
-        checkpoint=os.path.join(out, "checkpoint.npz"),
-        progress=not args.no_progress,
-        throw=False,
-    )
+    init = frame_of(init_state)
+    x = sample_points(micro)
+    profiles, rows = [], []
+    for f in [init] + frames:
+        h, row = history_row(micro, model, f, x)
+        profiles.append(h)
+        rows.append(row)
+    writer = None
+    if vtk:
+        from ._meso.engine.vtk import VTKWriter
 
-    init = frame_of(state)
-    hist = wear_history(micro, model, run.frames, init)
-    cols = [
-        "time",
-        "wear_level",
-        "damage_level",
-        "damaged_fraction",
-        "ejected_fraction",
-        "ra",
-        "rq",
-        "rsk",
-        "rku",
-        "work",
-    ]
-    data = np.c_[tuple(getattr(hist, c) for c in cols)]
-    np.savetxt(
-        os.path.join(out, "history.csv"), data, delimiter=",", header=",".join(cols), comments=""
-    )
-    if run.frames:
-        fr = run.frames
-        np.savez_compressed(
-            os.path.join(out, "trajectory.npz"),
-            time=np.array([f.time for f in fr]),
-            position=np.stack([f.position for f in fr]),
-            angle=np.stack([f.angle for f in fr]),
-            active=np.stack([f.active for f in fr]),
-            damage=np.stack([f.damage for f in fr]),
-            workpiece=np.stack([f.workpiece for f in fr]),
+        writer = VTKWriter(os.path.join(out, "vtk"), micro, model, debris)
+        writer.write_missing([init] + frames)
+
+    def write_history():
+        hist = history_from_rows(model, x, profiles, rows)
+        data = np.c_[tuple(getattr(hist, c) for c in _COLUMNS)]
+
+        def w(fh):
+            np.savetxt(fh, data, delimiter=",", header=",".join(_COLUMNS), comments="")
+
+        rf.write_atomic(os.path.join(out, "history.csv"), w)
+        return hist
+
+    def on_chunk(frame, _state):
+        rf.save_frame(out, frame)
+        h, row = history_row(micro, model, frame, x)
+        profiles.append(h)
+        rows.append(row)
+        write_history()
+        if writer is not None:
+            writer.write_missing([frame])
+
+    sc = cfg["scene"]
+    try:
+        run = meso_simulate(
+            model,
+            state,
+            total - int(state.step),
+            save_every=int(sc["save_every"]),
+            checkpoint=os.path.join(out, "checkpoint.npz"),
+            scene_digest=digest,
+            progress=None if not args.no_progress else False,
+            throw=False,
+            on_chunk=on_chunk,
         )
+    except KeyboardInterrupt:
+        print(
+            f"jaxwear.meso: interrupted; every finished chunk is in {out}: go on with "
+            f"--restart {out}",
+            file=sys.stderr,
+        )
+        return 130
+    all_frames = frames + run.frames
+    hist = write_history()
+    if all_frames:
+        fr = all_frames
+
+        def w(fh):
+            np.savez_compressed(
+                fh,
+                time=np.array([f.time for f in fr]),
+                position=np.stack([f.position for f in fr]),
+                angle=np.stack([f.angle for f in fr]),
+                active=np.stack([f.active for f in fr]),
+                damage=np.stack([f.damage for f in fr]),
+                workpiece=np.stack([f.workpiece for f in fr]),
+            )
+
+        rf.write_atomic(os.path.join(out, "trajectory.npz"), w)
     plot_wear(hist, os.path.join(out, "wear.png"))
-    if run.frames:
+    if all_frames:
         dv = np.asarray(debris.vertices_body) if debris is not None else None
-        plot_frames(micro, model, run.frames, os.path.join(out, "frames.png"), debris_vertices=dv)
+        plot_frames(micro, model, all_frames, os.path.join(out, "frames.png"), debris_vertices=dv)
+    rate = hist.steady_rate()
+    from ._meso.engine.results import result_name
+
     summary = {
         "ok": run.ok,
+        "result": result_name(run.result),
         "message": run.message,
         "steps": int(run.state.step),
         "time_s": float(run.state.time),
+        "resumed_from_step": int(state.step) if resume else None,
         "compile_s": run.compile_seconds,
         "run_s": run.run_seconds,
         "steps_per_s": run.steps_per_second,
@@ -134,11 +330,16 @@ def main(argv=None) -> int:
         "dt_s": float(model.dt),
         "wear_level_m": float(hist.wear_level[-1]),
         "damage_level_m": float(hist.damage_level[-1]),
-        "steady_wear_rate_m_per_s": hist.steady_rate(),
+        "surface_level_m": float(hist.surface_level[-1]),
+        "steady_wear_rate_m_per_s": rate.rate if rate.ok else None,
+        "steady_wear_rate_fit": rate.as_dict(),
+        "scene_digest": digest,
         "checks": checks.lines(),
     }
-    with open(os.path.join(out, "summary.json"), "w") as fh:
-        json.dump(summary, fh, indent=1)
+    rf.write_atomic(
+        os.path.join(out, "summary.json"),
+        lambda fh: fh.write(json.dumps(summary, indent=1).encode()),
+    )
     print(
         f"wrote {out}: {int(run.state.step)} steps, wear level {hist.wear_level[-1] * 1e6:.3g} um, "
         f"{run.steps_per_second:.0f} steps/s" + ("" if run.ok else f"; stopped: {run.message}")

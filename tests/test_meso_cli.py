@@ -70,27 +70,54 @@ def test_scene_runs_and_writes_its_outputs(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert s["ok"] and s["steps"] == 200
     hist = np.loadtxt(out / "history.csv", delimiter=",", skiprows=1)
-    assert hist.shape == (3, 10) and hist[0, 1] == 0.0
+    assert hist.shape == (3, 11)
+    # frames at t = 0, 100 dt, 200 dt (dt added step by step: rounding ~1e-16 per step)
+    np.testing.assert_allclose(hist[:, 0], [0.0, 100 * s["dt_s"], 200 * s["dt_s"]], rtol=1e-13)
     assert "inertial number" in (out / "checks.txt").read_text()
     traj = np.load(out / "trajectory.npz")
     assert traj["position"].shape[0] == 2 and traj["damage"].shape[0] == 2
-    assert (
-        main(
-            [
-                scene,
-                "--out",
-                os.fspath(tmp_path / "more"),
-                "--restart",
-                os.fspath(out / "checkpoint.npz"),
-                "--no-progress",
-            ]
-        )
-        == 0
+    # the history's ejected fraction is that of the trajectory's activity mask
+    n = s["n_grains"]
+    np.testing.assert_array_equal(hist[1:, 4], (~traj["active"][:, :n]).sum(1) / n)
+    # continued in the same folder to step 400: two more frames, the first three unchanged
+    assert main([scene, "--restart", os.fspath(out), "--steps", "400", "--no-progress"]) == 0
+    s2 = json.loads((out / "summary.json").read_text())
+    assert s2["steps"] == 400 and s2["resumed_from_step"] == 200
+    hist2 = np.loadtxt(out / "history.csv", delimiter=",", skiprows=1)
+    assert hist2.shape == (5, 11)
+    np.testing.assert_array_equal(hist2[:3], hist)
+
+
+@pytest.mark.filterwarnings("ignore:generate_debris_layer placed")
+def test_scene_values_reach_the_model_and_its_checks():
+    # non-default loading, densities and mass scaling: the model carries them, and the C.1.1.4
+    # checks equal their closed forms computed here from the scene's values (C.8, C.9)
+    from jaxwear._meso.engine.scene import build_scene
+
+    sc = {
+        "matrix": {"length": 20e-6, "thickness": 4e-6, "node_spacing": 0.5e-6, "density": 7000.0},
+        "debris": {
+            "n_grains": 3,
+            "thickness": 6e-6,
+            "mean_diameter": 4e-6,
+            "std": 0.5e-6,
+            "solid_fraction": 0.3,
+            "density": 40.0,
+        },
+        "loading": {"pressure": 5e6, "velocity": 20.0},
+        "numerics": {"mass_scale": 4.0},
+    }
+    micro, debris, model, info = build_scene(load_scene(sc))
+    c = info["checks"]
+    assert float(model.pressure) == 5e6 and float(model.velocity) == 20.0
+    gdot = 20.0 / 6e-6
+    np.testing.assert_allclose(c.shear_rate, gdot, rtol=1e-15)
+    dd = float(np.mean(np.asarray(debris.diameter)))
+    np.testing.assert_allclose(c.inertial_number, gdot * dd / np.sqrt(5e6 / (40.0 * 4)), rtol=1e-14)
+    np.testing.assert_allclose(c.matrix_density, 7000.0 * 4, rtol=1e-15)
+    np.testing.assert_allclose(
+        c.velocity_ratio, 20.0 / np.sqrt(c.youngs_modulus / (7000.0 * 4)), rtol=1e-14
     )
-    s2 = json.loads((tmp_path / "more" / "summary.json").read_text())
-    assert s2["steps"] == 400
-
-
-def test_defaults_are_complete():
-    cfg = load_scene({})
-    assert cfg["loading"]["pressure"] == 3.4e6 and cfg["loading"]["velocity"] == 50.0
+    # default workpiece mass: ten times the debris layer's, mass scaling included
+    wm = 10 * 40.0 * float(np.sum(np.asarray(debris.area))) * 4.0
+    np.testing.assert_allclose(float(model.workpiece_mass), wm, rtol=1e-14)

@@ -4,24 +4,38 @@ From the saved frames (host numpy):
 
 - grain damage: tributary-weighted mean damage of a grain's bond nodes; a grain is *damaged*
   (the thesis's D = 1) when every one of its bonds is broken (it is detached);
-- surface profiles ``h(x)``: the highest point of the grains above each x, from their current
-  (moved, rotated) polygons; ``h_all`` over the grains still in the system (ejected ones
-  removed), ``h_intact`` over those not damaged either (0 where none: the base);
-- wear level ``z_w(t) = mean h_all(0) - mean h_all(t)`` (the mean level of the contacting
-  surface, detached grains still present included) and damage level
-  ``z_d(t) = mean h_all(0) - mean h_intact(t)`` (the damage front, detached grains ignored),
-  both measured from the initial surface, as in Fig. C-14 (``z_d >= z_w``);
+- surface profiles ``h(x)``: the highest point of the grains above each x. Two of them:
+  *material* profiles, of the grains at their reference (t = 0) poses, ``H_all`` over the grains
+  still in the system (ejected ones removed) and ``H_intact`` over those not damaged either; and
+  the *current* profile ``h_all`` of the grains present at their current (moved, rotated) poses;
+- wear level ``z_w(t) = mean H_all(0) - mean H_all(t)``: the mean depth of the matrix removed
+  (ejected grains), from the initial surface, as in Fig. C-14. Removing a grain from the upper
+  envelope of the others cannot raise it, so ``z_w >= 0`` and it never decreases; the elastic
+  settlement of the matrix under p_n (0.013 um in the reduced RVE) and grains pried up or lifted
+  while still bonded move the current surface, not the matter removed, and leave it unchanged;
+- damage level ``z_d(t) = mean H_all(0) - mean H_intact(t)`` (the damage front: detached grains
+  count as gone), ``z_d >= z_w >= 0``;
+- surface level ``z_s(t) = mean h_all(0) - mean h_all(t)``: where the current surface stands,
+  from the initial one (the former definition of z_w). It goes negative only when the surface
+  really rises: grains pried up by a debris grain (or a tooth) while still bonded, the dilation
+  of a damaged layer whose broken bonds let grains separate, detached (not yet ejected) grains
+  lifted into the debris layer; it moves by the elastic settlement too. In the wear-stage runs
+  (``docs/mesoscale_engine.md`` section 7) it reached -5.4 um where a tooth pried grains up;
 - ``Q_d``, ``Q_w``: fractions of the matrix grains damaged (ejected ones included) and ejected
-  (Fig. C-31); roughness Ra, Rq, Rsk, Rku of ``h_all`` (C.1-C.4).
+  (Fig. C-31); roughness Ra, Rq, Rsk, Rku of the current profile ``h_all`` (C.1-C.4);
+- :meth:`WearHistory.steady_rate`: the steady wear rate, a least-squares slope with its
+  confidence interval corrected for correlated samples, refused when the window is noise.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
 __all__ = [
+    "SteadyRate",
     "WearHistory",
     "wear_history",
     "grain_damage",
@@ -78,12 +92,149 @@ def _profile(polys, nverts, keep, x, length):
 
 
 @dataclasses.dataclass(frozen=True)
+class SteadyRate:
+    """A steady rate fitted by :meth:`WearHistory.steady_rate` (SI: m/s for the wear level).
+
+    - `rate`: least-squares slope over the window; `stderr`: its standard error, inflated for
+      the residuals' lag-1 autocorrelation `autocorrelation` (an AR(1) model:
+      ``stderr = stderr_OLS sqrt((1 + rho) / (1 - rho))``, rho >= 0);
+    - `n_points`, `n_effective` ``= n (1 - rho) / (1 + rho)``: frames in the window and the
+      number of independent ones they are worth;
+    - `ci_low`, `ci_high`: the `confidence` interval ``rate -+ t_q stderr`` (Student's t with
+      ``n_effective - 2`` degrees of freedom);
+    - `t_start`, `t_end`: the window (s); `ok`: False when the window is noise (the slope is
+      not significantly different from zero at `confidence`, the level does not change, or
+      fewer than `min_independent` independent points), with `reason` saying which.
+    """
+
+    rate: float
+    stderr: float
+    ci_low: float
+    ci_high: float
+    confidence: float
+    n_points: int
+    n_effective: float
+    autocorrelation: float
+    t_start: float
+    t_end: float
+    ok: bool
+    reason: str
+
+    def as_dict(self) -> dict:
+        """The fields, JSON-ready (non-finite numbers as None)."""
+        return {
+            k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+            for k, v in dataclasses.asdict(self).items()
+        }
+
+
+def fit_steady_rate(t, z, *, confidence: float = 0.95, min_independent: float = 5.0) -> SteadyRate:
+    """Fit ``z = a + rate t`` to samples `t` (s), `z` (any unit) and judge the slope
+    (:class:`SteadyRate`). The samples of a wear run are correlated (a level that moves in the
+    steps of single ejections, a surface that rattles): the residuals' lag-1 autocorrelation
+    rho (clipped at 0) inflates the standard error by ``sqrt((1 + rho) / (1 - rho))`` and the
+    degrees of freedom shrink to ``n_eff - 2``, ``n_eff = n (1 - rho) / (1 + rho)``; with white
+    noise this is the ordinary least-squares interval. Measured coverage of the 95 % interval
+    (1000 synthetic lines each): 0.958 (white noise, n = 50), 0.949 (AR(1) noise rho = 0.5,
+    n = 200; the uncorrected interval 0.757), 0.931 (rho = 0.8, n = 200; uncorrected 0.479)."""
+    from scipy import stats
+
+    t = np.asarray(t, float)
+    z = np.asarray(z, float)
+    n = int(t.size)
+    nan = float("nan")
+    window = (float(t[0]) if n else nan, float(t[-1]) if n else nan)
+
+    def out(rate, se, lo, hi, neff, rho, ok, reason):
+        return SteadyRate(
+            float(rate),
+            float(se),
+            float(lo),
+            float(hi),
+            float(confidence),
+            n,
+            float(neff),
+            float(rho),
+            *window,
+            ok,
+            reason,
+        )
+
+    if n < 3 or not np.all(np.isfinite(z)):
+        return out(
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            False,
+            f"{n} finite points in the window: at least 3 are needed",
+        )
+    tb = t - t.mean()
+    stt = float(tb @ tb)
+    if stt <= 0:
+        return out(nan, nan, nan, nan, nan, nan, False, "the window spans no time")
+    b = float(tb @ (z - z.mean())) / stt
+    e = z - z.mean() - b * tb
+    ee = float(e @ e)
+    scale = max(float(np.max(np.abs(z))), 1e-300)
+    if ee <= (n * 1e-14 * scale) ** 2 and abs(b) * float(np.ptp(t)) <= 1e-14 * scale:
+        return out(
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            n,
+            0.0,
+            False,
+            f"the level does not change over the window (constant at {z[0]:.6g})",
+        )
+    if ee <= (n * 1e-14 * scale) ** 2:  # an exact line
+        return out(b, 0.0, b, b, n, 0.0, True, "")
+    rho = max(float(e[:-1] @ e[1:]) / ee, 0.0)
+    rho = min(rho, 1.0 - 1e-12)
+    inflate = (1.0 + rho) / (1.0 - rho)
+    neff = n / inflate
+    se = math.sqrt(ee / (n - 2) / stt * inflate)
+    q = float(stats.t.ppf(0.5 + confidence / 2, max(neff - 2.0, 1.0)))
+    lo, hi = b - q * se, b + q * se
+    if neff < min_independent:
+        return out(
+            b,
+            se,
+            lo,
+            hi,
+            neff,
+            rho,
+            False,
+            f"too few independent points: {n} frames worth n_eff = {neff:.3g} "
+            f"(lag-1 autocorrelation {rho:.3g}) < {min_independent:g}; a longer window "
+            "is needed",
+        )
+    if lo <= 0.0 <= hi:
+        return out(
+            b,
+            se,
+            lo,
+            hi,
+            neff,
+            rho,
+            False,
+            f"the slope {b:.3g} +- {q * se:.2g} ({100 * confidence:g} %) is not "
+            "significantly different from zero: the window is noise",
+        )
+    return out(b, se, lo, hi, neff, rho, True, "")
+
+
+@dataclasses.dataclass(frozen=True)
 class WearHistory:
     """Time series of a wear run (one entry per frame; SI).
 
-    `time` s, `wear_level` z_w m, `damage_level` z_d m, `damaged_fraction` Q_d, `ejected_fraction`
-    Q_w, `ra`, `rq` m, `rsk`, `rku` -, `work` J/m, `n_damaged`, `n_ejected` grains, `x` (m)
-    sample abscissae and `profiles` (frames, m) of ``h_all``.
+    `time` s, `wear_level` z_w m, `damage_level` z_d m, `surface_level` z_s m (module
+    docstring), `damaged_fraction` Q_d, `ejected_fraction` Q_w, `ra`, `rq` m, `rsk`, `rku` -,
+    `work` J/m, `n_damaged`, `n_ejected` grains, `x` (m) sample abscissae and `profiles`
+    (frames, m) of the current profile ``h_all``.
     """
 
     time: np.ndarray
@@ -100,14 +251,30 @@ class WearHistory:
     n_ejected: np.ndarray
     x: np.ndarray
     profiles: np.ndarray
+    surface_level: np.ndarray
 
-    def steady_rate(self, start: float = 0.3) -> float:
-        """Least-squares slope (m/s) of the wear level over the frames after `start` x duration."""
+    def steady_rate(
+        self,
+        start: float = 0.3,
+        *,
+        of: str = "wear_level",
+        confidence: float = 0.95,
+        min_independent: float = 5.0,
+    ) -> SteadyRate:
+        """The steady rate (unit of `of` per s) over the frames after `start` x duration:
+        :func:`fit_steady_rate` of the series `of` (``wear_level`` by default, or
+        ``damage_level``, ``surface_level``, ...). Check ``.ok`` before using ``.rate``: a
+        window that is noise is refused with its ``.reason``."""
+        if not 0.0 <= start < 1.0:
+            raise ValueError(f"start = {start!r} is out of range: valid range is [0, 1) (-)")
         t = self.time
         sel = t >= start * t[-1]
-        if sel.sum() < 2:
-            return float("nan")
-        return float(np.polyfit(t[sel], self.wear_level[sel], 1)[0])
+        return fit_steady_rate(
+            t[sel],
+            getattr(self, of)[sel],
+            confidence=confidence,
+            min_independent=min_independent,
+        )
 
 
 def _roughness(z):
@@ -124,34 +291,42 @@ def _roughness(z):
     )
 
 
-def wear_history(micro, model, frames, initial, *, n_samples: int = 400) -> WearHistory:
-    """:class:`WearHistory` of `frames` (the run's), with `initial` the frame at t = 0
-    (e.g. ``Frame`` of the initial state) for the reference surface."""
+def sample_points(micro, n_samples: int = 400) -> np.ndarray:
+    """The abscissae (m) at which :func:`wear_history` samples the surface profiles."""
+    return (np.arange(n_samples) + 0.5) * micro.length / n_samples
+
+
+def history_row(micro, model, frame, x):
+    """One frame's raw entries of :class:`WearHistory` (its profile ``h_all`` and the tuple
+    time, mean h_all, mean h_intact, n_damaged, n_ejected, Ra, Rq, Rsk, Rku, work), so that a
+    run can extend its history frame by frame (:func:`history_from_rows`)."""
     nm = model.n_matrix
     nv = np.asarray(micro.n_vertices)
-    x = (np.arange(n_samples) + 0.5) * micro.length / n_samples
-    all_frames = [initial] + list(frames)
-    rows = []
-    profiles = []
-    for f in all_frames:
-        polys = grain_polygons(micro, f)
-        _, broken = grain_damage(model, f.damage)
-        present = f.active[:nm]
-        h_all = _profile(polys, nv, present, x, micro.length)
-        h_int = _profile(polys, nv, present & ~broken, x, micro.length)
-        profiles.append(h_all)
-        rows.append(
-            (
-                f.time,
-                h_all.mean(),
-                h_int.mean(),
-                broken.sum(),
-                (~present).sum(),
-                *_roughness(h_all),
-                f.work,
-            )
-        )
-    r = np.array(rows)
+    polys = grain_polygons(micro, frame)
+    _, broken = grain_damage(model, frame.damage)
+    present = frame.active[:nm]
+    h_all = _profile(polys, nv, present, x, micro.length)
+    ref = np.asarray(micro.vertices)  # the grains at their reference poses
+    mat_all = _profile(ref, nv, present, x, micro.length)
+    mat_int = _profile(ref, nv, present & ~broken, x, micro.length)
+    row = (
+        frame.time,
+        mat_all.mean(),
+        mat_int.mean(),
+        broken.sum(),
+        (~present).sum(),
+        *_roughness(h_all),
+        frame.work,
+        h_all.mean(),
+    )
+    return h_all, row
+
+
+def history_from_rows(model, x, profiles, rows) -> WearHistory:
+    """:class:`WearHistory` of the rows of :func:`history_row`, the first one the initial
+    frame's (the reference surface)."""
+    nm = model.n_matrix
+    r = np.array(rows, dtype=float)
     h0 = r[0, 1]
     return WearHistory(
         time=r[:, 0],
@@ -168,7 +343,20 @@ def wear_history(micro, model, frames, initial, *, n_samples: int = 400) -> Wear
         n_ejected=r[:, 4].astype(int),
         x=x,
         profiles=np.array(profiles),
+        surface_level=r[0, 10] - r[:, 10],
     )
+
+
+def wear_history(micro, model, frames, initial, *, n_samples: int = 400) -> WearHistory:
+    """:class:`WearHistory` of `frames` (the run's), with `initial` the frame at t = 0
+    (e.g. ``Frame`` of the initial state) for the reference surface."""
+    x = sample_points(micro, n_samples)
+    profiles, rows = [], []
+    for f in [initial] + list(frames):
+        h, row = history_row(micro, model, f, x)
+        profiles.append(h)
+        rows.append(row)
+    return history_from_rows(model, x, profiles, rows)
 
 
 def plot_wear(history: WearHistory, path: str, title: str = "") -> None:

@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .results import RESULTS, meso_result
 from .step import meso_step
 
 __all__ = [
@@ -70,8 +71,10 @@ class MesoRun:
     - `compile_seconds`, `run_seconds`: compilation of the chunk and wall time of the steps after.
     - `steps_per_second`, `evaluations_per_second`: contact-law evaluations per second in the
       full step (detection included).
-    - `ok`: False if the run stopped on overflow or a non-finite value (only with ``throw=False``);
-      `message`: why.
+    - `result`: a :class:`jaxwear._meso.engine.results.RESULTS` item, ``RESULTS.successful``
+      or why the run stopped (overflow of the neighbour list, a non-finite value; only with
+      ``throw=False``); `ok` ``= result == RESULTS.successful``; `message`: the result's
+      message with the step and the sizes reached.
     """
 
     state: object
@@ -82,6 +85,7 @@ class MesoRun:
     evaluations_per_second: float
     ok: bool
     message: str
+    result: RESULTS = dataclasses.field(default_factory=lambda: RESULTS.successful)
 
 
 def frame_of(state) -> Frame:
@@ -124,33 +128,86 @@ def _chunk(model, state, n: int):
 
 
 def _status(state):
-    if bool(state.nlist.overflow):
-        return (
+    """``(result, message)`` of a state: its :class:`RESULTS` item and, for a failure, the
+    step and the sizes reached ("" when successful)."""
+    result = meso_result(state)
+    if result == RESULTS.neighbour_overflow:
+        return result, (
             f"neighbour list overflow at step {int(state.step)}: a node had up to "
             f"{int(state.nlist.max_candidates)} candidate segments (capacity) and a cell up to "
             f"{np.asarray(state.nlist.max_cell).tolist()} segments (cell capacities); "
             "raise the one exceeded"
         )
-    if bool(state.nonfinite):
-        return f"non-finite position or velocity at step {int(state.step)}: lower dt"
-    return ""
+    if result == RESULTS.nonfinite:
+        return result, f"non-finite position or velocity at step {int(state.step)}: lower dt"
+    return result, ""
 
 
-def save_checkpoint(path: str, state) -> None:
-    """Write ``state`` to ``path`` (``.npz``), atomically (a temporary file, then a rename)."""
+CHECKPOINT_FORMAT = "jaxwear.meso checkpoint 1"
+
+
+def save_checkpoint(path: str, state, *, scene_digest: str = "") -> None:
+    """Write ``state`` to ``path`` (``.npz``), atomically (a temporary file, then a rename).
+
+    `scene_digest`: the digest of the scene the state belongs to
+    (:func:`jaxwear._meso.engine.scene.scene_digest`), stored so that :func:`load_checkpoint`
+    can refuse a checkpoint of another scene with the same array shapes."""
     leaves = jax.tree_util.tree_leaves(state)
     tmp = f"{path}.tmp-{os.getpid()}"
     with open(tmp, "wb") as fh:
-        np.savez(fh, *[np.asarray(jax.device_get(x)) for x in leaves])
+        np.savez(
+            fh,
+            *[np.asarray(jax.device_get(x)) for x in leaves],
+            format=np.array(CHECKPOINT_FORMAT),
+            scene_digest=np.array(scene_digest),
+            step=np.array(int(state.step)),
+        )
+        fh.flush()
+        os.fsync(fh.fileno())
     os.replace(tmp, path)
 
 
-def load_checkpoint(path: str, like):
+def read_checkpoint(path: str, *, scene_digest: str | None = None):
+    """The arrays of a checkpoint file and its step, checked for what can be checked without
+    the scene's state: a readable ``.npz`` of :data:`CHECKPOINT_FORMAT` and, when
+    `scene_digest` is given, of that scene. **Returns** ``(arrays, step)``; raises
+    ``ValueError`` with a one-line message naming the file and what is wrong."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            names = list(z.files)
+            data = {k: z[k] for k in names}
+    except Exception as e:  # empty, truncated or not an npz: zipfile, EOF, OS or value errors
+        first = str(e).splitlines()[0] if str(e) else ""
+        raise ValueError(
+            f"checkpoint {path} is not readable ({type(e).__name__}{': ' + first if first else ''}"
+            "): it is empty, truncated or not a checkpoint"
+        ) from None
+    if "format" not in data or str(data["format"]) != CHECKPOINT_FORMAT:
+        raise ValueError(
+            f"checkpoint {path} is not a {CHECKPOINT_FORMAT!r} file (written by another "
+            "program or an older jaxwear)"
+        )
+    if scene_digest is not None and str(data["scene_digest"]) != scene_digest:
+        raise ValueError(
+            f"checkpoint {path} belongs to another scene (scene digest "
+            f"{str(data['scene_digest'])[:12]}..., this scene's {scene_digest[:12]}...): a "
+            "value of the scene file differs from the run's"
+        )
+    n = sum(1 for k in names if k.startswith("arr_"))
+    return [data[f"arr_{i}"] for i in range(n)], int(data["step"])
+
+
+def load_checkpoint(path: str, like, *, scene_digest: str | None = None):
     """Read a state written by :func:`save_checkpoint`; ``like`` gives its structure (any state
-    of the same model)."""
+    of the same model). With `scene_digest`, a checkpoint of another scene is refused. Raises
+    ``ValueError`` (one line naming the file) for an unreadable, foreign or mismatched file."""
+    arrs, _ = read_checkpoint(path, scene_digest=scene_digest)
     leaves, tree = jax.tree_util.tree_flatten(like)
-    with np.load(path) as z:
-        arrs = [z[f"arr_{i}"] for i in range(len(leaves))]
+    if len(arrs) != len(leaves):
+        raise ValueError(
+            f"checkpoint {path} does not match this scene ({len(arrs)} arrays, the state has "
+            f"{len(leaves)})"
+        )
     for a, b in zip(arrs, leaves, strict=True):
         if a.shape != np.shape(b):
             raise ValueError(
@@ -163,17 +220,33 @@ def load_checkpoint(path: str, like):
     )
 
 
-def _bar(done, total, t0, stream):
-    frac = done / total if total else 1.0
-    w = 30
-    el = _time.perf_counter() - t0
-    eta = el / frac - el if frac > 0 else math.nan
-    stream.write(
-        f"\r[{'#' * int(w * frac):<{w}}] {done}/{total} steps, {el:.1f} s, eta {eta:.1f} s"
+_COMPILED: dict = {}
+
+
+def _compiled_chunk(model, state, n: int):
+    """The compiled chunk of `n` steps for this model's and state's structure, compiled once per
+    process (a resumed run, or a second run of the same scene, reuses it); and the seconds its
+    compilation took now (0 when reused)."""
+    leaves, tree = jax.tree_util.tree_flatten((model, state))
+    key = (
+        tree,
+        tuple((np.shape(x), str(x.dtype)) if eqx.is_array(x) else x for x in leaves),
+        n,
     )
-    stream.flush()
-    if done >= total:
-        stream.write("\n")
+    try:
+        hash(key)
+    except TypeError:
+        key = None
+    if key is not None and key in _COMPILED:
+        return _COMPILED[key], 0.0
+    t0 = _time.perf_counter()
+    compiled = _chunk.lower(model, state, n).compile()
+    t = _time.perf_counter() - t0
+    if key is not None:
+        if len(_COMPILED) >= 4:
+            _COMPILED.pop(next(iter(_COMPILED)))
+        _COMPILED[key] = compiled
+    return compiled, t
 
 
 def meso_simulate(
@@ -183,9 +256,11 @@ def meso_simulate(
     *,
     save_every: int | None = None,
     checkpoint: str | None = None,
-    progress: bool = False,
+    scene_digest: str = "",
+    progress: bool | None = False,
     throw: bool = True,
     stream=None,
+    on_chunk=None,
 ) -> MesoRun:
     """Advance ``state`` by ``n_steps`` steps of ``model.dt``.
 
@@ -196,13 +271,19 @@ def meso_simulate(
     - `n_steps`: steps to take (a multiple of `save_every`).
     - `save_every`: steps per chunk; a :class:`Frame` is saved after each (default: one chunk).
     - `checkpoint`: path of a ``.npz`` checkpoint rewritten after every chunk (this run's own
-      output file; :func:`load_checkpoint` restarts from it).
-    - `progress`: print a progress bar to `stream` (default ``sys.stderr``).
+      output file; :func:`load_checkpoint` restarts from it), carrying `scene_digest`.
+    - `progress`: a progress bar with the time left (:func:`jaxwear._progress.progress_bar`) on
+      `stream` (default ``sys.stderr``): True, False, or None for "only on a terminal".
     - `throw`: raise ``RuntimeError`` on overflow of the neighbour list or a non-finite value
       (default); with False the run stops and returns ``ok = False`` with the message.
+    - `on_chunk`: optional ``f(frame, state)`` called after each chunk, before the checkpoint
+      is written (the command line writes the frame and the history there, so that a
+      checkpoint never runs ahead of the outputs).
 
     **Returns:** a :class:`MesoRun`.
     """
+    from ..._progress import progress_bar
+
     n_steps = int(n_steps)
     save_every = n_steps if save_every is None else int(save_every)
     if save_every < 1 or n_steps < 1 or n_steps % save_every:
@@ -210,42 +291,39 @@ def meso_simulate(
             f"n_steps = {n_steps} must be a positive multiple of save_every = {save_every} (steps)"
         )
     stream = sys.stderr if stream is None else stream
-    msg = _status(state)
+    result, msg = _status(state)
     if msg:
         if throw:
             raise RuntimeError(msg)
-        return MesoRun(state, [], 0.0, 0.0, 0.0, 0.0, False, msg)
-    t0 = _time.perf_counter()
-    compiled = (
-        _chunk.lower(model, state, save_every).compile() if hasattr(_chunk, "lower") else None
-    )
-    t_compile = _time.perf_counter() - t0
-    run = (
-        (lambda m, s: compiled(m, s, save_every))
-        if compiled is not None
-        else (lambda m, s: _chunk(m, s, save_every))
-    )
+        return MesoRun(state, [], 0.0, 0.0, 0.0, 0.0, False, msg, result)
+    compiled, t_compile = _compiled_chunk(model, state, save_every)
+
+    def run(m, s):
+        return compiled(m, s, save_every)
+
     frames = []
-    t0 = _time.perf_counter()
     evals = 0
     ok, msg = True, ""
     n_chunks = n_steps // save_every
-    for c in range(n_chunks):
-        state, info = run(model, state)
-        jax.block_until_ready(state.position)
-        evals += int(info.n_evaluations) * save_every
-        frames.append(_frame(state, info))
-        if checkpoint is not None:
-            save_checkpoint(checkpoint, state)
-        if progress:
-            _bar((c + 1) * save_every, n_steps, t0, stream)
-        msg = _status(state)
-        if msg:
-            ok = False
-            if throw:
-                raise RuntimeError(msg)
-            break
-    el = _time.perf_counter() - t0
+    with progress_bar(n_steps, "meso steps", unit="step", stream=stream, enabled=progress) as bar:
+        t0 = _time.perf_counter()
+        for _ in range(n_chunks):
+            state, info = run(model, state)
+            jax.block_until_ready(state.position)
+            evals += int(info.n_evaluations) * save_every
+            frames.append(_frame(state, info))
+            if on_chunk is not None:
+                on_chunk(frames[-1], state)
+            if checkpoint is not None:
+                save_checkpoint(checkpoint, state, scene_digest=scene_digest)
+            bar.update(save_every)
+            result, msg = _status(state)
+            if msg:
+                ok = False
+                if throw:
+                    raise RuntimeError(msg)
+                break
+        el = _time.perf_counter() - t0
     done = len(frames) * save_every
     return MesoRun(
         state,
@@ -256,6 +334,7 @@ def meso_simulate(
         evals / el if el > 0 else math.inf,
         ok,
         msg,
+        result,
     )
 
 

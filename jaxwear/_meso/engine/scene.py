@@ -12,6 +12,8 @@ refused (a typo must not silently fall back to a default).
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import math
 import tomllib
 
@@ -19,7 +21,14 @@ import numpy as np
 
 from ..._validation import check_positive, check_range
 
-__all__ = ["SceneConfig", "load_scene", "build_scene", "DEFAULTS"]
+__all__ = [
+    "SceneConfig",
+    "load_scene",
+    "build_scene",
+    "scene_digest",
+    "check_no_overlap",
+    "DEFAULTS",
+]
 
 DEFAULTS: dict[str, dict[str, float | int]] = {
     "scene": {"seed": 1, "steps": 20000, "save_every": 1000},
@@ -89,6 +98,15 @@ _UNITS = {
 }
 
 
+# counts: whole numbers (a TOML float such as 1e4 is accepted when it is one; 2.5 is refused)
+_INTEGER_KEYS = {
+    "scene": ("seed", "steps", "save_every"),
+    "debris": ("n_grains", "n_nodes", "cutoff"),
+    "workpiece": ("points_per_wavelength",),
+    "numerics": ("capacity", "cell_capacity", "cell_capacity_matrix"),
+}
+
+
 @dataclasses.dataclass(frozen=True)
 class SceneConfig:
     """A scene: ``values[section][key]`` with every default filled in (SI)."""
@@ -125,9 +143,32 @@ def load_scene(source: str | dict) -> SceneConfig:
                 )
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise ValueError(f"[{sec}] {k} = {v!r} must be a number")
+            if k in _INTEGER_KEYS.get(sec, ()):
+                v = _whole(sec, k, v)
             values[sec][k] = v
     _validate(values)
     return SceneConfig(values)
+
+
+def _whole(sec, k, v):
+    if not math.isfinite(v) or v != math.floor(v):
+        raise ValueError(f"[{sec}] {k} = {v!r} must be a whole number (a count)")
+    return int(v)
+
+
+def scene_digest(cfg: SceneConfig | dict) -> str:
+    """SHA-256 (hex) of a resolved scene, every value but ``[scene] steps`` (the run's length,
+    which a resumed run may extend): a checkpoint carries it, so that a checkpoint of another
+    scene (other pressure, density, seed, ...) is refused even when its arrays have the same
+    shapes. Numbers enter as ``repr(float(v))`` (3.4e6 and 3400000 are the same scene)."""
+    values = cfg.values if isinstance(cfg, SceneConfig) else cfg
+    flat = {
+        f"{sec}.{k}": repr(float(v))
+        for sec, d in values.items()
+        for k, v in d.items()
+        if (sec, k) != ("scene", "steps")
+    }
+    return hashlib.sha256(json.dumps(flat, sort_keys=True).encode()).hexdigest()
 
 
 def _validate(v):
@@ -186,9 +227,17 @@ def _validate(v):
         math.inf,
         unit="kg/m",
     )
-    check_range(
-        name("numerics", "dt_safety"), v["numerics"]["dt_safety"], 0.0, 1.0, unit="-", lo_open=True
-    )
+    for sec, keys in _INTEGER_KEYS.items():
+        for k in keys:
+            _whole(sec, k, v[sec][k])
+    check_range(name("debris", "gap"), v["debris"]["gap"], -math.inf, math.inf, unit="m")
+    # dt = dt_safety x 2 / omega_max: the explicit step is stable for dt omega_max < 2 only
+    check_range(name("numerics", "dt_safety"), v["numerics"]["dt_safety"], unit="-")
+    if not 0.0 < v["numerics"]["dt_safety"] < 1.0:
+        raise ValueError(
+            f"[numerics] dt_safety = {v['numerics']['dt_safety']!r} is out of range: valid range "
+            "is (0, 1), the step's fraction of the stability limit 2 / omega_max"
+        )
     check_positive(name("numerics", "mass_scale"), v["numerics"]["mass_scale"], "-")
     w = v["workpiece"]
     check_range(name("workpiece", "amplitude"), w["amplitude"], 0.0, 1e-3, unit="m")
@@ -220,8 +269,10 @@ def build_scene(cfg: SceneConfig):
     **Returns:** ``(micro, debris, model, info)`` with `info` a dict of the derived values
     (k0, delta_res, the C.1.1.4 :class:`SceneChecks`).
     """
-    import jaxwear as jw
-
+    from .. import debris as _debris
+    from .. import microstructure as _microstructure
+    from ..contact import czm as _czm
+    from ..contact import mohr_coulomb as _mc
     from .model import LawSet, build_model
     from .run import MODULUS_COEFFICIENT, scene_checks
 
@@ -229,7 +280,7 @@ def build_scene(cfg: SceneConfig):
         cfg[s] for s in ("matrix", "debris", "bond", "friction", "loading", "numerics", "workpiece")
     )
     seed = int(cfg["scene"]["seed"])
-    micro = jw.generate_microstructure(
+    micro = _microstructure.generate_microstructure(
         seed,
         length=m["length"],
         thickness=m["thickness"],
@@ -244,7 +295,7 @@ def build_scene(cfg: SceneConfig):
     d_res = b["delta_ratio"] * b["p_lim"] / k0
     kf = fr["k0"] if fr["k0"] > 0 else k0
     laws = LawSet(
-        bond=jw.CZMParams(
+        bond=_czm.CZMParams(
             k0=k0,
             p_lim=b["p_lim"],
             delta_res=d_res,
@@ -253,22 +304,29 @@ def build_scene(cfg: SceneConfig):
             dD_f_n=b["dD_f"],
             nt_ratio=b["nt_ratio"],
         ),
-        debris_matrix=jw.ImpactMohrCoulombParams(k0=kf, mu=fr["mu_matrix"], zeta=1.0),
-        debris_debris=jw.ImpactMohrCoulombParams(k0=kf, mu=fr["mu_debris"], zeta=fr["zeta"]),
-        debris_workpiece=jw.ImpactMohrCoulombParams(k0=kf, mu=fr["mu_debris"], zeta=fr["zeta"]),
+        debris_matrix=_mc.ImpactMohrCoulombParams(k0=kf, mu=fr["mu_matrix"], zeta=1.0),
+        debris_debris=_mc.ImpactMohrCoulombParams(k0=kf, mu=fr["mu_debris"], zeta=fr["zeta"]),
+        debris_workpiece=_mc.ImpactMohrCoulombParams(k0=kf, mu=fr["mu_debris"], zeta=fr["zeta"]),
     )
     debris = None
     if int(d["n_grains"]) > 0:
-        debris = jw.generate_debris_layer(
+        debris = _debris.generate_debris_layer(
             seed + 1,
             n_grains=int(d["n_grains"]),
             length=m["length"],
             thickness=d["thickness"],
             bottom=m["thickness"] + d["gap"],
             target_solid_fraction=d["solid_fraction"],
-            sizes=jw.GaussianSizes(d["mean_diameter"], d["std"]),
-            spectrum=jw.FourierSpectrum(n_nodes=int(d["n_nodes"]), cutoff=int(d["cutoff"])),
+            sizes=_debris.GaussianSizes(d["mean_diameter"], d["std"]),
+            spectrum=_debris.FourierSpectrum(n_nodes=int(d["n_nodes"]), cutoff=int(d["cutoff"])),
         )
+        if debris.area.shape[0] == 0:
+            raise ValueError(
+                f"[debris] the packing placed no grain of n_grains = {int(d['n_grains'])} "
+                f"(mean_diameter = {d['mean_diameter']:.6g} m in a layer of thickness = "
+                f"{d['thickness']:.6g} m over length = {m['length']:.6g} m): thicken the layer, "
+                "use smaller grains, or set n_grains = 0"
+            )
     wm = ld["workpiece_mass"] if ld["workpiece_mass"] > 0 else None
     if wm is None and debris is not None:
         wm = 10.0 * d["density"] * float(np.sum(np.asarray(debris.area))) * nu["mass_scale"]
@@ -297,6 +355,7 @@ def build_scene(cfg: SceneConfig):
         fatigue=b["dD_f"] > 0,
         workpiece_profile=profile,
     )
+    check_no_overlap(micro, debris)
     dd = float(np.mean(np.asarray(debris.diameter))) if debris is not None else d["mean_diameter"]
     checks = scene_checks(
         model,
@@ -319,3 +378,70 @@ def build_scene(cfg: SceneConfig):
             "grain_diameter": dm,
         },
     )
+
+
+def _inside(points, poly):
+    """Mask of `points` (P, 2) strictly inside the polygon `poly` (V, 2) (even-odd rule) and
+    their distance (m) to its boundary."""
+    a = poly
+    b = np.roll(poly, -1, axis=0)
+    px, py = points[:, 0][:, None], points[:, 1][:, None]
+    ay, by = a[:, 1][None], b[:, 1][None]
+    ax, bx = a[:, 0][None], b[:, 0][None]
+    crosses = (ay > py) != (by > py)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xc = ax + (py - ay) * (bx - ax) / (by - ay)
+    inside = (np.sum(crosses & (px < xc), axis=1) % 2) == 1
+    e = b - a
+    ee = np.maximum(np.sum(e * e, axis=1), 1e-300)[None]
+    t = np.clip(((px - ax) * e[:, 0][None] + (py - ay) * e[:, 1][None]) / ee, 0.0, 1.0)
+    dx, dy = px - (ax + t * e[:, 0][None]), py - (ay + t * e[:, 1][None])
+    return inside, np.sqrt(np.min(dx * dx + dy * dy, axis=1))
+
+
+OVERLAP_TOLERANCE = 1e-9
+"""Deepest overlap of two bodies accepted at t = 0 (m): a contour node more than this inside
+another body's polygon is refused (the penalty contact would start with a spurious push)."""
+
+
+def check_no_overlap(micro, debris, tolerance: float = OVERLAP_TOLERANCE) -> None:
+    """Refuse (``ValueError``, one line) bodies that overlap at t = 0: a debris contour node
+    inside a matrix grain or another debris grain, or a matrix vertex inside a debris grain,
+    deeper than `tolerance` (m), periodic in x. The matrix grains share their edges (a Voronoi
+    tessellation) and are not checked against each other."""
+    if debris is None or debris.area.shape[0] == 0:
+        return
+    L = float(micro.length)
+    dv = np.asarray(debris.vertices)
+    mv = np.asarray(micro.vertices)
+    nv = np.asarray(micro.n_vertices)
+    lo_y = float(np.min(dv[..., 1]))
+    for j in range(dv.shape[0]):
+        pts = dv[j]
+        for shift in (-L, 0.0, L):
+            q = pts + [shift, 0.0]
+            for i in range(mv.shape[0]):
+                poly = mv[i, : nv[i]]
+                if (
+                    np.max(poly[:, 1]) < lo_y
+                    or np.max(poly[:, 0]) < np.min(q[:, 0])
+                    or np.min(poly[:, 0]) > np.max(q[:, 0])
+                ):
+                    continue
+                for p, polygon, what in ((q, poly, "node"), (poly, q, "vertex")):
+                    inside, depth = _inside(p, polygon)
+                    deep = inside & (depth > tolerance)
+                    if deep.any():
+                        raise ValueError(
+                            f"bodies overlap at t = 0: debris grain {j} and matrix grain {i} "
+                            f"(a contour {what} {float(depth[deep].max()):.3g} m inside; "
+                            f"tolerance {tolerance:.1g} m): raise [debris] gap or thin the layer"
+                        )
+            for k in range(j + 1, dv.shape[0]):
+                inside, depth = _inside(q, dv[k])
+                deep = inside & (depth > tolerance)
+                if deep.any():
+                    raise ValueError(
+                        f"bodies overlap at t = 0: debris grains {j} and {k} (a contour node "
+                        f"{float(depth[deep].max()):.3g} m inside; tolerance {tolerance:.1g} m)"
+                    )
