@@ -95,14 +95,24 @@ def test_dragged_block_reaches_the_mohr_coulomb_ratio_on_the_slope():
 def test_flat_profile_equals_the_plane():
     # every z_k = 0: the profile's gap, slip rate and force reduce to the plane's, bit for bit
     micro, lay = small_matrix_and_layer()
+    L_small = float(micro.length)
     laws = small_laws()
     kw = dict(laws=laws, bond_damping_ratio=0.1, workpiece_mass=1e-7, pressure=50e6)
     plane = build_model(micro, lay, **kw)
     flat = build_model(micro, lay, workpiece_profile=np.zeros(12), **kw)
     assert flat.has_profile and not plane.has_profile
-    r1 = meso_simulate(plane, initial_state(plane), 300, save_every=100)
+    # the plane's run frame by frame (chunks of one step, one compilation as for any chunk
+    # length; each frame's force is that of its step)
+    r1 = meso_simulate(plane, initial_state(plane), 300, save_every=1)
     r2 = meso_simulate(flat, initial_state(flat), 300, save_every=100)
-    assert float(r1.state.workpiece[2]) != 0.0  # the workpiece came down on the debris
+    # the workpiece came down on the debris (their force peaked at 0.064 p L, measured) and its
+    # motion balances the impulses: M v_y,end = dt sum_k (F_y,k - p L) (symplectic Euler,
+    # rounding only)
+    fy = np.array([f.workpiece_force[1] for f in r1.frames])
+    pl = float(plane.pressure) * L_small
+    assert fy.max() > 0.02 * pl
+    dt, m = float(plane.dt), float(plane.workpiece_mass)
+    np.testing.assert_allclose(m * float(r1.state.workpiece[2]), dt * np.sum(fy - pl), rtol=1e-10)
     for x, y in zip(
         jax.tree_util.tree_leaves(r1.state), jax.tree_util.tree_leaves(r2.state), strict=True
     ):

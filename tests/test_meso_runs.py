@@ -1,18 +1,22 @@
 """Mesoscale engine: gradients through the time loop, checkpoint and restart, determinism."""
 
+import io
 import os
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from _meso_scene import small_laws, small_matrix_and_layer
 
 import jaxwear as jw
 from jaxwear._meso.engine.geometry import square_grid_microstructure
 from jaxwear._meso.engine.model import LawSet, build_model
+from jaxwear._meso.engine.results import RESULTS, result_name
 from jaxwear._meso.engine.run import load_checkpoint, meso_rollout, meso_simulate
 from jaxwear._meso.engine.state import initial_state
+from jaxwear._meso.engine.step import meso_step
 
 
 def _pair(p_lim, delta_res, temperature=0.05):
@@ -69,10 +73,25 @@ def _small_scene():
 def test_restart_from_checkpoint_equals_uninterrupted_run(tmp_path):
     model = _small_scene()
     state = initial_state(model)
-    full = meso_simulate(model, state, 120, save_every=40)
+    quiet, shown = io.StringIO(), io.StringIO()
+    # progress: quiet off a terminal (None: the default of the command line), shown when asked
+    full = meso_simulate(model, state, 120, save_every=40, progress=None, stream=quiet)
+    assert quiet.getvalue() == "" and full.result == RESULTS.successful and full.ok
     path = os.fspath(tmp_path / "run.npz")
-    first = meso_simulate(model, state, 40, save_every=40, checkpoint=path)
-    back = load_checkpoint(path, state)
+    first = meso_simulate(
+        model,
+        state,
+        40,
+        save_every=40,
+        checkpoint=path,
+        scene_digest="abc",
+        progress=True,
+        stream=shown,
+    )
+    assert "meso steps" in shown.getvalue() and "40/40" in shown.getvalue()
+    with pytest.raises(ValueError, match="belongs to another scene"):
+        load_checkpoint(path, state, scene_digest="abd")
+    back = load_checkpoint(path, state, scene_digest="abc")
     rest = meso_simulate(model, back, 80, save_every=40)
     for a, b in zip(
         jax.tree_util.tree_leaves(full.state), jax.tree_util.tree_leaves(rest.state), strict=True
@@ -82,6 +101,48 @@ def test_restart_from_checkpoint_equals_uninterrupted_run(tmp_path):
     # determinism: the same run twice gives the same bits
     again = meso_simulate(model, state, 120, save_every=40)
     np.testing.assert_array_equal(np.asarray(again.state.position), np.asarray(full.state.position))
-    # something happened: the workpiece came down onto the debris and the debris moved
-    assert float(full.state.workpiece[2]) != 0.0
-    assert np.max(np.abs(np.asarray(full.state.position - state.position))) > 0
+    # something happened, and the workpiece's motion balances its impulses: step by step,
+    # M (v_y,end - v_y,0) = dt sum_k (F_y,k - p L) with F_y,k the debris' contact force
+    # (symplectic Euler: exact but for rounding, ~1e-16 per step of the summed impulses); the
+    # debris began to push back (their impulse measured 4.8e-3 of the load's: the workpiece is
+    # still arriving after 120 steps)
+    fy, wp = _workpiece_trace(model, state, 120)
+    dt, pl = float(model.dt), float(model.pressure) * float(model.length)
+    m = float(model.workpiece_mass)
+    impulse = dt * np.sum(fy - pl)
+    np.testing.assert_allclose(m * wp[-1, 2], impulse, rtol=1e-10, atol=1e-12 * dt * 120 * pl)
+    assert np.sum(fy) > 1e-3 * 120 * pl
+    np.testing.assert_allclose(wp[-1], np.asarray(full.state.workpiece), rtol=1e-9)
+    assert np.max(np.abs(np.asarray(full.state.position - state.position))) > 1e-12
+
+
+@eqx.filter_jit
+def _trace(model, state, n):
+    def body(s, _):
+        s, info = meso_step(model, s)
+        return s, (info.workpiece_force[1], s.workpiece)
+
+    return jax.lax.scan(body, state, None, length=n)[1]
+
+
+def _workpiece_trace(model, state, n):
+    """(n,) debris force on the workpiece (N/m, at each step) and (n, 3) workpiece after it."""
+    fy, wp = _trace(model, state, n)
+    return np.asarray(fy), np.asarray(wp)
+
+
+def test_failures_are_result_codes():
+    # a state whose neighbour list overflowed (the sticky flag the detection sets), or that
+    # holds a NaN: the run stops at once with the result code and its message (throw=False),
+    # or raises (throw=True)
+    model = _small_scene()
+    state = initial_state(model)
+    over = eqx.tree_at(lambda s: s.nlist.overflow, state, jnp.asarray(True))
+    bad = eqx.tree_at(lambda s: s.nonfinite, state, jnp.asarray(True))
+    both = eqx.tree_at(lambda s: s.nonfinite, over, jnp.asarray(True))
+    for s, name in ((over, "neighbour_overflow"), (bad, "nonfinite"), (both, "neighbour_overflow")):
+        r = meso_simulate(model, s, 40, save_every=40, throw=False)
+        assert not r.ok and result_name(r.result) == name and r.frames == []
+        assert r.message.startswith("neighbour list overflow" if "over" in name else "non-finite")
+    with pytest.raises(RuntimeError, match="non-finite position or velocity at step 0"):
+        meso_simulate(model, bad, 40, save_every=40)
