@@ -129,8 +129,11 @@ def main(argv=None) -> int:
                     + ("; ".join(diff[:4]) if diff else "its digest differs")
                     + " (the run's scene is in its scene.json)"
                 )
+            if not os.path.isfile(ckpt) and os.path.isdir(target):
+                # killed before its first checkpoint: start again from the stored t = 0
+                ckpt = os.path.join(out, "initial.npz")
             if not os.path.isfile(ckpt):
-                raise ValueError(f"checkpoint {ckpt} does not exist (the run saved no chunk)")
+                raise ValueError(f"checkpoint {ckpt} does not exist")
             _, done = read_checkpoint(ckpt, scene_digest=digest)
             if done >= total:
                 raise ValueError(

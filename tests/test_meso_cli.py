@@ -55,7 +55,7 @@ def test_scene_runs_and_writes_its_outputs(tmp_path):
         "thickness = 6e-6\nmean_diameter = 4e-6\nstd = 1e-6\nn_nodes = 32\ncutoff = 8\n"
         "solid_fraction = 0.4\n",
     )
-    assert main([scene, "--no-progress"]) == 0
+    assert main([scene, "--no-progress", "--vtk"]) == 0
     out = tmp_path / "s_meso"
     for f in (
         "checks.txt",
@@ -86,6 +86,17 @@ def test_scene_runs_and_writes_its_outputs(tmp_path):
     hist2 = np.loadtxt(out / "history.csv", delimiter=",", skiprows=1)
     assert hist2.shape == (5, 11)
     np.testing.assert_array_equal(hist2[:3], hist)
+    # ParaView: the collection lists the five frames (t = 0 included), three kinds each, at the
+    # history's times, and the grain files hold every grain
+    import xml.etree.ElementTree as ET
+
+    import meshio
+
+    sets = ET.parse(out / "vtk" / "frames.pvd").getroot().find("Collection").findall("DataSet")
+    assert len(sets) == 15
+    np.testing.assert_array_equal([float(d.get("timestep")) for d in sets[::3]], hist2[:, 0])
+    g = meshio.read(out / "vtk" / sets[-3].get("file"))
+    assert sum(len(c.data) for c in g.cells) == s2["n_grains"]
 
 
 @pytest.mark.filterwarnings("ignore:generate_debris_layer placed")

@@ -153,7 +153,7 @@ def test_interrupted_run_resumes_to_the_uninterrupted_outputs(tmp_path, monkeypa
     # or after a chunk's frame and history but before its checkpoint; each resumed into its
     # own folder and compared with the uninterrupted run
     scene = _write(tmp_path / "s.toml", TINY)
-    assert main([scene, "--out", os.fspath(tmp_path / "full"), "--no-progress"]) == 0
+    assert main([scene, "--out", os.fspath(tmp_path / "full"), "--no-progress", "--vtk"]) == 0
     h1, t1, s1, f1 = _outputs(tmp_path / "full")
     real = run_mod.save_checkpoint
     rng = np.random.default_rng(18)
@@ -172,7 +172,7 @@ def test_interrupted_run_resumes_to_the_uninterrupted_outputs(tmp_path, monkeypa
 
         monkeypatch.setattr(run_mod, "save_checkpoint", dying)
         cut = tmp_path / when
-        assert main([scene, "--out", os.fspath(cut), "--no-progress"]) == 130
+        assert main([scene, "--out", os.fspath(cut), "--no-progress", "--vtk"]) == 130
         monkeypatch.setattr(run_mod, "save_checkpoint", real)
         done = k * 50 if when == "after_checkpoint" else (k - 1) * 50
         # nothing lost: every finished chunk's frame and history row are there
@@ -192,6 +192,20 @@ def test_interrupted_run_resumes_to_the_uninterrupted_outputs(tmp_path, monkeypa
             assert s1[key] == s2[key], key
         assert s2["steady_wear_rate_fit"] == s1["steady_wear_rate_fit"]
         assert s2["resumed_from_step"] == done and s1["resumed_from_step"] is None
+        # the ParaView files: the same collection and the same frames (--vtk kept from the run)
+        pvd = (tmp_path / "full" / "vtk" / "frames.pvd").read_text()
+        assert (cut / "vtk" / "frames.pvd").read_text() == pvd
+        assert sorted(os.listdir(cut / "vtk")) == sorted(os.listdir(tmp_path / "full" / "vtk"))
     # the levels are measured from the initial surface (initial.npz), not from the checkpoint:
     # the last surface level is the full run's settlement, not 0
     assert s2["wear_level_m"] == h1[-1, 1] and s2["surface_level_m"] == h1[-1, 10]
+
+
+@pytest.mark.slow  # builds the scene and its initial state (a neighbour-list compilation)
+def test_run_killed_before_its_first_checkpoint_restarts_from_t0(tmp_path, capsys):
+    # no checkpoint.npz yet: --restart DIR starts from the folder's initial.npz (here a fake
+    # one of 1 array, which the scene's state then refuses: the path taken is the one named)
+    scene, out, ck = _fake_run(tmp_path, step=0)
+    os.replace(ck, out / "initial.npz")
+    assert main([scene, "--restart", os.fspath(out), "--no-progress"]) == 2
+    _one_line_error(capsys, f"checkpoint {out / 'initial.npz'} does not match this scene (1 arrays")
