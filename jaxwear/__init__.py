@@ -97,6 +97,12 @@ from ._meso.contact.fit import CZMFit as CZMFit
 from ._meso.contact.fit import fit_czm as fit_czm
 
 # --- mesoscale: the engine (bodies, detection, explicit steps, runs, RVE scene) ---
+from ._meso.engine.acceleration import CycleJump as CycleJump
+from ._meso.engine.acceleration import CycleJumpRun as CycleJumpRun
+from ._meso.engine.acceleration import InvariantLimits as InvariantLimits
+from ._meso.engine.acceleration import RunInvariants as RunInvariants
+from ._meso.engine.acceleration import cycle_jump_simulate as cycle_jump_simulate
+from ._meso.engine.acceleration import extrapolate_damage as extrapolate_damage
 from ._meso.engine.elastic import ElasticConstants as ElasticConstants
 from ._meso.engine.elastic import compression_test as compression_test
 from ._meso.engine.geometry import debris_from_polygons as debris_from_polygons
