@@ -47,7 +47,7 @@ PF = 1e6  # Pa
 P_LIM = 800e6  # Pa
 V_SEED = 0.5  # m/s
 SEEDS = [0, 1, 2]
-PASSES = 4.0
+PASSES = 5.0
 STRATEGY = CycleJump(max_increment=0.05, measure_passes=0.5, settle_passes=0.25,
                      warmup_passes=0.5)
 QUICK_SEEDS = [0]
@@ -100,7 +100,8 @@ def one(micro, model, checks, seed, passes, accelerated):
                                   throw=False, progress=True)
     else:
         run = resolved_simulate(model, s0, passes, checks=checks, chunk=CHUNK,
-                                measure_passes=STRATEGY.measure_passes, throw=False)
+                                measure_passes=STRATEGY.measure_passes,
+                                warmup_passes=STRATEGY.warmup_passes, throw=False)
     wall = time.perf_counter() - t0
     r = dict(seed=seed, accelerated=accelerated, wall_seconds=wall, **run.summary(),
              **curves(micro, model, run))

@@ -120,3 +120,60 @@ def test_invariants_flag_each_violation():
 
 def test_public_names():
     assert jw.CycleJump is CycleJump and jw.extrapolate_damage is extrapolate_damage
+
+
+def _tiny_scene():
+    """9 matrix grains over a 12 um period under one debris grain, p_lim = 800 MPa (so that the
+    first impact does not break bonds), fatigue at dD_f = 1 MPa^-1: a pass is 3390 steps."""
+    import equinox as eqx
+    from _meso_scene import K0, small_laws
+
+    from jaxwear._meso.engine.model import build_model
+
+    micro = jw.generate_microstructure(
+        2, length=12e-6, thickness=4e-6, ks_tolerance=0.3, node_spacing=0.5e-6
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # it places 1 of the 2 grains asked for
+        lay = jw.generate_debris_layer(
+            2, n_grains=2, length=12e-6, thickness=4e-6, bottom=4.1e-6,
+            target_solid_fraction=0.4, spectrum=jw.FourierSpectrum(n_nodes=24, cutoff=6),
+        )
+    bond = jw.CZMParams(k0=K0, p_lim=800e6, delta_res=2.5 * 800e6 / K0, p_f=1e6, dD_f_n=1e-6)
+    laws = eqx.tree_at(lambda law: law.bond, small_laws(), bond)
+    model = build_model(micro, lay, laws=laws, bond_damping_ratio=0.1, workpiece_mass=3e-8)
+    checks = jw.meso_scene_checks(
+        model, matrix_density=8900.0, debris_density=27.0,
+        mean_grain_diameter=float(np.mean(micro.diameter)),
+        debris_diameter=float(np.mean(lay.diameter)), layer_thickness=4e-6,
+    )
+    return model, checks
+
+
+@pytest.mark.slow
+def test_cycle_jumping_agrees_with_the_resolved_run():
+    from jaxwear._meso.engine.acceleration import cycle_jump_simulate, resolved_simulate
+
+    model, checks = _tiny_scene()
+    s0 = jw.meso_initial_state(model)
+    strat = CycleJump(max_increment=0.05, warmup_passes=0.75, measure_passes=0.25,
+                      settle_passes=0.25)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the first impact's damage per pass
+        ref = resolved_simulate(model, s0, 2.5, checks=checks, chunk=250, warmup_passes=0.75,
+                                measure_passes=0.25)
+        acc = cycle_jump_simulate(model, s0, strat, 2.5, checks=checks, chunk=250)
+    assert acc.passes_jumped >= 1 and acc.speedup > 1.3
+    assert abs(acc.equivalent_passes - ref.equivalent_passes) < 0.08  # within one chunk
+    d_ref = np.asarray(ref.state.bonds.damage)
+    d_acc = np.asarray(acc.state.bonds.damage)
+    # the mean damage (0.26 here, from the first impacts) agrees within 0.01: a fifth of the
+    # cap; the jump adds N x (mean rate) ~ 1e-3, and a rate applied per window instead of per
+    # pass, or N passes applied twice, would move it by several 1e-3 to 1e-2 more
+    assert abs(d_acc.mean() - d_ref.mean()) < 0.01
+    # per bond: the jump adds at most the cap (0.05) to any bond, the trajectories' divergence
+    # the rest; twice the cap bounds both
+    assert np.max(np.abs(d_acc - d_ref)) < 0.1
+    # the extrapolated part is the measured one: the jump record's peak x N is within the cap
+    j = [r for r in acc.jumps if r.n_passes][0]
+    assert j.peak * j.n_passes <= strat.max_increment

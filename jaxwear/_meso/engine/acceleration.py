@@ -244,8 +244,8 @@ class Jump(eqx.Module):
     - `n_passes` int: passes added, N (0: no jump).
     - `clipped` (nb,) bool: bonds whose extrapolated damage reached 1 (set to exactly 1).
     - `peak` (-): the largest increment per pass, ``max_i dD_i``.
-    - `n_cap`, `n_break` int: N allowed by ΔD_max and by the first break (``max_passes`` when
-      no bond is extrapolated).
+    - `n_cap`, `n_break` int: N allowed by ΔD_max alone and by the first break alone (the
+      bound on N when no bond is extrapolated).
     """
 
     damage: jax.Array
@@ -319,7 +319,7 @@ def extrapolate_damage(damage, increment, strategy: CycleJump, max_passes=None) 
         n_passes=n.astype(jnp.int64),
         clipped=clipped,
         peak=peak,
-        n_cap=jnp.minimum(n_cap, big).astype(jnp.int64),
+        n_cap=n_cap.astype(jnp.int64),
         n_break=n_break.astype(jnp.int64),
     )
 
@@ -523,15 +523,17 @@ def resolved_simulate(
     checks,
     chunk: int = 500,
     measure_passes: float = 1.0,
+    warmup_passes: float = 0.5,
     limits: InvariantLimits = InvariantLimits(),
     throw: bool = True,
 ) -> CycleJumpRun:
     """The unaccelerated reference of :func:`cycle_jump_simulate`: `passes` passes resolved
     step by step (the same compiled chunks), with the same invariants measured over windows
-    of `measure_passes` passes and no jump."""
+    of `measure_passes` passes after `warmup_passes` (whose damage is not counted in the
+    damage per pass), and no jump."""
     strat = CycleJump(
-        measure_passes=measure_passes, settle_passes=0.0, warmup_passes=0.0, max_passes=1,
-        max_increment=0.5,
+        measure_passes=measure_passes, settle_passes=0.0, warmup_passes=warmup_passes,
+        max_passes=1, max_increment=0.5,
     )
     return _drive(model, state, strat, passes, checks, chunk, limits, throw, False, None,
                   jump=False)
@@ -554,7 +556,6 @@ def _drive(model, state, strategy, passes, checks, chunk, limits, throw, progres
     n_warm = _chunks(strategy.warmup_passes, pass_steps, chunk)
     n_settle = _chunks(strategy.settle_passes, pass_steps, chunk)
     n_meas = max(1, _chunks(strategy.measure_passes, pass_steps, chunk))
-    window_passes = n_meas * chunk / pass_steps
     runner = _Runner(model, chunk, strategy.envelope_tol)
     x0 = float(state.workpiece[0])
     jumped = 0
@@ -571,22 +572,31 @@ def _drive(model, state, strategy, passes, checks, chunk, limits, throw, progres
     msg = ""
     target = float(passes) * L
     first = True
-    while here(state) < target * (1 - 1e-9) and not msg:
-        pre = n_warm if first else n_settle
+    step_len = chunk * v * float(model.dt)  # sliding distance of one chunk, m
+
+    def left_chunks():
+        # whole chunks up to the horizon (the last window is cut there)
+        return max(0, math.ceil((target - here(state)) / step_len - 1e-6))
+
+    while left_chunks() > 0 and not msg:
+        pre = min(n_warm if first else n_settle, left_chunks())
         first = False
-        if pre and jump:
+        if pre:
             state, acc, msg = runner.window(state, pre, frames, on_frame)
             worst["overlap"] = max(worst["overlap"], float(acc.overlap))
             if msg:
                 break
+        n_win = min(n_meas, left_chunks())
+        if n_win == 0:
+            break
         d_start = state.bonds.damage
         act0 = int(jnp.sum(state.active))
-        state, acc, msg = runner.window(state, n_meas, frames, on_frame)
+        state, acc, msg = runner.window(state, n_win, frames, on_frame)
         worst["overlap"] = max(worst["overlap"], float(acc.overlap))
         if msg:
             break
         d_end = state.bonds.damage
-        inc = fatigue_increment(d_start, d_end, acc.monotonic, window_passes)
+        inc = fatigue_increment(d_start, d_end, acc.monotonic, n_win * chunk / pass_steps)
         intact = np.asarray(d_end) < 1.0
         inc_np = np.asarray(inc)
         peak = float(inc_np.max(initial=0.0))
@@ -613,17 +623,13 @@ def _drive(model, state, strategy, passes, checks, chunk, limits, throw, progres
                 f = frame_of(state)
                 frames.append(f)
                 dist.append(here(state))
-            cap, brk = int(j.n_cap), int(j.n_break)
-            if n == 0:
-                why = "rate"
-            elif n == cap and cap <= min(brk, left, strategy.max_passes):
-                why = "cap"
-            elif strategy.stop_at_break and n == brk and brk < min(left, strategy.max_passes):
-                why = "break"
-            elif n == left:
-                why = "horizon"
-            else:
-                why = "max_passes"
+            bounds = {
+                "cap": int(j.n_cap),
+                "break": int(j.n_break) if strategy.stop_at_break else math.inf,
+                "horizon": left,
+                "max_passes": strategy.max_passes,
+            }
+            why = "rate" if n == 0 else min(bounds, key=bounds.get)  # ties: the first
         records.append(
             JumpRecord(
                 distance=here(state) - n * L,
