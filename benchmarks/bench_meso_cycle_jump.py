@@ -18,6 +18,7 @@ writes ``benchmarks/results/meso_cycle_jump{,_quick}.md`` / ``.json`` / ``.png``
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import json
 import platform
@@ -50,6 +51,9 @@ SEEDS = [0, 1, 2]
 PASSES = 5.0
 STRATEGY = CycleJump(max_increment=0.05, measure_passes=0.5, settle_passes=0.25,
                      warmup_passes=0.5)
+# the variant that lost (stored under "runs_window" when run with --variant window)
+VARIANT = {"window": CycleJump(max_increment=0.05, measure_passes=0.5, settle_passes=0.25,
+                               warmup_passes=0.5, rate="window")}
 QUICK_SEEDS = [0]
 QUICK_PASSES = 1.5
 CHUNK = 500
@@ -92,19 +96,19 @@ def curves(micro, model, run):
     )
 
 
-def one(micro, model, checks, seed, passes, accelerated):
+def one(micro, model, checks, seed, passes, accelerated, strategy=STRATEGY):
     s0 = seeded_state(model, seed)
     t0 = time.perf_counter()
     if accelerated:
-        run = cycle_jump_simulate(model, s0, STRATEGY, passes, checks=checks, chunk=CHUNK,
+        run = cycle_jump_simulate(model, s0, strategy, passes, checks=checks, chunk=CHUNK,
                                   throw=False, progress=True)
     else:
         run = resolved_simulate(model, s0, passes, checks=checks, chunk=CHUNK,
                                 measure_passes=STRATEGY.measure_passes,
                                 warmup_passes=STRATEGY.warmup_passes, throw=False)
     wall = time.perf_counter() - t0
-    r = dict(seed=seed, accelerated=accelerated, wall_seconds=wall, **run.summary(),
-             **curves(micro, model, run))
+    r = derive(dict(seed=seed, accelerated=accelerated, wall_seconds=wall, **run.summary(),
+                    **curves(micro, model, run)))
     print(f"seed {seed} {'jump' if accelerated else 'resolved'}: {run.equivalent_passes:.2f} "
           f"passes, {run.resolved_steps} steps, {wall:.0f} s, speedup {run.speedup:.2f}, "
           f"final mean D {r['mean_damage'][-1]:.4f}", flush=True)
@@ -115,8 +119,18 @@ def on_grid(r, key, grid):
     return np.interp(grid, np.asarray(r["passes"]), np.asarray(r[key], float))
 
 
-KEYS = [("mean_damage", "mean bond damage", 1.0), ("broken", "broken bond node pairs", 1.0),
-        ("wear_level", "wear level z_w (um)", 1e6)]
+KEYS = [("mean_damage", "mean bond damage", 1.0),
+        ("fatigue", "mean bond damage gained after 1 pass", 1.0),
+        ("broken", "broken bond node pairs", 1.0), ("wear_level", "wear level z_w (um)", 1e6)]
+FIG_KEYS = ("mean_damage", "fatigue", "wear_level")
+
+
+def derive(r):
+    """Add the mean damage gained after the first pass (the first impacts' damage removed)."""
+    p = np.asarray(r["passes"])
+    d = np.asarray(r["mean_damage"])
+    r["fatigue"] = (d - np.interp(1.0, p, d)).tolist()
+    return r
 
 
 def compare(runs, passes):
@@ -146,8 +160,9 @@ def figure(runs, cmp, path, passes):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axs = plt.subplots(1, len(KEYS), figsize=(5 * len(KEYS), 4))
-    for ax, (key, label, sc) in zip(axs, KEYS, strict=True):
+    keys = [k for k in KEYS if k[0] in FIG_KEYS]
+    fig, axs = plt.subplots(1, len(keys), figsize=(5 * len(keys), 4))
+    for ax, (key, label, sc) in zip(axs, keys, strict=True):
         c = cmp[key]
         g = np.asarray(c["grid"])
         ax.fill_between(g, np.asarray(c["unacc_min"]) * sc, np.asarray(c["unacc_max"]) * sc,
@@ -162,9 +177,41 @@ def figure(runs, cmp, path, passes):
         ax.set_xlabel("equivalent sliding distance (passes of L_x = 24 um)")
         ax.set_ylabel(label)
         ax.set_xlim(0, passes)
+        if key == "fatigue":
+            ax.set_xlim(1.0, passes)
+            hi = max(max(np.asarray(r[key])[np.asarray(r["passes"]) >= 1].max() for r in runs),
+                     1e-6)
+            ax.set_ylim(-0.1 * hi, 1.1 * hi)
     axs[0].legend(fontsize=7)
     fig.suptitle(f"cycle jumping (dD_max = {STRATEGY.max_increment}) against resolved runs; "
                  f"dD_f = {DDF * 1e6:g} MPa^-1, p_lim = {P_LIM / 1e6:g} MPa")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def figure_reach(data, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    r = data["reach"]
+    fig, axs = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, (key, label, sc) in zip(axs, KEYS[:2], strict=True):
+        if key == "fatigue":
+            ax.set_xlim(1.0, r["passes"][-1])
+        c = data["compare"][key]
+        ax.fill_between(c["grid"], np.asarray(c["unacc_min"]) * sc,
+                        np.asarray(c["unacc_max"]) * sc, color="0.8",
+                        label="resolved, seed range")
+        ax.plot(r["passes"], np.asarray(r[key], float) * sc, "-o", ms=2.5,
+                label=f"cycle jumping to {r['equivalent_passes']:.0f} passes")
+        ax.set_xlabel("equivalent sliding distance (passes of L_x = 24 um)")
+        ax.set_ylabel(label)
+    axs[0].legend(fontsize=8)
+    fig.suptitle(f"reach: {r['resolved_steps']} resolved steps for "
+                 f"{r['equivalent_passes']:.1f} passes (speedup {r['speedup']:.1f})")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -185,8 +232,9 @@ def report(data):
         f"{STRATEGY.stop_at_break}, hold on event {STRATEGY.hold_on_event}.",
         "",
         "| run | seed | equivalent passes | resolved steps | speedup (passes / resolved) | "
-        "wall (s) | jumps (N) | final mean D | broken pairs | ejected | z_w (um) | invariants |",
-        "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---|",
+        "wall (s) | jumps (N) | final mean D | gain after 1 pass | broken pairs | ejected | "
+        "z_w (um) | invariants |",
+        "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---|",
     ]
     for r in runs:
         inv = r["invariants"]
@@ -195,7 +243,8 @@ def report(data):
         lines.append(
             f"| {'cycle jumping' if r['accelerated'] else 'resolved'} | {r['seed']} | "
             f"{r['equivalent_passes']:.2f} | {r['resolved_steps']} | {r['speedup']:.2f} | "
-            f"{r['wall_seconds']:.0f} | {js} | {r['mean_damage'][-1]:.4f} | {r['broken'][-1]} | "
+            f"{r['wall_seconds']:.0f} | {js} | {r['mean_damage'][-1]:.4f} | "
+            f"{r['fatigue'][-1]:.4f} | {r['broken'][-1]} | "
             f"{r['ejected'][-1]} | {r['wear_level'][-1] * 1e6:.4f} | "
             f"{'ok' if inv['ok'] else '; '.join(inv['violations'])} |"
         )
@@ -222,6 +271,44 @@ def report(data):
             f"{c['unacc_min'][-1] * sc:.4g}..{c['unacc_max'][-1] * sc:.4g} | "
             f"{c['acc_mean'][-1] * sc:.4g} |"
         )
+    if "runs_window" in data:
+        res = [r for r in runs if not r["accelerated"]]
+        for r in data["runs_window"]:
+            derive(r)
+        cw = compare(res + data["runs_window"], passes)
+        lines += [
+            "",
+            "Variant that lost: `rate = \"window\"` (the rate over the whole window "
+            "extrapolated), same seeds and windows:",
+            "",
+            "| seed | resolved steps | speedup | jumps (N) | final mean D | gain after 1 pass |",
+            "|---:|---:|---:|---|---:|---:|",
+        ]
+        for r in data["runs_window"]:
+            js = ", ".join(f"{j['n_passes']} ({j['limited_by']})" for j in r["jumps"])
+            lines.append(
+                f"| {r['seed']} | {r['resolved_steps']} | {r['speedup']:.2f} | {js} | "
+                f"{r['mean_damage'][-1]:.4f} | {r['fatigue'][-1]:.4f} |"
+            )
+        lines += ["", "| quantity | inside (fraction) | max dev / range | acc. mean at the end |",
+                  "|---|---:|---:|---:|"]
+        for key, label, sc in KEYS:
+            c = cw[key]
+            lines.append(f"| {label} | {c['inside_fraction']:.2f} | "
+                         f"{c['max_dev_over_spread']:.2f} | {c['acc_mean'][-1] * sc:.4g} |")
+    if "reach" in data:
+        r = data["reach"]
+        js = ", ".join(f"{j['n_passes']} ({j['limited_by']})" for j in r["jumps"])
+        lines += [
+            "",
+            f"Reach (seed 0, beyond the resolved runs' horizon): {r['equivalent_passes']:.2f} "
+            f"passes from {r['resolved_steps']} resolved steps (speedup {r['speedup']:.2f}, "
+            f"{r['wall_seconds']:.0f} s); jumps {js}; at the end mean D "
+            f"{r['mean_damage'][-1]:.4f}, {r['broken'][-1]} broken pairs, {r['ejected'][-1]} "
+            f"ejected, z_w {r['wear_level'][-1] * 1e6:.4f} um; invariants: "
+            f"{'ok' if r['invariants']['ok'] else '; '.join(r['invariants']['violations'])}. "
+            f"Figure `{data['figure'].replace('.png', '_reach.png')}`.",
+        ]
     lines += ["", f"Figure: `{data['figure']}`.", ""]
     return lines
 
@@ -229,11 +316,43 @@ def report(data):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--rerun-accelerated", action="store_true",
+                    help="keep the stored resolved runs, store the accelerated ones as the "
+                    "'window' variant and rerun them with STRATEGY")
+    ap.add_argument("--report-only", action="store_true",
+                    help="rebuild the table and figures from the stored JSON")
+    ap.add_argument("--reach", type=float, default=None,
+                    help="add one accelerated run (seed 0) to this many passes to the stored "
+                    "study (beyond what the resolved runs can check)")
     a = ap.parse_args(argv)
     tag = "meso_cycle_jump_quick" if a.quick else "meso_cycle_jump"
     seeds = QUICK_SEEDS if a.quick else SEEDS
     passes = QUICK_PASSES if a.quick else PASSES
     micro, model, checks = scene()
+    if a.reach is not None or a.report_only or a.rerun_accelerated:
+        jpath = OUT / f"{tag}.json"
+        data = json.loads(jpath.read_text())
+        if a.rerun_accelerated:
+            # the stored accelerated runs become the "window" variant; rerun with STRATEGY
+            if "runs_window" not in data:
+                data["runs_window"] = [r for r in data["runs"] if r["accelerated"]]
+            res = [r for r in data["runs"] if not r["accelerated"]]
+            acc = [one(micro, model, checks, r["seed"], data["passes"], True) for r in res]
+            data["runs"] = [x for pair in zip(res, acc, strict=True) for x in pair]
+            data["strategy"] = dataclasses.asdict(STRATEGY)
+        if a.reach is not None:
+            data["reach"] = one(micro, model, checks, 0, a.reach, True)
+        for r in data["runs"] + ([data["reach"]] if "reach" in data else []):
+            derive(r)
+        data["compare"] = compare(data["runs"], data["passes"])
+        figure(data["runs"], data["compare"], OUT / f"{tag}.png", data["passes"])
+        if "reach" in data:
+            figure_reach(data, OUT / f"{tag}_reach.png")
+        jpath.write_text(json.dumps(data))
+        lines = report(data)
+        (OUT / f"{tag}.md").write_text("\n".join(lines))
+        print("\n".join(lines))
+        return
     runs = []
     for seed in seeds:
         for acc in (False, True):

@@ -89,6 +89,8 @@ def test_bad_strategy_and_inputs_are_refused():
         CycleJump(settle_passes=-1.0)
     with pytest.raises(ValueError, match="max_passes"):
         CycleJump(max_passes=2.5)
+    with pytest.raises(ValueError, match="rate"):
+        CycleJump(rate="mean")
     with pytest.raises(ValueError, match="increment"):
         extrapolate_damage(D0, -INC, CycleJump())
     with pytest.raises(ValueError, match="damage"):
@@ -176,4 +178,4 @@ def test_cycle_jumping_agrees_with_the_resolved_run():
     assert np.max(np.abs(d_acc - d_ref)) < 0.1
     # the extrapolated part is the measured one: the jump record's peak x N is within the cap
     j = [r for r in acc.jumps if r.n_passes][0]
-    assert j.peak * j.n_passes <= strat.max_increment
+    assert j.peak_extrapolated * j.n_passes <= strat.max_increment

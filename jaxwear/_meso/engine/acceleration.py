@@ -84,6 +84,10 @@ class CycleJump:
       or a grain was ejected.
     - `envelope_tol`: relative distance to the softening envelope within which a damaging step
       counts as monotonic softening (-), in [0, 0.1].
+    - `rate`: the per-pass increment extrapolated: ``"min_halves"`` (default), per bond the
+      smaller of the rates over the two halves of the measurement window (a burst of damage in
+      one half, a load-path change, is not extrapolated; nor a rate that is decaying faster than
+      the window), or ``"window"``, the rate over the whole window.
     """
 
     max_increment: float = 0.05
@@ -94,8 +98,11 @@ class CycleJump:
     stop_at_break: bool = True
     hold_on_event: bool = True
     envelope_tol: float = 1e-6
+    rate: str = "min_halves"
 
     def __post_init__(self):
+        if self.rate not in ("min_halves", "window"):
+            raise ValueError(f"rate = {self.rate!r} must be 'min_halves' or 'window'")
         check_range("max_increment", self.max_increment, 0.0, 0.5, unit="(-)", lo_open=True)
         check_positive("measure_passes", self.measure_passes, "passes")
         check_range("settle_passes", self.settle_passes, 0.0, math.inf, unit="passes")
@@ -417,7 +424,8 @@ def _node_spacing(model) -> float:
 @dataclasses.dataclass(frozen=True)
 class JumpRecord:
     """One cycle: where it started (equivalent distance, m), the measured increments per pass
-    (max, mean over the bonds not broken), the bonds in monotonic softening, the events of its
+    over the window (max, mean over the bonds not broken), the largest extrapolated one
+    (`CycleJump.rate`), the bonds in monotonic softening, the events of its
     window (bonds broken, grains ejected), the passes added `n_passes`, the bonds broken by the
     extrapolation `n_clipped`, and what limited N (`"cap"`, `"break"`, `"horizon"`,
     `"max_passes"`, `"event"`, `"rate"`: an increment per pass above ΔD_max)."""
@@ -425,6 +433,7 @@ class JumpRecord:
     distance: float
     peak: float
     mean: float
+    peak_extrapolated: float
     monotonic: int
     broken_in_window: int
     ejected_in_window: int
@@ -533,7 +542,7 @@ def resolved_simulate(
     damage per pass), and no jump."""
     strat = CycleJump(
         measure_passes=measure_passes, settle_passes=0.0, warmup_passes=warmup_passes,
-        max_passes=1, max_increment=0.5,
+        max_passes=1, max_increment=0.5, rate="window",
     )
     return _drive(model, state, strat, passes, checks, chunk, limits, throw, False, None,
                   jump=False)
@@ -591,12 +600,26 @@ def _drive(model, state, strategy, passes, checks, chunk, limits, throw, progres
             break
         d_start = state.bonds.damage
         act0 = int(jnp.sum(state.active))
-        state, acc, msg = runner.window(state, n_win, frames, on_frame)
+        halves = strategy.rate == "min_halves" and n_win >= 2
+        h1 = n_win // 2 if halves else n_win
+        state, acc, msg = runner.window(state, h1, frames, on_frame)
+        d_mid = state.bonds.damage
+        if halves and not msg:
+            state, acc2, msg = runner.window(state, n_win - h1, frames, on_frame)
+            acc = _Acc(monotonic=acc.monotonic | acc2.monotonic,
+                       overlap=jnp.maximum(acc.overlap, acc2.overlap))
         worst["overlap"] = max(worst["overlap"], float(acc.overlap))
         if msg:
             break
         d_end = state.bonds.damage
         inc = fatigue_increment(d_start, d_end, acc.monotonic, n_win * chunk / pass_steps)
+        if halves:
+            i1 = fatigue_increment(d_start, d_mid, acc.monotonic, h1 * chunk / pass_steps)
+            i2 = fatigue_increment(d_mid, d_end, acc.monotonic,
+                                   (n_win - h1) * chunk / pass_steps)
+            inc_jump = jnp.minimum(i1, i2)
+        else:
+            inc_jump = inc
         intact = np.asarray(d_end) < 1.0
         inc_np = np.asarray(inc)
         peak = float(inc_np.max(initial=0.0))
@@ -614,7 +637,7 @@ def _drive(model, state, strategy, passes, checks, chunk, limits, throw, progres
         elif strategy.hold_on_event and (broke or ejected):
             why = "event"
         elif left >= 1:
-            j = extrapolate_damage(d_end, inc, strategy, max_passes=left)
+            j = extrapolate_damage(d_end, inc_jump, strategy, max_passes=left)
             n = int(j.n_passes)
             if n >= 1:
                 state = eqx.tree_at(lambda s: s.bonds.damage, state, j.damage)
@@ -635,6 +658,7 @@ def _drive(model, state, strategy, passes, checks, chunk, limits, throw, progres
                 distance=here(state) - n * L,
                 peak=peak,
                 mean=mean,
+                peak_extrapolated=float(jnp.max(inc_jump, initial=0.0)),
                 monotonic=n_mono,
                 broken_in_window=broke,
                 ejected_in_window=ejected,
