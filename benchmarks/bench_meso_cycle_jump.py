@@ -201,6 +201,8 @@ def figure_reach(data, path):
     for ax, (key, label, sc) in zip(axs, KEYS[:2], strict=True):
         if key == "fatigue":
             ax.set_xlim(1.0, r["passes"][-1])
+            hi = float(np.max(np.asarray(r[key])[np.asarray(r["passes"]) >= 1]))
+            ax.set_ylim(-0.1 * hi, 1.1 * max(hi, 1e-6))
         c = data["compare"][key]
         ax.fill_between(c["grid"], np.asarray(c["unacc_min"]) * sc,
                         np.asarray(c["unacc_max"]) * sc, color="0.8",
