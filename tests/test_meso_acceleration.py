@@ -63,7 +63,8 @@ def test_no_jump_when_a_pass_exceeds_the_cap_and_bounds():
     assert int(j.n_passes) == 0
     np.testing.assert_array_equal(np.asarray(j.damage), D0)
     # a horizon bound and max_passes bound N
-    assert int(extrapolate_damage(D0, INC, CycleJump(), max_passes=2).n_passes) == 2
+    j = extrapolate_damage(D0, INC, CycleJump(), max_passes=2)
+    assert int(j.n_passes) == 2 and int(j.n_break) == 16  # the break is not the horizon's
     assert int(extrapolate_damage(D0, INC, CycleJump(max_passes=4)).n_passes) == 4
     # no bond extrapolated: N = the bound
     z = np.zeros(5)

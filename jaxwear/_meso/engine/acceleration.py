@@ -314,7 +314,10 @@ def extrapolate_damage(damage, increment, strategy: CycleJump, max_passes=None) 
     n_cap = jnp.where(peak > 0, jnp.floor(strategy.max_increment / jnp.where(peak > 0, peak, 1.0)),
                       big)
     to_break = jnp.ceil((1.0 - D) / jnp.where(live, inc, 1.0))
-    n_break = jnp.min(jnp.where(live, to_break, big), initial=cap)
+    # not bounded by `max_passes` of the call (the horizon), so that it names the first break
+    n_break = jnp.min(
+        jnp.where(live, to_break, float(strategy.max_passes)), initial=strategy.max_passes
+    )
     n = jnp.minimum(n_cap, big)
     if strategy.stop_at_break:
         n = jnp.minimum(n, n_break)
