@@ -26,28 +26,51 @@ def test_n_from_the_cap():
     # peak 1/128: N = floor(0.05 * 128) = floor(6.4) = 6; the first break is bond 2's,
     # ceil(0.03 * 512) = ceil(15.36) = 16 passes away, so it does not limit
     for stop in (False, True):
-        j = extrapolate_damage(D0, INC, CycleJump(max_increment=0.05, stop_at_break=stop))
+        j = extrapolate_damage(
+            D0, INC, CycleJump(max_increment=0.05, stop_at_break=stop, break_margin=0.0)
+        )
         assert int(j.n_passes) == 6 and int(j.n_cap) == 6
         np.testing.assert_array_equal(
             np.asarray(j.damage), [6 / 256, 0.5 + 6 / 128, 0.97 + 6 / 512, 1.0, 0.2]
         )
         assert not np.asarray(j.clipped).any()
         assert float(j.peak) == 1 / 128
-    assert int(extrapolate_damage(D0, INC, CycleJump()).n_break) == 16
+    assert int(extrapolate_damage(D0, INC, CycleJump(break_margin=0.0)).n_break) == 16
+    # to the default ceiling 0.999: ceil(0.029 * 512) = ceil(14.848) = 15
+    assert int(extrapolate_damage(D0, INC, CycleJump()).n_break) == 15
 
 
 def test_clipping_at_break_and_flags():
     d = D0.copy()
     d[2] = 0.995  # crosses 1 after ceil(0.005 * 512) = ceil(2.56) = 3 passes
     # without stop_at_break: N = 6 from the cap; bond 2 reaches 0.995 + 6/512 > 1: set to 1
-    j = extrapolate_damage(d, INC, CycleJump(max_increment=0.05, stop_at_break=False))
+    j = extrapolate_damage(
+        d, INC, CycleJump(max_increment=0.05, stop_at_break=False, break_margin=0.0)
+    )
     assert int(j.n_passes) == 6
     np.testing.assert_array_equal(np.asarray(j.damage), [6 / 256, 0.5 + 6 / 128, 1.0, 1.0, 0.2])
     np.testing.assert_array_equal(np.asarray(j.clipped), [False, False, True, False, False])
     # with it: N = 3, bond 2 set to exactly 1 (flagged), the others by 3 increments
-    j = extrapolate_damage(d, INC, CycleJump(max_increment=0.05, stop_at_break=True))
+    j = extrapolate_damage(
+        d, INC, CycleJump(max_increment=0.05, stop_at_break=True, break_margin=0.0)
+    )
     assert int(j.n_passes) == 3 and int(j.n_break) == 3
     np.testing.assert_array_equal(np.asarray(j.damage), [3 / 256, 0.5 + 3 / 128, 1.0, 1.0, 0.2])
+    np.testing.assert_array_equal(np.asarray(j.clipped), [False, False, True, False, False])
+    # with the margin 1/64: ceiling 63/64 = 0.984375; bond 2 reaches it after
+    # ceil((0.984375 - 0.995) * 512) < 0, i.e. it is above it already: not extrapolated, and N
+    # is the cap's 6; bond 1 (0.5 + 6/128 = 0.546875) stays below
+    j = extrapolate_damage(d, INC, CycleJump(max_increment=0.05, break_margin=1 / 64))
+    assert int(j.n_passes) == 6
+    np.testing.assert_array_equal(np.asarray(j.damage), [6 / 256, 0.5 + 6 / 128, 0.995, 1.0, 0.2])
+    assert not np.asarray(j.clipped).any()
+    # a bond at 0.98 crossing the ceiling 63/64 after ceil(0.004375 * 512) = ceil(2.24) = 3
+    # passes: N = 3, set to exactly 63/64 and flagged
+    d2 = D0.copy()
+    d2[2] = 0.98
+    j = extrapolate_damage(d2, INC, CycleJump(max_increment=0.05, break_margin=1 / 64))
+    assert int(j.n_passes) == 3
+    np.testing.assert_array_equal(np.asarray(j.damage), [3 / 256, 0.5 + 3 / 128, 63 / 64, 1.0, 0.2])
     np.testing.assert_array_equal(np.asarray(j.clipped), [False, False, True, False, False])
     # the broken bond (D = 1) is never moved, even with an increment
     inc = INC.copy()
@@ -64,7 +87,7 @@ def test_no_jump_when_a_pass_exceeds_the_cap_and_bounds():
     np.testing.assert_array_equal(np.asarray(j.damage), D0)
     # a horizon bound and max_passes bound N
     j = extrapolate_damage(D0, INC, CycleJump(), max_passes=2)
-    assert int(j.n_passes) == 2 and int(j.n_break) == 16  # the break is not the horizon's
+    assert int(j.n_passes) == 2 and int(j.n_break) == 15  # the break is not the horizon's
     assert int(extrapolate_damage(D0, INC, CycleJump(max_passes=4)).n_passes) == 4
     # no bond extrapolated: N = the bound
     z = np.zeros(5)
@@ -92,6 +115,8 @@ def test_bad_strategy_and_inputs_are_refused():
         CycleJump(max_passes=2.5)
     with pytest.raises(ValueError, match="rate"):
         CycleJump(rate="mean")
+    with pytest.raises(ValueError, match="break_margin"):
+        CycleJump(break_margin=0.5)
     with pytest.raises(ValueError, match="increment"):
         extrapolate_damage(D0, -INC, CycleJump())
     with pytest.raises(ValueError, match="damage"):

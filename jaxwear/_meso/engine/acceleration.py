@@ -17,11 +17,12 @@ passes, measures that increment per bond, and adds ``N`` of them at once:
    p_res D``; cases A2-A4 of Annex III) — that damage is set by the peak load, not by the number
    of cycles; so are bonds already broken;
 3. *jump*: ``N = floor(max_increment / max_i dD_i)`` passes (at most `max_passes`; with
-   `stop_at_break`, at most the passes after which the first bond reaches ``D = 1``), every bond
-   ``D_i += N dD_i``; a bond that would cross 1 is set to exactly 1 and flagged (it breaks at the
-   jump, and the next settle resolves the redistribution of its load). With `hold_on_event`, a
-   window in which a bond broke or a grain was ejected gives no jump (``N = 0``): the load
-   paths changed and the measured rate is not the next passes' one.
+   `stop_at_break`, at most the passes after which the first bond reaches the ceiling), every
+   bond ``D_i += N dD_i``; a bond that would cross the ceiling ``1 - break_margin`` is set to
+   exactly it and flagged (with a margin, it breaks only in the resolved steps that follow;
+   with 0 it breaks at the jump, and the next settle resolves the redistribution of its load).
+   With `hold_on_event`, a window in which a bond broke or a grain was ejected gives no jump
+   (``N = 0``): the load paths changed and the measured rate is not the next passes' one.
 
 The equivalent sliding distance ``s = x_w + L_x sum N`` (``x_w`` the workpiece's resolved
 travel) and the equivalent time ``s / v_t`` are tracked, so that the wear curve is plotted
@@ -84,6 +85,12 @@ class CycleJump:
       or a grain was ejected.
     - `envelope_tol`: relative distance to the softening envelope within which a damaging step
       counts as monotonic softening (-), in [0, 0.1].
+    - `break_margin`: bonds are extrapolated up to the ceiling ``1 - break_margin`` at most
+      (-), in [0, 0.1]: with 0, a bond that would cross 1 is set to exactly 1 (broken by the
+      extrapolation); with a margin (default 1e-3), it stops at the ceiling (flagged) and breaks
+      only if the resolved steps that follow take it there — a bond whose damage creeps towards
+      1 at a decaying rate (it sheds its load as it softens) is not broken by a constant-rate
+      extrapolation. Bonds at or above the ceiling are not extrapolated.
     - `rate`: the per-pass increment extrapolated: ``"min_halves"`` (default), per bond the
       smaller of the rates over the two halves of the measurement window (a burst of damage in
       one half, a load-path change, is not extrapolated; nor a rate that is decaying faster than
@@ -99,6 +106,7 @@ class CycleJump:
     hold_on_event: bool = True
     envelope_tol: float = 1e-6
     rate: str = "min_halves"
+    break_margin: float = 1e-3
 
     def __post_init__(self):
         if self.rate not in ("min_halves", "window"):
@@ -110,6 +118,7 @@ class CycleJump:
         if int(self.max_passes) != self.max_passes or self.max_passes < 1:
             raise ValueError(f"max_passes = {self.max_passes} must be an integer >= 1 (passes)")
         check_range("envelope_tol", self.envelope_tol, 0.0, 0.1, unit="(-)")
+        check_range("break_margin", self.break_margin, 0.0, 0.1, unit="(-)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -249,7 +258,8 @@ class Jump(eqx.Module):
 
     - `damage` (nb,): damage after the jump (-).
     - `n_passes` int: passes added, N (0: no jump).
-    - `clipped` (nb,) bool: bonds whose extrapolated damage reached 1 (set to exactly 1).
+    - `clipped` (nb,) bool: bonds whose extrapolated damage reached the ceiling
+      ``1 - break_margin`` (set to exactly it).
     - `peak` (-): the largest increment per pass, ``max_i dD_i``.
     - `n_cap`, `n_break` int: N allowed by ΔD_max alone and by the first break alone (the
       bound on N when no bond is extrapolated).
@@ -280,9 +290,10 @@ def extrapolate_damage(damage, increment, strategy: CycleJump, max_passes=None) 
     """Extrapolate every bond's damage over ``N`` passes (the jump of cycle jumping).
 
     ``N = min(floor(ΔD_max / max_i dD_i), max_passes)``; with ``strategy.stop_at_break`` also
-    ``N <= min_i ceil((1 - D_i) / dD_i)`` over the bonds with ``dD_i > 0``, so that the first bond
-    to break breaks at the jump's end. ``D_i + N dD_i >= 1`` is set to exactly 1 (flagged in
-    `clipped`). An increment per pass above ΔD_max gives ``N = 0`` (the state is returned
+    ``N <= min_i ceil((c - D_i) / dD_i)`` over the bonds with ``dD_i > 0`` and ``D_i < c``, with
+    the ceiling ``c = 1 - strategy.break_margin``, so that the first bond to reach it does so at
+    the jump's end. ``D_i + N dD_i >= c`` is set to exactly c (flagged in `clipped`; c = 1: the
+    bond breaks). An increment per pass above ΔD_max gives ``N = 0`` (the state is returned
     unchanged).
 
     **Arguments:**
@@ -309,11 +320,12 @@ def extrapolate_damage(damage, increment, strategy: CycleJump, max_passes=None) 
     if cap < 0:
         raise ValueError(f"max_passes = {max_passes} must be >= 0 (passes)")
     big = jnp.asarray(cap, jnp.float64)
-    live = (inc > 0) & (D < 1.0)
+    top = 1.0 - strategy.break_margin  # the ceiling of extrapolated damage
+    live = (inc > 0) & (D < top)
     peak = jnp.max(jnp.where(live, inc, 0.0), initial=0.0)
     n_cap = jnp.where(peak > 0, jnp.floor(strategy.max_increment / jnp.where(peak > 0, peak, 1.0)),
                       big)
-    to_break = jnp.ceil((1.0 - D) / jnp.where(live, inc, 1.0))
+    to_break = jnp.ceil((top - D) / jnp.where(live, inc, 1.0))
     # not bounded by `max_passes` of the call (the horizon), so that it names the first break
     n_break = jnp.min(
         jnp.where(live, to_break, float(strategy.max_passes)), initial=strategy.max_passes
@@ -322,8 +334,8 @@ def extrapolate_damage(damage, increment, strategy: CycleJump, max_passes=None) 
     if strategy.stop_at_break:
         n = jnp.minimum(n, n_break)
     new = D + n * jnp.where(live, inc, 0.0)
-    clipped = live & (new >= 1.0)
-    new = jnp.where(clipped, 1.0, new)
+    clipped = live & (new >= top)
+    new = jnp.where(clipped, top, new)
     return Jump(
         damage=new,
         n_passes=n.astype(jnp.int64),
