@@ -126,7 +126,7 @@ def main(argv=None) -> int:
         "compile_s": run.compile_seconds,
         "run_s": run.run_seconds,
         "steps_per_s": run.steps_per_second,
-        "evaluations_per_s": run.evaluations_per_second,
+        "contact_updates_per_s": run.contact_updates_per_second,
         "n_grains": micro.n_grains,
         "n_debris": model.n_debris,
         "k0_Pa_per_m": info["k0"],

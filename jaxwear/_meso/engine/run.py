@@ -68,8 +68,10 @@ class MesoRun:
 
     - `state`: the final :class:`MesoState`; `frames`: list of :class:`Frame`.
     - `compile_seconds`, `run_seconds`: compilation of the chunk and wall time of the steps after.
-    - `steps_per_second`, `evaluations_per_second`: contact-law evaluations per second in the
-      full step (detection included).
+    - `steps_per_second`; `contact_updates_per_second`: contact updates (bond node pairs that
+      carry load and contact pairs in contact, counted at every step as in
+      :func:`jaxwear._meso.engine.step.forces`) per second of the full step (detection
+      included).
     - `ok`: False if the run stopped on overflow or a non-finite value (only with ``throw=False``);
       `message`: why.
     """
@@ -79,7 +81,7 @@ class MesoRun:
     compile_seconds: float
     run_seconds: float
     steps_per_second: float
-    evaluations_per_second: float
+    contact_updates_per_second: float
     ok: bool
     message: str
 
@@ -120,6 +122,8 @@ def _chunk(model, state, n: int):
 
     state, infos = jax.lax.scan(body, state, None, length=n)
     last = jax.tree_util.tree_map(lambda x: x[-1], infos)
+    # the last step's info, with the contact updates of the whole chunk
+    last = eqx.tree_at(lambda i: i.n_contact_updates, last, jnp.sum(infos.n_contact_updates))
     return state, last
 
 
@@ -227,13 +231,13 @@ def meso_simulate(
     )
     frames = []
     t0 = _time.perf_counter()
-    evals = 0
+    updates = 0
     ok, msg = True, ""
     n_chunks = n_steps // save_every
     for c in range(n_chunks):
         state, info = run(model, state)
         jax.block_until_ready(state.position)
-        evals += int(info.n_evaluations) * save_every
+        updates += int(info.n_contact_updates)
         frames.append(_frame(state, info))
         if checkpoint is not None:
             save_checkpoint(checkpoint, state)
@@ -253,7 +257,7 @@ def meso_simulate(
         t_compile,
         el,
         done / el if el > 0 else math.inf,
-        evals / el if el > 0 else math.inf,
+        updates / el if el > 0 else math.inf,
         ok,
         msg,
     )

@@ -43,7 +43,7 @@ class StepInfo(eqx.Module):
     body_force: jax.Array  # (n, 2) N/m total force on each body (external included; for a
     # driven body, the force its drive must balance)
     n_contacts: jax.Array  # debris-segment pairs in contact
-    n_evaluations: jax.Array  # contact-law evaluations this step
+    n_contact_updates: jax.Array  # contact updates this step (int; see :func:`forces`)
 
 
 def _fresh_where(mask, st: ImpactMohrCoulombState, gap_n):
@@ -175,9 +175,10 @@ def _debris_segment_terms(model, state, nodes, fr, nlist, contacts):
     and the (nc, K) node-to-segment list gathers them, instead of rotating each (node, slot)'s
     segment on its own.
 
-    **Returns:** ``(fx, fy, t, sb, new, n_contact)``: force (N/m) and torque (N) of each
-    (node, slot) on the segment's body ``sb``, the new contact histories and the number of
-    pairs in contact.
+    **Returns:** ``(fx, fy, t, sb, new, n_contact, n_acting)``: force (N/m) and torque (N) of
+    each (node, slot) on the segment's body ``sb``, the new contact histories, the number of
+    pairs in contact (``gap_n < 0``) and the number of pairs that act (in contact, or in the
+    law's interaction range: a non-zero traction, see :func:`forces`).
     """
     L = model.length
     vel, om = state.velocity, state.omega
@@ -234,12 +235,14 @@ def _debris_segment_terms(model, state, nodes, fr, nlist, contacts):
     fy = (pn * nny + pt * tty_) * trib
     new = _fresh_where(engaged, new, gap_n)
     n_contact = jnp.sum(engaged & (gap_n < 0))
-    return fx, fy, rsx * fy - rsy * fx, sb, new, n_contact
+    n_acting = jnp.sum(engaged & ((gap_n < 0) | (pn != 0) | (pt != 0)), dtype=jnp.int32)
+    return fx, fy, rsx * fy - rsy * fx, sb, new, n_contact, n_acting
 
 
 def _wall_terms(model, state, nodes):
     """Impact Mohr-Coulomb forces between the debris nodes and the workpiece surface: the force
-    (N/m) on the workpiece (x, y components) and the new wall histories.
+    (N/m) on the workpiece (x, y components), the new wall histories and the number of nodes
+    that act on it (in contact or with a non-zero traction, see :func:`forces`).
 
     Plane: gap ``y_w - p_y`` along the normal ``n = (0, -1)``, tangent ``t = (1, 0)``, slip rate
     ``v_x - v_t``. Profiled workpiece (`has_profile`): the segment under the node's x (periodic
@@ -270,18 +273,20 @@ def _wall_terms(model, state, nodes):
     )
     trib = jnp.where(engaged, model.node_trib, 0.0)
     new = _fresh_where(engaged, new, gap_n)
+    n_acting = jnp.sum(engaged & ((gap_n < 0) | (pn != 0) | (pt != 0)), dtype=jnp.int32)
     if model.has_profile:
         # force on the workpiece: (p_n n + p_t t) trib
-        return (pn * s + pt) / r * trib, (pt * s - pn) / r * trib, new
+        return (pn * s + pt) / r * trib, (pt * s - pn) / r * trib, new, n_acting
     # force on the workpiece: (p_n n + p_t t) trib with n = (0, -1), t = (1, 0)
-    return pt * trib, -pn * trib, new
+    return pt * trib, -pn * trib, new, n_acting
 
 
 def _base_terms(model, state, fr, loose):
     """Impact Mohr-Coulomb forces between the contour vertices of the loose matrix grains and
     the base plane ``y = 0`` (outward normal +y, tangent +x): the force (N/m) on each vertex's
-    grain, its torque (N) and the new base histories. A vertex is engaged while it is below the
-    plane and its grain is loose (:func:`_loose`) and active; intact grains feel nothing."""
+    grain, its torque (N), the new base histories and the number of engaged vertices. A vertex
+    is engaged while it is below the plane and its grain is loose (:func:`_loose`) and active;
+    intact grains feel nothing."""
     vb = model.vertex_body
     pos, vel, om = state.position, state.velocity, state.omega
     rx, ry = rotate_xy(model.vertex_local[:, 0], model.vertex_local[:, 1], fr.c[vb], fr.s[vb])
@@ -294,7 +299,8 @@ def _base_terms(model, state, fr, loose):
     )
     trib = jnp.where(engaged, model.vertex_trib, 0.0)
     fx, fy = -pt * trib, -pn * trib  # on the vertex: -(p_n n + p_t t) with n = +y, t = +x
-    return fx, fy, rx * fy - ry * fx, _fresh_where(engaged, new, gap_n)
+    n_acting = jnp.sum(engaged, dtype=jnp.int32)
+    return fx, fy, rx * fy - ry * fx, _fresh_where(engaged, new, gap_n), n_acting
 
 
 def forces(model, state, nlist, contacts):
@@ -302,14 +308,29 @@ def forces(model, state, nlist, contacts):
     (bonds, node-segment contacts, wall, base).
 
     Every body's cosine and sine are computed once; forces and torques are assembled component
-    by component (scatter-adds of (nb,) and (nc, K) arrays onto (n,) ones)."""
+    by component (scatter-adds of (nb,) and (nc, K) arrays onto (n,) ones).
+
+    The last output, ``n_updates`` (int32), counts the *contact updates* of the step, the pairs
+    that carry load, as a DEM code counts its contacts:
+
+    - a bond node pair whose two grains are active and whose bond is not fully broken
+      (``D < 1``) or that transmits a non-zero force (a broken pair in compression acts as a
+      penalty); a broken pair that is open and carries nothing is not counted;
+    - a (debris node, segment) pair of the neighbour list inside the segment's detection box
+      and *in contact*: overlapping (``gap_n < 0``) or inside the law's interaction range,
+      i.e. with a non-zero normal or tangential traction (the impact Mohr-Coulomb law acts at
+      ``gap_n <= p_cut / k`` only, so with ``p_cut = 0`` its range is ``gap_n < 0``); empty
+      slots and candidates within the skin but apart are not counted;
+    - a debris node against the workpiece under the same rule, and a loose grain's contour
+      vertex below the base plane.
+    """
     n = model.n_bodies
     Fx, Fy = model.external_force[:, 0], model.external_force[:, 1]
     T = jnp.zeros(n, Fx.dtype)
     bonds, new_contacts, wall, base = state.bonds, contacts, state.wall, state.base
     wp_force = jnp.zeros(2, Fx.dtype)
     n_contacts = jnp.asarray(0)
-    n_eval = 0
+    n_updates = jnp.asarray(0, jnp.int32)
     fr = _frames(state)
     loose = _loose(model, state) if model.has_base_contact else None
     if model.has_bonds:
@@ -318,17 +339,19 @@ def forces(model, state, nlist, contacts):
         Fx = Fx.at[a].add(fx).at[bi].add(fbx)
         Fy = Fy.at[a].add(fy).at[bi].add(fby)
         T = T.at[a].add(ta).at[bi].add(tb)
-        n_eval += model.n_bond_nodes
+        live = state.active[a] & jnp.where(model.bond_b < 0, True, state.active[bi])
+        carries = live & ((bonds.damage < 1.0) | (fx != 0) | (fy != 0))
+        n_updates = n_updates + jnp.sum(carries, dtype=jnp.int32)
     if model.has_base_contact:
-        fx, fy, tv, base = _base_terms(model, state, fr, loose)
+        fx, fy, tv, base, n_base = _base_terms(model, state, fr, loose)
         vb = model.vertex_body
         Fx = Fx.at[vb].add(fx)
         Fy = Fy.at[vb].add(fy)
         T = T.at[vb].add(tv)
-        n_eval += int(vb.shape[0])
+        n_updates = n_updates + n_base
     if model.has_debris:
         nodes = _nodes(model, state, fr)
-        fx, fy, ts, sb, new_contacts, n_contacts = _debris_segment_terms(
+        fx, fy, ts, sb, new_contacts, n_contacts, n_seg = _debris_segment_terms(
             model, state, nodes, fr, nlist, contacts
         )
         sb = sb.reshape(-1)
@@ -340,16 +363,16 @@ def forces(model, state, nlist, contacts):
         Fx = Fx.at[nb].add(fnx)
         Fy = Fy.at[nb].add(fny)
         T = T.at[nb].add(nodes.rx * fny - nodes.ry * fnx)
-        n_eval += model.n_nodes * model.capacity
+        n_updates = n_updates + n_seg
         if model.has_workpiece:
-            fwx, fwy, wall = _wall_terms(model, state, nodes)
+            fwx, fwy, wall, n_wall = _wall_terms(model, state, nodes)
             Fx = Fx.at[nb].add(-fwx)
             Fy = Fy.at[nb].add(-fwy)
             T = T.at[nb].add(nodes.rx * -fwy - nodes.ry * -fwx)
             wp_force = jnp.stack([jnp.sum(fwx), jnp.sum(fwy)])
-            n_eval += model.n_nodes
+            n_updates = n_updates + n_wall
     F = jnp.stack([Fx, Fy], -1)
-    return F, T, wp_force, bonds, new_contacts, wall, base, n_contacts, n_eval
+    return F, T, wp_force, bonds, new_contacts, wall, base, n_contacts, n_updates
 
 
 def meso_step(model, state):
@@ -363,7 +386,7 @@ def meso_step(model, state):
             lambda: build_neighbour_list(model, state, state.nlist, state.contacts),
             lambda: (state.nlist, state.contacts),
         )
-    F, T, wp_force, bonds, contacts, wall, base, n_contacts, n_eval = forces(
+    F, T, wp_force, bonds, contacts, wall, base, n_contacts, n_updates = forces(
         model, state, nlist, contacts
     )
     free = state.active & ~model.driven
@@ -451,5 +474,5 @@ def meso_step(model, state):
         workpiece_force=wp_force,
         body_force=F,
         n_contacts=n_contacts,
-        n_evaluations=jnp.asarray(n_eval),
+        n_contact_updates=n_updates,
     )
