@@ -1,20 +1,28 @@
-"""Throughput of the mesoscale engine: steps/s and contact evaluations/s against the scene size,
-compile time, and the bonded-matrix step side by side with a vectorised numpy reference.
+"""Throughput of the mesoscale engine: steps/s and contact updates/s against the scene size,
+compile time, where the step goes, and the bonded-matrix step side by side with a vectorised
+numpy reference.
 
 1. RVE-like scenes (Voronoi matrix h_m = 8 um + debris layer 12 um + workpiece, the default
    reduced scene of ``jaxwear/_meso/engine/scene.py``) of length L_x = 20 ... 160 um: compile
-   time, steps/s and contact-law evaluations/s of the full step (detection, neighbour-list
-   rebuilds, bonds, debris contacts, workpiece, integration, ejection). An evaluation is one
-   contact-law call on one node pair or (node, slot) candidate.
+   time, steps/s and contact updates/s of the full step (detection, neighbour-list rebuilds,
+   bonds, debris contacts, workpiece, integration, ejection). A contact update is a pair that
+   acts in a step, counted by the step itself (``StepInfo.n_contact_updates``,
+   :func:`jaxwear._meso.engine.step.forces`): a bond node pair that carries load, a contact pair
+   in contact (not the empty or apart candidates the step also evaluates).
 2. Bonded strip (the matrix alone, grains given random velocities so that every bond loads,
    unloads and fatigues): jaxwear's step against the same step in numpy (node-pair kinematics,
    the CZM law of ``bench_contact_laws.czm_numpy``, ``np.add.at`` assembly, symplectic Euler),
    with the positions after the run compared. No DEM code from the system packages was used
    (see ``benchmarks/results/meso_engine.md``).
 
-    .venv/bin/python benchmarks/bench_meso_engine.py [--quick]
+3. Where the step goes (``--profile``): each part of the step (bond node pairs, debris-segment
+   pairs, workpiece, base, the rebuild test, a neighbour-list build) in its own compiled
+   ``lax.scan``, after a warm-up run, wall and CPU time per call.
 
-writes ``benchmarks/results/meso_engine.md`` (``meso_engine_quick.md`` with ``--quick``).
+    .venv/bin/python benchmarks/bench_meso_engine.py [--quick] [--profile] [--out NAME]
+
+writes ``benchmarks/results/meso_engine.md`` (``meso_engine_quick.md`` with ``--quick``, or
+``NAME``).
 """
 
 from __future__ import annotations
@@ -27,7 +35,9 @@ import sys
 import time
 from pathlib import Path
 
+import equinox as eqx
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
@@ -42,32 +52,42 @@ from jaxwear._meso.engine.state import initial_state  # noqa: E402
 OUT = Path(__file__).resolve().parent / "results"
 
 
-def rve_row(length, steps):
+def _rve_cfg(length, steps):
     n_debris = max(2, int(round(10 * length / 40e-6)))
-    cfg = load_scene(
+    return load_scene(
         {
             "scene": {"steps": steps, "save_every": steps},
             "matrix": {"length": length},
             "debris": {"n_grains": n_debris},
         }
     )
+
+
+def _rve_model(length, steps):
+    return build_scene(_rve_cfg(length, steps))[2]
+
+
+def rve_row(length, steps):
+    cfg = _rve_cfg(length, steps)
     t0 = time.perf_counter()
     micro, debris, model, info = build_scene(cfg)
     t_build = time.perf_counter() - t0
     state = initial_state(model)
     run = meso_simulate(model, state, steps, save_every=steps, throw=False)
-    per_step = int(model.n_bond_nodes + model.n_nodes * (model.capacity + 1))
+    done = max(int(run.state.step), 1)
+    per_step = run.contact_updates_per_second * run.run_seconds / done
     return dict(
         length=length,
         grains=micro.n_grains,
         debris=model.n_debris,
         bond_nodes=model.n_bond_nodes,
         debris_nodes=model.n_nodes,
-        evals_step=per_step,
+        updates_step=per_step,
+        pairs=int(run.state.nlist.segment.size),
         compile=run.compile_seconds,
         build=t_build,
         sps=run.steps_per_second,
-        eps=run.evaluations_per_second,
+        cups=run.contact_updates_per_second,
         builds=int(run.state.nlist.n_builds),
         steps=int(run.state.step),
         ok=run.ok,
@@ -161,17 +181,111 @@ def strip_row(length, steps, seed=3):
         compile=run.compile_seconds,
         jax_sps=run.steps_per_second,
         np_sps=steps / t_np,
-        eps=run.evaluations_per_second,
-        np_eps=model.n_bond_nodes * steps / t_np,
+        cups=run.contact_updates_per_second,
+        np_eps=run.contact_updates_per_second * run.run_seconds / t_np,
         err=err,
         max_damage=float(np.max(dmg_np)),
         dmg_err=float(np.max(np.abs(dmg_np - np.asarray(run.state.bonds.damage)))),
     )
 
 
+def _scanned(part, n):
+    """``n`` calls of ``part(model, state)`` in one compiled ``lax.scan``; the carry is the state,
+    its positions nudged by zero times the part's output so that nothing is hoisted."""
+
+    @eqx.filter_jit
+    def f(m, s):
+        def body(s, _):
+            tot = sum(jnp.sum(x.astype(jnp.float64)) for x in jax.tree_util.tree_leaves(part(m, s)))
+            return eqx.tree_at(lambda t: t.position, s, s.position + 0.0 * tot), None
+
+        return jax.lax.scan(body, s, None, length=n)[0].position
+
+    return f
+
+
+def _parts(model):
+    from jaxwear._meso.engine import step as S
+    from jaxwear._meso.engine.detection import build_neighbour_list, needs_rebuild
+
+    n = model.n_bodies
+    z = lambda: jnp.zeros(n)  # noqa: E731
+
+    def bonds(m, s):
+        fr = S._frames(s)
+        loose = S._loose(m, s) if m.has_base_contact else None
+        fx, fy, ta, fbx, fby, tb, bi, _, _, _, b = S._bond_terms(m, s, fr, loose)
+        a = m.bond_a
+        return (
+            z().at[a].add(fx).at[bi].add(fbx),
+            z().at[a].add(fy).at[bi].add(fby),
+            z().at[a].add(ta).at[bi].add(tb),
+            b,
+        )
+
+    def debris(m, s):
+        fr = S._frames(s)
+        nodes = S._nodes(m, s, fr)
+        fx, fy, ts, sb, i, new, _, _ = S._debris_segment_terms(m, s, nodes, fr, s.nlist, s.contacts)
+        pb = m.node_body[i]
+        return (
+            z().at[sb].add(fx).at[pb].add(-fx),
+            z().at[sb].add(fy).at[pb].add(-fy),
+            z().at[sb].add(ts).at[pb].add(nodes.ry[i] * fx - nodes.rx[i] * fy),
+            new,
+        )
+
+    parts = {
+        "full step (no rebuild)": lambda m, s: S.meso_step(m, s),
+        "forces (all contacts, assembled)": lambda m, s: S.forces(m, s, s.nlist, s.contacts),
+        "bond node pairs + scatter-adds": bonds,
+        "debris-segment pairs + scatter-adds": debris,
+        "debris nodes against the workpiece": lambda m, s: S._wall_terms(
+            m, s, S._nodes(m, s, S._frames(s))
+        ),
+    }
+    if model.has_base_contact:
+        parts["loose vertices against the base"] = lambda m, s: S._base_terms(
+            m, s, S._frames(s), S._loose(m, s)
+        )
+    parts["rebuild test"] = lambda m, s: needs_rebuild(m, s)
+    parts["neighbour-list build"] = lambda m, s: build_neighbour_list(m, s, s.nlist, s.contacts)
+    return parts
+
+
+def profile_rows(length, warm=600, reps=3):
+    """Cost of each part of the step (s per call, wall and CPU) after a ``warm``-step run."""
+    model = _rve_model(length, warm)
+    run = meso_simulate(model, initial_state(model), warm, save_every=warm, throw=False)
+    st = run.state
+    rows = []
+    for name, part in _parts(model).items():
+        n = 10 if "build" in name else 100
+        f = _scanned(part, n)
+        jax.block_until_ready(f(model, st))
+        w, c = [], []
+        for _ in range(reps):
+            t0, c0 = time.perf_counter(), time.process_time()
+            jax.block_until_ready(f(model, st))
+            w.append(time.perf_counter() - t0)
+            c.append(time.process_time() - c0)
+        rows.append((name, min(w) / n, min(c) / n))
+    info = dict(
+        length=length,
+        builds_per_step=int(st.nlist.n_builds) / warm,
+        pairs=int(st.nlist.segment.size),
+        filled=int(np.sum(np.asarray(st.nlist.segment) >= 0)),
+        bond_nodes=model.n_bond_nodes,
+        nodes=model.n_nodes,
+    )
+    return info, rows
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--out", default=None)
     args = ap.parse_args()
     lengths = [20e-6, 40e-6] if args.quick else [20e-6, 40e-6, 80e-6, 160e-6]
     steps = 400 if args.quick else 2000
@@ -180,13 +294,14 @@ def main():
         strip_row(L, 200 if args.quick else 1000)
         for L in ([20e-6] if args.quick else [20e-6, 80e-6])
     ]
+    profiles = [profile_rows(L) for L in ([40e-6, 160e-6] if args.profile else [])]
     now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     load = os.getloadavg()[0]
     lines = [
         "# Mesoscale engine throughput",
         "",
-        f"Generated by `benchmarks/bench_meso_engine.py{' --quick' if args.quick else ''}` on "
-        f"{now}. **Shared 2-core "
+        f"Generated by `benchmarks/bench_meso_engine.py{' --quick' if args.quick else ''}"
+        f"{' --profile' if args.profile else ''}` on {now}. **Shared 2-core "
         f"CPU** ({platform.machine()}, load average {load:.1f} at the end: other jobs were "
         "running; rerun on a quiet "
         f"machine for absolute numbers), jax {jax.__version__}, float64. Times after compilation "
@@ -194,45 +309,50 @@ def main():
         "",
         "## 1. Full step of the reduced RVE scene (matrix h_m = 8 um, debris, workpiece)",
         "",
-        "An evaluation is one contact-law call: every bond node pair, every (debris node, slot) "
-        "of the neighbour "
-        "list (capacity slots a node, empty ones included: they are computed and masked), every "
-        "debris node "
-        "against the workpiece. Detection (cell lists, rebuilds) is inside the timed step.",
+        "A contact update is a pair that acts in a step, counted by the step "
+        "(`StepInfo.n_contact_updates`): a bond node pair that carries load (both grains "
+        "active, D < 1 or a non-zero force), a (debris node, segment) pair in contact "
+        "(gap_n < 0, or a non-zero traction), a debris node on the workpiece, a loose grain's "
+        "vertex on the base. The step also evaluates the listed pairs that are apart (the "
+        "neighbour list's pairs within the skin): those are not counted. Detection (cell lists, "
+        "rebuilds) is inside the timed step.",
         "",
-        "| L_x (um) | grains | debris | bond nodes | debris nodes | evaluations/step | compile "
-        "(s) | steps/s | "
-        "evaluations/s | list builds | steps |",
-        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| L_x (um) | grains | debris | bond nodes | debris nodes | pair list | contact "
+        "updates/step (mean) | compile (s) | steps/s | contact updates/s | list builds | steps |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         lines.append(
             f"| {r['length'] * 1e6:.0f} | {r['grains']} | {r['debris']} | {r['bond_nodes']} | "
-            f"{r['debris_nodes']} | {r['evals_step']} | {r['compile']:.1f} | {r['sps']:.0f} | "
-            f"{r['eps']:.3g} | {r['builds']} | {r['steps']}{'' if r['ok'] else ' (stopped)'} |"
+            f"{r['debris_nodes']} | {r['pairs']} | {r['updates_step']:.0f} | {r['compile']:.1f} "
+            f"| {r['sps']:.0f} | {r['cups']:.3g} | {r['builds']} | {r['steps']}"
+            f"{'' if r['ok'] else ' (stopped)'} |"
         )
-    best = max(r["eps"] for r in rows)
+    best = max(r["cups"] for r in rows)
     lines += [
         "",
-        f"Goal: >= 1e7 contact-law evaluations/s in the full step. Best measured: {best:.3g}/s "
-        f"({'met' if best >= 1e7 else f'missed by {1e7 / best:.1f}x'}) on this shared machine.",
+        f"Goal: >= 2.3e7 contact updates/s in the full step (LAMMPS granular, 2 ranks, on this "
+        f"kind of machine). Best measured: {best:.3g}/s "
+        f"({'met' if best >= 2.3e7 else f'missed by {2.3e7 / best:.1f}x'}) on this shared "
+        "machine.",
         "",
         "## 2. Bonded strip: jaxwear step against the same step in numpy",
         "",
         "Matrix alone (h_m = 8 um, k0 = 1e18 Pa/m, Tab. C-5 law with fatigue), random grain "
         "velocities; positions "
-        "after the run compared (max |dx|, m) and the bond damage (max |dD|).",
+        "after the run compared (max |dx|, m) and the bond damage (max |dD|). Contact updates "
+        "counted as in 1 (the same states in both codes).",
         "",
         "| L_x (um) | grains | bond nodes | compile (s) | jaxwear steps/s | numpy steps/s | ratio "
-        "| jaxwear eval/s | "
-        "numpy eval/s | max |dx| (m) | max D | max |dD| |",
+        "| jaxwear updates/s | "
+        "numpy updates/s | max |dx| (m) | max D | max |dD| |",
         "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in strips:
         lines.append(
             f"| {r['length'] * 1e6:.0f} | {r['grains']} | {r['bond_nodes']} | {r['compile']:.1f} | "
             f"{r['jax_sps']:.0f} | {r['np_sps']:.0f} | {r['jax_sps'] / r['np_sps']:.1f} | "
-            f"{r['eps']:.3g} | "
+            f"{r['cups']:.3g} | "
             f"{r['np_eps']:.3g} | {r['err']:.1e} | {r['max_damage']:.3f} | {r['dmg_err']:.1e} |"
         )
     lines += [
@@ -241,7 +361,38 @@ def main():
         "established DEM code side by side is LAMMPS on a bonded strip in tension, "
         "`bench_meso_lammps.py` -> `meso_lammps.md`.",
     ]
-    name = "meso_engine_quick.md" if args.quick else "meso_engine.md"
+    if profiles:
+        lines += [
+            "",
+            "## 3. Where the step goes",
+            "",
+            "Each part alone in its own compiled `lax.scan` of 100 calls (10 for a build), on the "
+            "state after a 600-step run, best of 3; wall and CPU time (all threads) per call. "
+            "The full step is timed without a rebuild; a build costs its time once every "
+            "1/(builds per step) steps (the amortised column). On a loaded machine the CPU time "
+            "is the steadier measure.",
+            "",
+        ]
+        for info, prow in profiles:
+            full = prow[0][1]
+            lines += [
+                f"L_x = {info['length'] * 1e6:.0f} um: {info['bond_nodes']} bond node pairs, "
+                f"{info['nodes']} debris nodes, pair list {info['pairs']} long, "
+                f"{info['filled']} filled; {info['builds_per_step']:.3f} builds a step.",
+                "",
+                "| part | wall (us) | CPU (us) | share of the full step (wall) |",
+                "|---|---:|---:|---:|",
+            ]
+            for name, w, c in prow:
+                lines.append(f"| {name} | {w * 1e6:.1f} | {c * 1e6:.1f} | {w / full:.2f} |")
+            w_b, c_b = prow[-1][1], prow[-1][2]
+            k = info["builds_per_step"]
+            lines += [
+                f"| neighbour-list build, amortised | {w_b * k * 1e6:.1f} | {c_b * k * 1e6:.1f} "
+                f"| {w_b * k / full:.2f} |",
+                "",
+            ]
+    name = args.out or ("meso_engine_quick.md" if args.quick else "meso_engine.md")
     OUT.mkdir(exist_ok=True)
     (OUT / name).write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

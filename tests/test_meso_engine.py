@@ -243,9 +243,8 @@ def test_neighbour_list_matches_brute_force():
         & np.asarray(model.seg_valid)[None]
     )
     got = np.zeros_like(ref)
-    seg = np.asarray(state.nlist.segment)
-    for i in range(seg.shape[0]):
-        got[i, seg[i][seg[i] >= 0]] = True
+    node, seg = np.asarray(state.nlist.node), np.asarray(state.nlist.segment)
+    got[node[seg >= 0], seg[seg >= 0]] = True
     assert not bool(state.nlist.overflow)
     assert ref.sum() > 0
     np.testing.assert_array_equal(got, ref)

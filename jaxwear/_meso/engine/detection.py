@@ -1,14 +1,18 @@
-"""Broad phase: a periodic cell list of segments and a fixed-capacity node-to-segment list.
+"""Broad phase: a periodic cell list of segments and a compact list of (node, segment) pairs.
 
 Segments (every contour edge of every active body) are binned by their midpoints into cells of
 side ``>= skin + l_max / 2`` (``l_max`` the longest segment), periodic in x, clipped in y to the
 grid ``[y_lo, y_hi]`` (a body outside it lands in the border cells: more candidates, never fewer).
 A debris node looks at the 3 x 3 cells around its own and keeps, nearest first, up to
 ``capacity`` segments of *other* bodies within ``skin`` (true point-to-segment distance, minimum
-image in x). A cell with more segments than ``cell_capacity`` or a node with more candidates than
-``capacity`` sets the sticky ``overflow`` flag: some contact may have been missed, and
-:func:`jaxwear.meso_simulate` raises (or reports, with ``throw=False``). Nothing is ever dropped
-silently.
+image in x). The kept pairs of all nodes are then packed, node by node, into one flat list of
+at most ``pair_capacity(model)`` pairs (``capacity x n_nodes / PAIR_FRACTION``), and the step
+evaluates the contact laws on these pairs only, not on every slot of a (node, capacity) array
+(a node has 1-2 candidates on average in the reduced RVE, where capacity is 24: the dense
+array was 5.7-7.5 % filled). A cell with more segments than ``cell_capacity``, a node with
+more candidates than ``capacity`` or more pairs than the pair capacity set the sticky
+``overflow`` flag: some contact may have been missed, and :func:`jaxwear.meso_simulate` raises
+(or reports, with ``throw=False``). Nothing is ever dropped silently.
 
 The list is rebuilt when a body may have moved one of its points by half the skin since the last
 build (``|dx| + |dtheta| r_max > skin / 2``), so that no pair can come into contact unseen.
@@ -23,7 +27,17 @@ import jax.numpy as jnp
 from ..contact.mohr_coulomb import impact_mohr_coulomb_initial_state
 from .kinematics import min_image, node_positions, segment_world
 
-__all__ = ["build_neighbour_list", "needs_rebuild"]
+__all__ = ["build_neighbour_list", "needs_rebuild", "pair_capacity", "PAIR_FRACTION"]
+
+# the flat pair list holds capacity x n_nodes / PAIR_FRACTION pairs: 6 a node on average with
+# the scene's capacity 24, where the reduced RVE's nodes have 1.2-1.8 (3-5x headroom)
+PAIR_FRACTION = 4
+
+
+def pair_capacity(model) -> int:
+    """Length of the flat (node, segment) pair list of ``model``: ``ceil(capacity n_nodes /
+    PAIR_FRACTION)``, at least ``capacity`` (one node may hold a full row)."""
+    return max(int(model.capacity), -(-int(model.capacity) * int(model.n_nodes) // PAIR_FRACTION))
 
 
 def _point_segment_distance(p, a, b):
@@ -77,8 +91,9 @@ def _table(model, mid, valid, grid, cap):
     return table[:ncell], jnp.max(counts[:ncell]) > cap, jnp.max(counts[:ncell])
 
 
-def _neighbour_cells(model, p, grid, table):
-    """Segment indices (9 cap,) of the 3 x 3 cells around point p (each cell once)."""
+def _cells_around(model, p, grid):
+    """Indices (9,) of the 3 x 3 cells around point p and whether each is to be scanned (inside
+    the grid in y, each cell once)."""
     nx, ny, cw, ch = grid
     L = model.length
     offs = jnp.array([(dx, dy) for dy in (-1, 0, 1) for dx in (-1, 0, 1)], jnp.int32)
@@ -95,6 +110,12 @@ def _neighbour_cells(model, p, grid, table):
             & ok[None, :]
         )
         ok = ok & ~jnp.any(dup, axis=1)
+    return cells, ok
+
+
+def _neighbour_cells(model, p, grid, table):
+    """Segment indices (9 cap,) of the 3 x 3 cells around point p (each cell once)."""
+    cells, ok = _cells_around(model, p, grid)
     return jnp.where(ok[:, None], table[cells], -1).reshape(-1)
 
 
@@ -137,8 +158,12 @@ def build_neighbour_list(model, state, old, old_contacts):
     Matrix segments (long, few) and debris segments (short, many) are binned in two cell lists
     with their own cell sizes (``skin + l_max / 2`` of each class) and capacities.
 
-    **Returns:** ``(NeighbourList, contacts)``: the new list and the contact histories carried
-    over from ``old`` (a pair present in both keeps its history, a new pair starts fresh).
+    The kept segments of each node (nearest first, at most ``capacity``) are packed node by
+    node into the flat pair list of ``old``'s length (``pair_capacity(model)``); a pair present
+    in the old list and the new one keeps its contact history (matched by its key ``node x
+    n_segments + segment`` in the sorted keys of the old list), a new pair starts fresh.
+
+    **Returns:** ``(NeighbourList, contacts)``: the new list and the carried contact histories.
     """
     L = model.length
     K = model.capacity
@@ -165,36 +190,62 @@ def build_neighbour_list(model, state, old, old_contacts):
     skin = model.skin
     Ax, Ay = A[:, 0], A[:, 1]
     abx, aby = B[:, 0] - Ax, B[:, 1] - Ay
+    # the geometry of each cell's segments, laid out like the cell tables (ncell, cap): a node
+    # gathers 9 rows of each instead of 9 cap scattered segments
+    geo = [tuple(x[jnp.maximum(t, 0)] for x in (Ax, Ay, abx, aby, seg_body)) for t in tables]
 
     def one(args):
         p, body = args
-        cand = jnp.concatenate(
-            [_neighbour_cells(model, p, g, t) for g, t in zip(grids, tables, strict=True)]
-        )
-        c = jnp.maximum(cand, 0)
-        dist = _image_distance(p[0], p[1], Ax[c], Ay[c], abx[c], aby[c], L)
-        keep = (cand >= 0) & (seg_body[c] != body) & (dist < skin)
+        cand, gx = [], []
+        for g, t, tg in zip(grids, tables, geo, strict=True):
+            cells, ok = _cells_around(model, p, g)
+            cand.append(jnp.where(ok[:, None], t[cells], -1).reshape(-1))
+            gx.append([x[cells].reshape(-1) for x in tg])
+        cand = jnp.concatenate(cand)
+        ax, ay, sx, sy, sbody = (jnp.concatenate(c) for c in zip(*gx, strict=True))
+        dist = _image_distance(p[0], p[1], ax, ay, sx, sy, L)
+        keep = (cand >= 0) & (sbody != body) & (dist < skin)
         return _nearest_first(cand, dist, keep, K)
 
     seg, n_cand = jax.lax.map(one, (P, nb), batch_size=min(model.node_batch, max(1, P.shape[0])))
     node_overflow = jnp.max(n_cand) > K
     cell_overflow = overflow
 
-    # carry the histories of pairs present before and after
-    same = (seg[:, :, None] == old.segment[:, None, :]) & (seg[:, :, None] >= 0)
-    has = jnp.any(same, axis=2)
-    j = jnp.argmax(same, axis=2)
-    fresh = impact_mohr_coulomb_initial_state(seg.shape)
-    take = lambda o, f: jnp.where(has, jnp.take_along_axis(o, j, axis=1), f)  # noqa: E731
+    # pack the kept pairs node by node into the flat list (empty slots of a row are at its end)
+    npair = old.segment.shape[0]
+    kept = (seg >= 0).reshape(-1)
+    n_pairs = jnp.sum(kept, dtype=jnp.int32)
+    at = jnp.where(kept, _cumsum(kept.astype(jnp.int32)) - 1, npair)
+    rows = jnp.repeat(jnp.arange(seg.shape[0], dtype=jnp.int32), K)
+    node = jnp.zeros(npair, jnp.int32).at[at].set(rows, mode="drop")
+    segment = jnp.full(npair, -1, jnp.int32).at[at].set(seg.reshape(-1), mode="drop")
+    pair_overflow = n_pairs > npair
+
+    # carry the histories of pairs present before and after (keys sorted once, then searched)
+    ns = int(model.seg_body.shape[0])
+    big = jnp.iinfo(jnp.int64).max if jax.config.jax_enable_x64 else jnp.iinfo(jnp.int32).max
+    key_t = jnp.int64 if jax.config.jax_enable_x64 else jnp.int32
+    key = lambda n_, s_: jnp.where(s_ >= 0, n_.astype(key_t) * ns + s_, big)  # noqa: E731
+    old_key = key(old.node, old.segment)
+    order = jnp.argsort(old_key)
+    sorted_key = old_key[order]
+    new_key = key(node, segment)
+    k = jnp.clip(jnp.searchsorted(sorted_key, new_key), 0, npair - 1)
+    has = (sorted_key[k] == new_key) & (segment >= 0)
+    j = order[k]
+    fresh = impact_mohr_coulomb_initial_state((npair,))
+    take = lambda o, f: jnp.where(has, o[j], f)  # noqa: E731
     contacts = jax.tree_util.tree_map(take, old_contacts, fresh)
 
     new = type(old)(
-        segment=seg,
+        node=node,
+        segment=segment,
         ref_position=pos,
         ref_angle=ang,
-        overflow=old.overflow | cell_overflow | node_overflow,
+        overflow=old.overflow | cell_overflow | node_overflow | pair_overflow,
         n_builds=old.n_builds + 1,
         max_candidates=jnp.maximum(old.max_candidates, jnp.max(n_cand).astype(jnp.int32)),
+        max_pairs=jnp.maximum(old.max_pairs, n_pairs),
         max_cell=jnp.maximum(
             old.max_cell, jnp.stack(fill + [jnp.asarray(0)] * (2 - len(fill))).astype(jnp.int32)
         ),

@@ -131,7 +131,9 @@ def _status(state):
     if bool(state.nlist.overflow):
         return (
             f"neighbour list overflow at step {int(state.step)}: a node had up to "
-            f"{int(state.nlist.max_candidates)} candidate segments (capacity) and a cell up to "
+            f"{int(state.nlist.max_candidates)} candidate segments (capacity), a build up to "
+            f"{int(state.nlist.max_pairs)} pairs (pair list of {state.nlist.segment.shape[0]}: "
+            "capacity x debris nodes / 4) and a cell up to "
             f"{np.asarray(state.nlist.max_cell).tolist()} segments (cell capacities); "
             "raise the one exceeded"
         )

@@ -13,25 +13,31 @@ __all__ = ["NeighbourList", "MesoState", "initial_state"]
 
 
 class NeighbourList(eqx.Module):
-    """Fixed-capacity node-to-segment neighbour list (debris contour nodes against segments).
+    """Compact neighbour list of (debris contour node, segment) pairs.
 
-    - `segment` (nc, K) int: candidate segments of each node, nearest first; -1 empty.
+    - `node`, `segment` (npair,) int: the pairs within the skin at the last build, node by node
+      (each node's segments nearest first); ``segment = -1``: an empty slot (at the end).
+      ``npair = detection.pair_capacity(model)``.
     - `ref_position` (n, 2) m, `ref_angle` (n,) rad: body poses when the list was built; it is
       rebuilt once some body point may have moved by half the skin.
-    - `overflow` bool: sticky; True once a node had more candidates than K or a cell more
-      segments than its capacity (some contact could have been missed: the run is invalid).
+    - `overflow` bool: sticky; True once a node had more candidates than K, a build more pairs
+      than npair or a cell more segments than its capacity (some contact could have been
+      missed: the run is invalid).
     - `n_builds` int: number of builds so far.
     - `max_candidates` int: the most candidates a node had at a build (to size K).
     - `max_cell` (2,) int: the most segments a cell held at a build (first table, second).
+    - `max_pairs` int: the most pairs a build found (to size npair).
     """
 
-    segment: Int[Array, "nc K"]
+    node: Int[Array, " npair"]
+    segment: Int[Array, " npair"]
     ref_position: Float[Array, "n 2"]
     ref_angle: Float[Array, " n"]
     overflow: Bool[Array, ""]
     n_builds: Int[Array, ""]
     max_candidates: Int[Array, ""]
     max_cell: Int[Array, " 2"]
+    max_pairs: Int[Array, ""]
 
 
 class MesoState(eqx.Module):
@@ -42,8 +48,8 @@ class MesoState(eqx.Module):
       `velocity` (n, 2) m/s, `omega` (n,) rad/s.
     - `workpiece` (3,): x (m, unwrapped), y (m) and vertical velocity (m/s) of the workpiece.
     - `bonds`: :class:`jaxwear.CZMState` (nb,); `contacts`: impact Mohr-Coulomb state of each
-      (node, slot) (nc, K); `wall`: of each node against the workpiece (nc,); `base`: of each
-      matrix contour vertex against the base plane (nv,).
+      pair of the neighbour list (npair,); `wall`: of each node against the workpiece (nc,);
+      `base`: of each matrix contour vertex against the base plane (nv,).
     - `nlist`: :class:`NeighbourList`.
     - `active` (n,) bool: False once a matrix grain is ejected.
     - `ejected_at` (n,) s: time of ejection (inf if not ejected).
@@ -85,7 +91,7 @@ def initial_state(model, *, velocity=None, workpiece_y=None, initial_damage=None
     **Returns:** a :class:`MesoState` whose neighbour list still has to be built
     (:func:`jaxwear.meso_simulate` builds it before the first step).
     """
-    from .detection import build_neighbour_list
+    from .detection import build_neighbour_list, pair_capacity
 
     n = model.n_bodies
     f = jnp.float64
@@ -105,7 +111,7 @@ def initial_state(model, *, velocity=None, workpiece_y=None, initial_damage=None
                 workpiece_y = jnp.max(xy[:, 1])
         else:
             workpiece_y = model.y_hi
-    nc, K = model.n_nodes, model.capacity
+    nc, npair = model.n_nodes, pair_capacity(model)
     nb = model.n_bond_nodes
     bonds = czm_initial_state(nb)
     if initial_damage is not None:
@@ -113,13 +119,15 @@ def initial_state(model, *, velocity=None, workpiece_y=None, initial_damage=None
             lambda s: s.damage, bonds, jnp.broadcast_to(jnp.asarray(initial_damage, f), (nb,))
         )
     empty = NeighbourList(
-        segment=-jnp.ones((nc, K), jnp.int32),
+        node=jnp.zeros(npair, jnp.int32),
+        segment=-jnp.ones(npair, jnp.int32),
         ref_position=pos,
         ref_angle=jnp.zeros(n, f),
         overflow=jnp.asarray(False),
         n_builds=jnp.asarray(0, jnp.int32),
         max_candidates=jnp.asarray(0, jnp.int32),
         max_cell=jnp.zeros(2, jnp.int32),
+        max_pairs=jnp.asarray(0, jnp.int32),
     )
     state = MesoState(
         step=jnp.asarray(0, jnp.int32),
@@ -132,7 +140,7 @@ def initial_state(model, *, velocity=None, workpiece_y=None, initial_damage=None
             [jnp.asarray(0.0, f), jnp.asarray(workpiece_y, f), jnp.asarray(0.0, f)]
         ),
         bonds=bonds,
-        contacts=impact_mohr_coulomb_initial_state((nc, K)),
+        contacts=impact_mohr_coulomb_initial_state((npair,)),
         wall=impact_mohr_coulomb_initial_state((nc,)),
         base=impact_mohr_coulomb_initial_state((int(model.vertex_body.shape[0]),)),
         nlist=empty,

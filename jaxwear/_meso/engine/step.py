@@ -172,13 +172,14 @@ def _debris_segment_terms(model, state, nodes, fr, nlist, contacts):
 
     Each segment is placed once a step (world end point A, direction, length, normal, the
     bisectors closing its detection box, its offset from its body's centroid: ``ns`` segments),
-    and the (nc, K) node-to-segment list gathers them, instead of rotating each (node, slot)'s
-    segment on its own.
+    and the flat (npair,) pair list gathers them and its nodes, instead of rotating each
+    pair's segment on its own; only the pairs found within the skin at the last build are
+    evaluated.
 
-    **Returns:** ``(fx, fy, t, sb, new, n_contact, n_acting)``: force (N/m) and torque (N) of
-    each (node, slot) on the segment's body ``sb``, the new contact histories, the number of
-    pairs in contact (``gap_n < 0``) and the number of pairs that act (in contact, or in the
-    law's interaction range: a non-zero traction, see :func:`forces`).
+    **Returns:** ``(fx, fy, t, sb, i, new, n_contact, n_acting)``: force (N/m) and torque (N)
+    of each pair on the segment's body ``sb``, the pair's node ``i``, the new contact
+    histories, the number of pairs in contact (``gap_n < 0``) and the number of pairs that act
+    (in contact, or in the law's interaction range: a non-zero traction, see :func:`forces`).
     """
     L = model.length
     vel, om = state.velocity, state.omega
@@ -195,16 +196,17 @@ def _debris_segment_terms(model, state, nodes, fr, nlist, contacts):
     ttx, tty = abx / ln_pos, aby / ln_pos
     bAx, bAy = rotate_xy(model.seg_bis_a[:, 0], model.seg_bis_a[:, 1], cs, ss)
     bBx, bBy = rotate_xy(model.seg_bis_b[:, 0], model.seg_bis_b[:, 1], cs, ss)
-    # per (node, slot): gather
-    seg = nlist.segment  # (nc, K)
+    # per pair: gather
+    seg = nlist.segment  # (npair,)
+    i = nlist.node
     s = jnp.maximum(seg, 0)
     sb = bs[s]
     g = lambda x: x[s]  # noqa: E731
     ttx_, tty_, ln_ = g(ttx), g(tty), g(ln)
     nnx, nny = tty_, -ttx_
-    dx = nodes.px[:, None] - g(Ax)
+    dx = nodes.px[i] - g(Ax)
     dx = dx - L * jnp.round(dx / L)  # P - A, minimum image
-    dy = nodes.py[:, None] - g(Ay)
+    dy = nodes.py[i] - g(Ay)
     gap_n = dx * nnx + dy * nny
     abx_, aby_ = g(abx), g(aby)
     bAx_, bAy_, bBx_, bBy_ = g(bAx), g(bAy), g(bBx), g(bBy)
@@ -220,23 +222,21 @@ def _debris_segment_terms(model, state, nodes, fr, nlist, contacts):
     rsx = dx - gap_n * nnx + g(sax)
     rsy = dy - gap_n * nny + g(say)
     om_s = om[sb]
-    vrx = nodes.vx[:, None] - (vel[sb, 0] - om_s * rsy)
-    vry = nodes.vy[:, None] - (vel[sb, 1] + om_s * rsx)
+    vrx = nodes.vx[i] - (vel[sb, 0] - om_s * rsy)
+    vry = nodes.vy[i] - (vel[sb, 1] + om_s * rsx)
     gap_t = contacts.gap_t_prev + model.dt * (vrx * ttx_ + vry * tty_)
     kind = model.kind[sb]
     dm, dd = model.laws.debris_matrix, model.debris_debris_per_side
     params = jax.tree_util.tree_map(lambda x, y: jnp.where(kind == 0, x, y), dm, dd)
-    law = jax.vmap(
-        jax.vmap(impact_mohr_coulomb, in_axes=(0, 0, 0, 0, None)), in_axes=(0, 0, 0, 0, None)
-    )
+    law = jax.vmap(impact_mohr_coulomb, in_axes=(0, 0, 0, 0, None))
     pn, pt, new = law(params, contacts, gap_n, gap_t, model.relaxation)
-    trib = jnp.where(engaged, model.node_trib[:, None], 0.0)
+    trib = jnp.where(engaged, model.node_trib[i], 0.0)
     fx = (pn * nnx + pt * ttx_) * trib  # on the segment's body
     fy = (pn * nny + pt * tty_) * trib
     new = _fresh_where(engaged, new, gap_n)
     n_contact = jnp.sum(engaged & (gap_n < 0))
     n_acting = jnp.sum(engaged & ((gap_n < 0) | (pn != 0) | (pt != 0)), dtype=jnp.int32)
-    return fx, fy, rsx * fy - rsy * fx, sb, new, n_contact, n_acting
+    return fx, fy, rsx * fy - rsy * fx, sb, i, new, n_contact, n_acting
 
 
 def _wall_terms(model, state, nodes):
@@ -308,7 +308,7 @@ def forces(model, state, nlist, contacts):
     (bonds, node-segment contacts, wall, base).
 
     Every body's cosine and sine are computed once; forces and torques are assembled component
-    by component (scatter-adds of (nb,) and (nc, K) arrays onto (n,) ones).
+    by component (scatter-adds of (nb,) and (npair,) arrays onto (n,) ones).
 
     The last output, ``n_updates`` (int32), counts the *contact updates* of the step, the pairs
     that carry load, as a DEM code counts its contacts:
@@ -351,18 +351,15 @@ def forces(model, state, nlist, contacts):
         n_updates = n_updates + n_base
     if model.has_debris:
         nodes = _nodes(model, state, fr)
-        fx, fy, ts, sb, new_contacts, n_contacts, n_seg = _debris_segment_terms(
+        fx, fy, ts, sb, i, new_contacts, n_contacts, n_seg = _debris_segment_terms(
             model, state, nodes, fr, nlist, contacts
         )
-        sb = sb.reshape(-1)
-        Fx = Fx.at[sb].add(fx.reshape(-1))
-        Fy = Fy.at[sb].add(fy.reshape(-1))
-        T = T.at[sb].add(ts.reshape(-1))
-        fnx, fny = -jnp.sum(fx, axis=1), -jnp.sum(fy, axis=1)
+        # each pair pushes the segment's body and, opposite, its node's body
         nb = model.node_body
-        Fx = Fx.at[nb].add(fnx)
-        Fy = Fy.at[nb].add(fny)
-        T = T.at[nb].add(nodes.rx * fny - nodes.ry * fnx)
+        pb = nb[i]
+        Fx = Fx.at[sb].add(fx).at[pb].add(-fx)
+        Fy = Fy.at[sb].add(fy).at[pb].add(-fy)
+        T = T.at[sb].add(ts).at[pb].add(nodes.ry[i] * fx - nodes.rx[i] * fy)
         n_updates = n_updates + n_seg
         if model.has_workpiece:
             fwx, fwy, wall, n_wall = _wall_terms(model, state, nodes)

@@ -1,0 +1,143 @@
+"""Mesoscale engine: the neighbour list during a run, against an all-pairs search.
+
+The list holds, at each build, every (debris node, segment of another active body) pair within
+the skin, and is rebuilt once some body point may have moved by half the skin. Checked here on
+the states of a run with rebuilds, against a brute-force numpy search over all node-segment
+pairs (no cell list): exactly the pairs within the skin at the poses of each build; at random
+steps between builds, every pair that can have come within the detection range since (the
+distance now plus the motion of both bodies since the build below the skin) is listed; a
+capacity below the most candidates a node has at a build raises the overflow flag, and one at
+it does not.
+"""
+
+import equinox as eqx
+import jax
+import numpy as np
+from _meso_scene import small_laws, small_matrix_and_layer
+
+from jaxwear._meso.engine.detection import build_neighbour_list
+from jaxwear._meso.engine.model import build_model
+from jaxwear._meso.engine.state import initial_state
+from jaxwear._meso.engine.step import meso_step
+
+
+def _distances(model, position, angle):
+    """(nc, ns) distance (m) of every debris node to every segment (nearest periodic image),
+    from the model's body-frame geometry with numpy alone."""
+    pos, ang = np.asarray(position), np.asarray(angle)
+
+    def world(local, body):
+        c, s = np.cos(ang[body]), np.sin(ang[body])
+        x, y = local[:, 0], local[:, 1]
+        return pos[body] + np.stack([c * x - s * y, s * x + c * y], -1)
+
+    sb = np.asarray(model.seg_body)
+    P = world(np.asarray(model.node_local), np.asarray(model.node_body))
+    A = world(np.asarray(model.seg_a), sb)
+    B = world(np.asarray(model.seg_b), sb)
+    L = model.length
+    d = P[:, None, :] - A[None]
+    d[..., 0] -= L * np.round(d[..., 0] / L)
+    ab = (B - A)[None]
+    t = np.clip(np.sum(d * ab, -1) / np.sum(ab * ab, -1), 0.0, 1.0)
+    return np.linalg.norm(d - t[..., None] * ab, axis=-1)
+
+
+def _admissible(model, active):
+    """(nc, ns) bool: pairs the list may hold (segment valid, of another body, active)."""
+    sb = np.asarray(model.seg_body)
+    nb = np.asarray(model.node_body)
+    act = np.asarray(active)
+    return (
+        (sb[None, :] != nb[:, None])
+        & np.asarray(model.seg_valid)[None]
+        & act[sb][None]
+        & act[nb][:, None]
+    )
+
+
+def _listed(model, node, segment):
+    """(nc, ns) bool: the pairs of a flat list; no pair twice."""
+    node, seg = np.asarray(node), np.asarray(segment)
+    ok = seg >= 0
+    got = np.zeros((model.n_nodes, int(model.seg_body.shape[0])), bool)
+    got[node[ok], seg[ok]] = True
+    assert got.sum() == ok.sum()
+    return got
+
+
+def _run(model, state, n):
+    def body(s, _):
+        s, _ = meso_step(model, s)
+        keep = (s.position, s.angle, s.active, s.nlist)
+        return s, keep
+
+    return jax.jit(lambda s: jax.lax.scan(body, s, None, length=n))(state)
+
+
+def test_neighbour_list_equals_all_pairs_during_a_run():
+    micro, lay = small_matrix_and_layer()
+    model = build_model(micro, lay, laws=small_laws(), bond_damping_ratio=0.1, capacity=24)
+    rng = np.random.default_rng(7)
+    v0 = np.zeros((model.n_bodies, 2))
+    deb = np.asarray(model.kind) == 1
+    v0[deb] = rng.normal(0.0, 20.0, (int(deb.sum()), 2))  # m/s: the layer churns, lists age
+    state = initial_state(model, velocity=v0)
+    n = 240
+    _, (pos, ang, act, nl) = _run(model, state, n)
+    builds = np.asarray(nl.n_builds)
+    skin = model.skin
+    rebuilt = np.flatnonzero(np.diff(np.concatenate([[1], builds])) > 0)
+    assert rebuilt.size >= 5  # several rebuilds inside the run (the test needs them)
+    assert not bool(np.asarray(nl.overflow)[-1])
+    # 1. right after each build: exactly the pairs within the skin at the build's poses
+    worst = 0
+    for i in rebuilt:
+        ok = _admissible(model, act[i])
+        ref = (_distances(model, nl.ref_position[i], nl.ref_angle[i]) < skin) & ok
+        got = _listed(model, nl.node[i], nl.segment[i]) & ok
+        assert ref.sum() > 0
+        np.testing.assert_array_equal(got, ref, err_msg=f"step {i + 1}")
+        worst = max(worst, int(ref.sum(1).max()))
+    # the largest count of candidates a node had at a build is what the list recorded
+    assert int(np.asarray(nl.max_candidates)[-1]) == worst
+    # 2. at random steps: every pair that may have come within the skin since the build is
+    # in the list the next step uses (unless some body moved by more than half the skin: then
+    # the next step rebuilds first)
+    r = np.asarray(model.radius)
+    checked = 0
+    for i in np.sort(rng.choice(n - 1, 16, replace=False)):
+        d = np.asarray(pos[i]) - np.asarray(nl.ref_position[i])
+        d[:, 0] -= model.length * np.round(d[:, 0] / model.length)
+        move = np.hypot(d[:, 0], d[:, 1]) + np.abs(np.asarray(ang[i] - nl.ref_angle[i])) * r
+        if 2.0 * move.max() > skin:
+            assert builds[i + 1] == builds[i] + 1, f"step {i + 2} did not rebuild"
+            continue
+        checked += 1
+        dist = _distances(model, pos[i], ang[i])
+        reach = (
+            dist + move[np.asarray(model.node_body)][:, None] + move[np.asarray(model.seg_body)]
+        ) < skin
+        need = reach & _admissible(model, act[i])
+        got = _listed(model, nl.node[i], nl.segment[i])
+        assert need.sum() > 0
+        assert not np.any(need & ~got), f"step {i + 1}: a pair within reach is not listed"
+    assert checked >= 8
+    # 3. overflow: a capacity one below the most candidates of a node at a build overflows
+    # there, a capacity equal to it does not
+    i = rebuilt[-1]
+    count = (_distances(model, nl.ref_position[i], nl.ref_angle[i]) < skin) & _admissible(
+        model, act[i]
+    )
+    k = int(count.sum(1).max())
+    at = eqx.tree_at(
+        lambda s: (s.position, s.angle, s.active),
+        state,
+        (nl.ref_position[i], nl.ref_angle[i], act[i]),
+    )
+    for cap, flag in ((k - 1, True), (k, False)):
+        small = build_model(micro, lay, laws=small_laws(), bond_damping_ratio=0.1, capacity=cap)
+        s0 = initial_state(small)
+        fresh = eqx.tree_at(lambda nlist: nlist.overflow, s0.nlist, np.asarray(False))
+        new, _ = build_neighbour_list(small, at, fresh, s0.contacts)
+        assert bool(new.overflow) == flag, f"capacity {cap}, most candidates {k}"
