@@ -141,3 +141,29 @@ def test_neighbour_list_equals_all_pairs_during_a_run():
         fresh = eqx.tree_at(lambda nlist: nlist.overflow, s0.nlist, np.asarray(False))
         new, _ = build_neighbour_list(small, at, fresh, s0.contacts)
         assert bool(new.overflow) == flag, f"capacity {cap}, most candidates {k}"
+
+
+def test_contact_updates_count_the_bond_pairs_that_carry_load():
+    # two bonded square grains: intact at rest, every bond node pair is an update; cut (D = 1)
+    # and pulled apart, none carries load and none counts; cut and pushed together, every pair
+    # acts as a penalty and counts again
+    import jaxwear as jw
+    from jaxwear._meso.engine.geometry import square_grid_microstructure
+    from jaxwear._meso.engine.model import LawSet
+
+    micro = square_grid_microstructure(2, 1, 2e-6, periodic=False, base=False)
+    laws = LawSet(bond=jw.CZMParams(k0=1e18, p_lim=800e6, delta_res=2e-9, dD_f_n=0.0))
+    model = build_model(micro, None, laws=laws, dt=1.5e-11)
+    nb = model.n_bond_nodes
+    assert nb > 0
+
+    def count(v1, damage):
+        v0 = np.array([[0.0, 0.0], [v1, 0.0]])
+        s = initial_state(model, velocity=v0, initial_damage=damage)
+        for _ in range(5):
+            s, info = meso_step(model, s)
+        return int(info.n_contact_updates)
+
+    assert count(0.0, 0.0) == nb
+    assert count(1.0, 1.0) == 0  # grain 1 moves away (+x): the cut bonds open
+    assert count(-1.0, 1.0) == nb  # towards grain 0: the cut bonds close and push
