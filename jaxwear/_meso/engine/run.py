@@ -70,8 +70,10 @@ class MesoRun:
 
     - `state`: the final :class:`MesoState`; `frames`: list of :class:`Frame`.
     - `compile_seconds`, `run_seconds`: compilation of the chunk and wall time of the steps after.
-    - `steps_per_second`, `evaluations_per_second`: contact-law evaluations per second in the
-      full step (detection included).
+    - `steps_per_second`; `contact_updates_per_second`: contact updates (bond node pairs that
+      carry load and contact pairs in contact, counted at every step as in
+      :func:`jaxwear._meso.engine.step.forces`) per second of the full step (detection
+      included).
     - `result`: a :class:`jaxwear._meso.engine.results.RESULTS` item, ``RESULTS.successful``
       or why the run stopped (overflow of the neighbour list, a non-finite value; only with
       ``throw=False``); `ok` ``= result == RESULTS.successful``; `message`: the result's
@@ -83,7 +85,7 @@ class MesoRun:
     compile_seconds: float
     run_seconds: float
     steps_per_second: float
-    evaluations_per_second: float
+    contact_updates_per_second: float
     ok: bool
     message: str
     result: RESULTS = dataclasses.field(default_factory=lambda: RESULTS.successful)
@@ -128,6 +130,8 @@ def _chunk(model, state, n: int):
 
     state, infos = jax.lax.scan(body, state, None, length=n)
     last = jax.tree_util.tree_map(lambda x: x[-1], infos)
+    # the last step's info, with the contact updates of the whole chunk
+    last = eqx.tree_at(lambda i: i.n_contact_updates, last, jnp.sum(infos.n_contact_updates))
     return state, last
 
 
@@ -138,7 +142,9 @@ def _status(state):
     if result == RESULTS.neighbour_overflow:
         return result, (
             f"neighbour list overflow at step {int(state.step)}: a node had up to "
-            f"{int(state.nlist.max_candidates)} candidate segments (capacity) and a cell up to "
+            f"{int(state.nlist.max_candidates)} candidate segments (capacity), a build up to "
+            f"{int(state.nlist.max_pairs)} pairs (pair list of {state.nlist.segment.shape[0]}: "
+            "capacity x debris nodes / 4) and a cell up to "
             f"{np.asarray(state.nlist.max_cell).tolist()} segments (cell capacities); "
             "raise the one exceeded"
         )
@@ -309,7 +315,7 @@ def meso_simulate(
         return compiled(m, s, save_every)
 
     frames = []
-    evals = 0
+    updates = 0
     ok, msg = True, ""
     n_chunks = n_steps // save_every
     with progress_bar(n_steps, "meso steps", unit="step", stream=stream, enabled=progress) as bar:
@@ -317,7 +323,7 @@ def meso_simulate(
         for _ in range(n_chunks):
             state, info = run(model, state)
             jax.block_until_ready(state.position)
-            evals += int(info.n_evaluations) * save_every
+            updates += int(info.n_contact_updates)
             frames.append(_frame(state, info))
             if on_chunk is not None:
                 on_chunk(frames[-1], state)
@@ -338,7 +344,7 @@ def meso_simulate(
         t_compile,
         el,
         done / el if el > 0 else math.inf,
-        evals / el if el > 0 else math.inf,
+        updates / el if el > 0 else math.inf,
         ok,
         msg,
         result,
