@@ -405,13 +405,24 @@ def _wear_arguments(w: argparse.ArgumentParser) -> None:
                    help="film: Newtonian equivalent of the SF 32 %% slurry (B.30, default, fast) "
                    "or the HBP slurry itself (generalised film, minutes)")
     w.add_argument("--max-steps", type=_positive_int, default=30, metavar="N",
-                   help="L-BFGS iteration cap (default: 30)")
+                   help="Levenberg-Marquardt iteration cap (default: 30)")
     w.add_argument("--out", type=Path, metavar="DIR", help=_OUT_HELP)
+
+
+
+def _unique_columns(path, header, names) -> None:
+    """Refuse a header that names one of `names` twice (csv keeps the last one silently)."""
+    for name in names:
+        lines = [i + 1 for i, h in enumerate(header) if h == name]
+        if len(lines) > 1:
+            raise InputError(f"{path}: column {name!r} appears {len(lines)} times in the header "
+                             f"(columns {', '.join(map(str, lines))}); keep one")
 
 
 def _wear(args) -> int:
     """Fit H_star and r_d of the multiscale wear law to measured protrusion and clearance."""
     header, rows = _read_csv(args.file)
+    _unique_columns(args.file, header, ("sliding_distance_m", "protrusion_um", "clearance_um"))
     s = _column(args.file, header, rows, "sliding_distance_m", "m", positive=False)
     hp = _column(args.file, header, rows, "protrusion_um", "um")
     hc = _column(args.file, header, rows, "clearance_um", "um")
@@ -433,6 +444,14 @@ def _wear(args) -> int:
             raise InputError(f"{args.file}: the {name} column does not grow with the sliding "
                              f"distance (slope {coef[0]:.3g} m/m); nothing to fit")
         rates[name] = (float(coef[0]), max(se, 1e-3 * float(coef[0])))
+    room = 0.5 * 375e-6 - (80e-6 - 0.8e-6)  # max_protrusion (L_D / 2) - (h_c0 - delta_D), m
+    if rates["PWR"][0] * float(s[-1]) > room:
+        raise InputError(
+            f"{args.file}: the measured protrusion grows by {rates['PWR'][0] * s[-1] * 1e6:.4g} "
+            f"um over {s[-1]:.4g} m (PWR {rates['PWR'][0] * 1e6:.4g} um/m), more than the "
+            f"{room * 1e6:.4g} um that expose half of the Tab. B-4 diamond (it would be pulled "
+            "out): not a polishing-stage curve; valid range PWR * distance <= "
+            f"{room * 1e6:.4g} um")
     import jaxwear as jw
 
     from ._macro.wear.calibration import fit_wear_law
@@ -451,9 +470,12 @@ def _wear(args) -> int:
                      sigma_pwr=rates["PWR"][1], sigma_cwr=rates["CWR"][1], t_m=t_m,
                      max_steps=args.max_steps)
     if not f.converged:
-        raise RuntimeError(f"the wear-law fit did not converge within {args.max_steps} L-BFGS "
-                           "steps (see --max-steps)")
-    sol = jw.solve_wear(problem, f.law, t_m, save_times=np.linspace(0.0, t_m, 9))
+        raise RuntimeError(f"the wear-law fit did not converge within {args.max_steps} "
+                           "Levenberg-Marquardt steps (see --max-steps)")
+    sol = jw.solve_wear(problem, f.law, t_m, save_times=np.linspace(0.0, t_m, 9), throw=False)
+    if sol.result != jw.RESULTS.successful:
+        raise RuntimeError(f"the wear transient at the fitted parameters failed: "
+                           f"{jw.RESULTS[sol.result]}")
     ss = np.asarray(sol.sliding_distance)
     payload = {
         "model": "multiscale_wear",

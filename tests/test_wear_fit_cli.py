@@ -19,6 +19,14 @@ def _csv(path, rows, header="sliding_distance_m,protrusion_um,clearance_um"):
     (None, [(0, 79.2, 79.2), (980, 121.3, 98.8)], "at least 3"),
     (None, [(0, 79.2, 79.2), (490, 79.2, 89.0), (980, 79.2, 98.8)], "does not grow"),
     (None, [(0, 79.2, 79.2), (490, "nan", 89.0), (980, 121.3, 98.8)], "non-finite"),
+    # csv.DictReader keeps the last of two equal names silently: refused
+    ("sliding_distance_m,protrusion_um,clearance_um,protrusion_um",
+     [(0, 79.2, 79.2, 1), (490, 100.3, 89.0, 2), (980, 121.3, 98.8, 3)],
+     "column 'protrusion_um' appears 2 times in the header (columns 2, 4)"),
+    # an absurd curve (1 mm of protrusion over 980 m) once ran the fit for > 20 min: refused
+    # before any transient, the diamond would be pulled out (187.5 - 79.2 = 108.3 um)
+    (None, [(0, 79.2, 79.2), (490, 579.2, 89.0), (980, 1079.2, 98.8)],
+     "more than the 108.3 um that expose half of the Tab. B-4 diamond"),
 ])
 def test_bad_input_is_one_line_exit_2_and_nothing_written(tmp_path, capsys, header, rows,
                                                            message):
@@ -42,3 +50,21 @@ def test_wear_fit_to_tab_b10_is_reported_as_not_converged(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert code == 1 and err.startswith("error:") and "\n" not in err and "converge" in err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.slow  # compiles the transient's reverse-mode Jacobian
+def test_a_transient_that_fails_at_the_start_is_reported_by_its_cause():
+    # Archard at k_w = 1e-6 1/Pa wears ~1 mm in the first seconds: the diamond is exposed
+    # beyond max_protrusion at once; the fit says so (parameters and cause) instead of JAX's
+    # "Above is the stack outside of JIT"
+    import jaxwear as jw
+    from jaxwear._macro.wear.calibration import WearFitError, fit_wear_law
+
+    half = 6 * 187.5e-6
+    grid = jw.Grid.graded(-half, half, -half, half, h_min=8e-6, growth=1.4, h_max=half / 5,
+                          multiple=8)
+    pr = jw.ReynoldsProblem(grid, jw.thesis_gap(), jw.Newtonian(0.0163), 0.0, 2.67)
+    with pytest.raises(WearFitError, match=r"k_w = 1e-06 \(SI\): the matrix receded beyond "
+                                           "max_protrusion"):
+        fit_wear_law(pr, jw.ArchardWearLaw(1e-6), 0.043e-6, 0.020e-6, sigma_pwr=3e-9,
+                     sigma_cwr=2e-9, names=("k_w",))

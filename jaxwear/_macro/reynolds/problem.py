@@ -97,7 +97,8 @@ class ReynoldsSolution(eqx.Module):
       (CG or GMRES steps in all).
     Properties: `converged` (``result == RESULTS.successful``), `wear_pressure` (Pa),
     `peak_pressure` (Pa), `load` (N, of `wear_pressure`), `fill_fraction` (theta),
-    `cavity_area` (m^2, cells with a void fraction above 1e-9).
+    `cavity_area` (m^2, cells with a void fraction above 1e-9); `exceeds(hardness)` (the
+    peak wearing pressure above a hardness, Pa: a film the rigid surfaces could not carry).
     Velocities and profiles are those of the liquid (in a cavity: the Couette profile).
     Methods: `velocity_at(z)`, `velocity_at_depth(d)` and `film_profiles()` at cell centres.
     """
@@ -136,6 +137,11 @@ class ReynoldsSolution(eqx.Module):
     def peak_pressure(self) -> Array:
         """Largest cell pressure, Pa."""
         return jnp.max(self.pressure)
+
+    def exceeds(self, hardness) -> Bool[Array, ""]:
+        """Whether the peak wearing pressure is above `hardness` (Pa, e.g. the matrix's
+        ``H*``): there the surfaces would yield and the rigid-surface film is not valid."""
+        return jnp.max(self.wear_pressure) > hardness
 
     @property
     def load(self) -> Array:

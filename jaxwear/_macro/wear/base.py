@@ -41,6 +41,11 @@ class AbstractWearLaw(eqx.Module):
         """True where the attack angle is capped at pi/2 (boolean, same shape as `pressure`)."""
         return jnp.zeros(jnp.shape(pressure), bool)
 
+    def hardness(self) -> Array:
+        """The matrix hardness the law assumes, Pa (``inf`` for a law without one): a film
+        pressure above it would make the matrix yield (flagged by the transient's fields)."""
+        return jnp.asarray(jnp.inf)
+
     def rate(self, pressure: Array, slip_speed: Array) -> Array:
         """Recession rate ``k_w(p) p |v_r|`` (m/s).
 

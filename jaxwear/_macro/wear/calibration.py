@@ -22,11 +22,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..._numerics.results import RESULTS
+from ..._progress import progress_bar
 from ..._validation import check_positive
 from .measures import clearance_height, protrusion_height
 from .transient import solve_wear
 
-__all__ = ["WearFit", "fit_wear_law"]
+__all__ = ["WearFit", "WearFitError", "fit_wear_law"]
 
 
 class WearFit(eqx.Module):
@@ -43,17 +45,29 @@ class WearFit(eqx.Module):
     converged: bool
 
 
-def _model(problem, law, names, theta, t_m, distance):
+def _model(problem, law, names, theta, t_m, distance, max_steps=64):
+    """(PWR, CWR) in m/m at log-parameters `theta`, and the transient's result code."""
     law = eqx.tree_at(
         lambda m: [getattr(m, n) for n in names],
         law,
         [jnp.exp(theta[i]) for i in range(len(names))],
     )
-    sol = solve_wear(problem, law, t_m, save_times=[0.0, t_m])
+    sol = solve_wear(problem, law, t_m, save_times=[0.0, t_m], throw=False,
+                     max_steps=max_steps)
     hp = protrusion_height(problem.grid, problem.gap, sol.worn, problem.u1, problem.u2)
     hc = clearance_height(problem.grid, problem.gap, sol.worn, problem.u1, problem.u2, distance)
     s = jnp.abs(problem.u2 - problem.u1) * t_m
-    return jnp.stack([(hp[1] - hp[0]) / s, (hc[1] - hc[0]) / s])
+    return jnp.stack([(hp[1] - hp[0]) / s, (hc[1] - hc[0]) / s]), sol.result
+
+
+class WearFitError(RuntimeError):
+    """A transient inside the wear-law fit failed: the message names the parameters and why."""
+
+
+def _failure(names, theta, result) -> WearFitError:
+    at = ", ".join(f"{n} = {v:.4g}" for n, v in zip(names, np.exp(np.asarray(theta)),
+                                                     strict=True))
+    return WearFitError(f"the wear transient failed at {at} (SI): {RESULTS[result]}")
 
 
 def fit_wear_law(
@@ -70,6 +84,7 @@ def fit_wear_law(
     max_steps: int = 30,
     gtol: float = 1e-2,
     rtol: float = 1e-2,
+    transient_steps: int = 64,
 ) -> WearFit:
     """Fit the wear law's parameters `names` to a measured PWR and CWR.
 
@@ -89,6 +104,10 @@ def fit_wear_law(
       every residual is within `rtol` sigma (default 1e-2; the data are matched far inside
       their uncertainty, and the adaptive transient's noise, ~2e-3 sigma at 5 % sigma, sets a
       floor under the gradient).
+    - `transient_steps`: step budget of each transient (static; default 64: the case's 367 s
+      take 6-25 Bosh3 steps); a transient that fails at the start raises
+      :class:`WearFitError` at once (with the parameters and the cause), one that fails at a
+      trial point is a rejected step. A progress bar on a terminal shows the iterations.
 
     **Returns:** :class:`WearFit`.
     """
@@ -108,15 +127,25 @@ def fit_wear_law(
     sigma = jnp.asarray([sigma_pwr, sigma_cwr], jnp.float64)
 
     def residual(theta):
-        return (_model(problem, law, names, theta, t_m, clearance_distance) - target) / sigma
+        m, result = _model(problem, law, names, theta, t_m, clearance_distance,
+                           transient_steps)
+        return (m - target) / sigma, result
 
     @jax.jit
     def residual_and_jacobian(theta):
-        return residual(theta), jax.jacrev(residual)(theta)
+        r, result = residual(theta)
+        return r, jax.jacrev(lambda th: residual(th)[0])(theta), result
+
+    def evaluate(theta):
+        r, jac, result = residual_and_jacobian(theta)
+        return np.asarray(r), np.asarray(jac), result
 
     theta = jnp.log(jnp.asarray([getattr(law, n) for n in names], jnp.float64))
     lam, steps, converged = 1e-3, 0, False
-    r, jac = (np.asarray(a) for a in residual_and_jacobian(theta))
+    r, jac, result = evaluate(theta)
+    if result != RESULTS.successful:  # at the start: nothing to fit from, say why at once
+        raise _failure(names, theta, result)
+    bar = progress_bar(max_steps, "wear-law fit (Levenberg-Marquardt)", unit="step")
     for steps in range(1, int(max_steps) + 1):  # noqa: B007 (the count is returned)
         # host loop over one compiled residual + Jacobian
         g = jac.T @ r
@@ -126,11 +155,16 @@ def fit_wear_law(
         a = jac.T @ jac
         step_ = np.linalg.solve(a + lam * np.diag(np.diag(a) + 1e-12), -g)
         trial = theta + jnp.asarray(step_)
-        r_t, jac_t = (np.asarray(a_) for a_ in residual_and_jacobian(trial))
-        if np.all(np.isfinite(r_t)) and r_t @ r_t < r @ r:
+        r_t, jac_t, result_t = evaluate(trial)
+        bar.update(1)
+        bar.set_postfix_str(f"|r| = {float(np.linalg.norm(r)):.3g} sigma")
+        # a failed transient (e.g. the diamond exposed) is a rejected step: damp and retry
+        if (result_t == RESULTS.successful and np.all(np.isfinite(r_t))
+                and r_t @ r_t < r @ r):
             theta, r, jac, lam = trial, r_t, jac_t, max(lam / 10, 1e-9)
         else:
             lam *= 10
+    bar.close()
     gnorm = float(np.linalg.norm(jac.T @ r))
     converged = converged or gnorm <= gtol or float(np.max(np.abs(r))) <= rtol
     p = np.exp(np.asarray(theta))
@@ -150,3 +184,4 @@ def fit_wear_law(
         steps,
         converged,
     )
+

@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array
 
+from ..._validation import is_concrete
 from ..geometry import interpolate_cells
 
 __all__ = ["clearance_height", "protrusion_height", "wear_rate_per_distance"]
@@ -49,13 +50,22 @@ def clearance_height(grid, gap, worn, u1, u2, distance=None) -> Array:
 
     **Arguments:** `grid`, `gap` (with a diamond), `worn` (m), `u1`, `u2` (m/s, set the
     upstream side), `distance` upstream of the tip where clearance is read (m, > 0; default the
-    diamond's `L_D`). **Returns:** array of shape ``worn.shape[:-2]`` (m).
+    diamond's `L_D`; at most the room between the tip and the upstream edge of the domain).
+    **Returns:** array of shape ``worn.shape[:-2]`` (m).
     """
     d = _tip(gap)
     dist = d.L_D if distance is None else jnp.asarray(distance, jnp.float64)
     if distance is not None and not float(distance) > 0.0:
         raise ValueError(f"distance = {distance} m must be > 0 (upstream of the tip)")
     xq = d.x0 + _upstream(u1, u2) * dist
+    if is_concrete((xq, dist)):
+        # the point must lie inside the domain: outside it the bilinear read extrapolates
+        x0, xe = float(grid.x_faces[0]), float(grid.x_faces[-1])
+        room = float(jnp.where(_upstream(u1, u2) < 0, d.x0 - x0, xe - d.x0))
+        if not float(dist) <= room:
+            raise ValueError(f"distance = {float(dist):.6g} m is out of range: the clearance "
+                             f"point must lie in the domain, valid range is (0, {room:.6g}] m "
+                             "upstream of the tip")
     w = jnp.asarray(worn)
     flat = w.reshape((-1,) + w.shape[-2:])
     vals = jnp.stack([interpolate_cells(grid, f, xq, d.y0) for f in flat])

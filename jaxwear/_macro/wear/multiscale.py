@@ -88,6 +88,10 @@ class MultiscaleWearLaw(AbstractWearLaw):
         """``"consistent"`` or ``"printed"`` (needs a concrete `printed`)."""
         return "printed" if bool(self.printed) else "consistent"
 
+    def hardness(self) -> Array:
+        """``H*``, Pa: the front contact of B.39 is fully plastic at this hardness."""
+        return self.H_star
+
     def _length(self) -> Array:
         # sin theta = a_d L / r_d*^2 with L = r_d* (consistent) or 1 um (printed)
         return jnp.where(self.printed, _MICROMETRE, self.r_d)

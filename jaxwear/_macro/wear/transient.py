@@ -45,6 +45,7 @@ out), sets ``result`` and raises with ``throw=True``.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import diffrax as dfx
 import equinox as eqx
@@ -54,7 +55,7 @@ import numpy as np
 from jaxtyping import Array
 
 from ..._numerics.results import RESULTS
-from ..._validation import check_positive
+from ..._validation import check_finite, check_nonnegative, check_positive, is_concrete
 from ..cavitation import AbstractCavitation, NoCavitation
 from ..film import FilmQuadrature
 from ..reynolds.generalised import NewtonSettings
@@ -73,6 +74,10 @@ class WearFields(eqx.Module):
     - `specific_wear_rate`: ``k_w``, 1/Pa. `attack_angle`: rad (NaN for laws without one).
     - `matrix`: exposed matrix (wears). `saturated`: attack angle capped at pi/2.
     - `worn`: the capped worn depth the film saw, m. `film_converged`, `newton_steps`: scalars.
+    - `hardness_exceeded`: scalar, the peak wearing pressure is above the law's hardness
+      (:meth:`~jaxwear._macro.wear.base.AbstractWearLaw.hardness`, ``H*``): the matrix would
+      yield, so the rigid-surface film (and a wear law calibrated below ``H*``) is not valid
+      there. A flag, not an error: it is computed inside the transient's compiled program.
     - `film_pressure`: the film's own pressure, Pa (negative where ``NoCavitation`` cuts it to
       ``p+``). `void_fraction`: JFO's ``1 - theta`` (-; 0 without a cavitation model). The two
       warm-start the next film solve of a transient.
@@ -90,6 +95,7 @@ class WearFields(eqx.Module):
     newton_steps: Array
     film_pressure: Array
     void_fraction: Array
+    hardness_exceeded: Array
 
     def saturated_fraction(self, area) -> Array:
         """Fraction of the wearing area (matrix, ``p > 0``; `area` in m^2 per cell) saturated."""
@@ -132,10 +138,18 @@ def wear_fields(
     `initial_void_fraction` (-).
 
     **Returns:** :class:`WearFields`. Differentiable; never raises on a failed film (the rate
-    is NaN and `film_converged` false).
+    is NaN and `film_converged` false). A `worn` of another shape than the grid's cells, or
+    with a negative or non-finite depth, is refused (``ValueError``; checked when `worn` is
+    concrete, i.e. outside ``jit``). Called outside ``jit``, a film whose peak wearing pressure
+    exceeds the law's hardness also warns (``RuntimeWarning``); inside, see
+    `hardness_exceeded`.
     """
     if worn is None:
         worn = problem.worn if problem.worn is not None else jnp.zeros(problem.grid.shape)
+    if jnp.shape(worn) != tuple(problem.grid.shape):
+        raise ValueError(f"worn has shape {jnp.shape(worn)}; it must be the grid's cell shape "
+                         f"(ny, nx) = {tuple(problem.grid.shape)} (worn depth, m, each >= 0)")
+    check_nonnegative("worn", worn, "m")  # skipped under tracing (the transient's own states)
     cap = worn_cap(problem)
     w = jnp.minimum(jnp.maximum(jnp.asarray(worn, jnp.float64), 0.0), cap)
     film = ReynoldsProblem(problem.grid, problem.gap, problem.rheology, problem.u1, problem.u2,
@@ -146,12 +160,20 @@ def wear_fields(
     p = sol.wear_pressure
     u, v = sol.velocity_at_depth(law.R_d)
     slip = _safe_hypot(problem.u2 - u, -v)
-    matrix = jnp.asarray(worn) < cap
+    matrix = w < cap  # the capped depth: where worn < cap, w = max(worn, 0) < cap as well
     ok = sol.converged & jnp.all(jnp.isfinite(p))
     rate = jnp.where(matrix, law.rate(p, slip), 0.0)
     rate = jnp.where(ok, rate, jnp.nan)
-    return WearFields(rate, p, slip, law.specific_wear_rate(p), law.attack_angle(p), matrix,
-                      law.saturated(p), w, ok, sol.newton_steps, sol.pressure, sol.void_fraction)
+    above = sol.exceeds(law.hardness())
+    f = WearFields(rate, p, slip, law.specific_wear_rate(p), law.attack_angle(p), matrix,
+                   law.saturated(p), w, ok, sol.newton_steps, sol.pressure, sol.void_fraction,
+                   above)
+    if is_concrete(above) and bool(above):
+        warnings.warn(f"the film's peak wearing pressure {float(jnp.max(p)):.4g} Pa exceeds the "
+                      f"wear law's hardness {float(law.hardness()):.4g} Pa: the matrix would "
+                      "yield, the rigid-surface film is not valid there", RuntimeWarning,
+                      stacklevel=2)
+    return f
 
 
 _WARM_STALL = 3
@@ -328,14 +350,15 @@ def solve_wear(
     - `law`: the wear law (:class:`~jaxwear._macro.wear.multiscale.MultiscaleWearLaw`,
       :class:`~jaxwear._macro.wear.archard.ArchardWearLaw`).
     - `t1`: end time, s (> 0).
-    - `save_times`: times to save, s, increasing in [0, t1] (default ``[0, t1]``).
+    - `save_times`: times to save, s, finite, strictly increasing in [0, t1] (default
+      ``[0, t1]``).
     - `cavitation`, `quadrature`, `settings`: the film's strategies (as ``solve_reynolds``).
     - `solver`: a diffrax adaptive solver (default ``Bosh3()``).
     - `stepsize_controller`: default ``PIDController(rtol=1e-3, atol=1e-8, norm=...)`` (atol
       in m of worn depth, RMS over the cells of the worn depth only); wrapped so that steps
       land on `save_times`. A controller of your own sees the state ``(w, aux)``: give it
       ``norm=jaxwear._macro.wear.transient._worn_rms`` to control the worn depth only.
-    - `dt0`: first step, s (default ``t1 / 64``).
+    - `dt0`: first step, s, in ``(0, t1]`` (default ``t1 / 64``).
     - `adjoint`: diffrax adjoint (default ``RecursiveCheckpointAdjoint()``: memory grows with
       the log of the number of steps per checkpoint level, see diffrax).
     - `max_steps`: step budget (static).
@@ -354,6 +377,12 @@ def solve_wear(
                          "transient measures protrusion from its tip")
     t1 = float(t1)
     ts = np.asarray([0.0, t1] if save_times is None else save_times, float)
+    check_finite("save_times", ts, "s")
+    if dt0 is not None:
+        check_positive("dt0", dt0, "s")
+        if is_concrete(dt0) and float(dt0) > t1:
+            raise ValueError(f"dt0 = {float(dt0):.6g} s is out of range: valid range is (0, t1 "
+                             f"= {t1:.6g}] s")
     if ts.ndim != 1 or ts.size < 1 or np.any(np.diff(ts) <= 0) or ts[0] < 0 or ts[-1] > t1:
         raise ValueError(f"save_times = {ts.tolist()} s must be strictly increasing in [0, t1 = "
                          f"{t1}] s")
