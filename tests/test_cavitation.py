@@ -223,7 +223,13 @@ def test_slurry_warm_start_on_a_worn_gap_converges_and_a_failed_one_is_redone_co
     # warm start it converges in 2 (measured), to the cold solve's rate.
     from jaxwear._macro.film import FilmQuadrature
     from jaxwear._macro.wear.multiscale import MultiscaleWearLaw
-    from jaxwear._macro.wear.transient import _vector_field, _warm_jfo_settings, wear_fields
+    from jaxwear._macro.wear.transient import (
+        _TransientArgs,
+        _vector_field,
+        _warm_jfo_settings,
+        _WarmArgs,
+        wear_fields,
+    )
 
     half = 8 * 187.5e-6
     grid = Grid.graded(-half, half, -half, half, h_min=2e-6, growth=1.3, h_max=half / 8)
@@ -247,8 +253,9 @@ def test_slurry_warm_start_on_a_worn_gap_converges_and_a_failed_one_is_redone_co
                           settings=_warm_jfo_settings(NewtonSettings()),
                           initial_pressure=bad[0], initial_void_fraction=bad[1])
     assert not bool(attempt.film_converged)  # the case the redo is for
-    args = (pr, law, JFO, FilmQuadrature(), NewtonSettings(), jnp.asarray(93.75e-6), True)
-    rate, aux = eqx.filter_jit(_vector_field)(0.0, (worn, bad), (args, bad))
+    args = _TransientArgs(pr, law, JFO, FilmQuadrature(), NewtonSettings(),
+                          jnp.asarray(93.75e-6), True)
+    rate, aux = eqx.filter_jit(_vector_field)(0.0, (worn, bad), _WarmArgs(args, bad))
     assert bool(jnp.all(jnp.isfinite(rate)))
     np.testing.assert_allclose(rate, cold.rate, rtol=0, atol=1e-6 * peak)
     np.testing.assert_allclose(aux[1], cold.void_fraction, rtol=0, atol=1e-6)

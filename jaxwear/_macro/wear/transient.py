@@ -185,12 +185,38 @@ def _warm_jfo_settings(settings: NewtonSettings) -> NewtonSettings:
     return dataclasses.replace(settings, max_stall=min(settings.max_stall, _WARM_STALL))
 
 
+class _TransientArgs(eqx.Module):
+    """What the wear transient's vector field reads (diffrax's `args`), by name.
+
+    - `problem`, `law`, `cavitation`, `quadrature`, `settings`: as :func:`solve_wear`'s.
+    - `limit`: the tip-to-matrix height at which the diamond counts as exposed, m.
+    - `warm`: start the film solves from the previous step's film (static).
+    """
+
+    problem: ReynoldsProblem
+    law: AbstractWearLaw
+    cavitation: AbstractCavitation
+    quadrature: FilmQuadrature
+    settings: NewtonSettings
+    limit: Array
+    warm: bool = eqx.field(static=True)
+
+
+class _WarmArgs(eqx.Module):
+    """The `args` :class:`_WarmStarted` hands its inner solver: the transient's own and the
+    film the stages start from (``(2, ny, nx)``: pressure, Pa; void fraction, -)."""
+
+    args: _TransientArgs
+    start: Array
+
+
 def _vector_field(t, y, args):
-    if len(args) == 2:  # from _WarmStarted: (args, warm pressure)
-        args, p_start = args
+    if isinstance(args, _WarmArgs):  # from _WarmStarted
+        args, p_start = args.args, args.start
     else:  # diffrax's own calls (term checks) with the plain args
         p_start = jnp.zeros_like(y[1])
-    problem, law, cavitation, quadrature, settings, _limit, warm = args
+    problem, law, cavitation = args.problem, args.law, args.cavitation
+    quadrature, settings, warm = args.quadrature, args.settings, args.warm
     jfo_warm = warm and cavitation.mass_conserving
     void = p_start[1] if jfo_warm else None
     f = wear_fields(problem, law, y[0], cavitation=cavitation, quadrature=quadrature,
@@ -213,9 +239,8 @@ def _vector_field(t, y, args):
 
 
 def _exposed(t, y, args, **kwargs):
-    problem, limit = args[0], args[5]
-    d = problem.gap.diamonds[0]
-    return problem.gap.h_c0 + jnp.max(y[0]) - d.delta_D >= limit
+    d = args.problem.gap.diamonds[0]
+    return args.problem.gap.h_c0 + jnp.max(y[0]) - d.delta_D >= args.limit
 
 
 def _worn_rms(scaled_error):
@@ -249,19 +274,20 @@ class _WarmStarted(dfx.AbstractAdaptiveSolver, dfx.AbstractWrappedSolver):
 
     def init(self, terms, t0, t1, y0, args):
         p0 = jnp.zeros_like(y0[1])
-        return self.solver.init(terms, t0, t1, y0, (args, p0)), p0
+        return self.solver.init(terms, t0, t1, y0, _WarmArgs(args, p0)), p0
 
     def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
         inner, p_start = solver_state
-        y1, err, dense, inner, result = self.solver.step(terms, t0, t1, y0, (args, p_start),
-                                                         inner, made_jump)
+        y1, err, dense, inner, result = self.solver.step(terms, t0, t1, y0,
+                                                         _WarmArgs(args, p_start), inner,
+                                                         made_jump)
         dt = jnp.where(t1 > t0, t1 - t0, 1.0)
         p_next = jax.lax.stop_gradient((y1[1] - y0[1]) / dt)
         err = None if err is None else (err[0], jnp.zeros_like(err[1]))
         return y1, err, dense, (inner, p_next), result
 
     def func(self, terms, t0, y0, args):
-        return self.solver.func(terms, t0, y0, (args, jnp.zeros_like(y0[1])))
+        return self.solver.func(terms, t0, y0, _WarmArgs(args, jnp.zeros_like(y0[1])))
 
 
 class WearSolution(eqx.Module):
@@ -394,8 +420,8 @@ def solve_wear(
     limit = problem.gap.diamonds[0].b if max_protrusion is None else max_protrusion
     check_positive("max_protrusion", limit, "m")
     worn0 = problem.worn if problem.worn is not None else jnp.zeros(problem.grid.shape)
-    args = (problem, law, cavitation, quadrature, settings, jnp.asarray(limit, jnp.float64),
-            bool(warm_start))
+    args = _TransientArgs(problem, law, cavitation, quadrature, settings,
+                          jnp.asarray(limit, jnp.float64), bool(warm_start))
     y0 = (jnp.asarray(worn0, jnp.float64), jnp.zeros((2, *problem.grid.shape)))
     sol = dfx.diffeqsolve(
         dfx.ODETerm(_vector_field), _WarmStarted(solver), t0=0.0, t1=t1,
