@@ -47,7 +47,11 @@ Calibrate jaxwear's input laws from measured curves. All quantities are SI.
   wear:     fit H_star [Pa] and r_d [m] of the multiscale wear law (B.37-B.41) through the
             core-drill wear transient to a CSV with columns sliding_distance_m (m),
             protrusion_um and clearance_um (um, from the diamond tip); the measured PWR and CWR
-            are the slopes of straight lines through them (>= 3 rows).
+            are the slopes of straight lines through them (>= 3 rows). Or a rates file (one
+            row: pwr_um_per_m, pwr_sigma_um_per_m, cwr_um_per_m, cwr_sigma_um_per_m,
+            stage_end_s, sliding_speed_m_per_s; e.g. jaxwear/data/wear_rates_s1d2.csv): a
+            misfit map over (H*, r_d*) (wear_map.csv, wear_map.png) and a fit from its best
+            point per B.38 reading and cavitation, with "fits": false where none matches both.
 
 Writes fit.json ({"model", "params", "stderr", "r2", "aic", ...}; with --model all:
 {"model": "all", "models": [one such entry per model], "best_by_aic"}) and fit.png into
@@ -399,15 +403,24 @@ def _scratch(args) -> int:
 
 def _wear_arguments(w: argparse.ArgumentParser) -> None:
     w.add_argument("file", type=Path, metavar="FILE.csv", help="CSV with a header row")
-    w.add_argument("--reading", choices=("consistent", "printed"), default="consistent",
-                   help="attack-angle reading of B.38: a_d/r_d* (default) or as printed")
+    w.add_argument("--reading", choices=("consistent", "printed", "both"), default="consistent",
+                   help="attack-angle reading of B.38: a_d/r_d* (default) or as printed; both "
+                   "(rates file only)")
     w.add_argument("--fluid", choices=("newtonian", "slurry"), default="newtonian",
                    help="film: Newtonian equivalent of the SF 32 %% slurry (B.30, default, fast) "
                    "or the HBP slurry itself (generalised film, minutes)")
     w.add_argument("--max-steps", type=_positive_int, default=30, metavar="N",
-                   help="Levenberg-Marquardt iteration cap (default: 30)")
+                   help="Levenberg-Marquardt iteration cap (default: 30; a rates file's "
+                   "refinement from the map takes at most 10)")
     w.add_argument("--out", type=Path, metavar="DIR", help=_OUT_HELP)
-
+    w.add_argument("--cavitation", choices=("none", "jfo", "both"), default="none",
+                   help="rates file only: NoCavitation (p+, the thesis's, default), JFO, or both")
+    w.add_argument("--grid", choices=("coarse", "report"), default="coarse",
+                   help="rates file only: the film grid, coarse 24^2 (default, minutes) or the "
+                   "report's 48^2 (about 5x the time)")
+    w.add_argument("--map-size", type=_positive_int, default=7, metavar="N",
+                   help="rates file only: N x N points of the misfit map over H* in [0.3, 30] "
+                   "GPa and r_d* (log-spaced; default 7)")
 
 
 def _unique_columns(path, header, names) -> None:
@@ -419,9 +432,169 @@ def _unique_columns(path, header, names) -> None:
                              f"(columns {', '.join(map(str, lines))}); keep one")
 
 
+_RATE_COLUMNS = ("pwr_um_per_m", "pwr_sigma_um_per_m", "cwr_um_per_m", "cwr_sigma_um_per_m",
+                 "stage_end_s", "sliding_speed_m_per_s")
+#: the map's axes: H* (Pa) and the consistent reading's r_d* (m), log-spaced; the printed
+#: reading's r_d* at the same transients is sqrt(r_d* x 1 um) (multiscale.py)
+_MAP_H = (0.3e9, 30e9)
+_MAP_R = (2e-9, 0.5e-6)
+
+
+def _wear_film(fluid, speed, quick, grid_name="coarse"):
+    import jaxwear as jw
+
+    b = 187.5e-6
+    if grid_name == "report":  # the report's default: 48^2 on the 3 mm square
+        half = 8 * b
+        grid = jw.Grid.graded(-half, half, -half, half, h_min=2e-6, growth=1.3, h_max=half / 8)
+    else:
+        half = 6 * b
+        grid = jw.Grid.graded(-half, half, -half, half, h_min=8e-6, growth=1.4, h_max=half / 5,
+                              multiple=8)
+    slurry = jw.Papanastasiou(61.01, 5.26, 0.48, 2.0)
+    rheology = slurry if fluid == "slurry" else jw.Newtonian(
+        float(jw.newtonian_equivalent_viscosity(slurry, 0.0, speed, 80e-6)))
+    n_quad = 2 if quick else 3
+    return jw.ReynoldsProblem(grid, jw.thesis_gap(), rheology, 0.0, speed, n_quad=n_quad)
+
+
+def _wear_rates(args, header, rows) -> int:
+    """Misfit map and fits of (H*, r_d*) to measured PWR, CWR (a rates file, one row)."""
+    _unique_columns(args.file, header, _RATE_COLUMNS)
+    cols = {c: _column(args.file, header, rows, c, "um/m" if "um" in c else "s or m/s")
+            for c in _RATE_COLUMNS}
+    if len(rows) != 1:
+        raise InputError(f"{args.file}: a rates file holds one row (found {len(rows)})")
+    v = {c: float(x[0]) for c, x in cols.items()}
+    target = (v["pwr_um_per_m"] * 1e-6, v["cwr_um_per_m"] * 1e-6)
+    sigma = (v["pwr_sigma_um_per_m"] * 1e-6, v["cwr_sigma_um_per_m"] * 1e-6)
+    t_m, speed = v["stage_end_s"], v["sliding_speed_m_per_s"]
+    room = 0.5 * 375e-6 - (80e-6 - 0.8e-6)
+    if target[0] * speed * t_m > room:
+        raise InputError(f"{args.file}: PWR {target[0] * 1e6:.4g} um/m over {speed * t_m:.4g} m "
+                         f"is {target[0] * speed * t_m * 1e6:.4g} um of protrusion, more than the "
+                         f"{room * 1e6:.4g} um that expose half of the Tab. B-4 diamond")
+    target_dir = _output_dir(args.file, args.out)
+    import jaxwear as jw
+
+    from ._macro.wear.calibration import misfit_map, refine_fit
+
+    problem = _wear_film(args.fluid, speed, quick=True, grid_name=args.grid)
+    cavs = {"none": ("none",), "jfo": ("jfo",), "both": ("none", "jfo")}[args.cavitation]
+    readings = ("consistent", "printed") if args.reading == "both" else (args.reading,)
+    n = args.map_size
+    H = np.geomspace(*_MAP_H, n)
+    R = np.geomspace(*_MAP_R, n)
+    entries, maps = [], []
+    for cav in cavs:
+        cavitation = jw.JFOCavitation() if cav == "jfo" else jw.NoCavitation()
+        law = jw.MultiscaleWearLaw(attack_angle_law="consistent")
+        m, model = misfit_map(problem, law, *target, sigma_pwr=sigma[0], sigma_cwr=sigma[1],
+                              H_star=H, r_d=R, t_m=t_m, cavitation=cavitation,
+                              desc=f"misfit map ({cav} cavitation)")
+        for reading in readings:
+            # the printed reading at r is the consistent one at r^2 / 1 um (same transients)
+            r_axis = R if reading == "consistent" else np.sqrt(R * 1e-6)
+            maps.append((cav, reading, m, r_axis))
+            chi2 = np.where(m.ok, m.chi2, np.inf)
+            if not np.any(np.isfinite(chi2)):
+                raise RuntimeError(f"every transient of the misfit map failed ({cav} "
+                                   "cavitation): see the map's ranges")
+            i, j = np.unravel_index(int(np.argmin(chi2)), chi2.shape)
+            entry = {"cavitation": cav, "attack_angle_law": reading,
+                     "map_best": {"H_star": float(H[i]), "r_d": float(r_axis[j]),
+                                  "PWR": float(m.pwr[i, j]), "CWR": float(m.cwr[i, j]),
+                                  "chi2": float(chi2[i, j])}}
+            model.law = jw.MultiscaleWearLaw(attack_angle_law=reading)
+            p, se, r, ok, steps = refine_fit(model, (H[i], r_axis[j]), target, sigma,
+                                             max_steps=min(args.max_steps, 10),
+                                             desc=f"fit ({cav}, {reading})")
+            entry.update({
+                "fits": bool(ok),
+                "params": {"H_star": float(p[0]), "r_d": float(p[1])},
+                "stderr": {"H_star": _finite_or_none(float(se[0])),
+                           "r_d": _finite_or_none(float(se[1]))},
+                "residual_sigma": {"PWR": float(r[0]), "CWR": float(r[1])},
+                "fitted_rates": {"PWR": float(target[0] + r[0] * sigma[0]),
+                                 "CWR": float(target[1] + r[1] * sigma[1])},
+                "steps": int(steps)})
+            entries.append(entry)
+    payload = {
+        "model": "multiscale_wear",
+        "units": {"H_star": "Pa", "r_d": "m", "PWR": "m/m", "CWR": "m/m"},
+        "measured": {"PWR": {"value": target[0], "stderr": sigma[0]},
+                     "CWR": {"value": target[1], "stderr": sigma[1]},
+                     "stage_end_s": t_m, "sliding_speed_m_per_s": speed},
+        "film": f"{args.fluid}, {problem.grid.nx}x{problem.grid.ny} graded grid ("
+                + ("h_min 2 um, growth 1.3, 3 mm square" if args.grid == "report" else
+                   "h_min 8 um, growth 1.4, 2.25 mm square")
+                + "), Tab. B-4 geometry; fast transient settings "
+                "(2 Gauss points per face, 4 film points, film rtol 1e-7, step rtol 1e-2)",
+        "clearance": "read L_D = 375 um upstream of the tip",
+        "fits": entries,
+        "map": "wear_map.csv, wear_map.png",
+        "input": str(args.file),
+    }
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(cavs), len(readings), figsize=(5.2 * len(readings),
+                                                                4.4 * len(cavs)),
+                             squeeze=False)
+    lines = ["cavitation,attack_angle_law,H_star_Pa,r_d_m,PWR_m_per_m,CWR_m_per_m,"
+             "residual_PWR_sigma,residual_CWR_sigma,chi2,transient_ok,steps"]
+    for k, (cav, reading, m, r_axis) in enumerate(maps):
+        res = m.residual
+        for i in range(m.H_star.size):
+            for j in range(r_axis.size):
+                lines.append(f"{cav},{reading},{m.H_star[i]:.6g},{r_axis[j]:.6g},"
+                             f"{m.pwr[i, j]:.6g},{m.cwr[i, j]:.6g},{res[0, i, j]:.6g},"
+                             f"{res[1, i, j]:.6g},{m.chi2[i, j]:.6g},{int(m.ok[i, j])},"
+                             f"{int(m.steps[i, j])}")
+        ax = axes[k // len(readings), k % len(readings)]
+        X, Y = np.meshgrid(r_axis * 1e6, m.H_star / 1e9)
+        c = ax.pcolormesh(X, Y, np.log10(np.where(m.ok, m.chi2, np.nan)), shading="nearest",
+                          cmap="viridis")
+        fig.colorbar(c, ax=ax, label="log10 chi^2 (PWR and CWR, in sigmas)")
+        for q, style in ((res[0], "-"), (res[1], "--")):
+            if np.isfinite(q).sum() >= 4 and np.nanmin(q) < 0 < np.nanmax(q):
+                ax.contour(X, Y, q, levels=[0.0], colors="w", linestyles=style)
+        e = entries[k]
+        ax.plot(e["params"]["r_d"] * 1e6, e["params"]["H_star"] / 1e9,
+                "r*" if e["fits"] else "rx", ms=10)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("r_d* (um)")
+        ax.set_ylabel("H* (GPa)")
+        ax.set_title(f"{cav} cavitation, {reading} B.38: "
+                     f"{'fits' if e['fits'] else 'no fit'}\n(white: PWR matched -, CWR "
+                     "matched --)", fontsize=9)
+    fig.tight_layout()
+    target_dir.mkdir(parents=True, exist_ok=True)
+    (target_dir / "wear_map.csv").write_text("\n".join(lines) + "\n")
+    fig.savefig(target_dir / "wear_map.png", dpi=120)
+    plt.close(fig)
+    (target_dir / "fit.json").write_text(json.dumps(payload, indent=2) + "\n")
+    print(f"{'cavitation':<11}{'B.38':<12}{'fits':<6}{'H* (Pa)':>12}{'+-':>10}{'r_d* (m)':>12}"
+          f"{'+-':>10}{'PWR (sig)':>10}{'CWR (sig)':>10}")
+    for e in entries:
+        se = e["stderr"]
+        print(f"{e['cavitation']:<11}{e['attack_angle_law']:<12}{str(e['fits']):<6}"
+              f"{e['params']['H_star']:12.4g}{se['H_star'] or float('inf'):10.2g}"
+              f"{e['params']['r_d']:12.4g}{se['r_d'] or float('inf'):10.2g}"
+              f"{e['residual_sigma']['PWR']:10.3g}{e['residual_sigma']['CWR']:10.3g}")
+    print(f"wrote {target_dir / 'fit.json'}, {target_dir / 'wear_map.csv'} and "
+          f"{target_dir / 'wear_map.png'}")
+    return 0
+
+
 def _wear(args) -> int:
     """Fit H_star and r_d of the multiscale wear law to measured protrusion and clearance."""
     header, rows = _read_csv(args.file)
+    if "pwr_um_per_m" in header:
+        return _wear_rates(args, header, rows)
     _unique_columns(args.file, header, ("sliding_distance_m", "protrusion_um", "clearance_um"))
     s = _column(args.file, header, rows, "sliding_distance_m", "m", positive=False)
     hp = _column(args.file, header, rows, "protrusion_um", "um")

@@ -15,8 +15,10 @@ errors from the Jacobian at the optimum (delta method from the log-parameters).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 
+import diffrax as dfx
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -28,7 +30,7 @@ from ..._validation import check_positive
 from .measures import clearance_height, protrusion_height
 from .transient import solve_wear
 
-__all__ = ["WearFit", "WearFitError", "fit_wear_law"]
+__all__ = ["WearFit", "WearFitError", "WearMisfitMap", "fit_wear_law", "misfit_map", "refine_fit"]
 
 
 class WearFit(eqx.Module):
@@ -185,3 +187,197 @@ def fit_wear_law(
         converged,
     )
 
+
+# ---------------------------------------------------------------------------------------------
+# The misfit over (H*, r_d*) and a fit from it (forward transients only)
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class WearMisfitMap:
+    """Measured PWR and CWR of the transient over a grid of (H*, r_d*) (see :func:`misfit_map`).
+
+    - `H_star (nH,)`, Pa; `r_d (nr,)`, m: the grid's axes.
+    - `pwr`, `cwr (nH, nr)`: the model's rates, m/m (NaN where the transient failed).
+    - `ok (nH, nr)`: the transient succeeded. `target`, `sigma`: measured (PWR, CWR), m/m.
+    - `steps (nH, nr)`: the transients' step counts.
+    Properties: `residual (2, nH, nr)` (sigmas), `chi2 (nH, nr)` (sum of squared residuals).
+    """
+
+    H_star: np.ndarray
+    r_d: np.ndarray
+    pwr: np.ndarray
+    cwr: np.ndarray
+    ok: np.ndarray
+    steps: np.ndarray
+    target: tuple
+    sigma: tuple
+
+    @property
+    def residual(self) -> np.ndarray:
+        return np.stack([(self.pwr - self.target[0]) / self.sigma[0],
+                         (self.cwr - self.target[1]) / self.sigma[1]])
+
+    @property
+    def chi2(self) -> np.ndarray:
+        return np.sum(self.residual**2, axis=0)
+
+
+@eqx.filter_jit
+def _rates(problem, law, t_m, distance, cavitation, quadrature, settings, controller,
+           max_steps):
+    sol = solve_wear(problem, law, t_m, save_times=[0.0, t_m], cavitation=cavitation,
+                     quadrature=quadrature, settings=settings, stepsize_controller=controller,
+                     max_steps=max_steps, throw=False)
+    hp = protrusion_height(problem.grid, problem.gap, sol.worn, problem.u1, problem.u2)
+    hc = clearance_height(problem.grid, problem.gap, sol.worn, problem.u1, problem.u2, distance)
+    s = jnp.abs(problem.u2 - problem.u1) * t_m
+    rates = jnp.stack([(hp[1] - hp[0]) / s, (hc[1] - hc[0]) / s])
+    return rates, sol.result == RESULTS.successful, sol.stats["num_steps"]
+
+
+class _RateModel:
+    """(PWR, CWR) of the law with (H*, r_d*) replaced, through one compiled transient."""
+
+    def __init__(self, problem, law, t_m, distance, cavitation, quadrature, settings,
+                 controller, max_steps):
+        self.problem, self.law = problem, law
+        self.rest = (float(t_m), distance, cavitation, quadrature, settings, controller,
+                     int(max_steps))
+
+    def __call__(self, H_star, r_d):
+        law = eqx.tree_at(lambda m: (m.H_star, m.r_d), self.law,
+                          (jnp.asarray(float(H_star)), jnp.asarray(float(r_d))))
+        rates, ok, steps = _rates(self.problem, law, *self.rest)
+        return np.asarray(rates), bool(ok), int(steps)
+
+
+def _fast_controller():
+    from .transient import _worn_rms
+
+    return dfx.PIDController(rtol=1e-2, atol=1e-8, norm=_worn_rms)
+
+
+def misfit_map(
+    problem,
+    law,
+    pwr,
+    cwr,
+    *,
+    sigma_pwr,
+    sigma_cwr,
+    H_star,
+    r_d,
+    t_m: float = 367.0,
+    clearance_distance=None,
+    cavitation=None,
+    quadrature=None,
+    settings=None,
+    stepsize_controller=None,
+    transient_steps: int = 64,
+    desc: str = "misfit map",
+) -> WearMisfitMap:
+    """PWR and CWR of the wear transient over the grid `H_star` x `r_d` (Pa, m; 1-D, > 0).
+
+    One compiled forward transient (the law's parameters are data), one run per point, with a
+    progress bar on a terminal. `law`: a
+    :class:`~jaxwear._macro.wear.multiscale.MultiscaleWearLaw` (its reading and `R_d` kept).
+    `pwr`, `cwr`, `sigma_*`: measured rates and standard deviations, m/m. The film and step
+    strategies default to the fast transient settings of docs/wear.md (film rtol 1e-7, 4
+    points per film part, step rtol 1e-2: rates within 0.5 % of the defaults, measured on the
+    slurry); `cavitation` defaults to ``NoCavitation()``. A failed transient (e.g. the diamond
+    exposed before `t_m`) is a NaN point, never a number.
+
+    **Returns:** ``(WearMisfitMap, model)``; `model(H_star, r_d) -> (rates, ok, steps)` runs
+    the same compiled transient (for :func:`refine_fit`; its `law` may be swapped for one of
+    the other reading: the reading is data, no recompilation).
+    """
+    from ..cavitation import NoCavitation
+    from ..film import FilmQuadrature
+    from ..reynolds.generalised import NewtonSettings
+
+    for n, v in (("pwr", pwr), ("cwr", cwr), ("sigma_pwr", sigma_pwr),
+                 ("sigma_cwr", sigma_cwr)):
+        check_positive(n, v, "m/m")
+    check_positive("H_star", H_star, "Pa")
+    check_positive("r_d", r_d, "m")
+    check_positive("t_m", t_m, "s")
+    model = _RateModel(
+        problem, law, t_m, clearance_distance,
+        NoCavitation() if cavitation is None else cavitation,
+        FilmQuadrature(n_points=4) if quadrature is None else quadrature,
+        NewtonSettings(rtol=1e-7) if settings is None else settings,
+        _fast_controller() if stepsize_controller is None else stepsize_controller,
+        transient_steps)
+    H = np.atleast_1d(np.asarray(H_star, float))
+    R = np.atleast_1d(np.asarray(r_d, float))
+    out = np.full((2, H.size, R.size), np.nan)
+    ok = np.zeros((H.size, R.size), bool)
+    steps = np.zeros((H.size, R.size), int)
+    with progress_bar(H.size * R.size, desc, unit="transient") as bar:
+        for i, h in enumerate(H):
+            for j, r in enumerate(R):
+                rates, ok[i, j], steps[i, j] = model(h, r)
+                if ok[i, j]:
+                    out[:, i, j] = rates
+                bar.update(1)
+    return WearMisfitMap(H, R, out[0], out[1], ok, steps, (float(pwr), float(cwr)),
+                         (float(sigma_pwr), float(sigma_cwr))), model
+
+
+def refine_fit(model, start, target, sigma, *, max_steps: int = 12, rtol: float = 0.05,
+               fd_step: float = 0.02, desc: str = "wear-law fit"):
+    """Levenberg–Marquardt in log (H*, r_d*) from `start` with a forward-difference Jacobian
+    (step `fd_step` in the logs: 2 % is far above the fast transient's noise, measured at
+    ~1e-3 relative, and its truncation is second order in the logs' curvature).
+
+    Returns ``(params, stderr, residual, converged, steps)``; converged when every residual is
+    within `rtol` sigma. Standard errors from ``(J^T J)^-1`` (delta method from the logs).
+    """
+    target = np.asarray(target, float)
+    sigma = np.asarray(sigma, float)
+
+    def resid(theta):
+        rates, ok, _ = model(*np.exp(theta))
+        return (rates - target) / sigma if ok else np.full(2, np.nan)
+
+    def jac(theta, r):
+        cols = []
+        for k in range(2):
+            e = np.zeros(2)
+            e[k] = fd_step
+            cols.append((resid(theta + e) - r) / fd_step)
+        return np.stack(cols, axis=1)
+
+    theta = np.log(np.asarray(start, float))
+    r = resid(theta)
+    if not np.all(np.isfinite(r)):
+        raise WearFitError(f"the wear transient failed at the start H* = {start[0]:.4g} Pa, "
+                           f"r_d* = {start[1]:.4g} m")
+    J, lam, converged, steps = jac(theta, r), 1e-3, False, 0
+    with progress_bar(max_steps, desc, unit="step") as bar:
+        for steps in range(1, int(max_steps) + 1):  # noqa: B007 (the count is returned)
+            if np.max(np.abs(r)) <= rtol:
+                converged = True
+                break
+            a = J.T @ J
+            g = J.T @ r
+            step = np.linalg.solve(a + lam * np.diag(np.diag(a) + 1e-12), -g)
+            trial = theta + step
+            r_t = resid(trial)
+            bar.update(1)
+            bar.set_postfix_str(f"max |r| = {np.max(np.abs(r)):.3g} sigma")
+            if np.all(np.isfinite(r_t)) and r_t @ r_t < r @ r:
+                theta, r, lam = trial, r_t, max(lam / 10, 1e-9)
+                J = jac(theta, r)
+            else:
+                lam *= 10
+                if lam > 1e8:
+                    break
+    converged = converged or bool(np.max(np.abs(r)) <= rtol)
+    p = np.exp(theta)
+    try:
+        se = p * np.sqrt(np.clip(np.diag(np.linalg.inv(J.T @ J)), 0.0, None))
+    except np.linalg.LinAlgError:
+        se = np.full(2, np.inf)
+    return p, se, r, converged, steps
