@@ -535,7 +535,14 @@ def _wear_rates(args, header, rows) -> int:
         "map": "wear_map.csv, wear_map.png",
         "input": str(args.file),
     }
+    _write_wear_map(target_dir, payload, maps, entries, cavs, readings)
+    return 0
+
+
+def _write_wear_map(target_dir, payload, maps, entries, cavs, readings) -> None:
+    """Write fit.json, wear_map.csv and wear_map.png, and print the table (rates file)."""
     import matplotlib
+    import matplotlib.ticker
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -566,9 +573,11 @@ def _wear_rates(args, header, rows) -> int:
                 "r*" if e["fits"] else "rx", ms=10)
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel("r_d* (um)")
         ax.set_ylabel("H* (GPa)")
-        ax.set_title(f"{cav} cavitation, {reading} B.38: "
+        label = "p+ (NoCavitation)" if cav == "none" else "JFO cavitation"
+        ax.set_title(f"{label}, {reading} B.38: "
                      f"{'fits' if e['fits'] else 'no fit'}\n(white: PWR matched -, CWR "
                      "matched --)", fontsize=9)
     fig.tight_layout()
@@ -587,7 +596,6 @@ def _wear_rates(args, header, rows) -> int:
               f"{e['residual_sigma']['PWR']:10.3g}{e['residual_sigma']['CWR']:10.3g}")
     print(f"wrote {target_dir / 'fit.json'}, {target_dir / 'wear_map.csv'} and "
           f"{target_dir / 'wear_map.png'}")
-    return 0
 
 
 def _wear(args) -> int:
