@@ -158,6 +158,10 @@ from ._macro.wear import MultiscaleWearLaw as MultiscaleWearLaw  # noqa: E402
 from ._macro.wear import WearFields as WearFields  # noqa: E402
 from ._macro.wear import WearSolution as WearSolution  # noqa: E402
 from ._macro.wear import clearance_height as clearance_height  # noqa: E402
+from ._macro.wear import crater_height as crater_height  # noqa: E402
+from ._macro.wear import crater_heights as crater_heights  # noqa: E402
+from ._macro.wear import crater_location as crater_location  # noqa: E402
+from ._macro.wear import crater_pwr as crater_pwr  # noqa: E402
 from ._macro.wear import protrusion_height as protrusion_height  # noqa: E402
 from ._macro.wear import solve_wear as solve_wear  # noqa: E402
 from ._macro.wear import wear_fields as wear_fields  # noqa: E402
