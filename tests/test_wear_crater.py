@@ -118,3 +118,25 @@ def test_crater_gradient_matches_central_differences():
     fd = (f(w + eps * v) - f(w - eps * v)) / (2 * eps)
     assert float(jnp.vdot(grad, v)) == pytest.approx(float(fd), rel=1e-6)
     assert int(jnp.sum(grad != 0)) == 9  # the 3 x 3 stencil
+
+
+def test_crater_soft_maximum_is_the_area_weighted_p_norm_of_the_capped_field():
+    # reference: the p-norm computed by numpy from its definition on a graded grid (unequal
+    # cell areas), with the cap of the pyramid written out (module notes); it lies below the
+    # bump's maximum and approaches it as p grows
+    g = jw.Grid.graded(-3 * B, 3 * B, -3 * B, 3 * B, h_min=4e-6, growth=1.3, h_max=0.2 * B)
+    w = _gauss_bump(g, XC + 0.031 * B) + 2e-6
+    X, Y = (np.asarray(a) for a in g.meshgrid())
+    A = np.asarray(g.cell_area)
+    region = (X < 0) & (np.abs(X) <= 2 * B) & (np.abs(Y) <= 2 * B)
+    cap = np.maximum((np.abs(X) + np.abs(Y)) * 80e-6 / B + 0.8e-6 - 80e-6, 0.0)
+    wc = np.minimum(w, cap)
+    vals = []
+    for p in (4.0, 32.0):
+        ref = (np.sum(A[region] * wc[region] ** p) / np.sum(A[region])) ** (1 / p)
+        got = float(jw.crater_height(g, GAP, jnp.asarray(w), 0.0, U2, p=p)) - 80e-6 + 0.8e-6
+        assert got == pytest.approx(ref, rel=1e-12)
+        vals.append(got)
+    assert vals[0] < vals[1] < wc[region].max()
+    with pytest.raises(ValueError, match="p = 0.5"):
+        jw.crater_height(g, GAP, jnp.asarray(w), 0.0, U2, p=0.5)

@@ -25,11 +25,18 @@ def test_wear_section_writes_the_summary(tmp_path):
     assert p["saturation_pressure_Pa"] == pytest.approx(713.2, rel=1e-3)
     assert c["saturated_fraction_t0"] == 0.0 < p["saturated_fraction_t0"]
     assert p["PWR_um_per_m"] > 5 * c["PWR_um_per_m"] > 0
-    # the crater in front of the diamond wears faster than the clearance, for both readings
+    # the crater in front of the diamond wears faster than the clearance, for both readings,
+    # and its bottom lies deeper than the centre line's deepest point (which crosses its flank)
+    assert s["protrusion_measure"] == "crater"
     for r in (c, p):
         assert r["PWR_over_CWR"] > 1
-        # never decreasing (to rounding: 1e-9 um)
-        assert all(b >= a - 1e-9 for a, b in zip(r["h_p_um"], r["h_p_um"][1:], strict=False))
+        assert r["PWR_um_per_m"] > r["PWR_centre_line_um_per_m"] > 0
+        # the centre-line reading never decreases (to rounding: 1e-9 um)
+        line = r["h_p_centre_line_um"]
+        assert all(b >= a - 1e-9 for a, b in zip(line, line[1:], strict=False))
+        # the crater's bottom is off the centre line, upstream, within one diamond length
+        x, y = r["crater_bottom_367s_m"]
+        assert -2 * 187.5e-6 <= x < 0 and abs(y) > 0
     text = md.read_text()
     assert "Tab. B-10" in text
     for fig in ("wear_maps.png", "wear_heights.png"):

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import matplotlib
 
 matplotlib.use("Agg")
@@ -13,7 +11,7 @@ import numpy as np  # noqa: E402
 import jaxwear as jw  # noqa: E402
 
 from ._document import _Report
-from .film import _B, _centre_line, _film_grid
+from .film import _B, _centre_line, _film_grid, _solve
 
 
 def _section_cavitation(rep: _Report) -> None:
@@ -39,9 +37,8 @@ def _section_cavitation(rep: _Report) -> None:
     for name, rh in fluids:
         problem = jw.ReynoldsProblem(grid, gap, rh, 0.0, 2.67)
         for cav in (jw.NoCavitation(), jw.JFOCavitation()):
-            t0 = time.perf_counter()
-            sol = jw.solve_reynolds(problem, cavitation=cav)
-            dt = time.perf_counter() - t0
+            # the NoCavitation solves are section 4's (same grid and fluid): done once
+            sol, dt = _solve(rep, (name, type(cav).__name__, k), problem, cav)
             sols[(name, type(cav).__name__)] = sol
             rows.append([name, type(cav).__name__, f"{float(sol.peak_pressure) / 1e3:.2f}",
                          f"{float(sol.load) * 1e3:.4f}", f"{float(sol.cavity_area) * 1e6:.4f}",

@@ -17,6 +17,22 @@ from ._document import _Report
 
 _B = 187.5e-6  # b = L_D / 2 of Tab. B-4, m
 _THESIS_PEAK = 10977.0  # Pa, Tab. B-5 mesh 4 (the thesis's retained mesh gives 10981 Pa)
+# the slurry films' points across the film: 4 Gauss-Legendre points per film part instead of 6
+# moves the SF 32 % peak by 1.4e-5 (48^2) and 1.9e-5 (80^2) relative and the load by < 3e-5
+# (benchmarks/results/reynolds_generalised.md, design (d)) and makes the solve 4x faster
+FILM_QUADRATURE = jw.FilmQuadrature(n_points=4)
+
+
+def _solve(rep, key, problem, cavitation=None):
+    """One film solve of the report, done once: sections 4 and 5 share the same grids."""
+    cache = rep.__dict__.setdefault("film_solves", {})
+    if key not in cache:
+        kw = {} if cavitation is None else {"cavitation": cavitation}
+        t0 = time.perf_counter()
+        sol = jw.solve_reynolds(problem, quadrature=FILM_QUADRATURE, **kw)
+        sol.pressure.block_until_ready()
+        cache[key] = (sol, time.perf_counter() - t0)
+    return cache[key]
 
 
 def _film_grid(h_min: float, growth: float, half: float = 8 * _B, h_max: float | None = None):
@@ -48,10 +64,9 @@ def _section_film(rep: _Report) -> None:
     for k in levels:
         h_min = 2e-6 / 2**k
         grid = _film_grid(h_min, 1.0 + 0.3 / 2**k, h_max=8 * _B / 8 / 2**k)
-        t0 = time.perf_counter()
-        sol = jw.solve_reynolds(jw.ReynoldsProblem(grid, gap, jw.Newtonian(0.02), 0.0, 2.67))
+        sol, dt = _solve(rep, ("Newtonian 0.02 Pa s", "NoCavitation", k),
+                         jw.ReynoldsProblem(grid, gap, jw.Newtonian(0.02), 0.0, 2.67))
         peak = float(sol.peak_pressure)
-        dt = time.perf_counter() - t0
         newt.append((grid, sol, peak))
         rows.append([f"{grid.nx} x {grid.ny}", f"{h_min * 1e6:.2f}", f"{peak / 1e3:.2f}",
                      f"{float(sol.load) * 1e3:.4f}", str(int(sol.linear_steps)), f"{dt:.2f}"])
@@ -76,9 +91,10 @@ def _section_film(rep: _Report) -> None:
         "peak scales like eta u2 / (delta_D tan beta_D).",
         "",
     )
-    # Slurries (generalised Reynolds, HBP), on the coarser grid
-    h_min, growth = (2e-6, 1.3) if quick else (1e-6, 1.15)
-    grid = _film_grid(h_min, growth)
+    # Slurries (generalised Reynolds, HBP), on the nested grid k = 1 (k = 0 with --quick)
+    k_s = 0 if quick else 1
+    h_min, growth = 2e-6 / 2**k_s, 1.0 + 0.3 / 2**k_s
+    grid = _film_grid(h_min, growth, h_max=8 * _B / 8 / 2**k_s)
     slurries = {sf: jw.Papanastasiou(v["hb"]["tau_y"], v["hb"]["C"], v["hb"]["n"], 2.0)
                 for sf, v in jw.TAB_B2.items()}
     eta_n = float(jw.newtonian_equivalent_viscosity(slurries[32], 0.0, 2.67, 80e-6))
@@ -87,9 +103,8 @@ def _section_film(rep: _Report) -> None:
     cases += [(f"HBP SF {sf} %", slurries[sf]) for sf in (32, 30, 27)]
     rows, lines, sols = [], [], {}
     for name, rh in cases:
-        t0 = time.perf_counter()
-        sol = jw.solve_reynolds(jw.ReynoldsProblem(grid, gap, rh, 0.0, 2.67))
-        dt = time.perf_counter() - t0
+        sol, dt = _solve(rep, (name, "NoCavitation", k_s),
+                         jw.ReynoldsProblem(grid, gap, rh, 0.0, 2.67))
         sols[name] = sol
         rows.append([name, f"{float(sol.peak_pressure) / 1e3:.2f}", f"{float(sol.load) * 1e3:.4f}",
                      str(int(sol.newton_steps)), str(int(sol.linear_steps)), f"{dt:.1f}"])
@@ -98,18 +113,22 @@ def _section_film(rep: _Report) -> None:
            f"{grid.ny} graded grid (h_min = {h_min * 1e6:.1f} um):", "")
     rep.table(["fluid", "peak (kPa)", "load of p+ (mN)", "Newton steps", "linear steps",
                "wall (s, incl. compile)"], rows)
-    # the SF 32 % slurry on the nested grids of the Newtonian study
+    # the SF 32 % slurry on the nested grids of the Newtonian study: k = 0, 1 (k = 1 is the
+    # table's solve above), and k = 2 with --converged only (its 0.1 % is known, see below)
     hbp_rows, hbp_mesh = [], []
-    for k in range(2) if quick else range(3):
+    converged = getattr(rep, "converged", False)
+    for k in range(3) if converged else range(2):
         g_k = _film_grid(2e-6 / 2**k, 1.0 + 0.3 / 2**k, h_max=8 * _B / 8 / 2**k)
-        t0 = time.perf_counter()
-        s_k = jw.solve_reynolds(jw.ReynoldsProblem(g_k, gap, slurries[32], 0.0, 2.67))
-        dt = time.perf_counter() - t0
+        s_k, dt = _solve(rep, ("HBP SF 32 %", "NoCavitation", k),
+                         jw.ReynoldsProblem(g_k, gap, slurries[32], 0.0, 2.67))
         hbp_mesh.append((g_k.nx, float(s_k.peak_pressure), float(s_k.load)))
         hbp_rows.append([f"{g_k.nx} x {g_k.ny}", f"{2e-6 / 2**k * 1e6:.2f}",
                          f"{float(s_k.peak_pressure) / 1e3:.2f}", f"{float(s_k.load) * 1e3:.4f}",
                          str(int(s_k.newton_steps)), f"{dt:.1f}"])
-    rep.md("**SF 32 % slurry on the nested grids** of the Newtonian study:", "")
+    rep.md("**SF 32 % slurry on the nested grids** of the Newtonian study (4 Gauss points per "
+           "film part, design (d) of benchmarks/results/reynolds_generalised.md: 2e-5 from 6; "
+           "a solve shared with the table above shows its time there; the third, finer level "
+           "runs with `--converged`):", "")
     rep.table(["grid", "h_min (um)", "peak (kPa)", "load of p+ (mN)", "Newton steps",
                "wall (s, incl. compile)"], hbp_rows)
     hp = [x[1] for x in hbp_mesh]

@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import time
 
+import diffrax as dfx
+import jax.numpy as jnp
 import matplotlib
 
 matplotlib.use("Agg")
@@ -12,6 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxwear as jw  # noqa: E402
+from jaxwear._macro.wear.transient import _worn_rms  # noqa: E402
 
 from ._document import _Report
 
@@ -20,6 +23,27 @@ _U2 = 2.67  # Tab. B-8 linear drilling speed, m/s
 _T_POLISH, _T_END = 367.0, 761.0  # s, end of polishing and the last map of Fig. B-32 to B-35
 THESIS = {"PWR": 0.04, "CWR": 0.017, "ratio": 2.35}  # Tab. B-10, model, um/m
 EXPERIMENT = {"PWR": (0.043, 0.003), "CWR": (0.020, 0.002), "ratio": (2.11, 0.08)}  # Tab. B-10
+
+
+# The transient's settings (benchmarks/results/wear_convergence.md, run time against error):
+# the film to rtol 1e-7 (the step control cannot see below it), 2 Gauss points per face and 4
+# per film part (16 stress solves a face instead of 36), the step control at rtol 1e-2; each
+# moves PWR and CWR by < 0.5 % against the library's defaults, and together they make the
+# slurry transient ~6x faster.
+FILM_SETTINGS = jw.NewtonSettings(rtol=1e-7)
+FILM_QUADRATURE = jw.FilmQuadrature(n_points=4)
+N_QUAD = 2
+STEP_RTOL, STEP_ATOL = 1e-2, 1e-8  # -, m of worn depth (RMS over the cells)
+
+
+def _wear_grid(level: int, half: float = 8 * _B):
+    """The graded grids of the convergence study (benchmarks/bench_wear.py): h_min 4 um / 2^k,
+    growth 1 + 0.3 / 2^k, h_max half / 8 / 2^k (k = 0, 1, 2: 48^2, 80^2, 144^2)."""
+    return jw.Grid.graded(-half, half, -half, half, h_min=4e-6 / 2**level,
+                          growth=1 + 0.3 / 2**level, h_max=half / 8 / 2**level)
+
+
+DEFAULT_LEVEL, CONVERGED_LEVEL = 1, 2
 
 
 def _resolution(rep: _Report):
@@ -37,16 +61,17 @@ def _resolution(rep: _Report):
                 "--quick)", jw.Newtonian(eta), grid, (jw.NoCavitation(),))
     label = f"SF 32 % slurry, HBP (tau_y, C, n {src}, m = 2 s)"
     if getattr(rep, "converged", False):
-        grid = jw.Grid.graded(-half, half, -half, half, h_min=1e-6, growth=1.15, h_max=half / 16)
-        return label, slurry, grid, (jw.NoCavitation(), jw.JFOCavitation())
-    grid = jw.Grid.graded(-half, half, -half, half, h_min=2e-6, growth=1.3, h_max=half / 8)
-    return label, slurry, grid, (jw.NoCavitation(),)
+        return label, slurry, _wear_grid(CONVERGED_LEVEL), (jw.NoCavitation(),
+                                                             jw.JFOCavitation())
+    return label, slurry, _wear_grid(DEFAULT_LEVEL), (jw.NoCavitation(),)
 
 
 def _section_wear(rep: _Report) -> None:
     t_start = time.perf_counter()
     label, rheology, grid, cavitations = _resolution(rep)
-    problem = jw.ReynoldsProblem(grid, jw.thesis_gap(), rheology, 0.0, _U2)
+    problem = jw.ReynoldsProblem(grid, jw.thesis_gap(), rheology, 0.0, _U2, n_quad=N_QUAD)
+    controller = dfx.PIDController(rtol=jnp.asarray(STEP_RTOL), atol=jnp.asarray(STEP_ATOL),
+                                   norm=_worn_rms)
     save = np.sort(np.r_[np.linspace(0.0, _T_END, 9), _T_POLISH])
     rep.md(
         "## 7. Wear in time on the core-drill case (B.3–B.4, Tab. B-10)",
@@ -55,8 +80,14 @@ def _section_wear(rep: _Report) -> None:
         f"on a {2 * 8 * _B * 1e3:.0f} mm square. Wear law B.43 with H* = 6.39 GPa, "
         "r_d* = 0.073 um, R_d = 10 um; only the wearing pressure wears, the diamond does not "
         "wear and is exposed as the matrix recedes. Time integration: diffrax Bosh3 (explicit "
-        "adaptive; the problem is not stiff, docs/wear.md), PID rtol 1e-3, atol 10 nm. "
-        "Protrusion h_p: deepest exposed matrix on the upstream centre line; clearance h_c: "
+        f"adaptive; the problem is not stiff, docs/wear.md), PID rtol {STEP_RTOL:g}, atol "
+        "10 nm; film to rtol 1e-7 with 2 x 8 stress points per face (the settings of "
+        "benchmarks/results/wear_convergence.md). "
+        "Protrusion h_p: the crater's bottom, the quadratic-interpolated maximum of the worn "
+        "depth upstream of the tip within one diamond length (`jw.crater_height`; the crater "
+        "has two lobes beside the centre line, and the experiment reads the matrix next to the "
+        "diamond under a microscope); beside it the former centre-line reading "
+        "(`jw.protrusion_height`), which crosses the crater's flank. Clearance h_c: "
         "the matrix one diamond length (L_D = 375 um) upstream of the tip; both from the tip "
         "(B.45–B.46). PWR and CWR: growth between 0 and 367 s per metre of sliding.",
         "",
@@ -66,12 +97,18 @@ def _section_wear(rep: _Report) -> None:
         for reading in ("consistent", "printed"):
             law = jw.MultiscaleWearLaw(attack_angle_law=reading)
             t0 = time.perf_counter()
-            sol = jw.solve_wear(problem, law, _T_END, save_times=save, cavitation=cav)
+            sol = jw.solve_wear(problem, law, _T_END, save_times=save, cavitation=cav,
+                                settings=FILM_SETTINGS, quadrature=FILM_QUADRATURE,
+                                stepsize_controller=controller)
             sol.worn.block_until_ready()
             wall = time.perf_counter() - t0
             f0 = sol.fields(0)
+            cx, cy = jw.crater_location(grid, problem.gap, sol.worn, 0.0, _U2)
+            i_m = int(np.argmin(np.abs(save - _T_POLISH)))
             runs[(type(cav).__name__, reading)] = dict(
-                sol=sol, wall=wall, pwr=sol.pwr(_T_POLISH) * 1e6, cwr=sol.cwr(_T_POLISH) * 1e6,
+                sol=sol, wall=wall, pwr=jw.crater_pwr(sol, _T_POLISH) * 1e6,
+                pwr_line=sol.pwr(_T_POLISH) * 1e6, cwr=sol.cwr(_T_POLISH) * 1e6,
+                crater_xy=(float(cx[i_m]), float(cy[i_m])),
                 sat=float(f0.saturated_fraction(grid.cell_area)),
                 p_sat=float(law.saturation_pressure()), peak=float(np.max(f0.pressure)),
                 steps=int(sol.stats["num_steps"]), f0=f0)
@@ -80,12 +117,24 @@ def _section_wear(rep: _Report) -> None:
             ["experiment (Tab. B-10)", "0.043 ± 0.003", "0.020 ± 0.002", "2.11 ± 0.08", "",
              "", ""]]
     for (cav, reading), r in runs.items():
-        rows.append([f"jaxwear, {reading} B.38, {cav}", f"{r['pwr']:.4f}", f"{r['cwr']:.4f}",
+        rows.append([f"jaxwear, {reading} B.38, {cav}", f"{r['pwr']:.4f} ({r['pwr_line']:.4f})",
+                     f"{r['cwr']:.4f}",
                      f"{r['pwr'] / r['cwr']:.2f}", f"{100 * r['sat']:.1f} % (p > "
                      f"{r['p_sat']:.4g} Pa)", str(r["steps"]), f"{r['wall']:.0f}"])
-    rep.table(["", "PWR (um/m)", "CWR (um/m)", "PWR/CWR", "saturated part of the wearing "
-               "area at t = 0", "steps", "wall (s, incl. compile)"], rows)
+    rep.table(["", "PWR (um/m): crater (centre line)", "CWR (um/m)", "PWR/CWR",
+               "saturated part of the wearing area at t = 0", "steps",
+               "wall (s, incl. compile)"], rows)
     rc, rp = runs[("NoCavitation", "consistent")], runs[("NoCavitation", "printed")]
+    rep.md(
+        "The crater's bottom at 367 s: "
+        + "; ".join(f"{reading} B.38, {cav}: ({r['crater_xy'][0] / _B:+.2f} b, "
+                    f"{abs(r['crater_xy'][1]) / _B:.2f} b off the centre line)"
+                    for (cav, reading), r in runs.items())
+        + f" (b = {_B * 1e6:.1f} um, tip at the origin). The centre-line reading is "
+        + ", ".join(f"{r['pwr_line'] / r['pwr']:.2f}x" for r in runs.values())
+        + " the crater's.",
+        "",
+    )
     rep.md(
         "Neither reading is tuned. The consistent reading (sin theta_d = a_d / r_d*) leaves the "
         f"attack angle small everywhere (peak pressure {rc['peak'] / 1e3:.2f} kPa against "
@@ -114,18 +163,26 @@ def _section_wear(rep: _Report) -> None:
     out.mkdir(parents=True, exist_ok=True)
     summary = {
         "PWR_um_per_m": rc["pwr"], "CWR_um_per_m": rc["cwr"], "PWR_over_CWR": rc["pwr"] / rc["cwr"],
+        "PWR_centre_line_um_per_m": rc["pwr_line"], "protrusion_measure": "crater",
         "attack_angle_law": "consistent", "cavitation": "NoCavitation",
         "peak_pressure_Pa": rc["peak"], "grid": [grid.ny, grid.nx],
         "domain_m": [float(grid.x_faces[0]), float(grid.x_faces[-1]), float(grid.y_faces[0]),
                      float(grid.y_faces[-1])],
         "fluid": label, "t_polish_s": _T_POLISH, "t_end_s": _T_END, "wall_time_s": wall,
+        "settings": {"film_rtol": FILM_SETTINGS.rtol, "film_points_per_part":
+                     FILM_QUADRATURE.n_points, "gauss_points_per_face": N_QUAD,
+                     "step_rtol": STEP_RTOL, "step_atol_m": STEP_ATOL},
         "runs": {f"{reading}/{cav}": {"PWR_um_per_m": r["pwr"], "CWR_um_per_m": r["cwr"],
+                                      "PWR_centre_line_um_per_m": r["pwr_line"],
+                                      "crater_bottom_367s_m": list(r["crater_xy"]),
+                                      "h_p_centre_line_um": (np.asarray(
+                                          r["sol"].protrusion_height()) * 1e6).tolist(),
                                       "PWR_over_CWR": r["pwr"] / r["cwr"],
                                       "saturated_fraction_t0": r["sat"],
                                       "saturation_pressure_Pa": r["p_sat"],
                                       "steps": r["steps"], "wall_time_s": r["wall"],
                                       "CWR_by_clearance_distance_um_per_m": r["cwr_by_distance"],
-                                      "h_p_um": (np.asarray(r["sol"].protrusion_height())
+                                      "h_p_um": (np.asarray(jw.crater_heights(r["sol"]))
                                                  * 1e6).tolist(),
                                       "h_c_um": (np.asarray(r["sol"].clearance_height())
                                                  * 1e6).tolist()}
@@ -159,6 +216,10 @@ def _figures(rep: _Report, rp, rc) -> None:
         for c, (v, i) in enumerate(zip(vals, idx, strict=False)):
             ax = axes[r, c]
             pc = ax.pcolormesh(X, Y, v, cmap=cmap, shading="auto", vmin=0.0, vmax=vmax)
+            if r == 0 and i > 0:  # the crater's bottom (the protrusion's reading)
+                cx, cy = jw.crater_location(grid, sol.problem.gap, sol.worn[i], 0.0, _U2)
+                ax.plot(float(cx) * um, float(cy) * um, "r+", ms=12, mew=1.5)
+                ax.axhline(0.0, color="w", lw=0.5, ls=":")
             ax.set_xlim(-3 * _B * um, 1.5 * _B * um)
             ax.set_ylim(-2 * _B * um, 2 * _B * um)
             ax.set_aspect("equal")
@@ -168,14 +229,17 @@ def _figures(rep: _Report, rp, rc) -> None:
         fig.colorbar(pc, ax=axes[r, :], shrink=0.8, label=name)
     rep.figure(fig, "wear_maps.png", "Worn depth, k_w, wearing pressure and slip speed at 0, "
                "367 and 761 s (B.38 as printed; analogues of Fig. B-32 to B-35; white on "
-               "k_w: exposed diamond)")
+               "k_w: exposed diamond; red cross: the crater's bottom, where h_p is read; "
+               "dotted: the centre line)")
     fig, ax = plt.subplots(figsize=(7.5, 4.6), layout="constrained")
     h0 = 80.0 - 0.8
     for r, ls in ((rp, "-"), (rc, "--")):
         s = np.asarray(r["sol"].sliding_distance)
         reading = "printed" if r is rp else "consistent"
-        ax.plot(s, np.asarray(r["sol"].protrusion_height()) * um, "C0" + ls, marker="o", ms=3,
-                label=f"h_p, {reading} B.38")
+        ax.plot(s, np.asarray(jw.crater_heights(r["sol"])) * um, "C0" + ls, marker="o", ms=3,
+                label=f"h_p at the crater, {reading} B.38")
+        ax.plot(s, np.asarray(r["sol"].protrusion_height()) * um, "C2" + ls, marker=".", ms=3,
+                lw=0.8, label=f"h_p on the centre line, {reading} B.38")
         ax.plot(s, np.asarray(r["sol"].clearance_height()) * um, "C1" + ls, marker="o", ms=3,
                 label=f"h_c, {reading} B.38")
     s = np.linspace(0.0, _U2 * _T_POLISH, 2)

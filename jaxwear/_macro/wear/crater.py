@@ -98,7 +98,23 @@ def _peak(grid, gap, f, u1, u2, reach):
     return val, x, y
 
 
-def _batched(grid, gap, worn, u1, u2, reach):
+def _pnorm(grid, gap, f, u1, u2, reach, p):
+    """Area-weighted p-norm of the capped worn depth over the crater's region (m)."""
+    d = _tip(gap)
+    X, Y = grid.meshgrid()
+    up = jnp.where(jnp.asarray(u1) + jnp.asarray(u2) >= 0.0, -1.0, 1.0)
+    region = ((up * (X - d.x0) > 0.0) & (jnp.abs(X - d.x0) <= reach)
+              & (jnp.abs(Y - d.y0) <= reach))
+    w = jnp.maximum(jnp.minimum(f, _cap(grid, gap)), 0.0)
+    area = jnp.where(region, grid.cell_area, 0.0)
+    # scaled by the largest depth (exact for any scale; keeps w^p inside float64's range)
+    top = jax.lax.stop_gradient(jnp.max(jnp.where(region, w, 0.0)))
+    scale = jnp.where(top > 0.0, top, 1.0)
+    mean = jnp.sum(area * (w / scale) ** p) / jnp.sum(area)
+    return scale * jnp.where(mean > 0.0, mean, 1.0) ** (1.0 / p) * (mean > 0.0)
+
+
+def _batched(grid, gap, worn, u1, u2, reach, p=None):
     d = _tip(gap)
     r = d.L_D if reach is None else jnp.asarray(reach, jnp.float64)
     if reach is not None and not float(reach) > 0.0:
@@ -108,8 +124,14 @@ def _batched(grid, gap, worn, u1, u2, reach):
         raise ValueError(f"worn has shape {w.shape}: expected (..., {grid.ny}, {grid.nx}), the "
                          "grid's cells")
     flat = w.reshape((-1,) + w.shape[-2:])
-    vals, xs, ys = _peaks(grid, gap, flat, jnp.asarray(u1, jnp.float64),
-                          jnp.asarray(u2, jnp.float64), r)
+    u1, u2 = jnp.asarray(u1, jnp.float64), jnp.asarray(u2, jnp.float64)
+    if p is not None:
+        if not float(p) >= 1.0:
+            raise ValueError(f"p = {p} must be >= 1 (the exponent of the p-norm)")
+        vals = _pnorms(grid, gap, flat, u1, u2, r, float(p))
+        xs = ys = jnp.full(vals.shape, jnp.nan)
+    else:
+        vals, xs, ys = _peaks(grid, gap, flat, u1, u2, r)
     shape = w.shape[:-2]
     return vals.reshape(shape), xs.reshape(shape), ys.reshape(shape)
 
@@ -119,16 +141,24 @@ def _peaks(grid, gap, flat, u1, u2, reach):
     return jax.vmap(lambda f: _peak(grid, gap, f, u1, u2, reach))(flat)
 
 
-def crater_height(grid, gap, worn, u1, u2, reach=None) -> Array:
+@eqx.filter_jit
+def _pnorms(grid, gap, flat, u1, u2, reach, p):
+    return jax.vmap(lambda f: _pnorm(grid, gap, f, u1, u2, reach, p))(flat)
+
+
+def crater_height(grid, gap, worn, u1, u2, reach=None, p=None) -> Array:
     """``h_p`` (m) read at the crater's bottom: ``h_c0 + w_crater - delta_D`` (module notes).
 
     **Arguments:** `grid`, `gap` (a :class:`~jaxwear._macro.geometry.Gap` with a diamond; the
     first one's tip), `worn` (m, ``(..., ny, nx)``, the cells' worn depths), `u1`, `u2` (m/s,
     set the upstream side), `reach` (m, > 0: the region's half extent upstream of the tip and
-    across; default the diamond's `L_D`). **Returns:** array of shape ``worn.shape[:-2]`` (m).
-    Differentiable with respect to `worn` and the gap's parameters.
+    across; default the diamond's `L_D`), `p` (None: the quadratic-interpolated maximum;
+    a number >= 1: the soft maximum ``(sum A w^p / sum A)^(1/p)``, the area-weighted p-norm of
+    the capped depth over the region, a smooth functional of the field that reads below the
+    bottom by the crater's area fraction to the power 1/p). **Returns:** array of shape
+    ``worn.shape[:-2]`` (m). Differentiable with respect to `worn` and the gap's parameters.
     """
-    vals, _, _ = _batched(grid, gap, worn, u1, u2, reach)
+    vals, _, _ = _batched(grid, gap, worn, u1, u2, reach, p)
     d = _tip(gap)
     return gap.h_c0 + vals - d.delta_D
 
@@ -139,14 +169,14 @@ def crater_location(grid, gap, worn, u1, u2, reach=None) -> tuple[Array, Array]:
     return xs, ys
 
 
-def crater_heights(solution, reach=None) -> Array:
+def crater_heights(solution, reach=None, p=None) -> Array:
     """:func:`crater_height` at every saved time of a :class:`WearSolution` (m)."""
     pr = solution.problem
-    return crater_height(pr.grid, pr.gap, solution.worn, pr.u1, pr.u2, reach)
+    return crater_height(pr.grid, pr.gap, solution.worn, pr.u1, pr.u2, reach, p)
 
 
-def crater_pwr(solution, t_m: float = 367.0, reach=None) -> float:
+def crater_pwr(solution, t_m: float = 367.0, reach=None, p=None) -> float:
     """Protrusion wear rate read at the crater, m/m, between 0 and `t_m` (s, a saved time)."""
     pr = solution.problem
-    return wear_rate_per_distance(solution.ts, crater_heights(solution, reach), pr.u1, pr.u2,
-                                  t_m)
+    return wear_rate_per_distance(solution.ts, crater_heights(solution, reach, p), pr.u1,
+                                  pr.u2, t_m)
