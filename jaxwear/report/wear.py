@@ -44,6 +44,7 @@ def _wear_grid(level: int, half: float = 8 * _B):
 
 
 DEFAULT_LEVEL, CONVERGED_LEVEL = 1, 2
+SOFT_P = 32  # the crater's soft maximum: the p-norm of the worn depth over its region
 
 
 def _resolution(rep: _Report):
@@ -108,6 +109,7 @@ def _section_wear(rep: _Report) -> None:
             runs[(type(cav).__name__, reading)] = dict(
                 sol=sol, wall=wall, pwr=jw.crater_pwr(sol, _T_POLISH) * 1e6,
                 pwr_line=sol.pwr(_T_POLISH) * 1e6, cwr=sol.cwr(_T_POLISH) * 1e6,
+                pwr_soft=jw.crater_pwr(sol, _T_POLISH, p=SOFT_P) * 1e6,
                 crater_xy=(float(cx[i_m]), float(cy[i_m])),
                 sat=float(f0.saturated_fraction(grid.cell_area)),
                 p_sat=float(law.saturation_pressure()), peak=float(np.max(f0.pressure)),
@@ -132,7 +134,10 @@ def _section_wear(rep: _Report) -> None:
                     for (cav, reading), r in runs.items())
         + f" (b = {_B * 1e6:.1f} um, tip at the origin). The centre-line reading is "
         + ", ".join(f"{r['pwr_line'] / r['pwr']:.2f}x" for r in runs.values())
-        + " the crater's.",
+        + f" the crater's; the crater's soft maximum (p-norm, p = {SOFT_P}, "
+        "`jw.crater_height(..., p=32)`, the smooth functional that converges with the grid: "
+        "benchmarks/results/wear_convergence.md) gives PWR "
+        + ", ".join(f"{r['pwr_soft']:.4f}" for r in runs.values()) + " um/m.",
         "",
     )
     rep.md(
@@ -164,6 +169,7 @@ def _section_wear(rep: _Report) -> None:
     summary = {
         "PWR_um_per_m": rc["pwr"], "CWR_um_per_m": rc["cwr"], "PWR_over_CWR": rc["pwr"] / rc["cwr"],
         "PWR_centre_line_um_per_m": rc["pwr_line"], "protrusion_measure": "crater",
+        f"PWR_crater_p{SOFT_P}_um_per_m": rc["pwr_soft"],
         "attack_angle_law": "consistent", "cavitation": "NoCavitation",
         "peak_pressure_Pa": rc["peak"], "grid": [grid.ny, grid.nx],
         "domain_m": [float(grid.x_faces[0]), float(grid.x_faces[-1]), float(grid.y_faces[0]),
@@ -174,6 +180,7 @@ def _section_wear(rep: _Report) -> None:
                      "step_rtol": STEP_RTOL, "step_atol_m": STEP_ATOL},
         "runs": {f"{reading}/{cav}": {"PWR_um_per_m": r["pwr"], "CWR_um_per_m": r["cwr"],
                                       "PWR_centre_line_um_per_m": r["pwr_line"],
+                                      f"PWR_crater_p{SOFT_P}_um_per_m": r["pwr_soft"],
                                       "crater_bottom_367s_m": list(r["crater_xy"]),
                                       "h_p_centre_line_um": (np.asarray(
                                           r["sol"].protrusion_height()) * 1e6).tolist(),
