@@ -170,12 +170,17 @@ def report(cases, cache: Path, quick: bool) -> None:
             vals = [r[reading][m] for r in conv]
             orders = [richardson(vals[i:i + 3])[0] for i in range(len(vals) - 2)]
             p, lim = richardson(vals) if len(vals) >= 3 else (float("nan"), float("nan"))
-            limits[(reading, m)] = dict(values=vals, orders=orders, order=p, limit=lim)
+            # the errors' reference: the Richardson limit where the finest three levels give
+            # an order in [0.5, 4]; else the finest grid's value (no limit in sight)
+            trusted = p == p and 0.5 <= p <= 4.0
+            limits[(reading, m)] = dict(values=vals, orders=orders, order=p, limit=lim,
+                                        reference=lim if trusted else vals[-1],
+                                        reference_is_limit=bool(trusted))
     for r in rows:
         for reading in READINGS:
             for m in MEAS:
-                lim = limits[(reading, m)]["limit"]
-                r[reading][f"err_{m}"] = abs(r[reading][m] / lim - 1) if lim == lim else None
+                ref = limits[(reading, m)]["reference"]
+                r[reading][f"err_{m}"] = abs(r[reading][m] / ref - 1)
     stem = "wear_convergence_quick" if quick else "wear_convergence"
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / f"{stem}.json").write_text(json.dumps(dict(
@@ -189,13 +194,16 @@ def report(cases, cache: Path, quick: bool) -> None:
          "CWR over 0-367 s in um/m; clearance read L_D = 375 um upstream.", "",
          "## Grid convergence (film rtol 1e-7, 2x8 film points, transient rtol 1e-3)", "",
          "| reading | measure | " + " | ".join(r["grid"] for r in conv)
-         + " | observed orders | Richardson limit |",
-         "|---|---|" + "---:|" * len(conv) + "---|---:|"]
+         + " | observed orders | Richardson limit | errors' reference |",
+         "|---|---|" + "---:|" * len(conv) + "---|---:|---|"]
     for (reading, m), v in limits.items():
         L.append(f"| {reading} | {m} | " + " | ".join(f"{x:.5f}" for x in v["values"])
                  + " | " + ", ".join(f"{o:.2f}" for o in v["orders"])
-                 + f" | {v['limit']:.5f} |")
-    L += ["", "## Run time against error (errors against the Richardson limits above)", "",
+                 + f" | {v['limit']:.5f} | "
+                 + ("the limit" if v["reference_is_limit"]
+                    else f"finest grid ({v['values'][-1]:.5f})")
+                 + " |")
+    L += ["", "## Run time against error (errors against the references above)", "",
           "| grid | film rtol | film points | rtol | steps (cons./printed) | wall cons. (s) | "
           "wall printed (s) | PWR crater err cons. | CWR err cons. | PWR crater err printed | "
           "CWR err printed | Pareto |", "|---|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---|"]
@@ -237,8 +245,17 @@ def _pareto(rows):
 
 def _figures(rows, conv, limits, pareto, stem):
     if len(conv) >= 2:
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
+        fig, axes2 = plt.subplots(2, 2, figsize=(11, 8), layout="constrained")
         h = np.array([4.0 / 2 ** r["level"] for r in conv])
+        for ax, reading in zip(axes2[0], READINGS, strict=True):
+            for m, c in zip(MEAS, ("C0", "C3", "C1", "C2"), strict=True):
+                v = np.asarray(limits[(reading, m)]["values"])
+                ax.semilogx(h, v / v[-1], c + "o-", label=f"{m} (finest {v[-1]:.5f} um/m)")
+            ax.set_xlabel("h_min (um)")
+            ax.set_ylabel("value / value on the finest grid")
+            ax.set_title(f"B.38 {reading}: the values", fontsize=9)
+            ax.legend(fontsize=7)
+        axes = axes2[1]
         for ax, reading in zip(axes, READINGS, strict=True):
             for m, c in zip(MEAS, ("C0", "C3", "C1", "C2"), strict=True):
                 v = limits[(reading, m)]
@@ -250,7 +267,8 @@ def _figures(rows, conv, limits, pareto, stem):
             ax.loglog(h, 0.3 * (h / h[0]), "k--", lw=0.8, label="slope 1")
             ax.set_xlabel("h_min (um): the grid map, every length halved per level")
             ax.set_ylabel("|value / Richardson limit - 1|")
-            ax.set_title(f"B.38 {reading}", fontsize=9)
+            ax.set_title(f"B.38 {reading}: error against the Richardson limit (where the "
+                         "last three levels are monotone)", fontsize=9)
             ax.legend(fontsize=7)
         fig.savefig(RESULTS / f"{stem}.png", dpi=110)
         plt.close(fig)
