@@ -267,8 +267,8 @@ def _figures(rows, conv, limits, pareto, stem):
             ax.loglog(h, 0.3 * (h / h[0]), "k--", lw=0.8, label="slope 1")
             ax.set_xlabel("h_min (um): the grid map, every length halved per level")
             ax.set_ylabel("|value / Richardson limit - 1|")
-            ax.set_title(f"B.38 {reading}: error against the Richardson limit (where the "
-                         "last three levels are monotone)", fontsize=9)
+            ax.set_title(f"B.38 {reading}: against the Richardson limit (monotone only)",
+                         fontsize=9)
             ax.legend(fontsize=7)
         fig.savefig(RESULTS / f"{stem}.png", dpi=110)
         plt.close(fig)
