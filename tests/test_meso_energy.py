@@ -134,8 +134,11 @@ def _stored_and_kinetic(model, s, k_s, k_dm, k_dw):
     e_bond = 0.5 * k_s * jnp.sum(model.bond_trib * jnp.sum((pb - pa) ** 2, 1))
     sb = model.seg_body[jnp.maximum(s.nlist.segment, 0)]
     k_seg = jnp.where(model.kind[sb] == 0, k_dm, k_dm / 2)  # debris-debris: per-side halves
-    g = jnp.minimum(s.contacts.gap_n_prev, 0.0)
-    e_c = 0.5 * jnp.sum(k_seg * model.node_trib[:, None] * g**2)
+    # the compact pair list: pair i joins node nlist.node[i] and segment nlist.segment[i]
+    # (segment -1: an empty slot)
+    live = s.nlist.segment >= 0
+    g = jnp.where(live, jnp.minimum(s.contacts.gap_n_prev, 0.0), 0.0)
+    e_c = 0.5 * jnp.sum(k_seg * model.node_trib[jnp.maximum(s.nlist.node, 0)] * g**2)
     e_w = 0.5 * k_dw * jnp.sum(model.node_trib * jnp.minimum(s.wall.gap_n_prev, 0.0) ** 2)
     return kin, e_bond + e_c + e_w
 
