@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 
@@ -329,6 +330,9 @@ def _run(
         "n_grains": micro.n_grains,
         "n_debris": model.n_debris,
         "k0_Pa_per_m": info["k0"],
+        # the grains' spring in series with the interface (null: none, k0 = 0 in the scene)
+        "k_e_Pa_per_m": info["k_e"] if math.isfinite(info["k_e"]) else None,
+        "k_s_Pa_per_m": info["k_s"],
         "delta_res_m": info["delta_res"],
         "dt_s": float(model.dt),
         "wear_level_m": float(hist.wear_level[-1]),

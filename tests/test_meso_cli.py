@@ -69,6 +69,11 @@ def test_scene_runs_and_writes_its_outputs(tmp_path):
         assert (out / f).is_file()
     s = json.loads((out / "summary.json").read_text())
     assert s["ok"] and s["steps"] == 200
+    # the bond law's stiffnesses: Tab. C-5's interface in series with the grains' spring
+    assert s["k0_Pa_per_m"] == 1e18
+    np.testing.assert_allclose(
+        1.0 / s["k_s_Pa_per_m"], 1.0 / s["k0_Pa_per_m"] + 1.0 / s["k_e_Pa_per_m"], rtol=1e-12
+    )
     hist = np.loadtxt(out / "history.csv", delimiter=",", skiprows=1)
     assert hist.shape == (3, 11)
     # frames at t = 0, 100 dt, 200 dt (dt added step by step: rounding ~1e-16 per step)

@@ -272,7 +272,8 @@ def build_meso_scene(cfg: SceneConfig):
     """Microstructure, debris layer and :class:`MesoModel` of a scene.
 
     **Returns:** ``(micro, debris, model, info)`` with `info` a dict of the derived values
-    (k0, delta_res, the C.1.1.4 :class:`SceneChecks`).
+    (the interface's k0, the grains' spring k_e (inf: none) and the node pair's series stiffness
+    k_s = k0 k_e / (k0 + k_e), Pa/m; delta_res, m; the C.1.1.4 :class:`SceneChecks`).
     """
     from .. import debris as _debris
     from .. import microstructure as _microstructure
@@ -390,6 +391,7 @@ def build_meso_scene(cfg: SceneConfig):
         {
             "k0": k0,
             "k_e": k_e,
+            "k_s": float(laws.bond.series_stiffness),
             "delta_res": d_res,
             "checks": checks,
             "debris_diameter": dd,
@@ -401,23 +403,31 @@ def build_meso_scene(cfg: SceneConfig):
 build_scene = build_meso_scene  # the name inside the engine
 
 
-def _inside(points, poly):
-    """Mask of `points` (P, 2) strictly inside the polygon `poly` (V, 2) (even-odd rule) and
-    their distance (m) to its boundary."""
-    a = poly
-    b = np.roll(poly, -1, axis=0)
-    px, py = points[:, 0][:, None], points[:, 1][:, None]
-    ay, by = a[:, 1][None], b[:, 1][None]
-    ax, bx = a[:, 0][None], b[:, 0][None]
+def _inside_many(points, polys):
+    """Points (P, 2) against polygons (M, V, 2) (padded by repeating their last vertex: a
+    degenerate edge crosses nothing and adds no nearer point). **Returns:** ``(inside, depth)``,
+    (M, P): strictly inside by the even-odd rule, and the distance (m) to the boundary."""
+    a = polys[:, None, :, :]  # (M, 1, V, 2)
+    b = np.roll(polys, -1, axis=1)[:, None, :, :]
+    px, py = points[None, :, None, 0], points[None, :, None, 1]  # (1, P, 1)
+    ax, ay, bx, by = a[..., 0], a[..., 1], b[..., 0], b[..., 1]
     crosses = (ay > py) != (by > py)
     with np.errstate(divide="ignore", invalid="ignore"):
         xc = ax + (py - ay) * (bx - ax) / (by - ay)
-    inside = (np.sum(crosses & (px < xc), axis=1) % 2) == 1
-    e = b - a
-    ee = np.maximum(np.sum(e * e, axis=1), 1e-300)[None]
-    t = np.clip(((px - ax) * e[:, 0][None] + (py - ay) * e[:, 1][None]) / ee, 0.0, 1.0)
-    dx, dy = px - (ax + t * e[:, 0][None]), py - (ay + t * e[:, 1][None])
-    return inside, np.sqrt(np.min(dx * dx + dy * dy, axis=1))
+    inside = (np.sum(crosses & (px < xc), axis=-1) % 2) == 1
+    ex, ey = bx - ax, by - ay
+    ee = np.maximum(ex * ex + ey * ey, 1e-300)
+    t = np.clip(((px - ax) * ex + (py - ay) * ey) / ee, 0.0, 1.0)
+    dx, dy = px - (ax + t * ex), py - (ay + t * ey)
+    return inside, np.sqrt(np.min(dx * dx + dy * dy, axis=-1))
+
+
+def _padded(vertices, counts):
+    """(M, V, 2) polygons with the unused slots set to each polygon's last vertex."""
+    v = np.array(vertices, dtype=float, copy=True)
+    for i, n in enumerate(counts):
+        v[i, n:] = v[i, n - 1]
+    return v
 
 
 OVERLAP_TOLERANCE = 1e-9
@@ -429,40 +439,56 @@ def check_no_overlap(micro, debris, tolerance: float = OVERLAP_TOLERANCE) -> Non
     """Refuse (``ValueError``, one line) bodies that overlap at t = 0: a debris contour node
     inside a matrix grain or another debris grain, or a matrix vertex inside a debris grain,
     deeper than `tolerance` (m), periodic in x. The matrix grains share their edges (a Voronoi
-    tessellation) and are not checked against each other."""
+    tessellation) and are not checked against each other.
+
+    Vectorised over the grains (numpy): for each debris grain and periodic image, its nodes
+    against every matrix grain whose bounding box it reaches and every later debris grain at
+    once; the first overlap in the order (debris grain, image -L / 0 / +L, matrix grain, node
+    before vertex, then the debris grains) is the one named."""
     if debris is None or debris.area.shape[0] == 0:
         return
     L = float(micro.length)
-    dv = np.asarray(debris.vertices)
-    mv = np.asarray(micro.vertices)
+    dv = np.asarray(debris.vertices, dtype=float)
     nv = np.asarray(micro.n_vertices)
-    lo_y = float(np.min(dv[..., 1]))
+    mv = _padded(np.asarray(micro.vertices), nv)
+    # bounding boxes: only bodies whose boxes meet can overlap
+    m_lo, m_hi = mv.min(1), mv.max(1)
+    d_lo, d_hi = dv.min(1), dv.max(1)
     for j in range(dv.shape[0]):
-        pts = dv[j]
         for shift in (-L, 0.0, L):
-            q = pts + [shift, 0.0]
-            for i in range(mv.shape[0]):
-                poly = mv[i, : nv[i]]
-                if (
-                    np.max(poly[:, 1]) < lo_y
-                    or np.max(poly[:, 0]) < np.min(q[:, 0])
-                    or np.min(poly[:, 0]) > np.max(q[:, 0])
-                ):
-                    continue
-                for p, polygon, what in ((q, poly, "node"), (poly, q, "vertex")):
-                    inside, depth = _inside(p, polygon)
-                    deep = inside & (depth > tolerance)
-                    if deep.any():
-                        raise ValueError(
-                            f"bodies overlap at t = 0: debris grain {j} and matrix grain {i} "
-                            f"(a contour {what} {float(depth[deep].max()):.3g} m inside; "
-                            f"tolerance {tolerance:.1g} m): raise [debris] gap or thin the layer"
-                        )
-            for k in range(j + 1, dv.shape[0]):
-                inside, depth = _inside(q, dv[k])
-                deep = inside & (depth > tolerance)
-                if deep.any():
+            q = dv[j] + [shift, 0.0]
+            q_lo, q_hi = q.min(0), q.max(0)
+            near = np.flatnonzero(np.all((m_hi >= q_lo) & (m_lo <= q_hi), axis=1))
+            if near.size:
+                ins_n, dep_n = _inside_many(q, mv[near])  # debris nodes in matrix grains
+                deep_n = ins_n & (dep_n > tolerance)
+                # matrix vertices in the debris grain: (1, M V) -> (M, V)
+                ins_v, dep_v = _inside_many(mv[near].reshape(-1, 2), q[None])
+                deep_v = (ins_v & (dep_v > tolerance)).reshape(near.size, -1)
+                dep_v = dep_v.reshape(near.size, -1)
+                bad = deep_n.any(1) | deep_v.any(1)
+                if bad.any():
+                    r = int(np.argmax(bad))
+                    what, depth = (
+                        ("node", dep_n[r][deep_n[r]]) if deep_n[r].any()
+                        else ("vertex", dep_v[r][deep_v[r]])
+                    )
                     raise ValueError(
-                        f"bodies overlap at t = 0: debris grains {j} and {k} (a contour node "
-                        f"{float(depth[deep].max()):.3g} m inside; tolerance {tolerance:.1g} m)"
+                        f"bodies overlap at t = 0: debris grain {j} and matrix grain "
+                        f"{int(near[r])} (a contour {what} {float(depth.max()):.3g} m inside; "
+                        f"tolerance {tolerance:.1g} m): raise [debris] gap or thin the layer"
+                    )
+            later = j + 1 + np.flatnonzero(
+                np.all((d_hi[j + 1:] >= q_lo) & (d_lo[j + 1:] <= q_hi), axis=1)
+            )
+            if later.size:
+                ins, dep = _inside_many(q, dv[later])
+                deep = ins & (dep > tolerance)
+                bad = deep.any(1)
+                if bad.any():
+                    r = int(np.argmax(bad))
+                    raise ValueError(
+                        f"bodies overlap at t = 0: debris grains {j} and {int(later[r])} (a "
+                        f"contour node {float(dep[r][deep[r]].max()):.3g} m inside; tolerance "
+                        f"{tolerance:.1g} m)"
                     )
