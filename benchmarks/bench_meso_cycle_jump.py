@@ -1,14 +1,23 @@
-"""Fatigue cycle jumping against the unaccelerated run, on a scene both can finish.
+"""Fatigue cycle jumping against the unaccelerated run, on a scene both can finish: wear.
 
 The small scene of ``tests/_meso_scene.py`` (22 matrix grains over a 24 um period under 6 debris
 grains, k0 = 2e15 Pa/m, v_t = 50 m/s, p_n = 3.4 MPa; one pass = L_x / v_t = 0.48 us, about 1.2e4
-steps) with the bonds at p_lim = 800 MPa (delta_res = 2.5 p_lim / k0, so that the first impacts
-do not break them: they are damaged by fatigue, dD_f = ``DDF``, p_f = ``PF``). ``SEEDS`` seeds
-(the same geometry; each seed gives the debris random initial velocities of ``V_SEED`` m/s rms,
-so that the runs diverge as a chaotic granular flow does: their spread is the seed scatter) run
-``PASSES`` passes unaccelerated and by cycle jumping (:class:`jaxwear.CycleJump`, ``STRATEGY``).
-On a grid of sliding distances, the accelerated runs' mean bond damage, broken bonds and wear
-level are compared with the unaccelerated runs' range over the seeds.
+steps) with the bonds at p_lim = ``P_LIM`` (delta_res = 2.5 p_lim / k0), fatigue dD_f = ``DDF``,
+p_f = ``PF``, under a rough workpiece (a sinusoid of amplitude ``AMP`` and wavelength ``WAVE``:
+it grips the debris layer, which then drags the detached grains away, so that grains are
+ejected, C.19, and the wear level z_w moves within a few passes; under the flat plane the layer
+jams and no grain leaves). ``SEEDS`` seeds (the same geometry; each seed gives the debris random
+initial velocities of ``V_SEED`` m/s rms, so that the runs diverge as a chaotic granular flow
+does: their spread is the seed scatter) run ``PASSES`` passes unaccelerated and by cycle jumping
+(:class:`jaxwear.CycleJump`, ``STRATEGY``). On a grid of sliding distances, the accelerated
+runs' mean over the seeds of the wear level z_w (the ejection-based level of
+``outputs.wear_history``), the ejected grains, the broken bond node pairs and the mean bond
+damage are compared with the unaccelerated runs' range over the seeds.
+
+The seeds run one after the other, not as a batch through ``jw.sweep``: cycle jumping is a host
+loop (each jump's length is decided from the measured rates), and a vmapped resolved step turns
+the neighbour list's ``lax.cond`` rebuild into a build at every step (14.1 ms per state and step
+against 0.77 ms alone, docs/mesoscale_engine.md §5).
 
     .venv/bin/python benchmarks/bench_meso_cycle_jump.py [--quick]
 
@@ -43,17 +52,22 @@ from jaxwear._meso.engine.run import scene_checks  # noqa: E402
 from jaxwear._meso.engine.state import initial_state  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "results"
-DDF = 1e-6  # 1/Pa (1 MPa^-1)
-PF = 1e6  # Pa
-P_LIM = 800e6  # Pa
+DDF = 0.5e-6  # 1/Pa (0.5 MPa^-1)
+PF = 0.0  # Pa
+P_LIM = 400e6  # Pa
+AMP = 0.5e-6  # m, the workpiece profile's amplitude (slope 2 pi AMP / WAVE = 0.52)
+WAVE = 6e-6  # m
 V_SEED = 0.5  # m/s
 SEEDS = [0, 1, 2]
-PASSES = 5.0
+PASSES = 6.0
 STRATEGY = CycleJump(max_increment=0.05, measure_passes=0.5, settle_passes=0.25,
                      warmup_passes=0.5)
-# the variant that lost (stored under "runs_window" when run with --variant window)
-VARIANT = {"window": CycleJump(max_increment=0.05, measure_passes=0.5, settle_passes=0.25,
-                               warmup_passes=0.5, rate="window")}
+# variants of the strategy, run with --variant NAME on the stored resolved runs
+VARIANTS = {
+    # jumps also after a window in which a bond broke or a grain was ejected: where wear is
+    # under way every window holds such an event, and the default never jumps
+    "nohold": dataclasses.replace(STRATEGY, hold_on_event=False),
+}
 QUICK_SEEDS = [0]
 QUICK_PASSES = 1.5
 CHUNK = 500
@@ -66,7 +80,11 @@ def scene():
     laws = small_laws()
     bond = jw.CZMParams(k0=K0, p_lim=P_LIM, delta_res=2.5 * P_LIM / K0, p_f=PF, dD_f_n=DDF)
     laws = eqx.tree_at(lambda law: law.bond, laws, bond)
-    model = build_model(micro, lay, laws=laws, bond_damping_ratio=0.1, workpiece_mass=1e-7)
+    from jaxwear._meso.engine.profile import sinusoid_profile
+
+    profile = sinusoid_profile(AMP, WAVE, float(micro.length), 32) if AMP > 0 else None
+    model = build_model(micro, lay, laws=laws, bond_damping_ratio=0.1, workpiece_mass=1e-7,
+                        workpiece_profile=profile)
     d_m = float(np.mean(np.asarray(micro.diameter)))
     d_d = float(np.mean(np.asarray(lay.diameter)))
     checks = scene_checks(
@@ -93,6 +111,7 @@ def curves(micro, model, run):
         broken=(D >= 1.0).sum(1).tolist(),
         ejected=wh.n_ejected.tolist(),
         wear_level=wh.wear_level.tolist(),
+        damage_level=wh.damage_level.tolist(),
     )
 
 
@@ -119,17 +138,14 @@ def on_grid(r, key, grid):
     return np.interp(grid, np.asarray(r["passes"]), np.asarray(r[key], float))
 
 
-KEYS = [("mean_damage", "mean bond damage", 1.0),
-        ("fatigue", "mean bond damage gained after 1 pass", 1.0),
-        ("broken", "broken bond node pairs", 1.0), ("wear_level", "wear level z_w (um)", 1e6)]
-FIG_KEYS = ("mean_damage", "fatigue", "wear_level")
+KEYS = [("wear_level", "wear level z_w (um)", 1e6), ("ejected", "ejected grains", 1.0),
+        ("broken", "broken bond node pairs", 1.0), ("mean_damage", "mean bond damage", 1.0),
+        ("damage_level", "damage level z_d (um)", 1e6)]
+FIG_KEYS = ("wear_level", "broken", "mean_damage")
 
 
 def derive(r):
-    """Add the mean damage gained after the first pass (the first impacts' damage removed)."""
-    p = np.asarray(r["passes"])
-    d = np.asarray(r["mean_damage"])
-    r["fatigue"] = (d - np.interp(1.0, p, d)).tolist()
+    """(Nothing derived: kept for the stored runs' format.)"""
     return r
 
 
@@ -154,7 +170,7 @@ def compare(runs, passes):
     return res
 
 
-def figure(runs, cmp, path, passes):
+def figure(runs, cmp, path, passes, title=""):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -177,14 +193,11 @@ def figure(runs, cmp, path, passes):
         ax.set_xlabel("equivalent sliding distance (passes of L_x = 24 um)")
         ax.set_ylabel(label)
         ax.set_xlim(0, passes)
-        if key == "fatigue":
-            ax.set_xlim(1.0, passes)
-            hi = max(max(np.asarray(r[key])[np.asarray(r["passes"]) >= 1].max() for r in runs),
-                     1e-6)
-            ax.set_ylim(-0.1 * hi, 1.1 * hi)
     axs[0].legend(fontsize=7)
-    fig.suptitle(f"cycle jumping (dD_max = {STRATEGY.max_increment}) against resolved runs; "
-                 f"dD_f = {DDF * 1e6:g} MPa^-1, p_lim = {P_LIM / 1e6:g} MPa")
+    fig.suptitle(f"cycle jumping (dD_max = {STRATEGY.max_increment}) against resolved runs "
+                 f"(grey: each seed; band: their range); dD_f = {DDF * 1e6:g} MPa^-1, "
+                 f"p_f = {PF / 1e6:g} MPa, p_lim = {P_LIM / 1e6:g} MPa, rough workpiece"
+                 + (f"; {title}" if title else ""), fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -199,10 +212,6 @@ def figure_reach(data, path):
     r = data["reach"]
     fig, axs = plt.subplots(1, 2, figsize=(10, 4))
     for ax, (key, label, sc) in zip(axs, KEYS[:2], strict=True):
-        if key == "fatigue":
-            ax.set_xlim(1.0, r["passes"][-1])
-            hi = float(np.max(np.asarray(r[key])[np.asarray(r["passes"]) >= 1]))
-            ax.set_ylim(-0.1 * hi, 1.1 * max(hi, 1e-6))
         c = data["compare"][key]
         ax.fill_between(c["grid"], np.asarray(c["unacc_min"]) * sc,
                         np.asarray(c["unacc_max"]) * sc, color="0.8",
@@ -219,85 +228,70 @@ def figure_reach(data, path):
     plt.close(fig)
 
 
+def _inv(r):
+    i = r["invariants"]
+    return (f"{i['velocity_ratio']:.3g} | {i['inertial_number']:.3g} | "
+            f"{i['overlap_ratio']:.3g} | {i['damage_per_pass_max']:.3g} / "
+            f"{i['damage_per_pass_mean']:.3g}")
+
+
 def report(data):
     runs, cmp, passes = data["runs"], data["compare"], data["passes"]
     lines = [
-        "# Fatigue cycle jumping against the unaccelerated run",
+        "# Fatigue cycle jumping against the unaccelerated run: the wear curve",
         "",
         f"{data['stamp']}, {data['machine']} (loaded by other jobs: wall times are "
         "indicative; compare the resolved steps). Scene: `tests/_meso_scene.py` (22 grains, "
         f"L_x = 24 um, 1 pass = {data['pass_steps']:.0f} steps of {data['dt']:.3e} s) with "
         f"p_lim = {P_LIM / 1e6:g} MPa, delta_res = 2.5 p_lim/k0, p_f = {PF / 1e6:g} MPa, "
-        f"dD_f = {DDF * 1e6:g} MPa^-1; seeds: debris initial velocities of {V_SEED} m/s rms. "
-        f"Strategy: dD_max = {STRATEGY.max_increment}, measure {STRATEGY.measure_passes} pass, "
-        f"settle {STRATEGY.settle_passes}, warm-up {STRATEGY.warmup_passes}, stop at break "
-        f"{STRATEGY.stop_at_break}, hold on event {STRATEGY.hold_on_event}.",
+        f"dD_f = {DDF * 1e6:g} MPa^-1, under a rough workpiece (sinusoid, amplitude "
+        f"{AMP * 1e6:g} um, wavelength {WAVE * 1e6:g} um); seeds: debris initial velocities of "
+        f"{V_SEED} m/s rms. Strategy: dD_max = {STRATEGY.max_increment}, measure "
+        f"{STRATEGY.measure_passes} pass, settle {STRATEGY.settle_passes}, warm-up "
+        f"{STRATEGY.warmup_passes}, stop at break {STRATEGY.stop_at_break}, hold on event "
+        f"{STRATEGY.hold_on_event}, break margin {STRATEGY.break_margin}, rate "
+        f"`{STRATEGY.rate}`. Wear level z_w: the ejection-based level of "
+        "`outputs.wear_history` (the material profile of the grains still in the system, at "
+        "their reference poses; it moves only when a grain is ejected).",
         "",
-        "| run | seed | equivalent passes | resolved steps | speedup (passes / resolved) | "
-        "wall (s) | jumps (N) | final mean D | gain after 1 pass | broken pairs | ejected | "
-        "z_w (um) | invariants |",
-        "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---|",
+        "| run | seed | equivalent passes | resolved steps | speedup | wall (s) | jumps: N "
+        "(limited by) | z_w (um) | ejected | broken pairs | mean D | v_t/v_waves | I | "
+        "overlap / node spacing | fatigue dD per pass max / mean |",
+        "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
     for r in runs:
-        inv = r["invariants"]
         js = ", ".join(f"{j['n_passes']} ({j['limited_by']})" for j in r["jumps"]
                        if r["accelerated"]) or "-"
         lines.append(
             f"| {'cycle jumping' if r['accelerated'] else 'resolved'} | {r['seed']} | "
             f"{r['equivalent_passes']:.2f} | {r['resolved_steps']} | {r['speedup']:.2f} | "
-            f"{r['wall_seconds']:.0f} | {js} | {r['mean_damage'][-1]:.4f} | "
-            f"{r['fatigue'][-1]:.4f} | {r['broken'][-1]} | "
-            f"{r['ejected'][-1]} | {r['wear_level'][-1] * 1e6:.4f} | "
-            f"{'ok' if inv['ok'] else '; '.join(inv['violations'])} |"
+            f"{r['wall_seconds']:.0f} | {js} | {r['wear_level'][-1] * 1e6:.3f} | "
+            f"{r['ejected'][-1]} | {r['broken'][-1]} | {r['mean_damage'][-1]:.4f} | "
+            f"{_inv(r)} |"
         )
-    r0 = runs[0]["invariants"]
     lines += [
         "",
-        f"Invariants (first run): v_t/v_waves = {r0['velocity_ratio']:.3g}, I = "
-        f"{r0['inertial_number']:.3g}, max overlap / node spacing = {r0['overlap_ratio']:.3g}, "
-        f"fatigue dD per pass max {r0['damage_per_pass_max']:.3g}, mean "
-        f"{r0['damage_per_pass_mean']:.3g}.",
+        "Invariants (limits: v_t/v_waves <= 0.1, I in 1e-3..1e-1, overlap <= 0.1 node "
+        "spacing, fatigue damage per pass <= 0.1): "
+        + "; ".join(sorted({v for r in runs for v in r["invariants"]["violations"]}))
+        + ".",
         "",
         f"Agreement on a grid of 0.25 pass up to {passes:g} passes (accelerated mean over seeds "
         "against the resolved runs' seed range):",
         "",
         "| quantity | acc. mean inside the resolved range (fraction of grid points) | "
         "max abs(acc. mean - resolved mean) / resolved range | at the end: resolved min..max | "
-        "acc. mean |",
-        "|---|---:|---:|---|---:|",
+        "acc. mean (min..max) |",
+        "|---|---:|---:|---|---|",
     ]
     for key, label, sc in KEYS:
         c = cmp[key]
         lines.append(
             f"| {label} | {c['inside_fraction']:.2f} | {c['max_dev_over_spread']:.2f} | "
             f"{c['unacc_min'][-1] * sc:.4g}..{c['unacc_max'][-1] * sc:.4g} | "
-            f"{c['acc_mean'][-1] * sc:.4g} |"
+            f"{c['acc_mean'][-1] * sc:.4g} ({c['acc_min'][-1] * sc:.4g}.."
+            f"{c['acc_max'][-1] * sc:.4g}) |"
         )
-    if "runs_window" in data:
-        res = [r for r in runs if not r["accelerated"]]
-        for r in data["runs_window"]:
-            derive(r)
-        cw = compare(res + data["runs_window"], passes)
-        lines += [
-            "",
-            "Variant that lost: `rate = \"window\"` (the rate over the whole window "
-            "extrapolated), same seeds and windows:",
-            "",
-            "| seed | resolved steps | speedup | jumps (N) | final mean D | gain after 1 pass |",
-            "|---:|---:|---:|---|---:|---:|",
-        ]
-        for r in data["runs_window"]:
-            js = ", ".join(f"{j['n_passes']} ({j['limited_by']})" for j in r["jumps"])
-            lines.append(
-                f"| {r['seed']} | {r['resolved_steps']} | {r['speedup']:.2f} | {js} | "
-                f"{r['mean_damage'][-1]:.4f} | {r['fatigue'][-1]:.4f} |"
-            )
-        lines += ["", "| quantity | inside (fraction) | max dev / range | acc. mean at the end |",
-                  "|---|---:|---:|---:|"]
-        for key, label, sc in KEYS:
-            c = cw[key]
-            lines.append(f"| {label} | {c['inside_fraction']:.2f} | "
-                         f"{c['max_dev_over_spread']:.2f} | {c['acc_mean'][-1] * sc:.4g} |")
     if "reach" in data:
         r = data["reach"]
         js = ", ".join(f"{j['n_passes']} ({j['limited_by']})" for j in r["jumps"])
@@ -305,12 +299,43 @@ def report(data):
             "",
             f"Reach (seed 0, beyond the resolved runs' horizon): {r['equivalent_passes']:.2f} "
             f"passes from {r['resolved_steps']} resolved steps (speedup {r['speedup']:.2f}, "
-            f"{r['wall_seconds']:.0f} s); jumps {js}; at the end mean D "
-            f"{r['mean_damage'][-1]:.4f}, {r['broken'][-1]} broken pairs, {r['ejected'][-1]} "
-            f"ejected, z_w {r['wear_level'][-1] * 1e6:.4f} um; invariants: "
+            f"{r['wall_seconds']:.0f} s); jumps {js}; at the end z_w "
+            f"{r['wear_level'][-1] * 1e6:.3f} um, {r['ejected'][-1]} ejected, "
+            f"{r['broken'][-1]} broken pairs, mean D {r['mean_damage'][-1]:.4f}; invariants: "
             f"{'ok' if r['invariants']['ok'] else '; '.join(r['invariants']['violations'])}. "
             f"Figure `{data['figure'].replace('.png', '_reach.png')}`.",
         ]
+    for name, v in data.get("variants", {}).items():
+        st = v["strategy"]
+        lines += [
+            "",
+            f"Variant `{name}` (hold on event {st['hold_on_event']}, the rest as above), the "
+            "same seeds against the same resolved runs; figure "
+            f"`{data['figure'].replace('.png', f'_{name}.png')}`:",
+            "",
+            "| seed | resolved steps | speedup | jumps: N (limited by) | z_w (um) | ejected | "
+            "broken pairs | mean D | fatigue dD per pass max / mean |",
+            "|---:|---:|---:|---|---:|---:|---:|---:|---|",
+        ]
+        for r in v["runs"]:
+            js = ", ".join(f"{j['n_passes']} ({j['limited_by']})" for j in r["jumps"]) or "-"
+            i = r["invariants"]
+            lines.append(
+                f"| {r['seed']} | {r['resolved_steps']} | {r['speedup']:.2f} | {js} | "
+                f"{r['wear_level'][-1] * 1e6:.3f} | {r['ejected'][-1]} | {r['broken'][-1]} | "
+                f"{r['mean_damage'][-1]:.4f} | {i['damage_per_pass_max']:.3g} / "
+                f"{i['damage_per_pass_mean']:.3g} |"
+            )
+        lines += ["", "| quantity | inside (fraction) | max dev / range | at the end: resolved "
+                  "min..max | acc. mean (min..max) |", "|---|---:|---:|---|---|"]
+        for key, label, sc in KEYS:
+            c = v["compare"][key]
+            lines.append(
+                f"| {label} | {c['inside_fraction']:.2f} | {c['max_dev_over_spread']:.2f} | "
+                f"{c['unacc_min'][-1] * sc:.4g}..{c['unacc_max'][-1] * sc:.4g} | "
+                f"{c['acc_mean'][-1] * sc:.4g} ({c['acc_min'][-1] * sc:.4g}.."
+                f"{c['acc_max'][-1] * sc:.4g}) |"
+            )
     lines += ["", f"Figure: `{data['figure']}`.", ""]
     return lines
 
@@ -318,60 +343,74 @@ def report(data):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--rerun-accelerated", action="store_true",
-                    help="keep the stored resolved runs, store the accelerated ones as the "
-                    "'window' variant and rerun them with STRATEGY")
     ap.add_argument("--report-only", action="store_true",
                     help="rebuild the table and figures from the stored JSON")
     ap.add_argument("--reach", type=float, default=None,
                     help="add one accelerated run (seed 0) to this many passes to the stored "
                     "study (beyond what the resolved runs can check)")
+    ap.add_argument("--variant", choices=sorted(VARIANTS), default=None,
+                    help="rerun the accelerated runs with this strategy variant, beside the "
+                    "stored study")
+    ap.add_argument("--seeds", type=int, nargs="*", default=None,
+                    help="run only these seeds and merge them into the stored study")
     a = ap.parse_args(argv)
     tag = "meso_cycle_jump_quick" if a.quick else "meso_cycle_jump"
     seeds = QUICK_SEEDS if a.quick else SEEDS
     passes = QUICK_PASSES if a.quick else PASSES
     micro, model, checks = scene()
-    if a.reach is not None or a.report_only or a.rerun_accelerated:
-        jpath = OUT / f"{tag}.json"
+    jpath = OUT / f"{tag}.json"
+    if a.reach is not None or a.report_only or a.variant is not None:
         data = json.loads(jpath.read_text())
-        if a.rerun_accelerated:
-            # the stored accelerated runs become the "window" variant; rerun with STRATEGY
-            if "runs_window" not in data:
-                data["runs_window"] = [r for r in data["runs"] if r["accelerated"]]
-            res = [r for r in data["runs"] if not r["accelerated"]]
-            acc = [one(micro, model, checks, r["seed"], data["passes"], True) for r in res]
-            data["runs"] = [x for pair in zip(res, acc, strict=True) for x in pair]
-            data["strategy"] = dataclasses.asdict(STRATEGY)
         if a.reach is not None:
             data["reach"] = one(micro, model, checks, 0, a.reach, True)
-        for r in data["runs"] + ([data["reach"]] if "reach" in data else []):
-            derive(r)
-        data["compare"] = compare(data["runs"], data["passes"])
-        figure(data["runs"], data["compare"], OUT / f"{tag}.png", data["passes"])
-        if "reach" in data:
-            figure_reach(data, OUT / f"{tag}_reach.png")
-        jpath.write_text(json.dumps(data))
-        lines = report(data)
-        (OUT / f"{tag}.md").write_text("\n".join(lines))
-        print("\n".join(lines))
+        if a.variant is not None:
+            strat = VARIANTS[a.variant]
+            seeds_v = sorted({r["seed"] for r in data["runs"] if not r["accelerated"]})
+            data.setdefault("variants", {})[a.variant] = dict(
+                strategy=dataclasses.asdict(strat),
+                runs=[one(micro, model, checks, sd, data["passes"], True, strat)
+                      for sd in seeds_v],
+            )
+        _write(data, tag)
         return
+    if a.seeds is not None:
+        seeds = a.seeds
     runs = []
     for seed in seeds:
         for acc in (False, True):
             runs.append(one(micro, model, checks, seed, passes, acc))
     L, v, dt = float(model.length), float(model.velocity), float(model.dt)
+    if a.seeds is not None and jpath.is_file():
+        old = json.loads(jpath.read_text())
+        runs = [r for r in old["runs"] if r["seed"] not in seeds] + runs
+        runs.sort(key=lambda r: (r["seed"], r["accelerated"]))
     data = dict(
         stamp=datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
         machine=f"{platform.machine()}, shared 2-core CPU",
-        passes=passes, pass_steps=L / v / dt, dt=dt, runs=runs,
-        compare=compare(runs, passes), figure=f"{tag}.png",
+        passes=passes, pass_steps=L / v / dt, dt=dt, runs=runs, figure=f"{tag}.png",
+        strategy=dataclasses.asdict(STRATEGY),
     )
+    _write(data, tag)
+
+
+def _write(data, tag):
     OUT.mkdir(exist_ok=True)
-    figure(runs, data["compare"], OUT / f"{tag}.png", passes)
+    have = {r["accelerated"] for r in data["runs"]}
+    if have == {True, False}:
+        data["compare"] = compare(data["runs"], data["passes"])
+        figure(data["runs"], data["compare"], OUT / f"{tag}.png", data["passes"])
+        if "reach" in data:
+            figure_reach(data, OUT / f"{tag}_reach.png")
+        res = [r for r in data["runs"] if not r["accelerated"]]
+        for name, v in data.get("variants", {}).items():
+            v["compare"] = compare(res + v["runs"], data["passes"])
+            figure(res + v["runs"], v["compare"], OUT / f"{tag}_{name}.png", data["passes"],
+                   title=f"variant {name}")
     (OUT / f"{tag}.json").write_text(json.dumps(data))
-    lines = report(data)
-    (OUT / f"{tag}.md").write_text("\n".join(lines))
-    print("\n".join(lines))
+    if "compare" in data:
+        lines = report(data)
+        (OUT / f"{tag}.md").write_text("\n".join(lines))
+        print("\n".join(lines))
 
 
 if __name__ == "__main__":
