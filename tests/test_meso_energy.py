@@ -185,3 +185,167 @@ def test_small_scene_energy_balance_without_dissipation():
     offset = 0.5 * f**2 / float(model.workpiece_mass) * 3000 * float(model.dt) ** 2
     assert np.asarray(stored).max() > 1e-5 * e0  # contacts were loaded
     assert np.abs(resid).max() < 1.5 * offset
+
+
+# ---------------------------------------------------------------- the energy budget's booking
+
+
+def _impact_step(params, hist, gn, gt, trib):
+    from jaxwear._meso.engine import energy as en
+
+    one = lambda x: jnp.reshape(x, (1,))  # noqa: E731
+    return en._impact_rec(params, hist, one(gn), one(gt), one(trib), jnp.ones(1, bool), False)
+
+
+def _bond_step(params, hist, gn, gt, trib):
+    from jaxwear._meso.contact.czm import czm_fatigue
+    from jaxwear._meso.engine import energy as en
+
+    pn, pt, new = czm_fatigue(params, hist, gn, gt, fatigue=False)
+    e_n, e_t = en.czm_elastic_energy(params, hist.damage, pn, pt, gn, gt, trib)
+    one = lambda x: jnp.reshape(x, (1,))  # noqa: E731
+    rec = en._rec(one(pn), one(pt), one(gn), one(gt), one(e_n), one(e_t), one(trib),
+                  jnp.ones(1, bool))
+    return rec, new
+
+
+@eqx.filter_jit
+def _run_path(law_step, params, hist0, gaps_n, gaps_t, trib):
+    """Drive one contact along a path of gaps and book each evaluation against the previous
+    one as :mod:`energy` books a step's. **Returns:** (normal dissipation, tangential
+    dissipation, final elastic energy, trapezoidal work), J/m."""
+    from jaxwear._meso.engine import energy as en
+
+    def body(c, g):
+        hist, prev, dn, dt_, w = c
+        rec, hist = law_step(params, hist, g[0], g[1], trib)
+        a, b, _, _, _ = en._transition(prev, rec)
+        w = w + 0.5 * trib * jnp.sum((prev.pn + rec.pn) * (rec.gn - prev.gn)
+                                     + (prev.pt + rec.pt) * (rec.gt - prev.gt))
+        return (hist, rec, dn + a, dt_ + b, w), None
+
+    rec0, hist = law_step(params, hist0, gaps_n[0], gaps_t[0], trib)
+    z = jnp.asarray(0.0)
+    (_, last, dn, dt_, w), _ = jax.lax.scan(
+        body, (hist, rec0, z, z, z), jnp.stack([gaps_n[1:], gaps_t[1:]], -1)
+    )
+    return dn, dt_, jnp.sum(last.en + last.et), w
+
+
+def _path(*a):
+    return tuple(float(x) for x in _run_path(*a))
+
+
+def test_budget_books_the_impact_laws_closed_forms():
+    from jaxwear._meso.contact.mohr_coulomb import impact_mohr_coulomb_initial_state
+
+    k0, trib, g = 1e15, 1e-7, 2e-9
+    h0 = impact_mohr_coulomb_initial_state((1,))
+    # load to an overlap g and unload at zeta: the cycle dissipates (1 - zeta) k0 g^2 / 2 of
+    # the stored energy (C.10-C.11). 2000 gap increments: the trapezoidal rule's error sits at
+    # the turning point, one increment's share (5e-4 relative at 2g/2000 per increment)
+    for zeta in (0.1, 1.0):
+        path = jnp.concatenate([jnp.linspace(0.0, -g, 1001), jnp.linspace(-g, 0.0, 1001)[1:]])
+        params = jw.ImpactMohrCoulombParams(k0=k0, mu=0.3, zeta=zeta)
+        dn, dt_, e, w = _path(_impact_step, params, h0, path, jnp.zeros_like(path), trib)
+        want = (1 - zeta) * 0.5 * k0 * g**2 * trib
+        assert abs(dn - want) <= 1e-3 * 0.5 * k0 * g**2 * trib
+        assert e == 0.0 and dt_ == 0.0
+        # the law's work over the cycle (trapezoidal) is its dissipation: nothing is left stored
+        assert abs(w - dn) <= 1e-12 * 0.5 * k0 * g**2 * trib
+    # pressed at p = k0 g and slid by S: Coulomb's mu p (S - mu p / k0) is friction, the
+    # elastic tangential part (mu p)^2 / (2 k0) is stored; 2000 increments, exact on a branch
+    params = jw.ImpactMohrCoulombParams(k0=k0, mu=0.3, zeta=1.0)
+    S = 20 * g
+    gn = jnp.concatenate([jnp.linspace(0.0, -g, 101), jnp.full(1900, -g)])
+    gt = jnp.concatenate([jnp.zeros(101), jnp.linspace(0.0, S, 1901)[1:]])  # 2001 as above
+    dn, dt_, e, w = _path(_impact_step, params, h0, gn, gt, trib)
+    p = k0 * g
+    np.testing.assert_allclose(dt_, 0.3 * p * (S - 0.3 * p / k0) * trib, rtol=1e-3)
+    np.testing.assert_allclose(e, (0.5 * p * g + 0.5 * (0.3 * p) ** 2 / k0) * trib, rtol=1e-3)
+    assert abs(dn) <= 1e-12 * e
+
+
+def test_budget_books_the_bond_fracture_energy():
+    # a bond node pair pulled apart on a stable softening (k_e > s: the interface's slope
+    # s = 6.7e17 Pa/m under k_e = 2e18) dissipates the interface's G_c = p_lim delta_res / 2
+    # (0.8 J/m^2, Tab. C-5; docs/contact_laws.md), and stores nothing once broken; and a
+    # snap-back (the scene's spring k_e = 8.36e14 << s) releases the pair's elastic energy at
+    # the peak, p_lim^2 / (2 k_s). 6000 increments to 1.5 delta_res: the booking's error is
+    # the trapezoidal rule's at the law's kinks (1e-3 asked)
+    from jaxwear._meso.contact.czm import czm_initial_state
+
+    trib = 1e-7
+    for k_e, d_end, want in (
+        (2e18, 3e-9, 0.5 * 800e6 * 2e-9),
+        (K_E, 1.5e-6, None),
+    ):
+        bond = jw.CZMParams(k0=K0, p_lim=800e6, delta_res=2e-9, dD_f_n=0.0, k_e=k_e)
+        k_s = float(bond.series_stiffness)
+        want = 0.5 * 800e6**2 / k_s if want is None else want
+        path = jnp.linspace(0.0, d_end, 6001)
+        dn, dt_, e, w = _path(_bond_step, bond, czm_initial_state(), path,
+                              jnp.zeros_like(path), trib)
+        np.testing.assert_allclose(dn, want * trib, rtol=1e-3)
+        assert e == 0.0 and dt_ == 0.0
+
+
+@pytest.mark.slow  # one compilation of the step and the budget: 5-6 min at load 25 on 2 cores
+def test_small_scene_energy_balance_with_dissipation():
+    # the shared small scene with everything on: bonds of p_lim 50 MPa that fatigue (p_f 1 MPa,
+    # dD_f 10 MPa^-1) with their dashpot (ratio 0.1), debris-matrix Mohr-Coulomb (mu 0.3,
+    # zeta 1), debris-debris and debris-workpiece impact laws (mu 0.3, zeta 0.1), the
+    # workpiece sliding at 50 m/s under 3.4 MPa; the debris thrown at the matrix (50 m/s down,
+    # 10 m/s rms) and the workpiece after them. Over 600 steps the step's load work equals the
+    # changes of kinetic and elastic energy plus every mechanism's dissipation (energy.py)
+    # up to a residual that must be the explicit scheme's:
+    # - first order: it halves with the step over the same time (0.4..0.6 asked; measured
+    #   0.500 with dD_f = 1 MPa^-1);
+    # - it is the scheme's two known O(dt) terms (the integrator's m |dv|^2 / 2, the laws'
+    #   trapezoidal-minus-left-point share) up to a closure below 5 % of it (measured 2 %: the
+    #   contacts' tangential gap advances with the velocity before the step, the bodies with
+    #   the one after it);
+    # - every mechanism booked exceeds twice the closure, so leaving one out, or a force the
+    #   step applied and the budget did not book, breaks it;
+    # - the zeta = 1 law (debris-matrix) dissipates less than 1 % of the zeta = 0.1 law's
+    #   impact damping (only the trapezoidal rule's error at its kinks).
+    # The re-evaluated laws return the step's histories exactly (the budget books what the
+    # step did).
+    from _meso_scene import K0 as K_SCENE
+    from _meso_scene import small_laws, small_matrix_and_layer
+
+    from jaxwear._meso.engine import energy as en
+
+    micro, lay = small_matrix_and_layer()
+    bond = jw.CZMParams(k0=K_SCENE, p_lim=50e6, delta_res=2.5 * 50e6 / K_SCENE, p_f=1e6,
+                        dD_f_n=1e-5)
+    laws = eqx.tree_at(lambda law: law.bond, small_laws(), bond)
+    model = build_meso_model(micro, lay, laws=laws, bond_damping_ratio=0.1, workpiece_mass=1e-7)
+    en.check_energy_model(model)
+    rng = np.random.default_rng(0)
+    v = np.zeros((model.n_bodies, 2))
+    v[model.n_matrix:] = rng.normal(0.0, 10.0, (model.n_debris, 2)) + [0.0, -50.0]
+    n = 600
+
+    def run(model, k):
+        s = initial_state(model, velocity=v)
+        s = eqx.tree_at(lambda s: s.workpiece, s, s.workpiece.at[2].set(-50.0))
+        s, c = en.energy_start(model, s)
+        worst, closure = 0.0, []
+        for _ in range(k):  # the same compiled n steps, k times
+            s, c, (_, cl), mis = en.energy_rollout(model, s, c, n)
+            worst = max(worst, float(mis))
+            closure.append(np.asarray(cl))
+        return c.budget.as_dict(), np.abs(np.concatenate(closure)).max(), worst, s
+
+    b1, cl1, mis1, s1 = run(model, 1)
+    b2, cl2, mis2, _ = run(eqx.tree_at(lambda m: m.dt, model, model.dt / 2), 2)
+    assert not bool(s1.nlist.overflow)
+    assert max(mis1, mis2) == 0.0
+    assert 0.4 <= b2["residual"] / b1["residual"] <= 0.6
+    for b, cl in ((b1, cl1), (b2, cl2)):
+        assert cl < 0.05 * abs(b["residual"])
+        mech = {k: b[k] for k in ("bond", "dashpot", "normal_debris", "tangential_matrix",
+                                  "tangential_debris", "tangential_wall")}
+        assert min(mech.values()) > 2 * cl, (mech, cl)
+        assert abs(b["normal_matrix"]) < 0.01 * b["normal_debris"]
