@@ -290,7 +290,7 @@ def test_budget_books_the_bond_fracture_energy():
         assert e == 0.0 and dt_ == 0.0
 
 
-@pytest.mark.slow  # one compilation of the step and the budget: 5-6 min at load 25 on 2 cores
+@pytest.mark.slow  # one compilation of step and budget: 2-3 min at load 20, 16 min at load 45
 def test_small_scene_energy_balance_with_dissipation():
     # the shared small scene with everything on: bonds of p_lim 50 MPa that fatigue (p_f 1 MPa,
     # dD_f 10 MPa^-1) with their dashpot (ratio 0.1), debris-matrix Mohr-Coulomb (mu 0.3,
@@ -305,8 +305,8 @@ def test_small_scene_energy_balance_with_dissipation():
     #   trapezoidal-minus-left-point share) up to a closure below 5 % of it (measured 2 %: the
     #   contacts' tangential gap advances with the velocity before the step, the bodies with
     #   the one after it);
-    # - every mechanism booked exceeds twice the closure, so leaving one out, or a force the
-    #   step applied and the budget did not book, breaks it;
+    # - every mechanism booked but the bonds' exceeds twice the closure, so leaving one out,
+    #   or a force the step applied and the budget did not book, breaks it;
     # - the zeta = 1 law (debris-matrix) dissipates less than 1 % of the zeta = 0.1 law's
     #   impact damping (only the trapezoidal rule's error at its kinks).
     # The re-evaluated laws return the step's histories exactly (the budget books what the
@@ -345,7 +345,10 @@ def test_small_scene_energy_balance_with_dissipation():
     assert 0.4 <= b2["residual"] / b1["residual"] <= 0.6
     for b, cl in ((b1, cl1), (b2, cl2)):
         assert cl < 0.05 * abs(b["residual"])
-        mech = {k: b[k] for k in ("bond", "dashpot", "normal_debris", "tangential_matrix",
+        mech = {k: b[k] for k in ("dashpot", "normal_debris", "tangential_matrix",
                                   "tangential_debris", "tangential_wall")}
         assert min(mech.values()) > 2 * cl, (mech, cl)
+        # the bonds' damage (max D ~ 0.1) is booked but below the closure here (6.0e-10
+        # against 6.3e-10 J/m): its booking is tested against G_c above, not by this balance
+        assert b["bond"] > 0
         assert abs(b["normal_matrix"]) < 0.01 * b["normal_debris"]
