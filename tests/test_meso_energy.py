@@ -290,7 +290,7 @@ def test_budget_books_the_bond_fracture_energy():
         assert e == 0.0 and dt_ == 0.0
 
 
-@pytest.mark.slow  # one compilation of step and budget: 2-3 min at load 20, 16 min at load 45
+@pytest.mark.slow  # one compilation of step and budget: 11-16 min at load 35-45 (2 cores)
 def test_small_scene_energy_balance_with_dissipation():
     # the shared small scene with everything on: bonds of p_lim 50 MPa that fatigue (p_f 1 MPa,
     # dD_f 10 MPa^-1) with their dashpot (ratio 0.1), debris-matrix Mohr-Coulomb (mu 0.3,
