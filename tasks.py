@@ -3,9 +3,10 @@ and ``python3 tasks.py lint``.
 
 Each command creates a local virtual environment in ``.venv`` (once), installs jaxwear into it
 with its test extras, and runs the job inside it. Only Python >= 3.11 with ``venv`` and ``pip``
-is needed on the machine. ``test`` runs pytest (on up to 4 workers, tests that share compiled
-solves kept on one: ``--dist loadgroup``); ``lint`` runs ``ruff check`` on the package, the tests
-and the benchmarks; extra arguments go to pytest or ruff.
+is needed on the machine. ``test`` runs pytest (on up to 4 workers, the tests of a file, or of an
+``xdist_group``, kept on one since they share compiled programs: ``--dist loadgroup``, the groups
+made in ``tests/conftest.py``); ``lint`` runs ``ruff check`` on the package, the tests and the
+benchmarks; extra arguments go to pytest or ruff.
 """
 
 from __future__ import annotations
