@@ -45,28 +45,41 @@ def _frictionless(zeta=1.0, mu=0.0):
     )
 
 
+# Two 64-gons of 6 um in a 40 um period, without workpiece: the scene of the elastic collision
+# and of the periodic wrap; both runs go in chunks of CHUNK steps, so they share one compiled
+# chunk (dt, set by dt_safety, is a value, not a compile-time setting).
+TWO_GRAINS_L, TWO_GRAINS_D, TWO_GRAINS_Y = 40e-6, 6e-6, 15e-6
+CHUNK = 100
+
+
+def _two_grains(x0, x1, dt_safety):
+    lay = debris_from_polygons(
+        [regular_polygon(TWO_GRAINS_D), regular_polygon(TWO_GRAINS_D)],
+        [[x0, TWO_GRAINS_Y], [x1, TWO_GRAINS_Y]],
+        TWO_GRAINS_L,
+    )
+    return build_model(
+        None, lay, laws=_frictionless(), workpiece=False, dt_safety=dt_safety,
+        debris_density=2700.0,
+    )
+
+
 def test_elastic_collision_conserves_energy_and_momentum():
     # two equal 64-gons, head on, no friction, no damping (zeta = 1): the contact force derives
     # from a continuous penalty potential, so symplectic Euler returns the kinetic energy to
     # O((dt omega)^2) once the grains separate (dt omega = 0.1 here: 1e-3 is a safe bound);
-    # the pair forces are equal and opposite, so momentum is exact to rounding.
-    L = 100e-6
-    d = 8e-6
-    lay = debris_from_polygons(
-        [regular_polygon(d), regular_polygon(d)], [[20e-6, 20e-6], [30e-6, 20e-6]], L
-    )
-    model = build_model(
-        None, lay, laws=_frictionless(), workpiece=False, dt_safety=0.05, debris_density=2700.0
-    )
+    # the pair forces are equal and opposite, so momentum is exact to rounding. (Far from
+    # x = 0 and L: the periodic images are 22 um apart.)
+    model = _two_grains(12e-6, 20e-6, dt_safety=0.05)
     v0 = np.zeros((2, 2))
     v0[0, 0] = 2.0
     state = initial_state(model, velocity=v0)
     e0 = _kinetic(model, state)
     p0 = np.asarray(model.mass) @ v0
-    gap = 2e-6
+    gap = 8e-6 - TWO_GRAINS_D
     n = int(1.6 * gap / 2.0 / float(model.dt))  # time to close the gap, collide and separate
     n += int(2 * np.pi / (2 / float(model.dt) * 0.05) / float(model.dt))
-    run = meso_simulate(model, state, 20 * (n // 20 + 1), save_every=n // 20 + 1)
+    run = meso_simulate(model, state, CHUNK * (n // CHUNK + 1), save_every=CHUNK)
     s = run.state
     v = np.asarray(s.velocity)
     assert v[1, 0] > 1.9  # the collision happened: velocities exchanged
@@ -165,18 +178,12 @@ def test_periodic_wrap_carries_the_collision_across_x_equal_L():
     # grain 0 near x = L moving +x, grain 1 just across the boundary (x ~ 0) at rest: they meet
     # through the periodic image, velocities exchange (frictionless, elastic) and grain 0's
     # position stays wrapped in [0, L).
-    L = 40e-6
-    d = 6e-6
-    lay = debris_from_polygons(
-        [regular_polygon(d), regular_polygon(d)], [[L - 4e-6, 15e-6], [4e-6, 15e-6]], L
-    )
-    model = build_model(
-        None, lay, laws=_frictionless(), workpiece=False, debris_density=2700.0, dt_safety=0.1
-    )
+    L = TWO_GRAINS_L
+    model = _two_grains(L - 4e-6, 4e-6, dt_safety=0.1)
     v0 = np.array([[3.0, 0.0], [0.0, 0.0]])
     state = initial_state(model, velocity=v0)
     n = int(6e-6 / 3.0 / float(model.dt))
-    run = meso_simulate(model, state, 10 * (n // 10 + 1), save_every=n // 10 + 1)
+    run = meso_simulate(model, state, CHUNK * (n // CHUNK + 1), save_every=CHUNK)
     v = np.asarray(run.state.velocity)
     x = np.asarray(run.state.position)[:, 0]
     assert v[1, 0] > 2.9 and abs(v[0, 0]) < 0.1
