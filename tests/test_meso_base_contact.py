@@ -14,6 +14,7 @@ from jaxwear._meso.engine.model import LawSet, build_model
 from jaxwear._meso.engine.state import initial_state
 from jaxwear._meso.engine.step import meso_step
 
+pytestmark = pytest.mark.xdist_group("meso_small_scene")  # see tests/test_meso_neighbours.py
 K0 = 1e15  # Pa/m
 A = 2e-6  # m, side of the square grains
 P = 10e6  # Pa, pressure on the top of the grain
@@ -100,14 +101,16 @@ def test_intact_scene_is_unchanged_by_the_base_contact():
     # grain's base bonds hold), so the two runs agree to float64 rounding.
     micro, lay = small_matrix_and_layer()
     laws = small_laws()
-    kw = dict(laws=laws, bond_damping_ratio=0.1, workpiece_mass=1e-7, pressure=50e6)
+    # capacity 24 and chunks of one step: the compiled chunk of the small scene's runs in
+    # tests/test_meso_neighbours.py, test_meso_profile.py and test_meso_runs.py (the "on" run)
+    kw = dict(laws=laws, bond_damping_ratio=0.1, workpiece_mass=1e-7, pressure=50e6, capacity=24)
     on = build_model(micro, lay, **kw)
     off = build_model(micro, lay, base_contact=False, **kw)
     assert on.has_base_contact and not off.has_base_contact
     from jaxwear._meso.engine.run import meso_simulate
 
     v0 = np.random.default_rng(0).uniform(-5.0, 5.0, (on.n_bodies, 2))
-    r_on = meso_simulate(on, initial_state(on, velocity=v0), 300, save_every=100)
+    r_on = meso_simulate(on, initial_state(on, velocity=v0), 300, save_every=1)
     r_off = meso_simulate(off, initial_state(off, velocity=v0), 300, save_every=100)
     D = np.asarray(r_on.state.bonds.damage)
     assert D.max() < 1.0  # nothing broken

@@ -13,12 +13,21 @@ it does not.
 import equinox as eqx
 import jax
 import numpy as np
+import pytest
 from _meso_scene import small_laws, small_matrix_and_layer
 
 from jaxwear._meso.engine.detection import build_neighbour_list
 from jaxwear._meso.engine.model import build_model
+from jaxwear._meso.engine.run import meso_simulate
 from jaxwear._meso.engine.state import initial_state
 from jaxwear._meso.engine.step import meso_step
+
+# The small scene's runs here, in tests/test_meso_profile.py and tests/test_meso_runs.py go
+# frame by frame through meso_simulate with the same static settings (capacity 24: the churning
+# layer below has nodes with more than the default 16 candidates), so they share one compiled
+# chunk of one step; their files run on one worker.
+CAPACITY = 24
+pytestmark = pytest.mark.xdist_group("meso_small_scene")
 
 
 def _distances(model, position, angle):
@@ -67,24 +76,23 @@ def _listed(model, node, segment):
 
 
 def _run(model, state, n):
-    def body(s, _):
-        s, _ = meso_step(model, s)
-        keep = (s.position, s.angle, s.active, s.nlist)
-        return s, keep
-
-    return jax.jit(lambda s: jax.lax.scan(body, s, None, length=n))(state)
+    """(position, angle, active, nlist) after each of n steps, stacked (chunks of one step)."""
+    kept = []
+    meso_simulate(model, state, n, save_every=1,
+                  on_chunk=lambda _, s: kept.append((s.position, s.angle, s.active, s.nlist)))
+    return jax.tree_util.tree_map(lambda *x: np.stack(x), *kept)
 
 
 def test_neighbour_list_equals_all_pairs_during_a_run():
     micro, lay = small_matrix_and_layer()
-    model = build_model(micro, lay, laws=small_laws(), bond_damping_ratio=0.1, capacity=24)
+    model = build_model(micro, lay, laws=small_laws(), bond_damping_ratio=0.1, capacity=CAPACITY)
     rng = np.random.default_rng(7)
     v0 = np.zeros((model.n_bodies, 2))
     deb = np.asarray(model.kind) == 1
     v0[deb] = rng.normal(0.0, 20.0, (int(deb.sum()), 2))  # m/s: the layer churns, lists age
     state = initial_state(model, velocity=v0)
     n = 240
-    _, (pos, ang, act, nl) = _run(model, state, n)
+    pos, ang, act, nl = _run(model, state, n)
     builds = np.asarray(nl.n_builds)
     skin = model.skin
     rebuilt = np.flatnonzero(np.diff(np.concatenate([[1], builds])) > 0)

@@ -14,17 +14,31 @@ from jaxwear._meso.engine.run import meso_simulate
 from jaxwear._meso.engine.state import initial_state
 from jaxwear._meso.engine.step import meso_step
 
+pytestmark = pytest.mark.xdist_group("meso_small_scene")  # see tests/test_meso_neighbours.py
 K0 = 1e15  # Pa/m
 L = 40e-6  # m
 
 
+CHUNK = 3000  # steps per call of _chunk: both held-block runs share its one compilation
+
+
 @eqx.filter_jit
-def _trace(model, state, n):
+def _chunk(model, state):
     def body(s, _):
         s, info = meso_step(model, s)
         return s, (info.workpiece_force, s.workpiece)
 
-    return jax.lax.scan(body, state, None, length=n)
+    return jax.lax.scan(body, state, None, length=CHUNK)
+
+
+def _trace(model, state, n):
+    """(workpiece force (n, 2) N/m, workpiece (n, 3)) after each of n steps (n: CHUNKs)."""
+    assert n % CHUNK == 0
+    out = []
+    for _ in range(n // CHUNK):
+        state, o = _chunk(model, state)
+        out.append(o)
+    return state, jax.tree_util.tree_map(lambda *x: np.concatenate(x), *out)
 
 
 def _held_block(mu, velocity, h=2e-6, zeta=0.1):
@@ -72,7 +86,11 @@ def test_dragged_block_reaches_the_mohr_coulomb_ratio_on_the_slope():
     mu = 0.3
     model, s = _held_block(mu=mu, velocity=1.0, zeta=1.0)
     state = initial_state(model)
-    n = int(0.1 * L / 1.0 / float(model.dt))  # the node stays on the rising segment
+    # the block's contact (at x = L / 4 + 2 um at most, the middle of the rising segment plus
+    # its radius) stays on the rising segment (up to x = L / 2) for a slide of 0.25 L - 2 um;
+    # it slides 0.11 L (dt = 1.47 ns)
+    n = CHUNK
+    assert n * float(model.dt) * 1.0 < 0.15 * L
     _, (f, wp) = _trace(model, state, n)
     f, wp = np.asarray(f), np.asarray(wp)
     late = slice(n // 4, None)
@@ -97,7 +115,9 @@ def test_flat_profile_equals_the_plane():
     micro, lay = small_matrix_and_layer()
     L_small = float(micro.length)
     laws = small_laws()
-    kw = dict(laws=laws, bond_damping_ratio=0.1, workpiece_mass=1e-7, pressure=50e6)
+    # capacity 24: the static settings of the small scene's runs in tests/test_meso_neighbours.py,
+    # whose compiled chunk of one step the plane's run reuses
+    kw = dict(laws=laws, bond_damping_ratio=0.1, workpiece_mass=1e-7, pressure=50e6, capacity=24)
     plane = build_model(micro, lay, **kw)
     flat = build_model(micro, lay, workpiece_profile=np.zeros(12), **kw)
     assert flat.has_profile and not plane.has_profile

@@ -16,7 +16,8 @@ from jaxwear._meso.engine.model import LawSet, build_model
 from jaxwear._meso.engine.results import RESULTS, result_name
 from jaxwear._meso.engine.run import load_checkpoint, meso_rollout, meso_simulate
 from jaxwear._meso.engine.state import initial_state
-from jaxwear._meso.engine.step import meso_step
+
+pytestmark = pytest.mark.xdist_group("meso_small_scene")  # see tests/test_meso_neighbours.py
 
 
 def _pair(p_lim, delta_res, temperature=0.05):
@@ -65,24 +66,30 @@ def test_gradient_through_time_loop_matches_central_differences():
 
 
 def _small_scene():
+    # capacity 24: the static settings of the small scene's runs in tests/test_meso_neighbours.py,
+    # whose compiled chunk of one step these runs reuse
     micro, lay = small_matrix_and_layer()
     laws = small_laws()
-    return build_model(micro, lay, laws=laws, bond_damping_ratio=0.1, workpiece_mass=1e-7)
+    return build_model(
+        micro, lay, laws=laws, bond_damping_ratio=0.1, workpiece_mass=1e-7, capacity=24
+    )
 
 
 def test_restart_from_checkpoint_equals_uninterrupted_run(tmp_path):
     model = _small_scene()
     state = initial_state(model)
     quiet, shown = io.StringIO(), io.StringIO()
-    # progress: quiet off a terminal (None: the default of the command line), shown when asked
-    full = meso_simulate(model, state, 120, save_every=40, progress=None, stream=quiet)
+    # progress: quiet off a terminal (None: the default of the command line), shown when asked.
+    # Every run frame by frame (chunks of one step): one compiled chunk, and the frames are the
+    # steps' own forces and workpiece states.
+    full = meso_simulate(model, state, 120, save_every=1, progress=None, stream=quiet)
     assert quiet.getvalue() == "" and full.result == RESULTS.successful and full.ok
     path = os.fspath(tmp_path / "run.npz")
     first = meso_simulate(
         model,
         state,
         40,
-        save_every=40,
+        save_every=1,
         checkpoint=path,
         scene_digest="abc",
         progress=True,
@@ -92,43 +99,29 @@ def test_restart_from_checkpoint_equals_uninterrupted_run(tmp_path):
     with pytest.raises(ValueError, match="belongs to another scene"):
         load_checkpoint(path, state, scene_digest="abd")
     back = load_checkpoint(path, state, scene_digest="abc")
-    rest = meso_simulate(model, back, 80, save_every=40)
+    rest = meso_simulate(model, back, 80, save_every=1)
     for a, b in zip(
         jax.tree_util.tree_leaves(full.state), jax.tree_util.tree_leaves(rest.state), strict=True
     ):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     assert int(rest.state.step) == 120 and first.frames[-1].step == 40
     # determinism: the same run twice gives the same bits
-    again = meso_simulate(model, state, 120, save_every=40)
+    again = meso_simulate(model, state, 120, save_every=1)
     np.testing.assert_array_equal(np.asarray(again.state.position), np.asarray(full.state.position))
     # something happened, and the workpiece's motion balances its impulses: step by step,
     # M (v_y,end - v_y,0) = dt sum_k (F_y,k - p L) with F_y,k the debris' contact force
     # (symplectic Euler: exact but for rounding, ~1e-16 per step of the summed impulses); the
     # debris began to push back (their impulse measured 4.8e-3 of the load's: the workpiece is
     # still arriving after 120 steps)
-    fy, wp = _workpiece_trace(model, state, 120)
+    fy = np.array([f.workpiece_force[1] for f in full.frames])
+    assert len(fy) == 120
     dt, pl = float(model.dt), float(model.pressure) * float(model.length)
     m = float(model.workpiece_mass)
     impulse = dt * np.sum(fy - pl)
-    np.testing.assert_allclose(m * wp[-1, 2], impulse, rtol=1e-10, atol=1e-12 * dt * 120 * pl)
+    vy = float(full.state.workpiece[2]) - float(state.workpiece[2])
+    np.testing.assert_allclose(m * vy, impulse, rtol=1e-10, atol=1e-12 * dt * 120 * pl)
     assert np.sum(fy) > 1e-3 * 120 * pl
-    np.testing.assert_allclose(wp[-1], np.asarray(full.state.workpiece), rtol=1e-9)
     assert np.max(np.abs(np.asarray(full.state.position - state.position))) > 1e-12
-
-
-@eqx.filter_jit
-def _trace(model, state, n):
-    def body(s, _):
-        s, info = meso_step(model, s)
-        return s, (info.workpiece_force[1], s.workpiece)
-
-    return jax.lax.scan(body, state, None, length=n)[1]
-
-
-def _workpiece_trace(model, state, n):
-    """(n,) debris force on the workpiece (N/m, at each step) and (n, 3) workpiece after it."""
-    fy, wp = _trace(model, state, n)
-    return np.asarray(fy), np.asarray(wp)
 
 
 def test_failures_are_result_codes():
