@@ -128,6 +128,8 @@ from ._meso.engine.step import meso_step as meso_step
 from ._macro.geometry import Gap as Gap
 from ._macro.geometry import PyramidDiamond as PyramidDiamond
 from ._macro.geometry import thesis_gap as thesis_gap
+from ._macro.geometry import TipResolution as TipResolution
+from ._macro.geometry import tip_resolution as tip_resolution
 from ._macro.grid import Grid as Grid
 from ._macro.reynolds.classical import solve_classical_reynolds as solve_classical_reynolds
 

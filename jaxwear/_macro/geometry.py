@@ -29,6 +29,8 @@ averages instead mix the thin tip gap with the thick matrix gap and are only fir
 from __future__ import annotations
 
 import abc
+import dataclasses
+import warnings
 from collections.abc import Sequence
 
 import equinox as eqx
@@ -48,6 +50,10 @@ __all__ = [
     "face_gaps",
     "dimensionless_gap",
     "thesis_gap",
+    "TipResolution",
+    "tip_resolution",
+    "warn_if_unresolved",
+    "TIP_MAX_RATIO",
 ]
 
 
@@ -295,3 +301,95 @@ def _face_gaps(gap, grid: Grid, worn_cells, n_quad: int) -> FaceGaps:
         weights=jnp.asarray(w),
         h=gap(xc, yc, wc),
     )
+
+
+# ---------------------------------------------------------------------------------------------
+# Does the grid resolve the gap at the tips?
+# ---------------------------------------------------------------------------------------------
+
+#: the largest tip cell, in tip length scales, that counts as resolving the gap (see
+#: :func:`tip_resolution`; measured in benchmarks/results/grid_resolution.md)
+TIP_MAX_RATIO = 1.5
+
+
+@dataclasses.dataclass(frozen=True)
+class TipResolution:
+    """How well a grid resolves the gap at each diamond tip (see :func:`tip_resolution`).
+
+    - `cell (n,)`: the largest side of the cells that touch each tip, m (NaN for a tip
+      outside the grid).
+    - `length (n,)`: each tip's length scale `delta_D / tan(beta_D)`, m: the distance from the
+      tip over which the gap doubles.
+    - `ratio (n,)`: `cell / length`. `max_ratio`: the largest ratio that counts as resolved.
+    """
+
+    cell: np.ndarray
+    length: np.ndarray
+    max_ratio: float
+
+    @property
+    def ratio(self) -> np.ndarray:
+        return self.cell / self.length
+
+    @property
+    def resolved(self) -> bool:
+        """True when every tip inside the grid has ``ratio <= max_ratio``."""
+        r = self.ratio
+        return bool(np.all(~np.isfinite(r) | (r <= self.max_ratio)))
+
+    def message(self) -> str:
+        """One line: which tips are not resolved, their cell, length scale and ratio."""
+        bad = [(k, c, ln) for k, (c, ln) in enumerate(zip(self.cell, self.length, strict=True))
+               if np.isfinite(c) and c > self.max_ratio * ln]
+        if not bad:
+            return "the grid resolves the gap at every diamond tip"
+        k, c, ln = bad[0]
+        more = f" (and {len(bad) - 1} more tips)" if len(bad) > 1 else ""
+        return (f"the grid does not resolve the gap at diamond {k}'s tip{more}: its cells there "
+                f"are {c * 1e6:.3g} um, {c / ln:.2f}x the tip length scale delta_D / tan(beta_D)"
+                f" = {ln * 1e6:.3g} um (resolved: <= {self.max_ratio:g}x); the film's peak "
+                "pressure is low there (benchmarks/results/grid_resolution.md); refine h_min")
+
+
+def tip_resolution(grid: Grid, gap, *, max_ratio: float = TIP_MAX_RATIO) -> TipResolution:
+    """The size of the grid's cells at each diamond tip against the tip's length scale.
+
+    Around a tip the gap is `delta_D + (|x'| + |y'|) tan(beta_D)` (B.25): it doubles within
+    `l = delta_D / tan(beta_D)` of the tip (1.875 um on the thesis case), and the film's pressure
+    peaks within a few `l`. A cell larger than `l` averages the thin tip gap with a gap several
+    times thicker, and the peak pressure falls (Newtonian film, graded grids: within 3 % of its
+    limit at cells of 1.2 `l`, 30 % low at 2.1 `l`; benchmarks/results/grid_resolution.md). The
+    criterion is the largest side of the cells whose closure contains the tip, over `l`; it is a
+    property of the grid and the diamond only (the diamond does not wear, so it holds for the
+    whole wear transient). The Newtonian film is the most demanding: a shear-thinning slurry's
+    peak is flatter and converges on coarser grids.
+
+    **Arguments:** `grid`; `gap`: a :class:`Gap` (any other gap has no tips: empty result);
+    `max_ratio`: the largest `cell / l` counted as resolved (> 0; default ``TIP_MAX_RATIO``).
+
+    **Returns:** :class:`TipResolution` (host numbers).
+    """
+    check_positive("max_ratio", max_ratio, "")
+    xf, yf = np.asarray(grid.x_faces), np.asarray(grid.y_faces)
+    cells, lengths = [], []
+    for d in getattr(gap, "diamonds", ()):
+        x0, y0 = float(d.x0), float(d.y0)
+        lengths.append(float(d.delta_D) / float(d.tan_beta))
+        ix = np.nonzero((xf[:-1] <= x0) & (x0 <= xf[1:]))[0]
+        iy = np.nonzero((yf[:-1] <= y0) & (y0 <= yf[1:]))[0]
+        if ix.size == 0 or iy.size == 0:
+            cells.append(np.nan)  # the tip lies outside the grid
+            continue
+        cells.append(max(float(np.max(np.diff(xf)[ix])), float(np.max(np.diff(yf)[iy]))))
+    return TipResolution(np.asarray(cells, float), np.asarray(lengths, float), float(max_ratio))
+
+
+def warn_if_unresolved(grid: Grid, gap, *, max_ratio: float = TIP_MAX_RATIO,
+                       stacklevel: int = 2) -> TipResolution:
+    """:func:`tip_resolution`, with a ``RuntimeWarning`` (its one-line message) when a tip is
+    not resolved. A flag, not a refusal: a coarse grid is a legitimate choice for a quick look
+    (and the slurry's films are less sensitive than the Newtonian criterion)."""
+    res = tip_resolution(grid, gap, max_ratio=max_ratio)
+    if not res.resolved:
+        warnings.warn(res.message(), RuntimeWarning, stacklevel=stacklevel + 1)
+    return res
