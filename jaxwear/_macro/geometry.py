@@ -308,7 +308,8 @@ def _face_gaps(gap, grid: Grid, worn_cells, n_quad: int) -> FaceGaps:
 # ---------------------------------------------------------------------------------------------
 
 #: the largest tip cell, in tip length scales, that counts as resolving the gap (see
-#: :func:`tip_resolution`; measured in benchmarks/results/grid_resolution.md)
+#: :func:`tip_resolution`): up to 1.4 l the Newtonian peak is within 5 % of its limit, from
+#: 1.9 l on more than 10 % below it (benchmarks/results/grid_resolution.md)
 TIP_MAX_RATIO = 1.5
 
 
@@ -357,8 +358,9 @@ def tip_resolution(grid: Grid, gap, *, max_ratio: float = TIP_MAX_RATIO) -> TipR
     Around a tip the gap is `delta_D + (|x'| + |y'|) tan(beta_D)` (B.25): it doubles within
     `l = delta_D / tan(beta_D)` of the tip (1.875 um on the thesis case), and the film's pressure
     peaks within a few `l`. A cell larger than `l` averages the thin tip gap with a gap several
-    times thicker, and the peak pressure falls (Newtonian film, graded grids: within 3 % of its
-    limit at cells of 1.2 `l`, 30 % low at 2.1 `l`; benchmarks/results/grid_resolution.md). The
+    times thicker, and the peak pressure falls (Newtonian film, graded grids: within 5 % of its
+    limit for cells up to 1.4 `l`, 12 % low at 1.9 `l`, 17 % at 2.2 `l`, 29 % at 3 `l`; the
+    load of p+ moves by < 1 % throughout; benchmarks/results/grid_resolution.md). The
     criterion is the largest side of the cells whose closure contains the tip, over `l`; it is a
     property of the grid and the diamond only (the diamond does not wear, so it holds for the
     whole wear transient). The Newtonian film is the most demanding: a shear-thinning slurry's
