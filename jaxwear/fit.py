@@ -459,6 +459,20 @@ def _wear_film(fluid, speed, quick, grid_name="coarse"):
     return jw.ReynoldsProblem(grid, jw.thesis_gap(), rheology, 0.0, speed, n_quad=n_quad)
 
 
+def _tip_flag(grid, gap) -> dict:
+    """Whether the film grid resolves the gap at the diamond tip (``jw.tip_resolution``), for
+    fit.json; a grid that does not is said on stderr, one line (a flag, not a refusal: the
+    coarse grid is the calibration's choice for speed)."""
+    import jaxwear as jw
+
+    res = jw.tip_resolution(grid, gap)
+    if not res.resolved:
+        print(f"warning: {res.message()}", file=sys.stderr)
+    return {"cell_m": float(res.cell[0]), "length_m": float(res.length[0]),
+            "ratio": float(res.ratio[0]), "max_ratio": res.max_ratio,
+            "resolved": res.resolved}
+
+
 def _wear_rates(args, header, rows) -> int:
     """Misfit map and fits of (H*, r_d*) to measured PWR, CWR (a rates file, one row)."""
     _unique_columns(args.file, header, _RATE_COLUMNS)
@@ -493,32 +507,40 @@ def _wear_rates(args, header, rows) -> int:
         m, model = misfit_map(problem, law, *target, sigma_pwr=sigma[0], sigma_cwr=sigma[1],
                               H_star=H, r_d=R, t_m=t_m, cavitation=cavitation,
                               desc=f"misfit map ({cav} cavitation)")
+        chi2 = np.where(m.ok, m.chi2, np.inf)
+        if not np.any(np.isfinite(chi2)):
+            raise RuntimeError(f"every transient of the misfit map failed ({cav} "
+                               "cavitation): see the map's ranges")
+        i, j = np.unravel_index(int(np.argmin(chi2)), chi2.shape)
+        # one refinement per cavitation model, in the consistent reading's parameters: the
+        # printed reading at r is the consistent one at r^2 / 1 um (the same transients), so
+        # its fit is this one with r_p = sqrt(r x 1 um) and, by the delta method,
+        # se(r_p) / r_p = se(r) / (2 r)
+        p, se, r, ok, steps = refine_fit(model, (H[i], R[j]), target, sigma,
+                                         max_steps=min(args.max_steps, 10),
+                                         desc=f"fit ({cav} cavitation)")
         for reading in readings:
             # the printed reading at r is the consistent one at r^2 / 1 um (same transients)
             r_axis = R if reading == "consistent" else np.sqrt(R * 1e-6)
             maps.append((cav, reading, m, r_axis))
-            chi2 = np.where(m.ok, m.chi2, np.inf)
-            if not np.any(np.isfinite(chi2)):
-                raise RuntimeError(f"every transient of the misfit map failed ({cav} "
-                                   "cavitation): see the map's ranges")
-            i, j = np.unravel_index(int(np.argmin(chi2)), chi2.shape)
+            r_fit = float(p[1]) if reading == "consistent" else float(np.sqrt(p[1] * 1e-6))
+            se_r = float(se[1]) if reading == "consistent" else 0.5 * r_fit * float(se[1] / p[1])
             entry = {"cavitation": cav, "attack_angle_law": reading,
                      "map_best": {"H_star": float(H[i]), "r_d": float(r_axis[j]),
                                   "PWR": float(m.pwr[i, j]), "CWR": float(m.cwr[i, j]),
                                   "chi2": float(chi2[i, j])}}
-            model.law = jw.MultiscaleWearLaw(attack_angle_law=reading)
-            p, se, r, ok, steps = refine_fit(model, (H[i], r_axis[j]), target, sigma,
-                                             max_steps=min(args.max_steps, 10),
-                                             desc=f"fit ({cav}, {reading})")
             entry.update({
                 "fits": bool(ok),
-                "params": {"H_star": float(p[0]), "r_d": float(p[1])},
+                "params": {"H_star": float(p[0]), "r_d": r_fit},
                 "stderr": {"H_star": _finite_or_none(float(se[0])),
-                           "r_d": _finite_or_none(float(se[1]))},
+                           "r_d": _finite_or_none(se_r)},
                 "residual_sigma": {"PWR": float(r[0]), "CWR": float(r[1])},
                 "fitted_rates": {"PWR": float(target[0] + r[0] * sigma[0]),
                                  "CWR": float(target[1] + r[1] * sigma[1])},
                 "steps": int(steps)})
+            if reading == "printed":
+                entry["refined_as"] = ("the consistent reading's fit, r_d mapped to sqrt(r_d x "
+                                       "1 um): the same law")
             entries.append(entry)
     payload = {
         "model": "multiscale_wear",
@@ -532,6 +554,7 @@ def _wear_rates(args, header, rows) -> int:
                 + "), Tab. B-4 geometry; fast transient settings "
                 "(2 Gauss points per face, 4 film points, film rtol 1e-7, step rtol 1e-2)",
         "clearance": "read L_D = 375 um upstream of the tip",
+        "tip_resolution": _tip_flag(problem.grid, problem.gap),
         "fits": entries,
         "map": "wear_map.csv, wear_map.png",
         "input": str(args.file),
@@ -668,6 +691,7 @@ def _wear(args) -> int:
         "measured": {k: {"value": v[0], "stderr": v[1], "unit": "m/m"} for k, v in rates.items()},
         "fitted_rates": f.model,
         "film": f"{args.fluid}, {grid.nx}x{grid.ny} graded grid, Tab. B-4 geometry, 2.67 m/s",
+        "tip_resolution": _tip_flag(grid, problem.gap),
         "steps": int(f.steps),
         "input": str(args.file),
     }

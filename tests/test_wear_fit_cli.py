@@ -2,6 +2,7 @@
 does not converge is one line, exit 1, nothing written (slow: it compiles the transient and its
 Jacobian)."""
 
+import numpy as np
 import pytest
 
 from jaxwear import fit
@@ -97,3 +98,66 @@ def test_fit_wear_on_rates_recovers_a_map_node_and_writes_fit_json(tmp_path, cap
     rows = (out / "wear_map.csv").read_text().strip().splitlines()
     assert len(rows) == 1 + 2 * 9  # header + 3 x 3 points per reading
     assert (out / "wear_map.png").stat().st_size > 0
+
+
+class _ClosedForm:
+    """A stand-in for the transient: PWR = a H^-1.5 r^-1, CWR = c H^-1 r^-0.5 (m/m), the
+    unsaturated scaling of the multiscale law (k_w ~ s / H*, s ~ 1 / (sqrt(H*) r_d*))."""
+
+    a, c = 1e-8 * (3e9) ** 1.5 * 3e-8, 4e-9 * 3e9 * (3e-8) ** 0.5
+
+    def __init__(self):
+        self.calls = []
+
+    def many(self, H, r):
+        H, r = np.asarray(H, float), np.asarray(r, float)
+        self.calls.append(H.size)
+        rates = np.stack([self.a * H**-1.5 / r, self.c / H / np.sqrt(r)], axis=1)
+        return rates, np.ones(H.size, bool), np.full(H.size, 5)
+
+    def __call__(self, H, r):
+        rates, ok, steps = self.many([H], [r])
+        return rates[0], bool(ok[0]), int(steps[0])
+
+
+def test_refine_fit_recovers_a_closed_form_model_with_its_delta_method_errors():
+    # log PWR = log a - 1.5 log H - log r, log CWR = log c - log H - 0.5 log r: linear in the
+    # logs, so Levenberg-Marquardt finds the exact parameters (H = 3 GPa, r = 30 nm) from a
+    # start a factor 2-3 off, and the standard errors are the delta method's in closed form:
+    # J = diag(1/sigma_rel) A with A = [[-1.5, -1], [-1, -0.5]] in the logs (forward
+    # differences of 2 % on an exponential are within 1.5 % of the slope)
+    from jaxwear._macro.wear.calibration import refine_fit
+
+    m = _ClosedForm()
+    target = m.many([3e9], [3e-8])[0][0]
+    m.calls.clear()
+    sigma = 0.05 * target
+    p, se, r, ok, steps = refine_fit(m, (8e9, 1e-8), target, sigma, max_steps=30, rtol=1e-6)
+    assert ok and np.max(np.abs(r)) <= 1e-6
+    assert p == pytest.approx([3e9, 3e-8], rel=1e-6)
+    A = np.array([[-1.5, -1.0], [-1.0, -0.5]]) / 0.05
+    se_log = np.sqrt(np.diag(np.linalg.inv(A.T @ A)))
+    assert se == pytest.approx(p * se_log, rel=0.03)
+    # every evaluation is one batched call of three points (the trial and its neighbours)
+    # (the start, then one per step taken before the last, converged one)
+    assert set(m.calls) == {3} and len(m.calls) == steps
+
+
+def test_rate_model_pads_the_last_batch_and_drops_the_padding(monkeypatch):
+    # 7 points in calls of 3: three calls, the last padded by repeating its last point
+    from jaxwear._macro.wear import calibration as cal
+
+    seen = []
+
+    def fake_batch(problem, law, H, R, *rest):
+        seen.append(np.asarray(H).tolist())
+        H = np.asarray(H)
+        return np.stack([H, 2 * H], axis=1), H > 0, np.full(H.shape, 4)
+
+    monkeypatch.setattr(cal, "_rates_batch", fake_batch)
+    model = cal._RateModel(None, None, 367.0, None, None, None, None, None, 64, batch=3)
+    H = np.arange(1.0, 8.0)
+    rates, ok, steps = model.many(H, H)
+    assert seen == [[1, 2, 3], [4, 5, 6], [7, 7, 7]] and model.chunks(7) == 3
+    assert rates[:, 0].tolist() == H.tolist() and rates.shape == (7, 2)
+    assert ok.all() and steps.tolist() == [4] * 7

@@ -223,9 +223,8 @@ class WearMisfitMap:
         return np.sum(self.residual**2, axis=0)
 
 
-@eqx.filter_jit
-def _rates(problem, law, t_m, distance, cavitation, quadrature, settings, controller,
-           max_steps):
+def _rates_one(problem, law, t_m, distance, cavitation, quadrature, settings, controller,
+               max_steps):
     sol = solve_wear(problem, law, t_m, save_times=[0.0, t_m], cavitation=cavitation,
                      quadrature=quadrature, settings=settings, stepsize_controller=controller,
                      max_steps=max_steps, throw=False)
@@ -236,20 +235,65 @@ def _rates(problem, law, t_m, distance, cavitation, quadrature, settings, contro
     return rates, sol.result == RESULTS.successful, sol.stats["num_steps"]
 
 
+_rates = eqx.filter_jit(_rates_one)
+
+
+@eqx.filter_jit
+def _rates_batch(problem, law, H_star, r_d, t_m, distance, cavitation, quadrature, settings,
+                 controller, max_steps):
+    """`_rates_one` over a batch of (H*, r_d*) (1-D arrays of one length), under ``vmap``."""
+
+    def one(h, r):
+        lw = eqx.tree_at(lambda m: (m.H_star, m.r_d), law, (h, r))
+        return _rates_one(problem, lw, t_m, distance, cavitation, quadrature, settings,
+                          controller, max_steps)
+
+    return jax.vmap(one)(H_star, r_d)
+
+
+#: transients per call of the batched program (static: one compilation for the map and the
+#: fit): the map runs in chunks of it, each Levenberg-Marquardt step evaluates its trial point
+#: and the trial's two forward-difference neighbours in one call
+BATCH = 3
+
+
 class _RateModel:
-    """(PWR, CWR) of the law with (H*, r_d*) replaced, through one compiled transient."""
+    """(PWR, CWR) of the law with (H*, r_d*) replaced, through one compiled transient batched
+    over ``BATCH`` parameter sets (``vmap``: on the small film grids of the calibration the
+    solves are dominated by the cost per operation, not per cell, so a batch costs little
+    more than one transient; measured in docs/wear.md)."""
 
     def __init__(self, problem, law, t_m, distance, cavitation, quadrature, settings,
-                 controller, max_steps):
+                 controller, max_steps, batch: int = BATCH):
         self.problem, self.law = problem, law
         self.rest = (float(t_m), distance, cavitation, quadrature, settings, controller,
                      int(max_steps))
+        self.batch = int(batch)
+
+    def many(self, H_star, r_d):
+        """Rates `(n, 2)` (m/m), ok `(n,)`, steps `(n,)` at the points `(H_star[k], r_d[k])`
+        (Pa, m), in calls of `batch` (the last padded by repeating its last point)."""
+        H = np.atleast_1d(np.asarray(H_star, float))
+        R = np.atleast_1d(np.asarray(r_d, float))
+        n, b = H.size, self.batch
+        pad = (-n) % b
+        Hp, Rp = np.r_[H, np.repeat(H[-1:], pad)], np.r_[R, np.repeat(R[-1:], pad)]
+        out = [[], [], []]
+        for k in range(0, n + pad, b):
+            res = _rates_batch(self.problem, self.law, jnp.asarray(Hp[k:k + b]),
+                               jnp.asarray(Rp[k:k + b]), *self.rest)
+            for o, v in zip(out, res, strict=True):
+                o.append(np.asarray(v))
+        rates, ok, steps = (np.concatenate(o)[:n] for o in out)
+        return rates, ok.astype(bool), steps.astype(int)
+
+    def chunks(self, n: int) -> int:
+        """The number of batched calls for `n` points."""
+        return -(-int(n) // self.batch)
 
     def __call__(self, H_star, r_d):
-        law = eqx.tree_at(lambda m: (m.H_star, m.r_d), self.law,
-                          (jnp.asarray(float(H_star)), jnp.asarray(float(r_d))))
-        rates, ok, steps = _rates(self.problem, law, *self.rest)
-        return np.asarray(rates), bool(ok), int(steps)
+        rates, ok, steps = self.many([H_star], [r_d])
+        return rates[0], bool(ok[0]), int(steps[0])
 
 
 def _fast_controller():
@@ -279,8 +323,9 @@ def misfit_map(
 ) -> WearMisfitMap:
     """PWR and CWR of the wear transient over the grid `H_star` x `r_d` (Pa, m; 1-D, > 0).
 
-    One compiled forward transient (the law's parameters are data), one run per point, with a
-    progress bar on a terminal. `law`: a
+    One compiled forward transient (the law's parameters are data) batched over ``BATCH``
+    points under ``vmap``; the map runs in calls of ``BATCH`` points, with a progress bar on a
+    terminal. `law`: a
     :class:`~jaxwear._macro.wear.multiscale.MultiscaleWearLaw` (its reading and `R_d` kept).
     `pwr`, `cwr`, `sigma_*`: measured rates and standard deviations, m/m. The film and step
     strategies default to the fast transient settings of docs/wear.md (film rtol 1e-7, 4
@@ -288,9 +333,10 @@ def misfit_map(
     slurry); `cavitation` defaults to ``NoCavitation()``. A failed transient (e.g. the diamond
     exposed before `t_m`) is a NaN point, never a number.
 
-    **Returns:** ``(WearMisfitMap, model)``; `model(H_star, r_d) -> (rates, ok, steps)` runs
-    the same compiled transient (for :func:`refine_fit`; its `law` may be swapped for one of
-    the other reading: the reading is data, no recompilation).
+    **Returns:** ``(WearMisfitMap, model)``; `model(H_star, r_d) -> (rates, ok, steps)` and
+    `model.many(H_star, r_d)` (1-D arrays of points) run the same compiled transient (for
+    :func:`refine_fit`; its `law` may be swapped for one of the other reading: the reading is
+    data, no recompilation).
     """
     from ..cavitation import NoCavitation
     from ..film import FilmQuadrature
@@ -311,17 +357,19 @@ def misfit_map(
         transient_steps)
     H = np.atleast_1d(np.asarray(H_star, float))
     R = np.atleast_1d(np.asarray(r_d, float))
-    out = np.full((2, H.size, R.size), np.nan)
-    ok = np.zeros((H.size, R.size), bool)
-    steps = np.zeros((H.size, R.size), int)
-    with progress_bar(H.size * R.size, desc, unit="transient") as bar:
-        for i, h in enumerate(H):
-            for j, r in enumerate(R):
-                rates, ok[i, j], steps[i, j] = model(h, r)
-                if ok[i, j]:
-                    out[:, i, j] = rates
-                bar.update(1)
-    return WearMisfitMap(H, R, out[0], out[1], ok, steps, (float(pwr), float(cwr)),
+    HH, RR = (a.ravel() for a in np.meshgrid(H, R, indexing="ij"))
+    out = np.full((2, HH.size), np.nan)
+    ok = np.zeros(HH.size, bool)
+    steps = np.zeros(HH.size, int)
+    b = model.batch
+    with progress_bar(HH.size, desc, unit="transient") as bar:
+        for k in range(0, HH.size, b):
+            rates, ok[k:k + b], steps[k:k + b] = model.many(HH[k:k + b], RR[k:k + b])
+            out[:, k:k + b] = np.where(ok[k:k + b], rates.T, np.nan)
+            bar.update(min(b, HH.size - k))
+    shape = (H.size, R.size)
+    return WearMisfitMap(H, R, out[0].reshape(shape), out[1].reshape(shape),
+                         ok.reshape(shape), steps.reshape(shape), (float(pwr), float(cwr)),
                          (float(sigma_pwr), float(sigma_cwr))), model
 
 
@@ -329,7 +377,9 @@ def refine_fit(model, start, target, sigma, *, max_steps: int = 12, rtol: float 
                fd_step: float = 0.02, desc: str = "wear-law fit"):
     """Levenberg–Marquardt in log (H*, r_d*) from `start` with a forward-difference Jacobian
     (step `fd_step` in the logs: 2 % is far above the fast transient's noise, measured at
-    ~1e-3 relative, and its truncation is second order in the logs' curvature).
+    ~1e-3 relative, and its truncation is second order in the logs' curvature). Each step
+    evaluates its trial point and the trial's two neighbours together (one batched call of
+    `model.many` when the model has it): the Jacobian is ready when the step is taken.
 
     Returns ``(params, stderr, residual, converged, steps)``; converged when every residual is
     within `rtol` sigma. Standard errors from ``(J^T J)^-1`` (delta method from the logs).
@@ -337,24 +387,26 @@ def refine_fit(model, start, target, sigma, *, max_steps: int = 12, rtol: float 
     target = np.asarray(target, float)
     sigma = np.asarray(sigma, float)
 
-    def resid(theta):
-        rates, ok, _ = model(*np.exp(theta))
-        return (rates - target) / sigma if ok else np.full(2, np.nan)
-
-    def jac(theta, r):
-        cols = []
-        for k in range(2):
-            e = np.zeros(2)
-            e[k] = fd_step
-            cols.append((resid(theta + e) - r) / fd_step)
-        return np.stack(cols, axis=1)
+    def at_with_jacobian(theta):
+        """Residual and forward-difference Jacobian at `theta`: the point and its two
+        neighbours in one batched call (a model without `many` evaluates them in turn)."""
+        pts = np.exp(np.stack([theta, theta + [fd_step, 0.0], theta + [0.0, fd_step]]))
+        if hasattr(model, "many"):
+            rates, ok, _ = model.many(pts[:, 0], pts[:, 1])
+        else:
+            evals = [model(*q) for q in pts]
+            rates = np.stack([e[0] for e in evals])
+            ok = np.asarray([e[1] for e in evals])
+        res = np.where(ok[:, None], (rates - target) / sigma, np.nan)
+        return res[0], np.stack([(res[1] - res[0]) / fd_step,
+                                 (res[2] - res[0]) / fd_step], axis=1)
 
     theta = np.log(np.asarray(start, float))
-    r = resid(theta)
+    r, J = at_with_jacobian(theta)
     if not np.all(np.isfinite(r)):
         raise WearFitError(f"the wear transient failed at the start H* = {start[0]:.4g} Pa, "
                            f"r_d* = {start[1]:.4g} m")
-    J, lam, converged, steps = jac(theta, r), 1e-3, False, 0
+    lam, converged, steps = 1e-3, False, 0
     with progress_bar(max_steps, desc, unit="step") as bar:
         for steps in range(1, int(max_steps) + 1):  # noqa: B007 (the count is returned)
             if np.max(np.abs(r)) <= rtol:
@@ -364,12 +416,13 @@ def refine_fit(model, start, target, sigma, *, max_steps: int = 12, rtol: float 
             g = J.T @ r
             step = np.linalg.solve(a + lam * np.diag(np.diag(a) + 1e-12), -g)
             trial = theta + step
-            r_t = resid(trial)
+            # the trial's Jacobian is computed with it (it is needed when the step is taken)
+            r_t, J_t = at_with_jacobian(trial)
             bar.update(1)
             bar.set_postfix_str(f"max |r| = {np.max(np.abs(r)):.3g} sigma")
             if np.all(np.isfinite(r_t)) and r_t @ r_t < r @ r:
                 theta, r, lam = trial, r_t, max(lam / 10, 1e-9)
-                J = jac(theta, r)
+                J = J_t if np.all(np.isfinite(J_t)) else J
             else:
                 lam *= 10
                 if lam > 1e8:
