@@ -28,19 +28,21 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import IO, Callable
 
 from .._progress import progress_bar
 from ._document import MARKER as MARKER
 from ._document import _prepare_out, _Report
+from ._timing import CompileMeter
 from .cavitation import _section_cavitation
 from .film import _section_film
 from .mesoscale import _section_mesoscale
 from .real_flow_curves import _section_real
 from .rheology import _section_rheology
 from .scratch import _section_scratch
-from .wear import _section_wear
+from .wear import _section_wear, _wear_compute
 
 __all__ = ["main", "build_report", "SECTIONS"]
 
@@ -55,31 +57,83 @@ SECTIONS: list[tuple[str, Callable[[_Report], None]]] = [
     ("wear", _section_wear),
 ]
 
+#: Work started in a background thread: ``(after, key, compute)``: when section `after` has
+#: run (at once if it is not run), ``compute(rep)`` starts and section `key` reads its result.
+#: The wear section's transients (pure JAX, no figures) need section 1's fitted rheology and
+#: nothing else, so on 2 cores they run beside the film sections instead of after them; JAX
+#: releases the GIL while it compiles and runs.
+BACKGROUND: list[tuple[str, str, Callable[[_Report], object]]] = [
+    ("rheology", "wear", _wear_compute),
+]
+
 
 def _run_sections(
     rep: _Report,
     sections: list[tuple[str, Callable[[_Report], None]]],
     *,
     stream: IO | None = None,
+    meter: CompileMeter | None = None,
+    background: list[tuple[str, str, Callable[[_Report], object]]] = (),
 ) -> dict[str, float]:
-    """Run `sections` in order on `rep`; returns their wall times, s.
+    """Run `sections` in order on `rep`; returns their wall times, s (and, under
+    ``"<key> (background)"``, those of the `background` work that ran, see ``BACKGROUND``).
 
-    Each section's start and end are printed on stdout; on a terminal `stream` (default
+    Each section's start and end are printed on stdout (the end with the XLA programs it
+    compiled and their seconds when a `meter` listens); on a terminal `stream` (default
     stderr) a bar over the sections shows the one running, the time spent and an estimate of
     the time left (from the mean time per section so far; the wear section adds diffrax's own
-    bar over its transients). Off a terminal the bar is silent.
+    bar over its transients). Off a terminal the bar is silent. Background work whose section
+    is not run is not started; its futures are in ``rep.background``.
     """
     timings: dict[str, float] = {}
-    with progress_bar(len(sections), "report", unit="section", stream=stream) as bar:
-        for name, section in sections:
-            bar.set_postfix_str(name, refresh=True)
+    names = [n for n, _ in sections]
+    jobs = [(after, key, fn) for after, key, fn in background if key in names]
+    rep.background = {}  # type: ignore[attr-defined]
+    background_s: dict[str, float] = {}
+
+    def start(key, fn):
+        def run():
+            if meter is not None:
+                meter.section = f"{key} (background)"
             t0 = time.perf_counter()
-            bar.write(f"[report] {name} ...", file=sys.stdout)
-            section(rep)
-            timings[name] = time.perf_counter() - t0
-            bar.write(f"[report] {name}: {timings[name]:.1f} s", file=sys.stdout)
-            sys.stdout.flush()
-            bar.update(1)
+            try:
+                return fn(rep)
+            finally:
+                background_s[f"{key} (background)"] = time.perf_counter() - t0
+
+        rep.background[key] = pool.submit(run)
+
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="report") if jobs else None
+    try:
+        for after, key, fn in jobs:
+            if after not in names:
+                start(key, fn)
+        with progress_bar(len(sections), "report", unit="section", stream=stream) as bar:
+            for name, section in sections:
+                bar.set_postfix_str(name, refresh=True)
+                if meter is not None:
+                    meter.section = name
+                t0 = time.perf_counter()
+                bar.write(f"[report] {name} ...", file=sys.stdout)
+                section(rep)
+                timings[name] = time.perf_counter() - t0
+                extra = ""
+                if meter is not None:
+                    c = meter.summary(name)
+                    extra = (f" ({c['programs_compiled']} XLA programs, "
+                             f"{c['programs_over_1s']} of them >= 1 s, compiled in "
+                             f"{c['compile_s']:.1f} s, traced and lowered in "
+                             f"{c['trace_and_lower_s']:.1f} s)")
+                bar.write(f"[report] {name}: {timings[name]:.1f} s{extra}", file=sys.stdout)
+                sys.stdout.flush()
+                bar.update(1)
+                for after, key, fn in jobs:
+                    if after == name:
+                        start(key, fn)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+    timings.update(background_s)
     return timings
 
 
@@ -116,12 +170,49 @@ def build_report(
         "diamond tools wear*, INSA Lyon 2021.",
         "",
     )
-    timings = _run_sections(rep, [(n, f) for n, f in SECTIONS if n in chosen])
-    rep.md("## Run time", "")
-    rep.table(["section", "wall time (s)"], [[k, f"{v:.1f}"] for k, v in timings.items()])
-    rep.results["timings_s"] = timings
+    t0 = time.perf_counter()
+    with CompileMeter() as meter:
+        timings = _run_sections(rep, [(n, f) for n, f in SECTIONS if n in chosen], meter=meter,
+                                background=BACKGROUND)
+    total = time.perf_counter() - t0
+    _run_time(rep, timings, meter, total)
     rep.write()
     return out / "report.md"
+
+
+def _run_time(rep: _Report, timings: dict[str, float], meter: CompileMeter,
+              total: float) -> None:
+    """The report's own run time: per section, its wall time and the XLA programs compiled in
+    it (count, backend seconds, trace and lowering seconds); then the slowest programs."""
+    rep.md("## Run time", "",
+           f"Sections in {total:.1f} s (the process's start and imports not counted). Work "
+           "marked (background) ran in a second thread beside the sections that precede its "
+           "own, which then only waits for it and draws; its wall time overlaps theirs. A "
+           "program is one XLA compilation (a new shape or static setting of a jitted "
+           "function); its time includes a read from the persistent compilation cache when "
+           "that hits (cache hits column).", "")
+    rows = []
+    for k, v in timings.items():
+        c = meter.summary(k)
+        rows.append([k, f"{v:.1f}", f"{c['programs_compiled']} ({c['programs_over_1s']})",
+                     f"{c['compile_s']:.1f}",
+                     f"{c['trace_and_lower_s']:.1f}", str(c["cache_hits"])])
+    rep.table(["section", "wall time (s)", "programs compiled (of them >= 1 s)", "compile (s)",
+               "trace + lower (s)", "cache hits"], rows)
+    slow = meter.slowest(12)
+    if slow:
+        rep.md("The programs that took longest to compile:", "")
+        rep.table(["section", "program", "compiles", "compile (s)", "trace + lower (s)"],
+                  [[s, f"`{n}`", str(p.count), f"{p.compile_s:.1f}",
+                    f"{p.trace_s + p.lower_s:.1f}"] for s, n, p in slow])
+    rep.results["timings_s"] = timings
+    rep.results["run_time"] = {
+        "total_s": total,
+        "sections": {k: {"wall_s": v, **meter.summary(k)} for k, v in timings.items()},
+        "programs": [{"section": s, "program": n, "compiles": p.count,
+                      "compile_s": p.compile_s, "trace_s": p.trace_s, "lower_s": p.lower_s}
+                     for s, progs in meter.programs.items() for n, p in progs.items()],
+    }
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -113,11 +113,13 @@ def _section_film(rep: _Report) -> None:
            f"{grid.ny} graded grid (h_min = {h_min * 1e6:.1f} um):", "")
     rep.table(["fluid", "peak (kPa)", "load of p+ (mN)", "Newton steps", "linear steps",
                "wall (s, incl. compile)"], rows)
-    # the SF 32 % slurry on the nested grids of the Newtonian study: k = 0, 1 (k = 1 is the
-    # table's solve above), and k = 2 with --converged only (its 0.1 % is known, see below)
-    hbp_rows, hbp_mesh = [], []
+    # the SF 32 % slurry on the nested grids of the Newtonian study, k = 0, 1, 2, with
+    # --converged only: each level is a new grid shape and so a new compiled generalised
+    # program (~30 s on 2 quiet cores), and the peak's grid error is known (48^2 -> 80^2:
+    # +0.10 %, benchmarks/results/reynolds_generalised.md); by default the table's solve
     converged = getattr(rep, "converged", False)
-    for k in range(3) if converged else range(2):
+    hbp_rows, hbp_mesh = [], []
+    for k in range(3) if converged else (k_s,):
         g_k = _film_grid(2e-6 / 2**k, 1.0 + 0.3 / 2**k, h_max=8 * _B / 8 / 2**k)
         s_k, dt = _solve(rep, ("HBP SF 32 %", "NoCavitation", k),
                          jw.ReynoldsProblem(g_k, gap, slurries[32], 0.0, 2.67))
@@ -125,17 +127,24 @@ def _section_film(rep: _Report) -> None:
         hbp_rows.append([f"{g_k.nx} x {g_k.ny}", f"{2e-6 / 2**k * 1e6:.2f}",
                          f"{float(s_k.peak_pressure) / 1e3:.2f}", f"{float(s_k.load) * 1e3:.4f}",
                          str(int(s_k.newton_steps)), f"{dt:.1f}"])
-    rep.md("**SF 32 % slurry on the nested grids** of the Newtonian study (4 Gauss points per "
-           "film part, design (d) of benchmarks/results/reynolds_generalised.md: 2e-5 from 6; "
-           "a solve shared with the table above shows its time there; the third, finer level "
-           "runs with `--converged`):", "")
-    rep.table(["grid", "h_min (um)", "peak (kPa)", "load of p+ (mN)", "Newton steps",
-               "wall (s, incl. compile)"], hbp_rows)
     hp = [x[1] for x in hbp_mesh]
-    spread = 100 * (max(hp) - min(hp)) / hp[-1]
+    if converged:
+        rep.md("**SF 32 % slurry on the nested grids** of the Newtonian study (4 Gauss points "
+               "per film part, design (d) of benchmarks/results/reynolds_generalised.md: 2e-5 "
+               "from 6; a solve shared with the table above shows its time there):", "")
+        rep.table(["grid", "h_min (um)", "peak (kPa)", "load of p+ (mN)", "Newton steps",
+                   "wall (s, incl. compile)"], hbp_rows)
+        spread = 100 * (max(hp) - min(hp)) / hp[-1]
+        grid_note = (f"The slurry's peak varies by {spread:.2f} % over these grids and ends at "
+                     f"{hp[-1] / 1e3:.2f} kPa")
+    else:
+        grid_note = (f"The SF 32 % slurry's peak, {hp[-1] / 1e3:.2f} kPa on {hbp_mesh[-1][0]}^2, "
+                     "is within 0.1 % of its grid limit: on the nested grids of the Newtonian "
+                     "study it moves from 11352.0 Pa (48^2) to 11363.6 Pa (80^2), +0.10 % "
+                     "(benchmarks/results/reynolds_generalised.md; `--converged` reruns 48^2, "
+                     "80^2 and 160^2 here)")
     rep.md(
-        f"The slurry's peak varies by {spread:.2f} % over these grids and ends at "
-        f"{hp[-1] / 1e3:.2f} kPa, {100 * (hp[-1] / _THESIS_PEAK - 1):+.1f} % from the thesis's "
+        f"{grid_note}, {100 * (hp[-1] / _THESIS_PEAK - 1):+.1f} % from the thesis's "
         f"{_THESIS_PEAK / 1e3:.2f} kPa. Shear thinning removes the Newtonian film's steep growth "
         "at the tip, so the slurry's peak is already resolved by grids the Newtonian peak is "
         "not. The Newtonian fluid that Tab. B-4 lists for the mesh study cannot give 10.98 kPa on "

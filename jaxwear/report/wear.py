@@ -45,6 +45,31 @@ def _wear_grid(level: int, half: float = 8 * _B):
 
 
 DEFAULT_LEVEL, CONVERGED_LEVEL = 1, 2
+#: How far the headline rates of each grid level are from their grid limit, and how that limit
+#: is known: benchmarks/results/wear_convergence.md (Tab. B-2 slurry, p+, film rtol 1e-7,
+#: 2 x 8 points, step rtol 1e-3, nested levels 32^2 to 144^2), relative error of the level's
+#: value against the limit. The report's run has the fitted rheology of section 1 (within 2 %
+#: of Tab. B-2), so these are the errors of the same grid on a nearly equal case.
+GRID_ERRORS = {
+    1: {"consistent/PWR": (-0.135, "Richardson limit from 48^2, 80^2, 144^2 (observed order "
+                                   "0.73, not the scheme's: the crater's bottom sits on the "
+                                   "moving border of the exposed pyramid)"),
+        "consistent/CWR": (+0.005, "Richardson limit from 48^2, 80^2, 144^2 (order 2.9)"),
+        "printed/PWR": (-0.011, "no order: 32^2 to 144^2 scatter within ±0.8 % of 0.0389 "
+                                "um/m; against 144^2"),
+        "printed/CWR": (+0.027, "Richardson limit from 48^2, 80^2, 144^2 (order 1.2)")},
+    2: {"consistent/PWR": (-0.081, "Richardson limit from 48^2, 80^2, 144^2 (order 0.73)"),
+        "consistent/CWR": (+0.0007, "Richardson limit (order 2.9)"),
+        "printed/PWR": (0.0, "the reference itself; the levels scatter within ±0.8 %"),
+        "printed/CWR": (+0.012, "Richardson limit (order 1.2)")},
+}
+#: the tolerances' share (step rtol 1e-2 against 1e-3 on 80^2, and film rtol 1e-7 with 2 x 8
+#: points against 1e-10 with 3 x 12: wear_convergence.md, wear_slurry_time.md)
+TOLERANCE_ERRORS = {"consistent/PWR": 1e-5, "consistent/CWR": 1e-5, "printed/PWR": 0.002,
+                    "printed/CWR": 0.005}
+#: the saved times, s: every ~95 s (the heights figure) and the end of polishing; the steps
+#: land on them
+SAVE_TIMES = np.sort(np.r_[np.linspace(0.0, _T_END, 9), _T_POLISH])
 SOFT_P = 32  # the crater's soft maximum: the p-norm of the worn depth over its region
 
 
@@ -68,13 +93,67 @@ def _resolution(rep: _Report):
     return label, slurry, _wear_grid(DEFAULT_LEVEL), (jw.NoCavitation(),)
 
 
-def _section_wear(rep: _Report) -> None:
+def _wear_compute(rep: _Report) -> dict:
+    """The section's numbers: its transients and every film field and measure it shows.
+
+    Pure JAX work and host numbers, no figure: safe off the main thread, so the report can
+    start it in the background as soon as section 1's fitted rheology is known (see
+    ``jaxwear.report._run_sections``) and the wear transients overlap the film sections.
+    """
     t_start = time.perf_counter()
     label, rheology, grid, cavitations = _resolution(rep)
+    level = (None if getattr(rep, "quick", False) else
+             CONVERGED_LEVEL if getattr(rep, "converged", False) else DEFAULT_LEVEL)
     problem = jw.ReynoldsProblem(grid, jw.thesis_gap(), rheology, 0.0, _U2, n_quad=N_QUAD)
     controller = dfx.PIDController(rtol=jnp.asarray(STEP_RTOL), atol=jnp.asarray(STEP_ATOL),
                                    norm=_worn_rms)
-    save = np.sort(np.r_[np.linspace(0.0, _T_END, 9), _T_POLISH])
+    save = SAVE_TIMES
+    i_m = int(np.argmin(np.abs(save - _T_POLISH)))
+    idx = [int(np.argmin(np.abs(save - t))) for t in (0.0, _T_POLISH, _T_END)]
+    dists = (1.5 * _B, 2 * _B, 3 * _B, 4 * _B)
+    runs = {}
+    for cav in cavitations:
+        for reading in ("consistent", "printed"):
+            law = jw.MultiscaleWearLaw(attack_angle_law=reading)
+            t0 = time.perf_counter()
+            sol = jw.solve_wear(problem, law, _T_END, save_times=save, cavitation=cav,
+                               settings=FILM_SETTINGS, quadrature=FILM_QUADRATURE,
+                               stepsize_controller=controller,
+                               progress_meter=wear_progress_meter())
+            sol.worn.block_until_ready()
+            wall = time.perf_counter() - t0
+            # the fields are shown at 0 s for every run, at 367 and 761 s for the printed
+            # NoCavitation run's maps (one compiled program for all)
+            shown = idx if (cav.__class__.__name__, reading) == ("NoCavitation",
+                                                                 "printed") else idx[:1]
+            fields = {i: sol.fields(i) for i in shown}
+            f0 = fields[idx[0]]
+            cx, cy = jw.crater_location(grid, problem.gap, sol.worn, 0.0, _U2)
+            runs[(type(cav).__name__, reading)] = dict(
+                sol=sol, wall=wall, pwr=jw.crater_pwr(sol, _T_POLISH) * 1e6,
+                pwr_line=sol.pwr(_T_POLISH) * 1e6, cwr=sol.cwr(_T_POLISH) * 1e6,
+                pwr_soft=jw.crater_pwr(sol, _T_POLISH, p=SOFT_P) * 1e6,
+                crater_xy=(float(cx[i_m]), float(cy[i_m])),
+                crater_xy_all=(np.asarray(cx), np.asarray(cy)),
+                sat=float(f0.saturated_fraction(grid.cell_area)),
+                p_sat=float(law.saturation_pressure()), peak=float(np.max(f0.pressure)),
+                steps=int(sol.stats["num_steps"]), f0=f0, fields=fields,
+                h_p=np.asarray(jw.crater_heights(sol)),
+                h_line=np.asarray(sol.protrusion_height()),
+                h_c=np.asarray(sol.clearance_height()),
+                cwr_by_distance={f"{d / _B:.1f}b": sol.cwr(_T_POLISH, d) * 1e6 for d in dists})
+    return dict(label=label, grid=grid, problem=problem, save=save, idx=idx, dists=dists,
+                level=level,
+                runs=runs, wall=time.perf_counter() - t_start,
+                tip=jw.tip_resolution(grid, problem.gap))
+
+
+def _section_wear(rep: _Report) -> None:
+    t_start = time.perf_counter()
+    pending = rep.__dict__.get("background", {}).get("wear")
+    data = pending.result() if pending is not None else _wear_compute(rep)
+    label, grid = data["label"], data["grid"]
+    save, runs, tip = data["save"], data["runs"], data["tip"]
     rep.md(
         "## 7. Wear in time on the core-drill case (B.3–B.4, Tab. B-10)",
         "",
@@ -91,31 +170,13 @@ def _section_wear(rep: _Report) -> None:
         "diamond under a microscope); beside it the former centre-line reading "
         "(`jw.protrusion_height`), which crosses the crater's flank. Clearance h_c: "
         "the matrix one diamond length (L_D = 375 um) upstream of the tip; both from the tip "
-        "(B.45–B.46). PWR and CWR: growth between 0 and 367 s per metre of sliding.",
+        "(B.45–B.46). PWR and CWR: growth between 0 and 367 s per metre of sliding. "
+        + ("The grid resolves the gap at the tip: its cells there are "
+           f"{tip.cell[0] * 1e6:.2f} um, {tip.ratio[0]:.2f}x the tip length scale "
+           f"delta_D / tan(beta_D) = {tip.length[0] * 1e6:.3f} um (`jw.tip_resolution`)."
+           if tip.resolved else f"**Warning: {tip.message()}.**"),
         "",
     )
-    runs = {}
-    for cav in cavitations:
-        for reading in ("consistent", "printed"):
-            law = jw.MultiscaleWearLaw(attack_angle_law=reading)
-            t0 = time.perf_counter()
-            sol = jw.solve_wear(problem, law, _T_END, save_times=save, cavitation=cav,
-                               settings=FILM_SETTINGS, quadrature=FILM_QUADRATURE,
-                               stepsize_controller=controller,
-                               progress_meter=wear_progress_meter())
-            sol.worn.block_until_ready()
-            wall = time.perf_counter() - t0
-            f0 = sol.fields(0)
-            cx, cy = jw.crater_location(grid, problem.gap, sol.worn, 0.0, _U2)
-            i_m = int(np.argmin(np.abs(save - _T_POLISH)))
-            runs[(type(cav).__name__, reading)] = dict(
-                sol=sol, wall=wall, pwr=jw.crater_pwr(sol, _T_POLISH) * 1e6,
-                pwr_line=sol.pwr(_T_POLISH) * 1e6, cwr=sol.cwr(_T_POLISH) * 1e6,
-                pwr_soft=jw.crater_pwr(sol, _T_POLISH, p=SOFT_P) * 1e6,
-                crater_xy=(float(cx[i_m]), float(cy[i_m])),
-                sat=float(f0.saturated_fraction(grid.cell_area)),
-                p_sat=float(law.saturation_pressure()), peak=float(np.max(f0.pressure)),
-                steps=int(sol.stats["num_steps"]), f0=f0)
     rows = [["thesis model (Tab. B-10)", f"{THESIS['PWR']}", f"{THESIS['CWR']}",
              f"{THESIS['ratio']}", "", "", ""],
             ["experiment (Tab. B-10)", "0.043 ± 0.003", "0.020 ± 0.002", "2.11 ± 0.08", "",
@@ -129,6 +190,7 @@ def _section_wear(rep: _Report) -> None:
                "saturated part of the wearing area at t = 0", "steps",
                "wall (s, incl. compile)"], rows)
     rc, rp = runs[("NoCavitation", "consistent")], runs[("NoCavitation", "printed")]
+    limits = _limits(rep, data["level"], {"consistent": rc, "printed": rp})
     rep.md(
         "The crater's bottom at 367 s: "
         + "; ".join(f"{reading} B.38, {cav}: ({r['crater_xy'][0] / _B:+.2f} b, "
@@ -155,16 +217,15 @@ def _section_wear(rep: _Report) -> None:
         "where, and the pressure that drives CWR decays with the distance to the diamond.",
         "",
     )
-    dists = (1.5 * _B, 2 * _B, 3 * _B, 4 * _B)
+    dists = data["dists"]
     srows = []
     for (cav, reading), r in runs.items():
-        cw = [r["sol"].cwr(_T_POLISH, d) * 1e6 for d in dists]
+        cw = list(r["cwr_by_distance"].values())
         srows.append([f"{reading}, {cav}"] + [f"{c:.4f} ({r['pwr'] / c:.2f})" for c in cw])
-        r["cwr_by_distance"] = dict(zip([f"{d / _B:.1f}b" for d in dists], cw, strict=False))
     rep.md("**CWR (um/m) and PWR/CWR against where the clearance is read** (upstream of the "
            "tip on the centre line, in b = L_D/2):", "")
     rep.table(["run"] + [f"{d / _B:.1f} b = {d * 1e6:.0f} um" for d in dists], srows)
-    _figures(rep, rp, rc)
+    _figures(rep, rp, rc, data["idx"])
     wall = time.perf_counter() - t_start
     out = rep.out / "results" / "core_drill"
     out.mkdir(parents=True, exist_ok=True)
@@ -176,7 +237,11 @@ def _section_wear(rep: _Report) -> None:
         "peak_pressure_Pa": rc["peak"], "grid": [grid.ny, grid.nx],
         "domain_m": [float(grid.x_faces[0]), float(grid.x_faces[-1]), float(grid.y_faces[0]),
                      float(grid.y_faces[-1])],
-        "fluid": label, "t_polish_s": _T_POLISH, "t_end_s": _T_END, "wall_time_s": wall,
+        "fluid": label, "t_polish_s": _T_POLISH, "t_end_s": _T_END,
+        "wall_time_s": data["wall"] + wall, "compute_wall_time_s": data["wall"],
+        "tip_resolution": {"cell_m": float(tip.cell[0]), "length_m": float(tip.length[0]),
+                           "ratio": float(tip.ratio[0]), "max_ratio": tip.max_ratio,
+                           "resolved": tip.resolved},
         "settings": {"film_rtol": FILM_SETTINGS.rtol, "film_points_per_part":
                      FILM_QUADRATURE.n_points, "gauss_points_per_face": N_QUAD,
                      "step_rtol": STEP_RTOL, "step_atol_m": STEP_ATOL},
@@ -184,33 +249,60 @@ def _section_wear(rep: _Report) -> None:
                                       "PWR_centre_line_um_per_m": r["pwr_line"],
                                       f"PWR_crater_p{SOFT_P}_um_per_m": r["pwr_soft"],
                                       "crater_bottom_367s_m": list(r["crater_xy"]),
-                                      "h_p_centre_line_um": (np.asarray(
-                                          r["sol"].protrusion_height()) * 1e6).tolist(),
+                                      "h_p_centre_line_um": (r["h_line"] * 1e6).tolist(),
                                       "PWR_over_CWR": r["pwr"] / r["cwr"],
                                       "saturated_fraction_t0": r["sat"],
                                       "saturation_pressure_Pa": r["p_sat"],
                                       "steps": r["steps"], "wall_time_s": r["wall"],
                                       "CWR_by_clearance_distance_um_per_m": r["cwr_by_distance"],
-                                      "h_p_um": (np.asarray(jw.crater_heights(r["sol"]))
-                                                 * 1e6).tolist(),
-                                      "h_c_um": (np.asarray(r["sol"].clearance_height())
-                                                 * 1e6).tolist()}
+                                      "h_p_um": (r["h_p"] * 1e6).tolist(),
+                                      "h_c_um": (r["h_c"] * 1e6).tolist()}
                  for (cav, reading), r in runs.items()},
-        "save_times_s": save.tolist(),
+        "save_times_s": save.tolist(), "grid_limits": limits,
         "thesis_model": THESIS, "experiment": {k: list(v) for k, v in EXPERIMENT.items()},
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     rep.results["wear"] = {k: v for k, v in summary.items()}
-    rep.md(f"Numbers in `results/core_drill/summary.json`; section wall time {wall:.0f} s.", "")
+    rep.md(f"Numbers in `results/core_drill/summary.json`; the transients and fields took "
+           f"{data['wall']:.0f} s (compilation included; started in the background when the "
+           f"report runs every section), the tables and figures {wall:.0f} s.", "")
 
 
-def _figures(rep: _Report, rp, rc) -> None:
+def _limits(rep: _Report, level, runs) -> dict:
+    """The headline rates against their grid and tolerance limits (``GRID_ERRORS``): a table
+    and the numbers for summary.json (empty with --quick: its grid is not in the study)."""
+    if level not in GRID_ERRORS:
+        rep.md("(--quick: a Newtonian-equivalent film on a coarse grid, not one of the "
+               "convergence study's; no grid limit is known for its numbers.)", "")
+        return {}
+    out, rows = {}, []
+    for key, (err, how) in GRID_ERRORS[level].items():
+        reading, name = key.split("/")
+        value = runs[reading]["pwr" if name == "PWR" else "cwr"]
+        tol = TOLERANCE_ERRORS[key]
+        total = abs(err) + tol
+        out[key] = {"value_um_per_m": value, "grid_error": err, "tolerance_error": tol,
+                    "limit_um_per_m": value / (1 + err), "within_2_percent": total <= 0.02,
+                    "limit_known_from": how}
+        rows.append([f"{name}, {reading} B.38", f"{value:.5f}", f"{100 * err:+.1f} %",
+                     f"{100 * tol:.1f} %", f"{value / (1 + err):.5f}",
+                     "yes" if total <= 0.02 else "**no**", how])
+    rep.md("**The headline rates against their limits** (p+): the grid error of this grid "
+           "level measured by the convergence study (benchmarks/results/wear_convergence.md, "
+           "Tab. B-2 slurry on the same nested grids), the tolerances' share (step rtol 1e-2, "
+           "film rtol 1e-7 and 2 x 8 points, against tighter runs), the limit it implies for "
+           "this run:", "")
+    rep.table(["rate", "this run (um/m)", "grid error", "tolerance error", "limit (um/m)",
+               "within 2 %", "how the limit is known"], rows)
+    return out
+
+
+def _figures(rep: _Report, rp, rc, idx) -> None:
     um = 1e6
     sol = rp["sol"]
     grid = sol.problem.grid
     X, Y = (np.asarray(a) * um for a in grid.meshgrid())
-    idx = [int(np.argmin(np.abs(np.asarray(sol.ts) - t))) for t in (0.0, _T_POLISH, _T_END)]
-    fields = [rp["f0"] if i == 0 else sol.fields(i) for i in idx]
+    fields = [rp["fields"][i] for i in idx]
     fig, axes = plt.subplots(4, 3, figsize=(13, 15), layout="constrained")
     rows = [("worn depth (um)", lambda f, i: np.asarray(sol.worn[i]) * um, "viridis"),
             ("k_w (1/GPa)", lambda f, i: np.where(np.asarray(f.matrix),
@@ -226,7 +318,7 @@ def _figures(rep: _Report, rp, rc) -> None:
             ax = axes[r, c]
             pc = ax.pcolormesh(X, Y, v, cmap=cmap, shading="auto", vmin=0.0, vmax=vmax)
             if r == 0 and i > 0:  # the crater's bottom (the protrusion's reading)
-                cx, cy = jw.crater_location(grid, sol.problem.gap, sol.worn[i], 0.0, _U2)
+                cx, cy = (a[i] for a in rp["crater_xy_all"])
                 ax.plot(float(cx) * um, float(cy) * um, "r+", ms=12, mew=1.5)
                 ax.axhline(0.0, color="w", lw=0.5, ls=":")
             ax.set_xlim(-3 * _B * um, 1.5 * _B * um)
@@ -245,11 +337,11 @@ def _figures(rep: _Report, rp, rc) -> None:
     for r, ls in ((rp, "-"), (rc, "--")):
         s = np.asarray(r["sol"].sliding_distance)
         reading = "printed" if r is rp else "consistent"
-        ax.plot(s, np.asarray(jw.crater_heights(r["sol"])) * um, "C0" + ls, marker="o", ms=3,
+        ax.plot(s, r["h_p"] * um, "C0" + ls, marker="o", ms=3,
                 label=f"h_p at the crater, {reading} B.38")
-        ax.plot(s, np.asarray(r["sol"].protrusion_height()) * um, "C2" + ls, marker=".", ms=3,
+        ax.plot(s, r["h_line"] * um, "C2" + ls, marker=".", ms=3,
                 lw=0.8, label=f"h_p on the centre line, {reading} B.38")
-        ax.plot(s, np.asarray(r["sol"].clearance_height()) * um, "C1" + ls, marker="o", ms=3,
+        ax.plot(s, r["h_c"] * um, "C1" + ls, marker="o", ms=3,
                 label=f"h_c, {reading} B.38")
     s = np.linspace(0.0, _U2 * _T_POLISH, 2)
     for key, col in (("PWR", "C0"), ("CWR", "C1")):
