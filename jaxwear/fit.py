@@ -419,9 +419,9 @@ def _wear_arguments(w: argparse.ArgumentParser) -> None:
     w.add_argument("--grid", choices=("coarse", "report"), default="coarse",
                    help="rates file only: the film grid, coarse 24^2 (default, minutes) or the "
                    "report's 48^2 (about 5x the time)")
-    w.add_argument("--map-size", type=_positive_int, default=7, metavar="N",
+    w.add_argument("--map-size", type=_positive_int, default=5, metavar="N",
                    help="rates file only: N x N points of the misfit map over H* in [0.3, 30] "
-                   "GPa and r_d* (log-spaced; default 7)")
+                   "GPa and r_d* (log-spaced; default 5: 25 transients per cavitation model)")
 
 
 def _unique_columns(path, header, names) -> None:
