@@ -106,8 +106,8 @@ class _ClosedForm:
 
     a, c = 1e-8 * (3e9) ** 1.5 * 3e-8, 4e-9 * 3e9 * (3e-8) ** 0.5
 
-    def __init__(self):
-        self.calls = []
+    def __init__(self, batch=3):
+        self.calls, self.batch = [], batch
 
     def many(self, H, r):
         H, r = np.asarray(H, float), np.asarray(r, float)
@@ -120,7 +120,8 @@ class _ClosedForm:
         return rates[0], bool(ok[0]), int(steps[0])
 
 
-def test_refine_fit_recovers_a_closed_form_model_with_its_delta_method_errors():
+@pytest.mark.parametrize("batch", [3, 1])
+def test_refine_fit_recovers_a_closed_form_model_with_its_delta_method_errors(batch):
     # log PWR = log a - 1.5 log H - log r, log CWR = log c - log H - 0.5 log r: linear in the
     # logs, so Levenberg-Marquardt finds the exact parameters (H = 3 GPa, r = 30 nm) from a
     # start a factor 2-3 off, and the standard errors are the delta method's in closed form:
@@ -128,7 +129,7 @@ def test_refine_fit_recovers_a_closed_form_model_with_its_delta_method_errors():
     # differences of 2 % on an exponential are within 1.5 % of the slope)
     from jaxwear._macro.wear.calibration import refine_fit
 
-    m = _ClosedForm()
+    m = _ClosedForm(batch)
     target = m.many([3e9], [3e-8])[0][0]
     m.calls.clear()
     sigma = 0.05 * target
@@ -138,9 +139,13 @@ def test_refine_fit_recovers_a_closed_form_model_with_its_delta_method_errors():
     A = np.array([[-1.5, -1.0], [-1.0, -0.5]]) / 0.05
     se_log = np.sqrt(np.diag(np.linalg.inv(A.T @ A)))
     assert se == pytest.approx(p * se_log, rel=0.03)
-    # every evaluation is one batched call of three points (the trial and its neighbours)
-    # (the start, then one per step taken before the last, converged one)
-    assert set(m.calls) == {3} and len(m.calls) == steps
+    if batch == 3:
+        # every evaluation is one batched call of three points (the trial and its
+        # neighbours): the start, then one per step taken before the last, converged one
+        assert set(m.calls) == {3} and len(m.calls) == steps
+    else:
+        # unbatched: the trial alone, its two neighbours only once it is taken
+        assert m.calls[0] == 3 and set(m.calls[1:]) <= {1, 2}
 
 
 def test_rate_model_pads_the_last_batch_and_drops_the_padding(monkeypatch):

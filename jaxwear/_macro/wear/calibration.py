@@ -387,19 +387,36 @@ def refine_fit(model, start, target, sigma, *, max_steps: int = 12, rtol: float 
     target = np.asarray(target, float)
     sigma = np.asarray(sigma, float)
 
-    def at_with_jacobian(theta):
-        """Residual and forward-difference Jacobian at `theta`: the point and its two
-        neighbours in one batched call (a model without `many` evaluates them in turn)."""
-        pts = np.exp(np.stack([theta, theta + [fd_step, 0.0], theta + [0.0, fd_step]]))
+    # with a batched model (`many`, batch >= 3) the trial and its two neighbours cost one
+    # call: evaluate them together; otherwise the neighbours only once the trial is taken
+    together = hasattr(model, "many") and getattr(model, "batch", 1) >= 3
+
+    def evaluate(points):
+        pts = np.exp(np.asarray(points))
         if hasattr(model, "many"):
             rates, ok, _ = model.many(pts[:, 0], pts[:, 1])
         else:
             evals = [model(*q) for q in pts]
             rates = np.stack([e[0] for e in evals])
             ok = np.asarray([e[1] for e in evals])
-        res = np.where(ok[:, None], (rates - target) / sigma, np.nan)
-        return res[0], np.stack([(res[1] - res[0]) / fd_step,
-                                 (res[2] - res[0]) / fd_step], axis=1)
+        return np.where(np.asarray(ok)[:, None], (rates - target) / sigma, np.nan)
+
+    def neighbours(theta):
+        return [theta + [fd_step, 0.0], theta + [0.0, fd_step]]
+
+    def jacobian(r0, res):
+        return np.stack([(res[0] - r0) / fd_step, (res[1] - r0) / fd_step], axis=1)
+
+    def at_with_jacobian(theta):
+        """Residual and forward-difference Jacobian at `theta`."""
+        res = evaluate([theta, *neighbours(theta)])
+        return res[0], jacobian(res[0], res[1:])
+
+    def trial_point(theta):
+        """The trial's residual, and its Jacobian when evaluated with it (else None)."""
+        if together:
+            return at_with_jacobian(theta)
+        return evaluate([theta])[0], None
 
     theta = np.log(np.asarray(start, float))
     r, J = at_with_jacobian(theta)
@@ -417,11 +434,13 @@ def refine_fit(model, start, target, sigma, *, max_steps: int = 12, rtol: float 
             step = np.linalg.solve(a + lam * np.diag(np.diag(a) + 1e-12), -g)
             trial = theta + step
             # the trial's Jacobian is computed with it (it is needed when the step is taken)
-            r_t, J_t = at_with_jacobian(trial)
+            r_t, J_t = trial_point(trial)
             bar.update(1)
             bar.set_postfix_str(f"max |r| = {np.max(np.abs(r)):.3g} sigma")
             if np.all(np.isfinite(r_t)) and r_t @ r_t < r @ r:
                 theta, r, lam = trial, r_t, max(lam / 10, 1e-9)
+                if J_t is None:
+                    J_t = jacobian(r, evaluate(neighbours(theta)))
                 J = J_t if np.all(np.isfinite(J_t)) else J
             else:
                 lam *= 10
