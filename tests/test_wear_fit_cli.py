@@ -166,3 +166,23 @@ def test_rate_model_pads_the_last_batch_and_drops_the_padding(monkeypatch):
     assert seen == [[1, 2, 3], [4, 5, 6], [7, 7, 7]] and model.chunks(7) == 3
     assert rates[:, 0].tolist() == H.tolist() and rates.shape == (7, 2)
     assert ok.all() and steps.tolist() == [4] * 7
+
+
+def test_rate_model_of_batch_one_calls_the_unbatched_transient_per_point(monkeypatch):
+    from jaxwear._macro.wear import calibration as cal
+
+    seen = []
+
+    def fake_rates(problem, law, *rest):
+        seen.append((float(law.H_star), float(law.r_d)))
+        return np.array([float(law.H_star), float(law.r_d)]), True, 6
+
+    monkeypatch.setattr(cal, "_rates", fake_rates)
+    import jaxwear as jw
+
+    model = cal._RateModel(None, jw.MultiscaleWearLaw(), 367.0, None, None, None, None, None,
+                           64)
+    assert model.batch == cal.BATCH == 1
+    rates, ok, steps = model.many([1e9, 2e9], [1e-8, 2e-8])
+    assert seen == [(1e9, 1e-8), (2e9, 2e-8)] and rates.tolist() == [[1e9, 1e-8], [2e9, 2e-8]]
+    assert ok.tolist() == [True, True] and steps.tolist() == [6, 6]

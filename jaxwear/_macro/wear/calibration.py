@@ -251,17 +251,21 @@ def _rates_batch(problem, law, H_star, r_d, t_m, distance, cavitation, quadratur
     return jax.vmap(one)(H_star, r_d)
 
 
-#: transients per call of the batched program (static: one compilation for the map and the
-#: fit): the map runs in chunks of it, each Levenberg-Marquardt step evaluates its trial point
-#: and the trial's two forward-difference neighbours in one call
-BATCH = 3
+#: transients per call of the compiled program (static: one compilation for the map and the
+#: fit). 1: one transient a call (no vmap). With 3 the map runs in chunks of three under
+#: `vmap` and each Levenberg-Marquardt step evaluates its trial and the trial's two
+#: forward-difference neighbours in one call; measured on the 24^2 slurry film (9 map points,
+#: loaded machine) it lost: the batch runs in lockstep (its members' 3-14 steps, and the film
+#: solves' Newton and Krylov loops, to the slowest member's), 172 s at load 34 against 48 s
+#: serial at load 13, about 1.4x slower per point after scaling by the load, with the same
+#: rates to 6e-9
+BATCH = 1
 
 
 class _RateModel:
-    """(PWR, CWR) of the law with (H*, r_d*) replaced, through one compiled transient batched
-    over ``BATCH`` parameter sets (``vmap``: on the small film grids of the calibration the
-    solves are dominated by the cost per operation, not per cell, so a batch costs little
-    more than one transient; measured in docs/wear.md)."""
+    """(PWR, CWR) of the law with (H*, r_d*) replaced, through one compiled transient, one
+    parameter set a call (``batch = 1``, the default) or `batch` under ``vmap`` (see
+    ``BATCH``: measured slower on the calibration's film)."""
 
     def __init__(self, problem, law, t_m, distance, cavitation, quadrature, settings,
                  controller, max_steps, batch: int = BATCH):
@@ -275,6 +279,14 @@ class _RateModel:
         (Pa, m), in calls of `batch` (the last padded by repeating its last point)."""
         H = np.atleast_1d(np.asarray(H_star, float))
         R = np.atleast_1d(np.asarray(r_d, float))
+        if self.batch == 1:  # one transient a call, the unbatched program
+            out = []
+            for h, r in zip(H, R, strict=True):
+                lw = eqx.tree_at(lambda m: (m.H_star, m.r_d), self.law,
+                                 (jnp.asarray(float(h)), jnp.asarray(float(r))))
+                out.append(_rates(self.problem, lw, *self.rest))
+            return (np.stack([np.asarray(o[0]) for o in out]),
+                    np.asarray([bool(o[1]) for o in out]), np.asarray([int(o[2]) for o in out]))
         n, b = H.size, self.batch
         pad = (-n) % b
         Hp, Rp = np.r_[H, np.repeat(H[-1:], pad)], np.r_[R, np.repeat(R[-1:], pad)]
@@ -323,9 +335,8 @@ def misfit_map(
 ) -> WearMisfitMap:
     """PWR and CWR of the wear transient over the grid `H_star` x `r_d` (Pa, m; 1-D, > 0).
 
-    One compiled forward transient (the law's parameters are data) batched over ``BATCH``
-    points under ``vmap``; the map runs in calls of ``BATCH`` points, with a progress bar on a
-    terminal. `law`: a
+    One compiled forward transient (the law's parameters are data), ``BATCH`` points a call
+    (default one; see ``BATCH``), with a progress bar on a terminal. `law`: a
     :class:`~jaxwear._macro.wear.multiscale.MultiscaleWearLaw` (its reading and `R_d` kept).
     `pwr`, `cwr`, `sigma_*`: measured rates and standard deviations, m/m. The film and step
     strategies default to the fast transient settings of docs/wear.md (film rtol 1e-7, 4
