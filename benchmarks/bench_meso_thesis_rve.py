@@ -1,0 +1,1039 @@
+"""The thesis-scale RVE (C.1-C.2, Annex IV): throughput, wear stages, steady rate, dD_f, p_lim, h_m.
+
+What is measured, in this order (each step stores its results in ``meso_thesis_rve.json`` as it
+finishes and is skipped when the JSON holds it; runs are resumable from their checkpoints in
+``--work``, so a killed campaign continues where it stopped):
+
+1. ``probe``: the thesis's RVE (L_x = 200 um, h_m = 20 um, h_b = 30 um, h_TB = 50 um, debris of
+   d_d = 8.98 um) built and stepped for a few chunks: its sizes, C.1.1.4 checks, compile time,
+   steps/s and CPU seconds per step, and the same for the reduced scenes the campaign runs; from
+   them, the steps and hours each finding needs at the measured rate.
+2. ``vmap``: one batched program through :func:`jaxwear.sweep` (dD_f values of one scene, B = 1,
+   2, 4) against the unbatched chunk: the neighbour-list rebuild is a ``lax.cond`` inside
+   :func:`jaxwear.meso_step`, and under ``vmap`` its predicate is batched, so it becomes a
+   ``select`` that builds the list at every step. Scene seeds cannot share one batched program
+   at all: each seed's matrix and debris have other array shapes.
+3. ``campaign``: the wear runs (``CASES``, in order), each a resolved run or fatigue cycle jumping
+   (the engine's :class:`jaxwear.CycleJump` method, driven here cycle by cycle so that it can be
+   checkpointed; its :class:`jaxwear.RunInvariants` reported), until its horizon or
+   ``--deadline`` (UTC): z_m^w(t), z_m^d(t), ejected / damaged grains, bond damage.
+4. ``report``: stages (criterion in :func:`stages`), steady rates (:func:`fit_steady_rate`, the
+   function behind ``WearHistory.steady_rate()``: refusals reported as refusals), the rate over
+   seeds with its interval, the dD_f power law with its interval, p_lim, h_m; figures.
+
+    .venv/bin/python benchmarks/bench_meso_thesis_rve.py [probe|vmap|campaign|report|all]
+        [--deadline 2026-12-20T19:10] [--work DIR] [--only CASE ...]
+
+writes ``benchmarks/results/meso_thesis_rve.md`` / ``.json`` and the figures
+``meso_thesis_rve_{wear,powerlaw,plim_hm}.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import os
+import platform
+import resource
+import time
+from pathlib import Path
+
+import numpy as np
+
+import jaxwear  # noqa: F401  (x64)
+
+OUT = Path(__file__).resolve().parent / "results"
+JSON = OUT / "meso_thesis_rve.json"
+WORK = Path(os.environ.get("TMPDIR", "/tmp")) / "meso_thesis_rve"  # checkpoints, rows
+THESIS_CHI2 = 0.4363
+THESIS_CHI1 = 2.099  # Fig. C-30; its unit is not printed: um/ms (mm/s) fits Fig. C-22
+THESIS_R2 = 0.9099
+
+ROUGH = {"amplitude": 1e-6, "wavelength": 10e-6}
+# the thesis's RVE (C.1.1, Tab. C-2/C-3): L_x 200 um, h_m 20 um, h_b 30 um, h_TB 50 um; the debris
+# count that fills h_TB x L_x at the solid fraction 0.5 with d_d = 8.98 um (the packing rescales
+# the drawn sizes to the solid fraction: 74 grains of mean 8.98 um, CV 0.27)
+THESIS = {
+    "matrix": {"length": 200e-6, "thickness": 20e-6, "base_thickness": 30e-6},
+    "debris": {"n_grains": 74, "thickness": 50e-6, "mean_diameter": 8.98e-6, "std": 2.42e-6},
+    "workpiece": ROUGH,
+}
+# the reduced RVE the campaign runs (set after the probe, section "plan" of the report)
+REDUCED = {"matrix": {"length": 20e-6}, "debris": {"n_grains": 5}, "workpiece": ROUGH}
+PROBE_SCENES = {"thesis": THESIS, "reduced": REDUCED,
+                "reduced_40": {"workpiece": ROUGH}}
+PROBE_CHUNKS, PROBE_CHUNK = 3, 100
+VMAP_STEPS, VMAP_BATCHES = 60, (1, 2, 4)
+MPA = 1e-6  # dD_f in 1/Pa = MPa^-1 x 1e-6
+
+
+def _merge(*dicts):
+    out: dict = {}
+    for d in dicts:
+        for sec, kv in d.items():
+            out.setdefault(sec, {}).update(kv)
+    return json.loads(json.dumps(out))
+
+
+def _case(scene, steps, every=500, jump=None, group=(), **extra):
+    return dict(scene=scene, steps=steps, every=every, jump=jump, group=list(group), **extra)
+
+
+def _bond(ddf_mpa, p_lim=800e6):
+    return {"bond": {"dD_f": ddf_mpa * MPA, "p_lim": p_lim}}
+
+
+# campaign: name -> case (run in this order); filled from the plan (see the report)
+CASES: dict = {}
+
+
+def _define_cases(steps, jump_passes):
+    """The campaign, in priority order: seed 1 at dD_f = 0.1 MPa^-1 (resolved), the low end of
+    the dD_f sweep (cycle jumping), the other seeds, the rest of the sweep, p_lim = 50 MPa,
+    h_m = 16 um, and the size check (L_x = 40 um)."""
+    R = REDUCED
+
+    def seed(k):
+        return _case(_merge(R, {"scene": {"seed": k}}, _bond(0.1)), steps,
+                     group=("seeds", "ddf") if k == 1 else ("seeds",), seed=k, ddf=0.1,
+                     p_lim=800e6, h_m=8e-6)
+
+    def ddf(x):
+        return _case(_merge(R, _bond(x)), steps, jump=jump_passes, group=("ddf",), seed=1,
+                     ddf=x, p_lim=800e6, h_m=8e-6)
+
+    CASES.clear()
+    CASES["seed1_ddf0.1"] = seed(1)
+    CASES["seed1_ddf0.0001"] = ddf(1e-4)
+    CASES["seed2_ddf0.1"] = seed(2)
+    CASES["seed1_ddf0.01"] = ddf(1e-2)
+    CASES["seed3_ddf0.1"] = seed(3)
+    CASES["seed1_ddf0.001"] = ddf(1e-3)
+    CASES["plim50_ddf0.1"] = _case(_merge(R, _bond(0.1, 50e6)), steps, group=("plim",),
+                                   seed=1, ddf=0.1, p_lim=50e6, h_m=8e-6)
+    CASES["hm16_ddf0.1"] = _case(_merge(R, {"matrix": {"thickness": 16e-6}}, _bond(0.1)), steps,
+                                 group=("hm",), seed=1, ddf=0.1, p_lim=800e6, h_m=16e-6)
+    CASES["L40_seed1_ddf0.1"] = _case(_merge({"workpiece": ROUGH}, _bond(0.1)), steps,
+                                      group=("size",), seed=1, ddf=0.1, p_lim=800e6, h_m=8e-6)
+
+
+def _now():
+    return datetime.datetime.now(datetime.UTC)
+
+
+def _cpu():
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def _load():
+    return json.loads(JSON.read_text()) if JSON.exists() else {}
+
+
+def _store(key, value, merge=False):
+    """Set ``data[key]`` (with `merge`, update the dict there) in the JSON, under a lock: two
+    processes of the campaign (other cases) may store at the same time."""
+    import fcntl
+
+    with open(JSON.with_suffix(".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        data = _load()
+        if merge:
+            data.setdefault(key, {}).update(value)
+        else:
+            data[key] = value
+        tmp = JSON.with_suffix(f".json.tmp{os.getpid()}")
+        tmp.write_text(json.dumps(data, indent=1))
+        os.replace(tmp, JSON)
+
+
+def _write_json(path, obj):
+    tmp = Path(f"{path}.tmp")
+    tmp.write_text(json.dumps(obj))
+    os.replace(tmp, path)
+
+
+_BUILT: dict = {}
+
+
+def _build(over, steps=1000, every=500):
+    """The scene's (cfg, micro, debris, model, info). Scenes that differ only in their
+    ``[bond]`` p_lim and dD_f share one geometry: it is built once per process (the matrix
+    generation and the checks take minutes at this load) and the bond law's arrays are
+    replaced (same shapes: the compiled chunks are reused too)."""
+    import equinox as eqx
+    import jax.numpy as jnp
+
+    from jaxwear._meso.engine.scene import build_scene, load_scene
+
+    over = _merge(over, {"scene": {"steps": steps, "save_every": every}})
+    cfg = load_scene(over)
+    geo = json.dumps({k: v for k, v in over.items() if k not in ("bond", "scene")} | {
+        "seed": over["scene"].get("seed", 1)}, sort_keys=True)
+    b = cfg["bond"]
+    if geo in _BUILT:
+        micro, debris, model, info, b0 = _BUILT[geo]
+        same = {k: v for k, v in b.items() if k not in ("p_lim", "dD_f")} == {
+            k: v for k, v in b0.items() if k not in ("p_lim", "dD_f")}
+        if same:
+            d_res = b["delta_ratio"] * b["p_lim"] / info["k0"]
+            f = jnp.float64
+            model = eqx.tree_at(
+                lambda m: (m.laws.bond.p_lim, m.laws.bond.delta_res, m.laws.bond.dD_f_n,
+                           m.laws.bond.dD_f_t),
+                model,
+                (jnp.asarray(b["p_lim"], f), jnp.asarray(d_res, f), jnp.asarray(b["dD_f"], f),
+                 jnp.asarray(b["dD_f"], f)))
+            return cfg, micro, debris, model, dict(info, delta_res=d_res)
+    micro, debris, model, info = build_scene(cfg)
+    _BUILT[geo] = (micro, debris, model, info, dict(b))
+    return cfg, micro, debris, model, info
+
+
+# ---------------------------------------------------------------- 1. probe
+
+
+def probe(name, over):
+    from jaxwear._meso.engine.run import meso_simulate
+    from jaxwear._meso.engine.state import initial_state
+
+    w0, c0 = time.perf_counter(), _cpu()
+    cfg, micro, debris, model, info = _build(over, PROBE_CHUNKS * PROBE_CHUNK, PROBE_CHUNK)
+    s = initial_state(model)
+    c = info["checks"]
+    out = dict(
+        name=name, scene=over, build_wall=time.perf_counter() - w0, build_cpu=_cpu() - c0,
+        n_matrix=int(model.n_matrix), n_debris=int(model.n_debris),
+        n_bond_nodes=int(model.n_bond_nodes), n_debris_nodes=int(model.n_nodes),
+        debris_diameter=info["debris_diameter"], grain_diameter=info["grain_diameter"],
+        dt=float(model.dt), pass_steps=float(model.length) / 50.0 / float(model.dt),
+        velocity_ratio=c.velocity_ratio, inertial_number=c.inertial_number,
+        length=float(model.length), thickness=float(micro.thickness), chunks=[],
+    )
+    print(f"probe {name}: {out['n_matrix']} grains, {out['n_debris']} debris, "
+          f"{out['n_bond_nodes']} bond nodes, build {out['build_wall']:.0f} s", flush=True)
+    for i in range(PROBE_CHUNKS):
+        w0, c0 = time.perf_counter(), _cpu()
+        run = meso_simulate(model, s, PROBE_CHUNK, save_every=PROBE_CHUNK, throw=False)
+        wall, cpu = time.perf_counter() - w0, _cpu() - c0
+        s = run.state
+        out["chunks"].append(dict(
+            wall=wall, cpu=cpu, compile=run.compile_seconds, run_wall=run.run_seconds,
+            steps_per_s=run.steps_per_second,
+            updates_per_step=run.contact_updates_per_second / max(run.steps_per_second, 1e-300),
+            builds=int(s.nlist.n_builds), ok=run.ok, message=run.message,
+            load=os.getloadavg()[0]))
+        print(f"  chunk {i}: {out['chunks'][-1]}", flush=True)
+        if not run.ok:
+            break
+    ch = out["chunks"][1:] or out["chunks"]
+    out["compile_s"] = out["chunks"][0]["compile"]
+    out["steps_per_s"] = float(np.mean([c["steps_per_s"] for c in ch]))
+    out["cpu_per_step"] = float(np.mean([(c["cpu"]) / PROBE_CHUNK for c in ch]))
+    return out
+
+
+# ---------------------------------------------------------------- 2. vmap
+
+
+def vmap_cost():
+    """Wall and CPU seconds per state and step of one chunk of VMAP_STEPS steps: the unbatched
+    compiled scan (lax.cond: a build only when needed) against jw.sweep over B dD_f values
+    (the batched predicate makes the cond a select: a build at every step)."""
+    import equinox as eqx
+    import jax
+
+    import jaxwear as jw
+    from jaxwear._meso.engine.run import meso_simulate
+    from jaxwear._meso.engine.state import initial_state
+    from jaxwear._meso.engine.step import meso_step
+
+    cfg, micro, debris, model, info = _build(_merge(REDUCED, _bond(0.1)))
+    s0 = initial_state(model)
+    # past the first compaction, where builds are frequent
+    s0 = meso_simulate(model, s0, 200, save_every=200, throw=False).state
+
+    def chunk(ddf, state):
+        m = eqx.tree_at(lambda m: (m.laws.bond.dD_f_n, m.laws.bond.dD_f_t), model, (ddf, ddf))
+
+        def body(s, _):
+            return meso_step(m, s)[0], None
+
+        return jax.lax.scan(body, state, None, length=VMAP_STEPS)[0]
+
+    out = dict(steps=VMAP_STEPS, scene="reduced", n_bond_nodes=int(model.n_bond_nodes),
+               rows=[])
+    # unbatched: the engine's own compiled chunk
+    comp = 0.0
+    for _ in range(2):  # the second call reuses the compiled chunk
+        w0, c0 = time.perf_counter(), _cpu()
+        r = meso_simulate(model, s0, VMAP_STEPS, save_every=VMAP_STEPS, throw=False)
+        w, c = time.perf_counter() - w0, _cpu() - c0
+        comp = max(comp, r.compile_seconds)
+    builds = int(r.state.nlist.n_builds - s0.nlist.n_builds)
+    out["rows"].append(dict(batch=0, label="meso_simulate (lax.cond)", compile=comp,
+                            wall=w, cpu=c, per_state_step_wall=w / VMAP_STEPS,
+                            per_state_step_cpu=c / VMAP_STEPS, builds=builds))
+    print(out["rows"][-1], flush=True)
+    for b in VMAP_BATCHES:
+        ddf = jax.numpy.asarray(np.geomspace(1e-10, 1e-7, b) if b > 1 else [1e-7])
+        states = jax.tree_util.tree_map(lambda x, b=b: jax.numpy.stack([x] * b), s0)
+        w0 = time.perf_counter()
+        res = jw.sweep(chunk, ddf, states)
+        jax.block_until_ready(res.position)
+        first = time.perf_counter() - w0
+        w0, c0 = time.perf_counter(), _cpu()
+        res = jw.sweep(chunk, ddf, states)
+        jax.block_until_ready(res.position)
+        w, c = time.perf_counter() - w0, _cpu() - c0
+        nb = np.asarray(res.nlist.n_builds - s0.nlist.n_builds).tolist()
+        out["rows"].append(dict(batch=b, label=f"jw.sweep, B = {b} (select)",
+                                compile=first - w, wall=w, cpu=c,
+                                per_state_step_wall=w / (b * VMAP_STEPS),
+                                per_state_step_cpu=c / (b * VMAP_STEPS), builds=nb))
+        print(out["rows"][-1], flush=True)
+    return out
+
+
+# ---------------------------------------------------------------- 3. runs
+
+
+def _row(micro, model, frame, x, distance, time_eq):
+    from jaxwear._meso.engine.outputs import grain_damage, history_row
+
+    _, r = history_row(micro, model, frame, x)
+    D = frame.damage
+    g, broken = grain_damage(model, D)
+    return dict(
+        step=int(frame.step), t_resolved=float(frame.time), distance=float(distance),
+        t=float(time_eq), mat_all=float(r[1]), mat_intact=float(r[2]), n_damaged=int(r[3]),
+        n_ejected=int(r[4]), ra=float(r[5]), surface=float(r[10]), mean_D=float(np.mean(D)),
+        max_D=float(np.max(D)), broken=int(np.sum(D >= 1.0)),
+        wy=float(frame.workpiece[1]),
+    )
+
+
+class Run:
+    """One case: its scene, model, work folder, resumable state and rows."""
+
+    def __init__(self, name, case, work):
+        from jaxwear._meso.engine.outputs import sample_points
+        from jaxwear._meso.engine.run import frame_of
+        from jaxwear._meso.engine.scene import scene_digest
+        from jaxwear._meso.engine.state import initial_state
+
+        self.name, self.case = name, case
+        self.dir = Path(work) / name
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.cfg, self.micro, _, self.model, self.info = _build(
+            case["scene"], case["steps"], case["every"])
+        self.digest = scene_digest(self.cfg)
+        self.x = sample_points(self.micro, 400)
+        self.s0 = initial_state(self.model)
+        self.L = float(self.model.length)
+        self.v = abs(float(self.model.velocity))
+        self.pass_steps = self.L / self.v / float(self.model.dt)
+        self.ckpt = self.dir / "checkpoint.npz"
+        self.meta_path = self.dir / "rows.json"
+        self.meta = dict(rows=[_row(self.micro, self.model, frame_of(self.s0), self.x, 0.0, 0.0)],
+                         jumped=0, records=[], worst=dict(overlap=0.0, peak=0.0, mean=0.0,
+                                                          mono=0),
+                         resolved_steps=0, seconds=0.0, cpu=0.0, done=False, message="",
+                         x0=float(self.s0.workpiece[0]))
+        self.state = self.s0
+        if self.ckpt.exists() and self.meta_path.exists():
+            from jaxwear._meso.engine.run import load_checkpoint
+
+            self.state = load_checkpoint(str(self.ckpt), self.s0, scene_digest=self.digest)
+            meta = json.loads(self.meta_path.read_text())
+            step = int(self.state.step)
+            # rows written after the last checkpoint are dropped (computed again)
+            meta["rows"] = [r for r in meta["rows"] if r["step"] <= step]
+            meta["resolved_steps"] = step
+            self.meta = meta
+            print(f"{name}: resumed at step {step}", flush=True)
+
+    def distance(self, s):
+        return float(s.workpiece[0]) - self.meta["x0"] + self.meta["jumped"] * self.L
+
+    def save(self):
+        from jaxwear._meso.engine.run import save_checkpoint
+
+        _write_json(self.meta_path, self.meta)  # rows first: never behind the checkpoint
+        save_checkpoint(str(self.ckpt), self.state, scene_digest=self.digest)
+
+    def chunk_done(self, s, acc_over=0.0, secs=0.0, cpu=0.0):
+        from jaxwear._meso.engine.run import frame_of
+
+        d = self.distance(s)
+        self.meta["rows"].append(_row(self.micro, self.model, frame_of(s), self.x, d, d / self.v))
+        self.meta["resolved_steps"] = int(s.step)
+        self.meta["seconds"] += secs
+        self.meta["cpu"] += cpu
+        self.meta["worst"]["overlap"] = max(self.meta["worst"]["overlap"], float(acc_over))
+
+
+def _status(state):
+    if bool(state.nlist.overflow):
+        return (f"neighbour list overflow at step {int(state.step)} (candidates "
+                f"{int(state.nlist.max_candidates)}, pairs {int(state.nlist.max_pairs)}, cells "
+                f"{np.asarray(state.nlist.max_cell).tolist()})")
+    if bool(state.nonfinite):
+        return f"non-finite position or velocity at step {int(state.step)}"
+    return ""
+
+
+def run_case(name, case, work, deadline):
+    """Resolved steps in chunks of `every` (one compiled window chunk of the engine's cycle
+    jumping, which also records the largest contact overlap and the bonds in monotonic
+    softening); with `jump` passes of warm-up... the cycle: measure 1 pass in two halves, jump
+    by the engine's extrapolate_damage (its default CycleJump), settle 0.25 pass."""
+    import equinox as eqx
+    import jax
+    import jax.numpy as jnp
+
+    from jaxwear._meso.engine.acceleration import (
+        CycleJump,
+        _acc0,
+        _window_chunk,
+        extrapolate_damage,
+        fatigue_increment,
+    )
+
+    r = Run(name, case, work)
+    m = r.meta
+    if m["done"] and m["message"] == "horizon" and m["resolved_steps"] < int(case["steps"]):
+        m["done"] = False  # extended to a later horizon: go on from the checkpoint
+    if m["done"]:
+        return r
+    every = int(case["every"])
+    strat = CycleJump() if case["jump"] else None
+    model = r.model
+    tol = strat.envelope_tol if strat else 1e-6
+    horizon_steps = int(case["steps"])  # resolved steps
+    target_passes = case.get("passes")  # equivalent passes (cycle jumping), None: resolved only
+
+    def window(n_chunks):
+        acc = _acc0(model)
+        for _ in range(n_chunks):
+            if _now() > deadline:
+                return acc, "deadline"
+            if m["resolved_steps"] >= horizon_steps:
+                return acc, "horizon"
+            w0, c0 = time.perf_counter(), _cpu()
+            r.state, acc = _window_chunk(model, r.state, acc, every, tol)
+            jax.block_until_ready(r.state.position)
+            r.chunk_done(r.state, float(acc.overlap), time.perf_counter() - w0, _cpu() - c0)
+            msg = _status(r.state)
+            r.save()
+            if msg:
+                return acc, msg
+        return acc, ""
+
+    def n_chunks(passes):
+        return max(1, int(round(passes * r.pass_steps / every)))
+
+    msg = ""
+    if strat is None:
+        while not msg:
+            _, msg = window(50)
+    else:
+        first = m["resolved_steps"] == 0
+        while not msg:
+            pre = n_chunks(strat.warmup_passes if first else strat.settle_passes)
+            first = False
+            acc, msg = window(pre)
+            if msg:
+                break
+            d0 = r.state.bonds.damage
+            act0 = int(jnp.sum(r.state.active))
+            h = n_chunks(strat.measure_passes) // 2
+            acc1, msg = window(h)
+            if msg:
+                break
+            dmid = r.state.bonds.damage
+            acc2, msg = window(h)
+            if msg:
+                break
+            mono = acc1.monotonic | acc2.monotonic
+            wp = h * every / r.pass_steps
+            inc = fatigue_increment(d0, r.state.bonds.damage, mono, 2 * wp)
+            inc_j = jnp.minimum(fatigue_increment(d0, dmid, mono, wp),
+                                fatigue_increment(dmid, r.state.bonds.damage, mono, wp))
+            d1 = np.asarray(r.state.bonds.damage)
+            intact = d1 < 1.0
+            inc_np = np.asarray(inc)
+            peak = float(inc_np.max(initial=0.0))
+            mean = float(inc_np[intact].mean()) if intact.any() else 0.0
+            w = m["worst"]
+            w["peak"], w["mean"] = max(w["peak"], peak), max(w["mean"], mean)
+            w["mono"] = max(w["mono"], int(jnp.sum(mono)))
+            broke = int(np.sum((np.asarray(d0) < 1.0) & (d1 >= 1.0)))
+            ejected = act0 - int(jnp.sum(r.state.active))
+            left = math.inf if target_passes is None else int(
+                math.floor(target_passes - r.distance(r.state) / r.L))
+            n, why = 0, "event"
+            if not (broke or ejected):
+                j = extrapolate_damage(d1, inc_j, strat,
+                                       max_passes=None if left == math.inf else max(left, 0))
+                n = int(j.n_passes)
+                why = "rate" if n == 0 else ("cap" if n == int(j.n_cap) else "break")
+                if n >= 1:
+                    r.state = eqx.tree_at(lambda s: s.bonds.damage, r.state, j.damage)
+                    m["jumped"] += n
+                    r.chunk_done(r.state)
+                    r.save()
+            m["records"].append(dict(distance=r.distance(r.state) / r.L - n, peak=peak,
+                                     mean=mean, monotonic=int(jnp.sum(mono)), broken=broke,
+                                     ejected=ejected, n_passes=n, limited_by=why))
+            print(f"{name}: cycle {len(m['records'])} at {r.distance(r.state) / r.L:.2f} "
+                  f"passes, peak dD/pass {peak:.3g}, N = {n} ({why})", flush=True)
+            _write_json(r.meta_path, m)
+    m["message"] = msg
+    m["done"] = msg in ("horizon",) or (msg and msg != "deadline")
+    _write_json(r.meta_path, m)
+    print(f"{name}: stopped ({msg}) at step {m['resolved_steps']}, "
+          f"{r.distance(r.state) / r.L:.2f} passes", flush=True)
+    return r
+
+
+def summarise(r):
+    """The JSON entry of a run: its rows, invariants, rates."""
+    from jaxwear._meso.engine.acceleration import InvariantLimits, _node_spacing, run_invariants
+
+    m = r.meta
+    w = m["worst"]
+    inv = run_invariants(r.info["checks"], max_overlap=w["overlap"],
+                         node_spacing=_node_spacing(r.model), damage_per_pass_max=w["peak"],
+                         damage_per_pass_mean=w["mean"], monotonic_bonds=w["mono"],
+                         limits=InvariantLimits(), warn=False)
+    rows = m["rows"]
+    h0 = rows[0]["mat_all"]
+    s0 = rows[0]["surface"]
+    t = np.array([x["t"] for x in rows])
+    out = dict(
+        case={k: v for k, v in r.case.items() if k != "scene"}, scene=r.case["scene"],
+        n_matrix=int(r.model.n_matrix), n_debris=int(r.model.n_debris),
+        n_bond_nodes=int(r.model.n_bond_nodes), dt=float(r.model.dt), pass_steps=r.pass_steps,
+        length=r.L, thickness=float(r.micro.thickness), debris_diameter=r.info["debris_diameter"],
+        resolved_steps=m["resolved_steps"], seconds=m["seconds"], cpu=m["cpu"],
+        steps_per_s=m["resolved_steps"] / max(m["seconds"], 1e-9),
+        jumped=m["jumped"], records=m["records"], message=m["message"], done=m["done"],
+        passes=float(rows[-1]["distance"] / r.L), invariants=inv.as_dict(),
+        t=t.tolist(), t_resolved=[x["t_resolved"] for x in rows],
+        z_w=[h0 - x["mat_all"] for x in rows], z_d=[h0 - x["mat_intact"] for x in rows],
+        z_s=[s0 - x["surface"] for x in rows],
+        n_ejected=[x["n_ejected"] for x in rows], n_damaged=[x["n_damaged"] for x in rows],
+        mean_D=[x["mean_D"] for x in rows], max_D=[x["max_D"] for x in rows],
+        broken=[x["broken"] for x in rows],
+    )
+    # the mean bond damage gained per (equivalent) pass over the second half of the run: the
+    # resolved runs measure no windows, so their per-bond damage per pass (the invariant) is
+    # not measured; this is the figure beside it
+    p = np.asarray([x["distance"] for x in rows]) / r.L
+    d = np.asarray(out["mean_D"])
+    k = int(np.searchsorted(p, p[-1] / 2))
+    out["mean_D_per_pass_second_half"] = (
+        float((d[-1] - d[k]) / (p[-1] - p[k])) if p[-1] > p[k] else None)
+    return out
+
+
+def campaign(deadline, work, only=None):
+    for name, case in CASES.items():
+        if only and name not in only:
+            continue
+        data = _load().get("runs", {})
+        if name in data and data[name]["done"] and not (
+                data[name]["message"] == "horizon"
+                and data[name]["resolved_steps"] < int(case["steps"])):
+            continue
+        if _now() > deadline:
+            print(f"deadline passed: {name} not started", flush=True)
+            break
+        r = run_case(name, case, work, deadline)
+        _store("runs", {name: summarise(r)}, merge=True)
+
+
+# ---------------------------------------------------------------- 4. analysis
+
+
+def stages(t, z, min_frames=3, min_events=3):
+    """The three wear stages of z_m^w(t), by a stated criterion: the continuous three-segment
+    piecewise-linear least-squares fit of z(t) with breakpoints t_1 < t_2 at frame times (each
+    segment at least `min_frames` frames; brute force over the pairs). Stage I
+    (initialization) is [0, t_1], II (steady) [t_1, t_2], III (perturbed) [t_2, end]. They
+    are *identified* only if II is the steepest segment with slope_I < slope_II / 3 (the
+    initialization's rate negligible) and slope_III < slope_II / 2 (the rate drops); otherwise
+    the result says which condition failed; and stage II must hold at least `min_events`
+    rises of z (ejections: a single ejection is a step, not a steady stage). No wear at all
+    (z = 0): stage I only."""
+    t, z = np.asarray(t, float), np.asarray(z, float)
+    n = t.size
+    out = dict(found=False, t1=None, t2=None, slopes=None, reason="")
+    if n < 3 * min_frames or np.ptp(z) <= 0:
+        out["reason"] = ("no wear within the horizon (z_m^w = 0): stage I only" if n and
+                         np.ptp(z) <= 0 else f"{n} frames: too few to split in three stages")
+        return out
+    best = (math.inf, None)
+    for i in range(min_frames - 1, n - 2 * min_frames + 1):
+        for j in range(i + min_frames, n - min_frames + 1):
+            t1, t2 = t[i], t[j]
+            A = np.c_[np.ones(n), t, np.maximum(t - t1, 0), np.maximum(t - t2, 0)]
+            c, *_ = np.linalg.lstsq(A, z, rcond=None)
+            e = float(np.sum((A @ c - z) ** 2))
+            if e < best[0]:
+                best = (e, (i, j, c))
+    i, j, c = best[1]
+    s1, s2, s3 = c[1], c[1] + c[2], c[1] + c[2] + c[3]
+    out.update(t1=float(t[i]), t2=float(t[j]), i1=int(i), i2=int(j),
+               slopes=[float(s1), float(s2), float(s3)])
+    bad = []
+    if not s2 > 0:
+        bad.append(f"the middle segment does not wear (slope {s2:.3g} m/s)")
+    else:
+        if not s1 < s2 / 3:
+            bad.append(f"stage I's slope {s1:.3g} is not below a third of stage II's {s2:.3g}")
+        if not s3 < s2 / 2:
+            bad.append(f"stage III's slope {s3:.3g} is not below half of stage II's {s2:.3g} "
+                       "(no slowing within the horizon)")
+    events = int(np.sum(np.diff(z[i:j + 1]) > 0))
+    out["events_stage2"] = events
+    if events < min_events:
+        bad.append(f"stage II holds {events} rise(s) of z_m^w (ejections), fewer than "
+                   f"{min_events}: a step, not a steady stage")
+    out["found"] = not bad
+    out["reason"] = "; ".join(bad)
+    return out
+
+
+def rates(run):
+    """Steady rates of a run: over stage II (when the fit finds a middle segment) and over
+    the frames after 30 % of the run (WearHistory.steady_rate()'s default window), both by
+    fit_steady_rate (refusals kept with their reason); and the ejection rate."""
+    from jaxwear._meso.engine.outputs import fit_steady_rate
+
+    t, z = np.asarray(run["t"]), np.asarray(run["z_w"])
+    st = stages(t, z)
+    out = dict(stages=st)
+    if st["t1"] is not None:
+        sel = slice(st["i1"], st["i2"] + 1)
+        out["stage2"] = fit_steady_rate(t[sel], z[sel]).as_dict()
+    else:
+        out["stage2"] = None
+    sel = t >= 0.3 * t[-1]
+    out["default"] = fit_steady_rate(t[sel], z[sel]).as_dict()
+    ne = np.asarray(run["n_ejected"])
+    first = np.nonzero(ne > 0)[0]
+    out["t_first_ejection"] = float(t[first[0]]) if first.size else None
+    return out
+
+
+def best_rate(rt):
+    """The steady rate used downstream: stage II's fit when accepted, else the default
+    window's when accepted, else None (a refusal)."""
+    for k in ("stage2", "default"):
+        f = rt.get(k)
+        if f and f["ok"]:
+            return f, k
+    return None, None
+
+
+def seed_interval(values, confidence=0.95):
+    from scipy import stats
+
+    v = np.asarray(values, float)
+    if v.size < 2:
+        return None
+    m, s = float(v.mean()), float(v.std(ddof=1))
+    q = float(stats.t.ppf(0.5 + confidence / 2, v.size - 1))
+    return dict(mean=m, sd=s, n=int(v.size), half=q * s / math.sqrt(v.size),
+                lo=m - q * s / math.sqrt(v.size), hi=m + q * s / math.sqrt(v.size))
+
+
+def power_law(x, y, confidence=0.95):
+    """OLS of log y on log x: chi_1, chi_2, its standard error and interval (Student t, n-2
+    dof), R^2."""
+    from scipy import stats
+
+    lx, ly = np.log(np.asarray(x, float)), np.log(np.asarray(y, float))
+    n = lx.size
+    if n < 3:
+        return None
+    A = np.c_[lx, np.ones(n)]
+    c, *_ = np.linalg.lstsq(A, ly, rcond=None)
+    e = ly - A @ c
+    s2 = float(e @ e) / (n - 2)
+    cov = s2 * np.linalg.inv(A.T @ A)
+    se = math.sqrt(cov[0, 0])
+    q = float(stats.t.ppf(0.5 + confidence / 2, n - 2))
+    r2 = 1.0 - float(e @ e) / float(np.sum((ly - ly.mean()) ** 2))
+    return dict(chi1=float(math.exp(c[1])), chi2=float(c[0]), se=se, lo=float(c[0] - q * se),
+                hi=float(c[0] + q * se), r2=r2, n=n)
+
+
+# ---------------------------------------------------------------- 5. figures
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _label(run):
+    c = run["case"]
+    s = f"seed {c['seed']}, dD_f {c['ddf']:g} MPa^-1, p_lim {c['p_lim'] / 1e6:g} MPa"
+    if c["h_m"] != 8e-6:
+        s += f", h_m {c['h_m'] * 1e6:g} um"
+    return s + (" (cycle jumping)" if c["jump"] else "")
+
+
+def fig_wear(data, path):
+    runs = data.get("runs", {})
+    names = list(runs)
+    if not names:
+        return
+    plt = _plt()
+    ncol = 2
+    nrow = math.ceil(len(names) / ncol)
+    fig, axs = plt.subplots(nrow, ncol, figsize=(11, 2.9 * nrow), squeeze=False)
+    for ax, name in zip(axs.flat, names, strict=False):
+        r = runs[name]
+        t = np.asarray(r["t"]) * 1e6
+        ax.plot(t, np.asarray(r["z_w"]) * 1e6, "-", color="C0", lw=1.3, label="z_m^w (wear)")
+        ax.plot(t, np.asarray(r["z_d"]) * 1e6, "--", color="C3", lw=1.0, label="z_m^d (damage)")
+        ax.plot(t, np.asarray(r["z_s"]) * 1e6, ":", color="0.4", lw=0.9, label="z_s (surface)")
+        st = data.get("rates", {}).get(name, {}).get("stages", {})
+        if st.get("t1") is not None:
+            for tb in (st["t1"], st["t2"]):
+                ax.axvline(tb * 1e6, color="k", lw=0.7, ls="-.")
+            ymax = ax.get_ylim()[1]
+            for x, lab in ((st["t1"] / 2, "I"), ((st["t1"] + st["t2"]) / 2, "II"),
+                           ((st["t2"] + t[-1] * 1e-6) / 2, "III")):
+                ax.text(x * 1e6, 0.92 * ymax, lab, ha="center", fontsize=9)
+            ok = "stages identified" if st["found"] else "not three stages"
+        else:
+            ok = st.get("reason", "")[:40]
+        ax2 = ax.twinx()
+        ax2.plot(t, np.asarray(r["max_D"]), color="C2", lw=0.6, alpha=0.7)
+        ax2.plot(t, np.asarray(r["mean_D"]), color="C2", lw=0.6, ls="--", alpha=0.7)
+        ax2.set_ylim(0, 1.05)
+        ax2.set_ylabel("bond D (max, mean)", color="C2", fontsize=7)
+        ax.set_title(f"{_label(r)}\n{ok}", fontsize=8)
+        ax.set_xlabel("equivalent time (us)" if r["case"]["jump"] else "time (us)", fontsize=8)
+        ax.set_ylabel("level (um)", fontsize=8)
+    for ax in list(axs.flat)[len(names):]:
+        ax.axis("off")
+    axs.flat[0].legend(fontsize=7, loc="center left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def fig_powerlaw(data, path):
+    pl = data.get("powerlaw")
+    pts = data.get("ddf_points", [])
+    if not pts:
+        return
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    x = np.array([p["ddf"] for p in pts])
+    for p in pts:
+        if p["rate"] is not None:
+            ax.errorbar(p["ddf"], p["rate"] * 1e3, yerr=p["stderr"] * 1e3, fmt="o", color="C0")
+        else:
+            ax.plot(p["ddf"], ax.get_ylim()[0] if ax.lines else 1e-6, "v", color="C3")
+    if pl:
+        xx = np.geomspace(x.min(), x.max(), 50)
+        ax.plot(xx, pl["chi1"] * xx ** pl["chi2"] * 1e3, "-", color="C0",
+                label=f"fit: chi_2 = {pl['chi2']:.3f} [{pl['lo']:.3f}, {pl['hi']:.3f}]")
+        # the thesis's exponent through the same geometric mean
+        gm = math.exp(np.mean(np.log([p["rate"] for p in pts if p["rate"] is not None])))
+        gx = math.exp(np.mean(np.log([p["ddf"] for p in pts if p["rate"] is not None])))
+        ax.plot(xx, gm * (xx / gx) ** THESIS_CHI2 * 1e3, "--", color="k",
+                label=f"thesis's chi_2 = {THESIS_CHI2} (through the same mean)")
+    xt = np.geomspace(1e-4, 1e-1, 50)
+    ax.plot(xt, THESIS_CHI1 * xt**THESIS_CHI2, ":", color="0.3",
+            label="thesis Fig. C-30: 2.099 dD_f^0.4363 (read as um/ms = mm/s)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("dD_f (MPa^-1)")
+    ax.set_ylabel("steady wear rate z_m^w / t (mm/s)")
+    ax.legend(fontsize=7)
+    ax.set_title("dD_f sweep (triangles: no accepted rate)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig_plim_hm(data, path):
+    runs = data.get("runs", {})
+    groups = [("p_lim: 50 against 800 MPa (dD_f 0.1 MPa^-1, seed 1)",
+               ["seed1_ddf0.1", "plim50_ddf0.1"]),
+              ("h_m: 8 against 16 um (p_lim 800 MPa, dD_f 0.1 MPa^-1, seed 1)",
+               ["seed1_ddf0.1", "hm16_ddf0.1"])]
+    plt = _plt()
+    fig, axs = plt.subplots(2, 2, figsize=(11, 7))
+    for col, (title, names) in enumerate(groups):
+        for k, name in enumerate(names):
+            if name not in runs:
+                continue
+            r = runs[name]
+            t = np.asarray(r["t"]) * 1e6
+            lab = _label(r)
+            axs[0, col].plot(t, np.asarray(r["z_w"]) * 1e6, color=f"C{k}", label=f"z_m^w {lab}")
+            axs[0, col].plot(t, np.asarray(r["z_d"]) * 1e6, "--", color=f"C{k}")
+            axs[1, col].plot(t, np.asarray(r["n_ejected"]) / r["n_matrix"], color=f"C{k}",
+                             label=f"ejected, {r['n_matrix']} grains")
+            axs[1, col].plot(t, np.asarray(r["n_damaged"]) / r["n_matrix"], "--", color=f"C{k}",
+                             label="damaged (D = 1)")
+        axs[0, col].set_title(title, fontsize=9)
+        axs[0, col].set_ylabel("z_m^w (solid), z_m^d (dashed) (um)", fontsize=8)
+        axs[1, col].set_ylabel("fraction of the matrix grains", fontsize=8)
+        axs[1, col].set_xlabel("time (us)", fontsize=8)
+        for ax in axs[:, col]:
+            ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def damage_per_pass(r):
+    """Mean bond damage gained per (equivalent) pass over the second half of a run (-)."""
+    pas = np.asarray(r["t"]) * r["passes"] / max(r["t"][-1], 1e-300)
+    dm = np.asarray(r["mean_D"])
+    k = int(np.searchsorted(pas, pas[-1] / 2))
+    return float((dm[-1] - dm[k]) / (pas[-1] - pas[k])) if pas[-1] > pas[k] else None
+
+
+def analyse():
+    data = _load()
+    runs = data.get("runs", {})
+    data["rates"] = {n: rates(r) for n, r in runs.items()}
+    seeds = [n for n, r in runs.items() if "seeds" in r["case"]["group"]]
+    vals = []
+    for n in seeds:
+        f, _ = best_rate(data["rates"][n])
+        if f:
+            vals.append(f["rate"])
+    data["seed_rates"] = dict(runs=seeds, accepted=vals, interval=seed_interval(vals))
+    pts = []
+    for n, r in runs.items():
+        if "ddf" not in r["case"]["group"] or r["case"]["seed"] != 1:
+            continue
+        f, k = best_rate(data["rates"][n])
+        pts.append(dict(run=n, ddf=r["case"]["ddf"], rate=f["rate"] if f else None,
+                        stderr=f["stderr"] if f else None, window=k))
+    pts.sort(key=lambda p: p["ddf"])
+    data["ddf_points"] = pts
+    ok = [p for p in pts if p["rate"] is not None and p["rate"] > 0]
+    data["powerlaw"] = power_law([p["ddf"] for p in ok], [p["rate"] for p in ok])
+    # beside it (not a wear rate): the mean bond damage per pass against dD_f, the fatigue
+    # the wear is made of
+    dp = [(p["ddf"], damage_per_pass(runs[p["run"]])) for p in pts]
+    dp = [(x, y) for x, y in dp if y and y > 0]
+    data["damage_powerlaw"] = dict(points=dp, fit=power_law([x for x, _ in dp],
+                                                            [y for _, y in dp]))
+    for key in ("rates", "seed_rates", "ddf_points", "powerlaw", "damage_powerlaw"):
+        _store(key, data[key])
+    fig_wear(data, OUT / "meso_thesis_rve_wear.png")
+    fig_powerlaw(data, OUT / "meso_thesis_rve_powerlaw.png")
+    fig_plim_hm(data, OUT / "meso_thesis_rve_plim_hm.png")
+    return data
+
+
+# ---------------------------------------------------------------- 6. report
+
+
+def _f(x, fmt=".3g", none="-"):
+    return none if x is None else format(x, fmt)
+
+
+def report(data):
+    L = []
+    L.append("# The thesis-scale RVE: throughput, wear stages, steady rate, dD_f, p_lim, h_m\n")
+    L.append(f"Written {_now():%Y-%m-%d %H:%M} UTC by `benchmarks/bench_meso_thesis_rve.py`, "
+             f"{platform.machine()}, shared 2-core CPU (7 engineers' jobs on it: every time is "
+             "loaded; CPU seconds per step are the steadier figure). Runs single-threaded "
+             "(`XLA_FLAGS=--xla_cpu_multi_thread_eigen=false`), `nice -n 5`.\n")
+    pr = data.get("probe", {})
+    if pr:
+        L.append("## 1. Throughput at the thesis's size and at the reduced ones\n")
+        L.append("| scene | L_x x h_m (um) | grains | debris (d_d um) | bond nodes | debris nodes "
+                 "| dt (s) | steps a pass | build (s) | compile (s) | steps/s | CPU s a step "
+                 "| contact updates a step | load |")
+        L.append("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+        for name, p in pr.items():
+            ch = p["chunks"][-1]
+            L.append(f"| {name} | {p['length'] * 1e6:g} x {p['thickness'] * 1e6:g} | "
+                     f"{p['n_matrix']} | {p['n_debris']} ({p['debris_diameter'] * 1e6:.2f}) | "
+                     f"{p['n_bond_nodes']} | {p['n_debris_nodes']} | {p['dt']:.3g} | "
+                     f"{p['pass_steps']:.0f} | {p['build_wall']:.0f} | {p['compile_s']:.0f} | "
+                     f"{p['steps_per_s']:.1f} | {p['cpu_per_step'] * 1e3:.1f} ms | "
+                     f"{ch['updates_per_step']:.0f} | {ch['load']:.1f} |")
+        L.append("")
+    th = pr.get("thesis")
+    if th:
+        L.append("What the thesis's horizons cost at the thesis's size, at the measured CPU time "
+                 f"per step ({th['cpu_per_step'] * 1e3:.1f} ms, before the debris reach the "
+                 f"matrix; one pass L_x / v_t = {th['length'] / 50 * 1e6:g} us = "
+                 f"{th['pass_steps']:.0f} steps):\n")
+        L.append("| horizon (thesis) | steps | CPU hours (one core) |")
+        L.append("|---|---:|---:|")
+        for lab, T in (("one pass", th["length"] / 50), ("5.6 ms (Fig. C-25, A'')", 5.6e-3),
+                       ("14.4 ms (Fig. C-27, B'')", 14.4e-3), ("30 ms (Fig. C-24, A')", 30e-3),
+                       ("100 ms (Fig. C-26, B')", 100e-3)):
+            n = T / th["dt"]
+            L.append(f"| {lab} | {n:.3g} | {n * th['cpu_per_step'] / 3600:.3g} |")
+        L.append("")
+    vm = data.get("vmap")
+    if vm:
+        L.append("## 2. Batched program (`jw.sweep`) against the unbatched chunk\n")
+        L.append(f"Reduced scene ({vm['n_bond_nodes']} bond nodes), {vm['steps']} steps "
+                 "after 200, dD_f values batched (same geometry):\n")
+        L.append("| program | compile (s) | wall (s) | CPU (s) | per state and step: wall (ms) "
+                 "| CPU (ms) | builds in the chunk |")
+        L.append("|---|---:|---:|---:|---:|---:|---|")
+        base = vm["rows"][0]["per_state_step_cpu"]
+        for r in vm["rows"]:
+            L.append(f"| {r['label']} | {r['compile']:.1f} | {r['wall']:.2f} | {r['cpu']:.2f} "
+                     f"| {r['per_state_step_wall'] * 1e3:.2f} | "
+                     f"{r['per_state_step_cpu'] * 1e3:.2f} ({r['per_state_step_cpu'] / base:.1f}x)"
+                     f" | {r['builds']} |")
+        L.append("")
+    for extra in data.get("notes", []):
+        L.append(extra)
+    runs = data.get("runs", {})
+    if runs:
+        L.append("## 3. Wear runs\n")
+        L.append("| run | grains | resolved steps | passes (equiv.) | time (us) | jumped | "
+                 "steps/s (CPU ms a step) | first ejection (us) | ejected | damaged | "
+                 "z_m^w end (um) | "
+                 "stages (t_1, t_2 us) | stage II rate (mm/s) [95 %] | default-window rate | "
+                 "invariants | stopped |")
+        L.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---|---|---|---|")
+        for n, r in runs.items():
+            rt = data["rates"][n]
+            st = rt["stages"]
+            s2 = rt["stage2"]
+            d = rt["default"]
+
+            def rate_cell(f):
+                if f is None:
+                    return "-"
+                if f["ok"]:
+                    return (f"{f['rate'] * 1e3:.3g} [{f['ci_low'] * 1e3:.3g}, "
+                            f"{f['ci_high'] * 1e3:.3g}]")
+                return f"refused: {f['reason']}"
+
+            t1 = st["t1"] and st["t1"] * 1e6
+            t2 = st["t2"] and st["t2"] * 1e6
+            why = ": " + st["reason"] if st["reason"] else ""
+            stc = f"{'found' if st['found'] else 'not found'} ({_f(t1)}, {_f(t2)}){why}"
+            inv = r["invariants"]
+            invc = "ok" if inv["ok"] else "; ".join(inv["violations"])
+            L.append(
+                f"| {n} | {r['n_matrix']} | {r['resolved_steps']} | {r['passes']:.2f} | "
+                f"{r['t'][-1] * 1e6:.3g} | {r['jumped']} | {r['steps_per_s']:.0f} "
+                f"({r['cpu'] / max(r['resolved_steps'], 1) * 1e3:.2f}) | "
+                f"{_f(rt['t_first_ejection'] and rt['t_first_ejection'] * 1e6)} | "
+                f"{r['n_ejected'][-1]} | {r['n_damaged'][-1]} | {r['z_w'][-1] * 1e6:.3g} | "
+                f"{stc} | {rate_cell(s2)} | {rate_cell(d)} | {invc} | {r['message']} |")
+        L.append("")
+        L.append("Invariants (first run): " + "; ".join(
+            f"{k} = {v:.3g}" for k, v in next(iter(runs.values()))["invariants"].items()
+            if isinstance(v, float)) + "\n")
+        L.append("Mechanism figures per run: the first ejection, the bond damage reached and how "
+                 "fast it grows, the per-bond fatigue increments per pass measured by the cycle "
+                 "jumping windows (max over the windows; the resolved runs measure none), and "
+                 "what limited the jumps.\n")
+        L.append("| run | dD_f (MPa^-1) | p_lim (MPa) | first ejection (us) | "
+                 "mean / max bond D end | mean D per pass, 2nd half | broken bond nodes | "
+                 "peak dD/pass (windows) | "
+                 "jumps: N (limited by) | overlap / node spacing |")
+        L.append("|---|---:|---:|---:|---:|---:|---:|---:|---|---:|")
+        for n, r in runs.items():
+            c = r["case"]
+            rt = data["rates"][n]
+            jl = ", ".join(f"{j['n_passes']} ({j['limited_by']})" for j in r["records"]) or "-"
+            per = damage_per_pass(r)
+            pk = max((j["peak"] for j in r["records"]), default=None)
+            L.append(f"| {n} | {c['ddf']:g} | {c['p_lim'] / 1e6:g} | "
+                     f"{_f(rt['t_first_ejection'] and rt['t_first_ejection'] * 1e6)} | "
+                     f"{r['mean_D'][-1]:.3f} / {r['max_D'][-1]:.3f} | {_f(per)} | "
+                     f"{r['broken'][-1]} | {_f(pk)} | {jl} | "
+                     f"{r['invariants']['overlap_ratio']:.2f} |")
+        L.append("")
+        sr = data.get("seed_rates", {})
+        iv = sr.get("interval")
+        L.append("## 4. Steady rate over seeds\n")
+        L.append(f"Runs {sr.get('runs')}; accepted rates (mm/s): "
+                 f"{[round(v * 1e3, 4) for v in sr.get('accepted', [])]}; " + (
+                     f"mean {iv['mean'] * 1e3:.4g} mm/s, 95 % interval over seeds "
+                     f"[{iv['lo'] * 1e3:.4g}, {iv['hi'] * 1e3:.4g}] (n = {iv['n']}, "
+                     f"sd {iv['sd'] * 1e3:.3g})" if iv else
+                     "fewer than two accepted rates: no interval over seeds") + "\n")
+        L.append("## 5. dD_f power law\n")
+        for p in data.get("ddf_points", []):
+            L.append(f"- dD_f = {p['ddf']:g} MPa^-1 ({p['run']}): rate "
+                     + (f"{p['rate'] * 1e3:.4g} +- {p['stderr'] * 1e3:.2g} mm/s ({p['window']})"
+                        if p["rate"] is not None else "refused (no accepted steady rate)"))
+        pl = data.get("powerlaw")
+        L.append("")
+        L.append((f"Power law rate = chi_1 dD_f^chi_2 over {pl['n']} values: chi_2 = "
+                  f"{pl['chi2']:.3f} +- {pl['se']:.3f} (95 % [{pl['lo']:.3f}, {pl['hi']:.3f}]), "
+                  f"R^2 = {pl['r2']:.3f}; thesis chi_2 = {THESIS_CHI2} (R^2 = {THESIS_R2})")
+                 if pl else "No power law: fewer than three dD_f values with an accepted rate.")
+        L.append("")
+        dpl = data.get("damage_powerlaw", {})
+        if dpl.get("fit"):
+            f = dpl["fit"]
+            L.append("Beside it, not a wear rate: the mean bond damage gained per pass (second "
+                     "half of each run) against dD_f, "
+                     + ", ".join(f"{x:g}: {y:.3g}" for x, y in dpl["points"])
+                     + f"; power law exponent {f['chi2']:.3f} +- {f['se']:.3f} (95 % "
+                     f"[{f['lo']:.3f}, {f['hi']:.3f}], R^2 = {f['r2']:.3f}).\n")
+    L.append("Figures: `meso_thesis_rve_wear.png` (z_m^w, z_m^d, z_s per run with the stages; "
+             "bond damage on the right axis), `meso_thesis_rve_powerlaw.png`, "
+             "`meso_thesis_rve_plim_hm.png`.\n")
+    (OUT / "meso_thesis_rve.md").write_text("\n".join(L) + "\n")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("mode", choices=["probe", "vmap", "campaign", "report", "all"])
+    ap.add_argument("--deadline", default="2026-12-20T19:10")
+    ap.add_argument("--work", default=str(WORK))
+    ap.add_argument("--only", nargs="*")
+    ap.add_argument("--probe-scenes", nargs="*", default=list(PROBE_SCENES))
+    ap.add_argument("--steps", type=int, default=CAMPAIGN_STEPS)
+    ap.add_argument("--horizon", nargs=2, action="append", default=[], metavar=("CASE", "STEPS"),
+                    help="a later horizon (resolved steps) for one case: it goes on from its "
+                    "checkpoint")
+    a = ap.parse_args()
+    deadline = datetime.datetime.fromisoformat(a.deadline).replace(tzinfo=datetime.UTC)
+    _define_cases(a.steps, True)
+    for name, steps in a.horizon:
+        CASES[name]["steps"] = int(steps)
+    if a.mode in ("probe", "all"):
+        pr = _load().get("probe", {})
+        for n in a.probe_scenes:
+            if n not in pr:
+                pr[n] = probe(n, PROBE_SCENES[n])
+                _store("probe", pr)
+    if a.mode in ("vmap", "all") and "vmap" not in _load():
+        _store("vmap", vmap_cost())
+    if a.mode in ("campaign", "all"):
+        campaign(deadline, a.work, a.only)
+    report(analyse())
+
+
+CAMPAIGN_STEPS = 50000
+
+if __name__ == "__main__":
+    main()
