@@ -741,31 +741,48 @@ def fig_powerlaw(data, path):
     if not pts:
         return
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6, 4.2))
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
     x = np.array([p["ddf"] for p in pts])
+    xt = np.geomspace(1e-4, 1e-1, 50)
+    ax.plot(xt, THESIS_CHI1 * xt**THESIS_CHI2, ":", color="0.3",
+            label="thesis Fig. C-30: 2.099 dD_f^0.4363 (read as um/ms = mm/s)")
     for p in pts:
         if p["rate"] is not None:
             ax.errorbar(p["ddf"], p["rate"] * 1e3, yerr=p["stderr"] * 1e3, fmt="o", color="C0")
         else:
-            ax.plot(p["ddf"], ax.get_ylim()[0] if ax.lines else 1e-6, "v", color="C3")
+            ax.plot(p["ddf"], 1e-2, "v", color="C3")
+    ax.text(1.2e-4, 1.3e-2, "refused: no steady rate in reach (triangles)", color="C3",
+            fontsize=8)
     if pl:
         xx = np.geomspace(x.min(), x.max(), 50)
         ax.plot(xx, pl["chi1"] * xx ** pl["chi2"] * 1e3, "-", color="C0",
                 label=f"fit: chi_2 = {pl['chi2']:.3f} [{pl['lo']:.3f}, {pl['hi']:.3f}]")
-        # the thesis's exponent through the same geometric mean
-        gm = math.exp(np.mean(np.log([p["rate"] for p in pts if p["rate"] is not None])))
-        gx = math.exp(np.mean(np.log([p["ddf"] for p in pts if p["rate"] is not None])))
-        ax.plot(xx, gm * (xx / gx) ** THESIS_CHI2 * 1e3, "--", color="k",
-                label=f"thesis's chi_2 = {THESIS_CHI2} (through the same mean)")
-    xt = np.geomspace(1e-4, 1e-1, 50)
-    ax.plot(xt, THESIS_CHI1 * xt**THESIS_CHI2, ":", color="0.3",
-            label="thesis Fig. C-30: 2.099 dD_f^0.4363 (read as um/ms = mm/s)")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("dD_f (MPa^-1)")
     ax.set_ylabel("steady wear rate z_m^w / t (mm/s)")
     ax.legend(fontsize=7)
-    ax.set_title("dD_f sweep (triangles: no accepted rate)", fontsize=9)
+    ax.set_title("wear rate against dD_f (seed 1, p_lim 800 MPa)", fontsize=9)
+    dp = data.get("damage_powerlaw", {})
+    if dp.get("points"):
+        px, py = np.array(dp["points"]).T
+        bx.plot(px, py, "o", color="C2", label="mean bond damage per pass, 2nd half of each run")
+        f = dp.get("fit")
+        if f:
+            xx = np.geomspace(px.min(), px.max(), 50)
+            lx = np.log(xx)
+            mx = np.mean(np.log(px))
+            bx.plot(xx, f["chi1"] * xx ** f["chi2"], "-", color="C2",
+                    label=f"fit: exponent {f['chi2']:.2f} [{f['lo']:.2f}, {f['hi']:.2f}] (95 %)")
+            for e in (f["lo"], f["hi"]):  # the slopes of the interval through the data's centre
+                ym = f["chi1"] * math.exp(mx) ** f["chi2"]
+                bx.plot(xx, ym * np.exp(e * (lx - mx)), ":", color="C2", lw=0.8)
+        bx.set_xscale("log")
+        bx.set_yscale("log")
+        bx.set_xlabel("dD_f (MPa^-1)")
+        bx.set_ylabel("mean bond damage per pass (-)")
+        bx.legend(fontsize=7)
+        bx.set_title("beside it: the fatigue (not a wear rate)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -792,9 +809,11 @@ def fig_plim_hm(data, path):
                              label=f"ejected, {r['n_matrix']} grains")
             axs[1, col].plot(t, np.asarray(r["n_damaged"]) / r["n_matrix"], "--", color=f"C{k}",
                              label="damaged (D = 1)")
+            axs[1, col].plot(t, np.asarray(r["mean_D"]), ":", color=f"C{k}",
+                             label="mean bond damage")
         axs[0, col].set_title(title, fontsize=9)
         axs[0, col].set_ylabel("z_m^w (solid), z_m^d (dashed) (um)", fontsize=8)
-        axs[1, col].set_ylabel("fraction of the matrix grains", fontsize=8)
+        axs[1, col].set_ylabel("fraction of the grains; mean bond D", fontsize=8)
         axs[1, col].set_xlabel("time (us)", fontsize=8)
         for ax in axs[:, col]:
             ax.legend(fontsize=6)
@@ -977,7 +996,10 @@ def report(data):
                      f"mean {iv['mean'] * 1e3:.4g} mm/s, 95 % interval over seeds "
                      f"[{iv['lo'] * 1e3:.4g}, {iv['hi'] * 1e3:.4g}] (n = {iv['n']}, "
                      f"sd {iv['sd'] * 1e3:.3g})" if iv else
-                     "fewer than two accepted rates: no interval over seeds") + "\n")
+                     "fewer than two accepted rates: no interval over seeds")
+                 + ". A rate is the stage II fit when `fit_steady_rate` accepts it, whether or "
+                 "not the stage criterion found three stages (see the stages column: where it "
+                 "did not, the rate is that of a middle segment, not of a steady stage).\n")
         L.append("## 5. dD_f power law\n")
         for p in data.get("ddf_points", []):
             L.append(f"- dD_f = {p['ddf']:g} MPa^-1 ({p['run']}): rate "
