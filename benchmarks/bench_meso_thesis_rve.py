@@ -386,10 +386,13 @@ def _status(state):
 
 
 def run_case(name, case, work, deadline):
-    """Resolved steps in chunks of `every` (one compiled window chunk of the engine's cycle
-    jumping, which also records the largest contact overlap and the bonds in monotonic
-    softening); with `jump` passes of warm-up... the cycle: measure 1 pass in two halves, jump
-    by the engine's extrapolate_damage (its default CycleJump), settle 0.25 pass."""
+    """One case to its horizon (resolved steps) or `deadline`, resumable. Resolved steps run in
+    chunks of `every` (the engine's compiled window chunk of cycle jumping, which also records
+    the largest contact overlap and the bonds in monotonic softening). With `jump`, the engine's
+    cycle with its default :class:`CycleJump`, driven here one cycle at a time so that every
+    chunk and jump is checkpointed: warm-up 0.5 pass (settle 0.25 after a jump), measure 1 pass
+    in two halves, per-bond increments by ``fatigue_increment`` (the smaller of the halves'),
+    the jump by ``extrapolate_damage`` (no jump after a window with a break or an ejection)."""
     import equinox as eqx
     import jax
     import jax.numpy as jnp
