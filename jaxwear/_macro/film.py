@@ -267,6 +267,72 @@ def _initial_guess(rheology, h, gx, gy, du):
     return (tau_c - 0.5 * gx * h, -0.5 * gy * h)
 
 
+def _solve_stresses(rheology, h, gx, gy, du, a0, xi, wi, quadrature):
+    """The wall stresses ``(tau_x0, tau_y0)`` (Pa) that solve the no-slip conditions at every
+    point: pointwise Newton with an analytic 2x2 Jacobian and backtracking on ``|R|^2``, from
+    `a0` (no custom derivative: `film_state` wraps it in ``jax.lax.custom_root``)."""
+    split = quadrature.split
+    rtol = quadrature.rtol
+
+    # The fused step (default) evaluates the residual and its Jacobian together at every
+    # trial, so the accepted trial brings the next step's Jacobian: one film evaluation per
+    # Newton step. The reference path evaluates the Jacobian at the start of each step and
+    # the trials without it (two evaluations per step); both take the same iterates.
+    fused = quadrature.newton == "fused"
+
+    def cond(st: _FilmNewtonState):
+        return (st.k < quadrature.max_steps) & ~jnp.all(st.done)
+
+    def body(st: _FilmNewtonState):
+        a, done = st.a, st.done
+        if fused:
+            r, jac = st.r, st.jac
+        else:
+            r, _, jac = _evaluate(rheology, h, gx, gy, du, a, xi, wi, split, jacobian=True)
+        d = _solve2(jac, r)
+        d = (-d[0], -d[1])
+        m0 = r[0] ** 2 + r[1] ** 2
+
+        # Backtracking, point by point (Armijo on |R|^2, whose slope along the Newton step
+        # is -2|R|^2); a point without an accepted trial keeps its iterate.
+        def evaluate(t):
+            trial = (a[0] + t * d[0], a[1] + t * d[1])
+            if fused:
+                rt, sc_t, jac_t = _evaluate(
+                    rheology, h, gx, gy, du, trial, xi, wi, split, jacobian=True
+                )
+                return rt[0] ** 2 + rt[1] ** 2, (trial, rt, sc_t, jac_t)
+            rt, sc_t = _evaluate(rheology, h, gx, gy, du, trial, xi, wi, split)
+            return rt[0] ** 2 + rt[1] ** 2, (trial, rt, sc_t)
+
+        keep = (a, r, jnp.ones(h.shape, h.dtype)) + ((jac,) if fused else ())
+        ls = backtracking(evaluate, m0, keep, max_trials=50, accepted=done)
+        new = jax.tree_util.tree_map(lambda q, p: jnp.where(ls.accepted, q, p), ls.out, keep)
+        a_new, r_new, sc_new = new[:3]
+        rel = jnp.sqrt(r_new[0] ** 2 + r_new[1] ** 2) / jnp.where(sc_new > 0, sc_new, 1.0)
+        step = jnp.sqrt((a_new[0] - a[0]) ** 2 + (a_new[1] - a[1]) ** 2)
+        size = jnp.sqrt(a_new[0] ** 2 + a_new[1] ** 2)
+        done_new = done | (rel <= rtol) | (step <= 1e-15 * size)
+        return _FilmNewtonState(
+            k=st.k + 1,
+            a=a_new,
+            r=r_new,
+            scale=sc_new,
+            done=done_new,
+            jac=new[3] if fused else None,
+        )
+
+    if fused:
+        r0, sc0, jac0 = _evaluate(rheology, h, gx, gy, du, a0, xi, wi, split, jacobian=True)
+    else:
+        r0, sc0 = _evaluate(rheology, h, gx, gy, du, a0, xi, wi, split)
+        jac0 = None
+    rel0 = jnp.sqrt(r0[0] ** 2 + r0[1] ** 2) / jnp.where(sc0 > 0, sc0, 1.0)
+    done0 = rel0 <= rtol
+    init = _FilmNewtonState(k=0, a=a0, r=r0, scale=sc0, done=done0, jac=jac0)
+    return jax.lax.while_loop(cond, body, init).a
+
+
 def film_state(
     rheology: Any,
     h: Float[ArrayLike, "*shape"],
@@ -316,65 +382,8 @@ def film_state(
         return (a[0] * F0 + gx * F1 - du, a[1] * F0 + gy * F1)
 
     def solve(fun, a0):
-        del fun  # the same residual, evaluated with its analytic Jacobian below
-
-        # The fused step (default) evaluates the residual and its Jacobian together at every
-        # trial, so the accepted trial brings the next step's Jacobian: one film evaluation per
-        # Newton step. The reference path evaluates the Jacobian at the start of each step and
-        # the trials without it (two evaluations per step); both take the same iterates.
-        fused = quadrature.newton == "fused"
-
-        def cond(st: _FilmNewtonState):
-            return (st.k < quadrature.max_steps) & ~jnp.all(st.done)
-
-        def body(st: _FilmNewtonState):
-            a, done = st.a, st.done
-            if fused:
-                r, jac = st.r, st.jac
-            else:
-                r, _, jac = _evaluate(rheology, h, gx, gy, du, a, xi, wi, split, jacobian=True)
-            d = _solve2(jac, r)
-            d = (-d[0], -d[1])
-            m0 = r[0] ** 2 + r[1] ** 2
-
-            # Backtracking, point by point (Armijo on |R|^2, whose slope along the Newton step
-            # is -2|R|^2); a point without an accepted trial keeps its iterate.
-            def evaluate(t):
-                trial = (a[0] + t * d[0], a[1] + t * d[1])
-                if fused:
-                    rt, sc_t, jac_t = _evaluate(
-                        rheology, h, gx, gy, du, trial, xi, wi, split, jacobian=True
-                    )
-                    return rt[0] ** 2 + rt[1] ** 2, (trial, rt, sc_t, jac_t)
-                rt, sc_t = _evaluate(rheology, h, gx, gy, du, trial, xi, wi, split)
-                return rt[0] ** 2 + rt[1] ** 2, (trial, rt, sc_t)
-
-            keep = (a, r, jnp.ones(h.shape, h.dtype)) + ((jac,) if fused else ())
-            ls = backtracking(evaluate, m0, keep, max_trials=50, accepted=done)
-            new = jax.tree_util.tree_map(lambda q, p: jnp.where(ls.accepted, q, p), ls.out, keep)
-            a_new, r_new, sc_new = new[:3]
-            rel = jnp.sqrt(r_new[0] ** 2 + r_new[1] ** 2) / jnp.where(sc_new > 0, sc_new, 1.0)
-            step = jnp.sqrt((a_new[0] - a[0]) ** 2 + (a_new[1] - a[1]) ** 2)
-            size = jnp.sqrt(a_new[0] ** 2 + a_new[1] ** 2)
-            done_new = done | (rel <= rtol) | (step <= 1e-15 * size)
-            return _FilmNewtonState(
-                k=st.k + 1,
-                a=a_new,
-                r=r_new,
-                scale=sc_new,
-                done=done_new,
-                jac=new[3] if fused else None,
-            )
-
-        if fused:
-            r0, sc0, jac0 = _evaluate(rheology, h, gx, gy, du, a0, xi, wi, split, jacobian=True)
-        else:
-            r0, sc0 = _evaluate(rheology, h, gx, gy, du, a0, xi, wi, split)
-            jac0 = None
-        rel0 = jnp.sqrt(r0[0] ** 2 + r0[1] ** 2) / jnp.where(sc0 > 0, sc0, 1.0)
-        done0 = rel0 <= rtol
-        init = _FilmNewtonState(k=0, a=a0, r=r0, scale=sc0, done=done0, jac=jac0)
-        return jax.lax.while_loop(cond, body, init).a
+        del fun  # the same residual, evaluated with its analytic Jacobian
+        return _solve_stresses(rheology, h, gx, gy, du, a0, xi, wi, quadrature)
 
     def tangent_solve(lin, y):
         jac = _jacobian_blocks(lin, h.shape, h.dtype)
@@ -405,3 +414,270 @@ def film_flux(
     """Flux per unit width ``(q_x, q_y)`` (m^2/s) of the film; arguments as `film_state`."""
     st = film_state(rheology, h, gx, gy, u1, u2, quadrature)
     return st.qx, st.qy
+
+
+class FilmBlocks(eqx.Module):
+    """The film at given wall stresses (not solved), with its derivatives in closed form.
+
+    Evaluated at fixed quadrature nodes (those of the given stresses) from the fluidity and its
+    derivative at each node, ``K_ij = phi delta_ij + (phi'(|tau|)/|tau|) tau_i tau_j``
+    (the derivative of the shear-rate vector ``phi tau`` with respect to the stress vector):
+
+    - `r`: no-slip residuals ``(R_x, R_y)`` (m/s), ``R_i = int phi tau_i dz - (u2 - u1) [i = x]``;
+      `scale`: ``|u2 - u1| + int |tau| phi dz`` (m/s).
+    - `q`: flux ``(q_x, q_y)`` (m^2/s), ``q_i = h u1 [i = x] + int (h - z) phi tau_i dz`` (equal to
+      the centred form of `film_state` where ``R = 0``).
+    - `dr_da[i][j] = int K_ij dz` (m/(Pa s)), `dr_dg[i][j] = int z K_ij dz` (m^2/(Pa s)),
+      `dq_da[i][j] = int (h - z) K_ij dz` (m^2/(Pa s)), `dq_dg[i][j] = int (h - z) z K_ij dz`
+      (m^3/(Pa s)): derivatives with respect to the wall stresses ``a = (tau_x0, tau_y0)`` and the
+      pressure gradient ``g = (gx, gy)``.
+
+    The derivatives are those of the discrete quadrature: with the split (``FilmQuadrature.
+    split``) the nodes move with the cut height ``z_m(a, g)``, and that motion is added
+    (:func:`_moving_cut`; without it the tangents of the SF 32 % film are off by up to 7e-4
+    relative, the integrand's derivative being sharper than the integrand at the yield
+    transition). At a solved film the implicit flux tangent is ``dq/dg - dq/da (dr/da)^-1
+    dr/dg`` (:func:`condense`), equal to the forward derivative through `film_state`'s
+    ``custom_root`` to ~1e-12 relative, with no derivative of the solve itself.
+    """
+
+    r: tuple[Array, Array]
+    scale: Array
+    q: tuple[Array, Array]
+    dr_da: tuple[tuple[Array, Array], tuple[Array, Array]]
+    dr_dg: tuple[tuple[Array, Array], tuple[Array, Array]]
+    dq_da: tuple[tuple[Array, Array], tuple[Array, Array]]
+    dq_dg: tuple[tuple[Array, Array], tuple[Array, Array]]
+
+    @property
+    def relative_residual(self) -> Array:
+        """``|R| / scale`` (-) at every point."""
+        return jnp.sqrt(self.r[0] ** 2 + self.r[1] ** 2) / jnp.where(
+            self.scale > 0, self.scale, 1.0
+        )
+
+
+def film_blocks(
+    rheology: Any,
+    h: Float[ArrayLike, "*shape"],
+    gx: Float[ArrayLike, "*shape"],
+    gy: Float[ArrayLike, "*shape"],
+    u1: Float[ArrayLike, ""],
+    u2: Float[ArrayLike, ""],
+    stresses: tuple[Float[Array, "*shape"], Float[Array, "*shape"]],
+    quadrature: FilmQuadrature = FilmQuadrature(),
+    solve: bool = False,
+    compact: bool = False,
+) -> tuple[tuple[Array, Array], FilmBlocks]:
+    """The film at the wall `stresses` ``(tau_x0, tau_y0)`` (Pa): residual, flux and their
+    derivatives in closed form (:class:`FilmBlocks`), one evaluation of the fluidity and its
+    derivative at the quadrature nodes. Not differentiable (the Reynolds Newton iterations use
+    it; their gradients are implicit, through `film_state`).
+
+    With `solve` (static), the stresses are first solved for (the pointwise Newton of
+    `film_state`, started from `stresses`). With `compact` (static; needs the split), the part
+    of a film beyond its cut is evaluated only where the cut lies inside the film: where the
+    stress keeps its sign across the film (near-Couette flow, ~3/4 of the face points of the
+    thesis case) the cut is clipped to a wall, that part is empty and contributes exactly zero,
+    so skipping it changes nothing but the cost (the points with a cut are gathered, in chunks
+    of a quarter of the points, and their sums scattered back). Other arguments as `film_state`.
+
+    **Returns:** ``(stresses, blocks)``: the stresses evaluated (solved ones with `solve`) and
+    the :class:`FilmBlocks` there.
+    """
+    rheology = film_rheology(rheology, quadrature.table_points)
+    h, gx, gy = jnp.broadcast_arrays(
+        jnp.asarray(h, float), jnp.asarray(gx, float), jnp.asarray(gy, float)
+    )
+    du = jnp.broadcast_to(jnp.asarray(u2, float) - jnp.asarray(u1, float), h.shape)
+    u1b = jnp.broadcast_to(jnp.asarray(u1, float), h.shape)
+    xi_np, wi_np = quadrature.unit_rule()
+    xi = jnp.asarray(xi_np)
+    wi = jnp.asarray(wi_np)
+    ax, ay = (jnp.broadcast_to(jnp.asarray(s, float), h.shape) for s in stresses)
+    if solve:
+        ax, ay = _solve_stresses(rheology, h, gx, gy, du, (ax, ay), xi, wi, quadrature)
+    if compact and quadrature.split:
+        return (ax, ay), _blocks_compact(rheology, h, gx, gy, du, u1b, ax, ay, xi, wi)
+    z, w = _nodes(h, gx, gy, ax, ay, xi, wi, quadrature.split)
+    tx = gx[..., None] * z + ax[..., None]
+    ty = gy[..., None] * z + ay[..., None]
+    t = _safe_norm(tx, ty)
+    phi, dphi = jax.jvp(lambda s: _fluidity(rheology, s), (t,), (jnp.ones_like(t),))
+    pos = t > 0
+    c = jnp.where(pos, dphi / jnp.where(pos, t, 1.0), 0.0)
+    kxx = phi + c * tx * tx
+    kxy = c * tx * ty
+    kyy = phi + c * ty * ty
+    wz = w * z
+    wl = w * (h[..., None] - z)
+    wlz = wl * z
+
+    def block(weight):
+        sxx = jnp.sum(weight * kxx, axis=-1)
+        sxy = jnp.sum(weight * kxy, axis=-1)
+        syy = jnp.sum(weight * kyy, axis=-1)
+        return ((sxx, sxy), (sxy, syy))
+
+    r = (jnp.sum(w * phi * tx, axis=-1) - du, jnp.sum(w * phi * ty, axis=-1))
+    scale = jnp.abs(du) + jnp.sum(w * t * phi, axis=-1)
+    q = (h * u1b + jnp.sum(wl * phi * tx, axis=-1), jnp.sum(wl * phi * ty, axis=-1))
+    A, B, C, D = block(w), block(wz), block(wl), block(wlz)
+    if quadrature.split:
+        A, B, C, D = _moving_cut(h, gx, gy, ax, ay, z, w, xi, wi, phi, kxx, kxy, kyy, tx, ty,
+                                 (A, B, C, D))
+    return (ax, ay), FilmBlocks(r, scale, q, A, B, C, D)
+
+
+def _moving_cut(h, gx, gy, ax, ay, z, w, xi, wi, phi, kxx, kxy, kyy, tx, ty, blocks):
+    """Add to the fixed-node derivatives the motion of the split height ``z_m = -(g . a) /
+    |g|^2`` (the nodes and weights of both parts move with it), so that the blocks are the exact
+    derivatives of the discrete quadrature: ``dQ/dz_m = sum (dw/dz_m f + w dz/dz_m f')`` with
+    ``f' = df/dz`` at fixed (a, g), times ``dz_m/da``, ``dz_m/dg`` (zero where the cut is clipped
+    to a wall)."""
+    g2 = gx * gx + gy * gy
+    pos = g2 > 0
+    g2s = jnp.where(pos, g2, 1.0)
+    zm_raw = -(gx * ax + gy * ay) / g2s
+    active = pos & (zm_raw > 0.0) & (zm_raw < h)
+    zm = jnp.clip(zm_raw, 0.0, h)
+    dzdm = jnp.concatenate([xi, 1.0 - xi])  # dz/dz_m of the lower, upper nodes
+    dwdm = jnp.concatenate([wi, -wi])  # dw/dz_m
+    hz = h[..., None] - z
+    kg = (kxx * gx[..., None] + kxy * gy[..., None], kxy * gx[..., None] + kyy * gy[..., None])
+    ft = (phi * tx, phi * ty)
+    m_r = tuple(jnp.sum(dwdm * ft[i] + w * dzdm * kg[i], axis=-1) for i in range(2))
+    m_q = tuple(
+        jnp.sum(dwdm * hz * ft[i] + w * dzdm * (hz * kg[i] - ft[i]), axis=-1) for i in range(2)
+    )
+    da = (jnp.where(active, -gx / g2s, 0.0), jnp.where(active, -gy / g2s, 0.0))
+    dg = (
+        jnp.where(active, -(ax + 2.0 * zm * gx) / g2s, 0.0),
+        jnp.where(active, -(ay + 2.0 * zm * gy) / g2s, 0.0),
+    )
+    A, B, C, D = blocks
+
+    def add(M, m, d):
+        return tuple(tuple(M[i][j] + m[i] * d[j] for j in range(2)) for i in range(2))
+
+    return add(A, m_r, da), add(B, m_r, dg), add(C, m_q, da), add(D, m_q, dg)
+
+
+def _panel_sums(rheology, h, gx, gy, ax, ay, z0, length, xi, wi, lower):
+    """The integrals of :class:`FilmBlocks` over one part ``[z0, z0 + length]`` of the film
+    (`lower`: the part below the cut, whose length is the cut height; else the part above it),
+    with their derivatives with respect to the cut height (``m_r``, ``m_q``)."""
+    z = z0[..., None] + length[..., None] * xi
+    w = length[..., None] * wi
+    dzdm = xi if lower else 1.0 - xi
+    dwdm = wi if lower else -wi
+    tx = gx[..., None] * z + ax[..., None]
+    ty = gy[..., None] * z + ay[..., None]
+    t = _safe_norm(tx, ty)
+    phi, dphi = jax.jvp(lambda s: _fluidity(rheology, s), (t,), (jnp.ones_like(t),))
+    pos = t > 0
+    c = jnp.where(pos, dphi / jnp.where(pos, t, 1.0), 0.0)
+    kxx = phi + c * tx * tx
+    kxy = c * tx * ty
+    kyy = phi + c * ty * ty
+    hz = h[..., None] - z
+    ft = (phi * tx, phi * ty)
+    kg = (kxx * gx[..., None] + kxy * gy[..., None], kxy * gx[..., None] + kyy * gy[..., None])
+    out = []
+    for weight in (w, w * z, w * hz, w * hz * z):
+        out += [jnp.sum(weight * k, axis=-1) for k in (kxx, kxy, kyy)]
+    out += [jnp.sum(w * ft[0], axis=-1), jnp.sum(w * ft[1], axis=-1)]
+    out += [jnp.sum(w * t * phi, axis=-1)]
+    out += [jnp.sum(w * hz * ft[0], axis=-1), jnp.sum(w * hz * ft[1], axis=-1)]
+    out += [jnp.sum(dwdm * ft[i] + w * dzdm * kg[i], axis=-1) for i in range(2)]
+    out += [jnp.sum(dwdm * hz * ft[i] + w * dzdm * (hz * kg[i] - ft[i]), axis=-1)
+            for i in range(2)]
+    return jnp.stack(out)
+
+
+def _blocks_compact(rheology, h, gx, gy, du, u1b, ax, ay, xi, wi):
+    """:class:`FilmBlocks` with the part above the cut evaluated only where the cut lies inside
+    the film (`film_blocks` with ``compact``)."""
+    shape = h.shape
+    h, gx, gy, ax, ay, du, u1b = (a.reshape(-1) for a in (h, gx, gy, ax, ay, du, u1b))
+    n = h.shape[0]
+    g2 = gx * gx + gy * gy
+    pos = g2 > 0
+    g2s = jnp.where(pos, g2, 1.0)
+    zm_raw = jnp.where(pos, -(gx * ax + gy * ay) / g2s, 0.0)
+    active = pos & (zm_raw > 0.0) & (zm_raw < h)
+    zm = jnp.clip(zm_raw, 0.0, h)
+    # Below the cut for every point (the whole film where the cut is clipped to a wall).
+    zl = jnp.where(active, zm, h)
+    sums = _panel_sums(rheology, h, gx, gy, ax, ay, jnp.zeros_like(h), zl, xi, wi, True)
+    # Above the cut only where it is inside, in chunks of k points.
+    k = max(-(-n // 4), 1)
+    chunks = -(-n // k)
+    count = jnp.sum(active)
+    idx = jnp.nonzero(active, size=chunks * k, fill_value=0)[0]
+
+    def cond(c):
+        return c[0] * k < count
+
+    def body(c):
+        i, acc = c
+        sel = jax.lax.dynamic_slice(idx, (i * k,), (k,))
+        valid = (i * k + jnp.arange(k)) < count
+        part = _panel_sums(
+            rheology, h[sel], gx[sel], gy[sel], ax[sel], ay[sel], zm[sel], h[sel] - zm[sel],
+            xi, wi, False
+        )
+        part = jnp.where(valid[None, :], part, 0.0)
+        return i + 1, acc.at[:, sel].add(part)
+
+    sums = jax.lax.while_loop(cond, body, (jnp.asarray(0), sums))[1]
+    sums = sums.reshape((sums.shape[0],) + shape)
+    h, gx, gy, ax, ay, du, u1b, zm = (a.reshape(shape) for a in (h, gx, gy, ax, ay, du, u1b, zm))
+    active = active.reshape(shape)
+    g2s = g2s.reshape(shape)
+    blk = [((sums[3 * j], sums[3 * j + 1]), (sums[3 * j + 1], sums[3 * j + 2])) for j in range(4)]
+    r = (sums[12] - du, sums[13])
+    scale = jnp.abs(du) + sums[14]
+    q = (h * u1b + sums[15], sums[16])
+    m_r = (sums[17], sums[18])
+    m_q = (sums[19], sums[20])
+    da = (jnp.where(active, -gx / g2s, 0.0), jnp.where(active, -gy / g2s, 0.0))
+    dg = (
+        jnp.where(active, -(ax + 2.0 * zm * gx) / g2s, 0.0),
+        jnp.where(active, -(ay + 2.0 * zm * gy) / g2s, 0.0),
+    )
+
+    def add(M, m, d):
+        return tuple(tuple(M[i][j] + m[i] * d[j] for j in range(2)) for i in range(2))
+
+    A, B, C, D = blk
+    return FilmBlocks(r, scale, q, add(A, m_r, da), add(B, m_r, dg), add(C, m_q, da),
+                      add(D, m_q, dg))
+
+
+def condense(blocks: FilmBlocks):
+    """Eliminate the wall stresses from the linearised film, point by point.
+
+    With ``A = dr/da``, ``B = dr/dg``, ``C = dq/da``, ``D = dq/dg`` of `blocks`, the Newton
+    correction of the stresses for a change ``dg`` of the pressure gradient is ``da = -A^-1 (R +
+    B dg)``, and the flux changes by ``T dg + e`` with ``T = D - C A^-1 B`` (the implicit flux
+    tangent, m^3/(Pa s)) and ``e = -C A^-1 R`` (m^2/s).
+
+    **Returns:** ``(T, e, s, AB)``: `T[i][j]` = dq_i/dg_j, `e[i]`, ``s = A^-1 R`` (Pa) and
+    ``AB = A^-1 B`` (columns per g direction: `AB[i][j]` = (A^-1 B)_ij, m), so that
+    ``da = -(s + AB dg)``.
+    """
+    A = blocks.dr_da
+    B = blocks.dr_dg
+    C = blocks.dq_da
+    D = blocks.dq_dg
+    s = _solve2(A, blocks.r)
+    c0 = _solve2(A, (B[0][0], B[1][0]))  # A^-1 B[:, 0]
+    c1 = _solve2(A, (B[0][1], B[1][1]))  # A^-1 B[:, 1]
+    AB = ((c0[0], c1[0]), (c0[1], c1[1]))
+    T = tuple(
+        tuple(D[i][j] - C[i][0] * AB[0][j] - C[i][1] * AB[1][j] for j in range(2))
+        for i in range(2)
+    )
+    e = tuple(-(C[i][0] * s[0] + C[i][1] * s[1]) for i in range(2))
+    return T, e, s, AB

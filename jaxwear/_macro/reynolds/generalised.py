@@ -62,6 +62,7 @@ from ..finite_volume import couette_rhs
 from ..geometry import FaceGaps
 from ..grid import Grid
 from .classical import check_initial_pressure
+from .coupled import coupled_newton
 from .flux import (
     face_tangents,
     film_stresses,
@@ -72,6 +73,8 @@ from .flux import (
     tangent_preconditioner,
 )
 from .start import AbstractStart, WarmStart, as_start
+
+FILM_COUPLINGS = ("nested", "closed", "joint")
 
 __all__ = ["GeneralisedSolution", "NewtonSettings", "generalised_residual", "solve_generalised"]
 
@@ -103,6 +106,18 @@ class NewtonSettings(eqx.Module):
       the wall stresses of ``p`` moved to first order along ``t dp`` (their derivatives with
       respect to the face pressure gradients come with the Jacobian; default True), instead of
       the wall stresses of ``p`` themselves (False, the former start).
+    - `films`: how the face films enter the iteration (static): ``"nested"`` (default: every
+      trial's films solved to their tolerance, the flux tangents by a ``jax.linearize`` of a
+      further film solve at each step), ``"closed"`` (films solved at every trial, the tangents
+      in closed form from the solved film's nodes, carried with the accepted trial) or
+      ``"joint"`` (the face wall stresses are unknowns of the Newton iteration beside the
+      pressure, their 2x2 blocks condensed into the pressure stencil: one film evaluation per
+      trial and no film solve); :mod:`~jaxwear._macro.reynolds.coupled`. Same equations and
+      tolerances, so the same answer within them; the gradients are implicit in all three.
+    - `compact_films`: with ``films="closed"`` or ``"joint"``, evaluate the part of a face
+      film above its cut height only where the cut lies inside the film (default True;
+      elsewhere that part is empty and contributes zero: the same sums at ~60 % of the
+      cost, :func:`~jaxwear._macro.film.film_blocks`); False evaluates every node.
     """
 
     rtol: float = eqx.field(static=True, default=1e-10)
@@ -115,8 +130,15 @@ class NewtonSettings(eqx.Module):
     max_stall: int = eqx.field(static=True, default=8)
     linear_solver: AbstractLinearSolver | None = eqx.field(static=True, default=None)
     predict_stresses: bool = eqx.field(static=True, default=True)
+    films: str = eqx.field(static=True, default="nested")
+    compact_films: bool = eqx.field(static=True, default=True)
 
     def __check_init__(self):
+        if self.films not in FILM_COUPLINGS:
+            raise ValueError(
+                f"NewtonSettings.films = {self.films!r}; valid: "
+                + ", ".join(repr(f) for f in FILM_COUPLINGS)
+            )
         if isinstance(self.start, WarmStart):
             raise ValueError(
                 "NewtonSettings.start = WarmStart(...): settings are static (compiled in); pass "
@@ -161,6 +183,9 @@ class GeneralisedSolution(eqx.Module):
       ``(q, ny, nx+1)`` and the y-faces ``(q, ny+1, nx)`` (two tuples).
     Properties: `converged` (``result == RESULTS.successful``), `film_converged` (``result !=
     RESULTS.film_failed``).
+    - `film_evaluations`: with ``NewtonSettings(films="closed" | "joint")``, the trials
+      evaluated (each one film evaluation of every face point, with a film solve for
+      ``"closed"``), the start included; None for ``"nested"``.
     """
 
     pressure: Float[Array, "ny nx"]
@@ -170,6 +195,7 @@ class GeneralisedSolution(eqx.Module):
     result: RESULTS
     stress_x: tuple[Array, Array]
     stress_y: tuple[Array, Array]
+    film_evaluations: Int[Array, ""] | None = None
 
     @property
     def converged(self) -> Bool[Array, ""]:
@@ -321,6 +347,9 @@ def _solve_jit(diff, grid, quad, settings, start):
 @eqx.filter_custom_vjp
 def _solve(diff, grid, quad, settings, start):
     fg, rheology, u1, u2 = diff
+    if settings.films != "nested":
+        out = coupled_newton(grid, fg, rheology, u1, u2, quad, settings, start)
+        return GeneralisedSolution(*out)
     return _newton(grid, fg, rheology, u1, u2, quad, settings, start)
 
 
