@@ -32,6 +32,9 @@ def _load(tau_y, settings):
     return sol.load, sol.peak_pressure
 
 
+# Compile-bound: the joint solve's forward and backward programs and a film_state jvp; on the
+# shared 2-core machine (load ~30) the two joint tests took ~20 min with their compilation, so
+# they run in the slow suite.
 @pytest.fixture(scope="module")
 def joint():
     settings = jw.NewtonSettings(films="joint")
@@ -41,6 +44,7 @@ def joint():
     return settings, float(load), float(peak), float(grad)
 
 
+@pytest.mark.slow
 def test_joint_solve_equals_the_nested_solve(joint):
     _, load, peak, _ = joint
     # Both meet ||r|| <= 1e-10 ||b_ref|| (the joint one with every face film's no-slip residual
@@ -51,6 +55,7 @@ def test_joint_solve_equals_the_nested_solve(joint):
     assert load == pytest.approx(NESTED_LOAD, rel=1e-8)
 
 
+@pytest.mark.slow
 def test_joint_gradient_equals_central_differences(joint):
     settings, _, _, grad = joint
     # Central difference of the load in tau_y with a 1e-4 relative step: truncation
@@ -62,6 +67,7 @@ def test_joint_gradient_equals_central_differences(joint):
     assert grad == pytest.approx((up - dn) / (2 * h), rel=1e-5)
 
 
+@pytest.mark.slow
 def test_closed_form_tangents_equal_the_implicit_ones():
     law = jw.Papanastasiou(*SF32)
     rng = np.random.default_rng(0)
