@@ -114,6 +114,7 @@ class NewtonSettings(eqx.Module):
       pressure, their 2x2 blocks condensed into the pressure stencil: one film evaluation per
       trial and no film solve); :mod:`~jaxwear._macro.reynolds.coupled`. Same equations and
       tolerances, so the same answer within them; the gradients are implicit in all three.
+      The mass-conserving (JFO) solve always takes the nested path.
     - `compact_films`: with ``films="closed"`` or ``"joint"``, evaluate the part of a face
       film above its cut height only where the cut lies inside the film (default True;
       elsewhere that part is empty and contributes zero: the same sums at ~60 % of the
