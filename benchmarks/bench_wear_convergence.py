@@ -1,31 +1,42 @@
-"""Grid convergence of PWR and CWR and run time against error for the slurry wear transient.
+"""Grid convergence of PWR (the crater) and CWR for the slurry wear transient, per design.
 
     python benchmarks/bench_wear_convergence.py            # the study (resumable, see --cache)
-    python benchmarks/bench_wear_convergence.py --quick    # two coarse grids only (smoke)
+    python benchmarks/bench_wear_convergence.py --quick    # the two coarsest levels (smoke)
     python benchmarks/bench_wear_convergence.py --report-only
 
 The 761 s core-drill transient (SF 32 % slurry, Papanastasiou(61.01, 5.26, 0.48, 2.0), Tab. B-4
-gap, u2 = 2.67 m/s, p+ (NoCavitation), warm film starts, both readings of B.38 sharing one
-compiled program) on the nested graded grids of ``bench_wear.py`` (level k: h_min 4 um / 2^k,
-growth 1 + 0.3 / 2^k, h_max L / 8 / 2^k on the 3 mm square; k = -1..3: 32^2 to 288^2).
+gap, u2 = 2.67 m/s, p+ (NoCavitation), warm film starts, both readings of B.38) at the report's
+fast settings (film rtol 1e-7, 2 Gauss points per face and 4 per film part, step rtol 1e-2).
 
-Each case is (grid level, film rtol, film points, transient rtol): "2x8" film points are 2
-Gauss points per face and 4 per film part (``n_quad=2``, ``FilmQuadrature(n_points=4)``), "3x12"
-the library's defaults (3 and 6). The worn fields at 0, 367 and 761 s of every run are kept in
-the cache folder (``--cache``, default ``~/.cache/jaxwear/bench_wear_convergence``; a case found
-there is not rerun) so that the measures are recomputed from them without a transient.
+**Grids: exactly nested.** One grid map per family (the faces of level n are the images of
+``n + 1`` equally spaced points under a fixed map), n = 20, 40, 80, 160 cells a side: every
+cell of a level is split in four at the next, so the refinement ratio is exactly 2. (The former
+study's levels 32^2, 48^2, 80^2, 144^2 were graded grids whose cell counts were rounded up to a
+multiple of 16: their refinement ratios were 1.5, 1.67 and 1.8, not the 2 its orders assumed.)
+Families: ``tip``, the map of ``bench_wear.grid(0)`` (graded around the tip: h_min 4 um x 36 /
+n ... at n = 80, 1.8 um), and ``crater``, the same numbers of cells graded around the crater
+as well (focus lines x = -b, y = +-b/4 besides the tip's; the lobes lie at (-0.9 b, +-0.2 b)
+(consistent) and (-1.2 b, +-0.3 b) (printed)).
 
-Measures (both per reading): the centre-line protrusion (``protrusion_height``, the former
-PWR), the crater (``crater_height``: quadratic-interpolated maximum of the worn depth
-upstream of the tip, next to the diamond) and the clearance one diamond length upstream (CWR).
-Convergence: observed order ``log2(d1 / d2)`` from three consecutive levels (the grid map halves
-every length from one level to the next) and the Richardson limit from the finest three, per
-measure and reading, at the reference design (film rtol 1e-7, 2x8 points, transient rtol 1e-3).
-Run time against error: every case against those limits, the Pareto front (no case both
-faster and more accurate in the larger of the PWR and CWR errors) marked.
+**Designs** (``solve_wear(exposure=...)``): ``continued`` (the state is the matrix level,
+integrated on under the exposed pyramid; the surface is ``min(level, pyramid)`` point by point),
+``cell`` (the former: a cell stops wearing when its centre reaches the pyramid) and
+``fraction`` (a cell's rate weighted by its matrix fraction, the exact pyramid footprint in
+the cell at its level). All share one compiled program per grid size (the exposure and the
+grid's coordinates are data).
 
-Writes ``benchmarks/results/wear_convergence.md``, ``.json``, ``wear_convergence.png`` and
-``wear_pareto.png`` (``--quick``: ``wear_convergence_quick.*``).
+**Measures** per run: PWR at the crater by the border reading (``crater_height``, default: max
+of ``min(Q, pyramid)``, Q a quadratic fitted to the matrix level, the pyramid written out) and
+by the former quadratic of the capped field, the centre-line PWR, CWR at L_D upstream.
+Convergence per design, reading and measure: observed orders ``log2(d1/d2)`` over consecutive
+levels and the Richardson limit from the finest three. Also run: the report's own grid
+(``bench_wear.grid(1)``, 80^2, h_min 2 um), whose error against the limits is given.
+
+The worn fields (capped surface and state) at 0, 367 and 761 s of every run are cached
+(``--cache``, default ``~/.cache/jaxwear/bench_wear_convergence_nested``; a case found there
+is not rerun), so the measures are recomputed without a transient. Writes
+``benchmarks/results/wear_convergence.md``, ``.json`` and ``wear_convergence.png``
+(``--quick``: ``wear_convergence_quick.*``).
 """
 
 from __future__ import annotations
@@ -46,52 +57,84 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from bench_wear import SAVE, T_END, T_M, U2, grid  # noqa: E402  (the same grids and times)
+from bench_wear import SAVE, T_END, T_M, U2, B, grid  # noqa: E402  (the same times)
 
 import jaxwear as jw  # noqa: E402
 from jaxwear._macro.wear import transient as T  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 READINGS = ("consistent", "printed")
-POINTS = {"2x8": (2, 4), "3x12": (3, 6)}  # (Gauss points per face, points per film part)
-REF = (1e-7, "2x8", 1e-3)  # the convergence study's design: film rtol, film points, rtol
-LEVELS = (-1, 0, 1, 2, 3)
-# run time against error: the reference design on every level, then the other settings
-CASES = [(k, *REF) for k in LEVELS[:-1]]
-CASES += [(k, 1e-7, "2x8", 1e-2) for k in (0, 1, 2)]
-CASES += [(k, 1e-7, "3x12", r) for k in (0, 1) for r in (1e-3, 1e-2)]
-CASES += [(1, 1e-10, "2x8", r) for r in (1e-3, 1e-2)]
-CASES += [(LEVELS[-1], *REF)]
-QUICK = [(k, *REF) for k in (-1, 0)]
+LEVELS = (10, 20, 40, 80, 160)
+HALF = 8 * B  # the 3 mm square
+FILM_RTOL, N_QUAD, N_POINTS, STEP_RTOL = 1e-7, 2, 4, 1e-2  # the report's fast settings
+FOCUS = {"tip": ((0.0,), (0.0,)), "crater": ((0.0, -B), (0.0, -0.25 * B, 0.25 * B))}
+# run order: what the convergence claims need first (the finest level is the costliest)
+DESIGNS = (("tip", "continued"), ("tip", "cell"), ("crater", "continued"), ("tip", "fraction"))
+CASES = [(n, m, e) for n in LEVELS for (m, e) in DESIGNS]
+# the report's own grid with both exposures, and the step tolerance's share of the error
+EXTRA = [("report80", "tip", "continued"), ("report80", "tip", "cell"),
+         (80, "tip", "continued", 1e-3)]
+CASES += EXTRA
+QUICK = [(n, m, e) for n in LEVELS[:2] for (m, e) in DESIGNS[:2]]
+MEAS = ("PWR_border", "PWR_quadratic", "PWR_centre_line", "CWR")
+
+
+def nested_faces(focus, n):
+    """Faces of the level with `n` cells of the fixed map around `focus` (m): the cell-count
+    density of ``bench_wear.grid(0)`` (h_min 4 um, growth 1.3, h_max b), integrated and
+    inverted at n + 1 equally spaced values (``Grid.graded``'s placement without its rounding of
+    the cell count)."""
+    focus = np.asarray(focus, float)
+    lo, hi = -HALF, HALF
+    pts = [np.linspace(lo, hi, 20001)]
+    for f in focus:
+        off = np.geomspace(4e-6 / 50.0, 2 * HALF, 4000)
+        pts += [f - off, f + off, np.array([f])]
+    x = np.unique(np.clip(np.concatenate(pts), lo, hi))
+    d = np.min(np.abs(x[:, None] - focus[None, :]), axis=1)
+    rho = 1.0 / np.minimum(B, 4e-6 + 0.3 * d)
+    phi = np.concatenate([[0.0], np.cumsum(0.5 * (rho[1:] + rho[:-1]) * np.diff(x))])
+    faces = np.interp(np.linspace(0.0, phi[-1], n + 1), phi, x)
+    faces[0], faces[-1] = lo, hi
+    return faces
+
+
+def case_grid(n, family):
+    if n == "report80":
+        return grid(1)
+    fx, fy = FOCUS[family]
+    return jw.Grid(nested_faces(fx, n), nested_faces(fy, n))
 
 
 def key(case):
-    k, frtol, pts, rtol = case
-    return f"k{k}_film{frtol:g}_{pts}_rtol{rtol:g}"
+    n, family, exposure, rtol = (*case, STEP_RTOL)[:4]
+    return f"{n}_{family}_{exposure}" + ("" if rtol == STEP_RTOL else f"_rtol{rtol:g}")
 
 
 def run_case(case, cache: Path) -> dict:
-    """Both readings of one case (first call timed with its compilation, then a second)."""
-    k, frtol, pts, rtol = case
-    g = grid(k)
-    n_quad, n_points = POINTS[pts]
+    n, family, exposure, rtol = (*case, STEP_RTOL)[:4]
+    g = case_grid(n, family)
     slurry = jw.Papanastasiou(61.01, 5.26, 0.48, 2.0)
-    pr = jw.ReynoldsProblem(g, jw.thesis_gap(), slurry, 0.0, U2, n_quad=n_quad)
+    pr = jw.ReynoldsProblem(g, jw.thesis_gap(), slurry, 0.0, U2, n_quad=N_QUAD)
+    # tolerances as arrays: Python floats would be static and recompile the transient
     ctrl = dfx.PIDController(rtol=jnp.asarray(rtol), atol=jnp.asarray(1e-8), norm=T._worn_rms)
-    out = dict(level=k, grid=f"{g.nx}x{g.ny}", film_rtol=frtol, points=pts, rtol=rtol)
+    out = dict(level=n, family=family, exposure=exposure, step_rtol=rtol, grid=f"{g.nx}x{g.ny}",
+               h_min_um=float(min(np.diff(np.asarray(g.x_faces)).min(),
+                                  np.diff(np.asarray(g.y_faces)).min()) * 1e6))
     fields = {}
-    for i, reading in enumerate(READINGS):
+    for reading in READINGS:
         law = jw.MultiscaleWearLaw(attack_angle_law=reading)
         t0 = time.perf_counter()
         sol = jw.solve_wear(pr, law, T_END, save_times=SAVE, stepsize_controller=ctrl,
-                            settings=jw.NewtonSettings(rtol=frtol),
-                            quadrature=jw.FilmQuadrature(n_points=n_points))
+                            settings=jw.NewtonSettings(rtol=FILM_RTOL),
+                            quadrature=jw.FilmQuadrature(n_points=N_POINTS), exposure=exposure)
         sol.worn.block_until_ready()
         wall = time.perf_counter() - t0
         out[reading] = dict(wall_s=wall, steps=int(sol.stats["num_steps"]),
                             rejected=int(sol.stats["num_rejected_steps"]),
-                            first_call=(i == 0), load=os.getloadavg()[0])
+                            load=os.getloadavg()[0])
         fields[reading] = np.asarray(sol.worn)
+        fields[reading + "_level"] = np.asarray(sol.level)
         print(key(case), reading, out[reading], flush=True)
     np.savez_compressed(cache / f"{key(case)}.npz", **fields)
     (cache / f"{key(case)}.json").write_text(json.dumps(out, indent=1))
@@ -100,12 +143,13 @@ def run_case(case, cache: Path) -> dict:
 
 def main(argv=None):
     ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true", help="two coarse grids only")
+    ap.add_argument("--quick", action="store_true", help="the two coarsest levels only")
     ap.add_argument("--report-only", action="store_true", help="tables from the cache only")
     ap.add_argument("--cache", default=str(Path.home() / ".cache" / "jaxwear"
-                                          / "bench_wear_convergence"))
+                                          / "bench_wear_convergence_nested"))
     ap.add_argument("--only", default=None, help="comma-separated case keys to run")
     args = ap.parse_args(argv)
+    jw.enable_compilation_cache()
     cache = Path(args.cache)
     cache.mkdir(parents=True, exist_ok=True)
     cases = QUICK if args.quick else CASES
@@ -127,28 +171,34 @@ def measures(case, cache: Path) -> dict | None:
         return None
     data = np.load(f)
     meta = json.loads((cache / f"{key(case)}.json").read_text())
-    g = grid(case[0])
+    g = case_grid(case[0], case[1])
     gap = jw.thesis_gap()
     dist = abs(U2) * T_M
     i_m = int(np.argmin(np.abs(SAVE - T_M)))
     res = dict(meta)
+
+    def rate(h):
+        h = np.asarray(h)
+        return float((h[i_m] - h[0]) / dist * 1e6)
+
     for reading in READINGS:
         w = jnp.asarray(data[reading])
-        hp = np.asarray(jw.protrusion_height(g, gap, w, 0.0, U2))
-        hc = np.asarray(jw.clearance_height(g, gap, w, 0.0, U2))
-        cr = np.asarray(jw.crater_height(g, gap, w, 0.0, U2))
-        cp = np.asarray(jw.crater_height(g, gap, w, 0.0, U2, p=32))
+        lev = jnp.asarray(data[reading + "_level"])
+        field = lev if case[2] == "continued" else w
+        x, y = jw.crater_location(g, gap, field, 0.0, U2)
         res[reading].update(
-            PWR_crater_p32=(cp[i_m] - cp[0]) / dist * 1e6,
-            PWR_centre_line=(hp[i_m] - hp[0]) / dist * 1e6,
-            PWR_crater=(cr[i_m] - cr[0]) / dist * 1e6,
-            CWR=(hc[i_m] - hc[0]) / dist * 1e6,
+            PWR_border=rate(jw.crater_height(g, gap, field, 0.0, U2)),
+            PWR_quadratic=rate(jw.crater_height(g, gap, w, 0.0, U2, method="quadratic")),
+            PWR_centre_line=rate(jw.protrusion_height(g, gap, w, 0.0, U2)),
+            CWR=rate(jw.clearance_height(g, gap, w, 0.0, U2)),
+            crater_b=[float(x[i_m]) / B, float(y[i_m]) / B],
         )
     return res
 
 
 def richardson(vals):
-    """Observed order and limit from three values on grids that halve (nan when not monotone)."""
+    """Observed order and limit from three values on grids that halve (nan when the
+    differences change sign or do not shrink)."""
     a, b, c = vals[-3:]
     d1, d2 = b - a, c - b
     if d1 == 0 or d2 == 0 or d1 * d2 < 0 or abs(d2) >= abs(d1):
@@ -157,138 +207,110 @@ def richardson(vals):
     return p, c + d2 / (2.0**p - 1.0)
 
 
-MEAS = ("PWR_crater", "PWR_crater_p32", "PWR_centre_line", "CWR")
-
-
 def report(cases, cache: Path, quick: bool) -> None:
-    rows = [m for m in (measures(c, cache) for c in cases) if m is not None]
-    conv = sorted([r for r in rows if (r["film_rtol"], r["points"], r["rtol"]) == REF],
-                  key=lambda r: r["level"])
-    limits = {}
-    for reading in READINGS:
-        for m in MEAS:
-            vals = [r[reading][m] for r in conv]
-            orders = [richardson(vals[i:i + 3])[0] for i in range(len(vals) - 2)]
-            p, lim = richardson(vals) if len(vals) >= 3 else (float("nan"), float("nan"))
-            # the errors' reference: the Richardson limit where the finest three levels give
-            # an order in [0.5, 4]; else the finest grid's value (no limit in sight)
-            trusted = p == p and 0.5 <= p <= 4.0
-            limits[(reading, m)] = dict(values=vals, orders=orders, order=p, limit=lim,
-                                        reference=lim if trusted else vals[-1],
-                                        reference_is_limit=bool(trusted))
-    for r in rows:
+    rows = {key(c): m for c in cases if (m := measures(c, cache)) is not None}
+    designs = [d for d in DESIGNS if any(k.endswith(f"_{d[0]}_{d[1]}") for k in rows)]
+    conv = {}
+    for fam, exp in designs:
+        levels = [n for n in LEVELS if f"{n}_{fam}_{exp}" in rows]
         for reading in READINGS:
             for m in MEAS:
-                ref = limits[(reading, m)]["reference"]
-                r[reading][f"err_{m}"] = abs(r[reading][m] / ref - 1)
+                vals = [rows[f"{n}_{fam}_{exp}"][reading][m] for n in levels]
+                orders = [richardson(vals[i:i + 3])[0] for i in range(len(vals) - 2)]
+                p, lim = richardson(vals) if len(vals) >= 3 else (float("nan"),) * 2
+                finest = vals[-1] if vals else float("nan")
+                conv[(fam, exp, reading, m)] = dict(
+                    levels=levels, values=vals, orders=orders, order=p, limit=lim,
+                    finest_error=abs(finest / lim - 1) if lim == lim else float("nan"))
     stem = "wear_convergence_quick" if quick else "wear_convergence"
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / f"{stem}.json").write_text(json.dumps(dict(
-        rows=rows, limits={f"{a}/{b}": v for (a, b), v in limits.items()}), indent=1))
+        rows=rows, convergence={"/".join(k): v for k, v in conv.items()}), indent=1))
     date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    L = ["# SF 32 % slurry wear transient: grid convergence and run time against error", "",
+    L = ["# SF 32 % slurry wear transient: grid convergence of PWR (crater) and CWR", "",
          f"Generated by `benchmarks/bench_wear_convergence.py{' --quick' if quick else ''}` "
          f"(tables rebuilt {date}) on {platform.machine()} CPU, {os.cpu_count()} cores, "
-         "**shared with other jobs and loaded** (the load average per run is in the JSON): "
-         "wall times are comparable only roughly. 761 s transient, p+ (NoCavitation), PWR and "
-         "CWR over 0-367 s in um/m; clearance read L_D = 375 um upstream.", "",
-         "## Grid convergence (film rtol 1e-7, 2x8 film points, transient rtol 1e-3)", "",
-         "| reading | measure | " + " | ".join(r["grid"] for r in conv)
-         + " | observed orders | Richardson limit | errors' reference |",
-         "|---|---|" + "---:|" * len(conv) + "---|---:|---|"]
-    for (reading, m), v in limits.items():
-        L.append(f"| {reading} | {m} | " + " | ".join(f"{x:.5f}" for x in v["values"])
-                 + " | " + ", ".join(f"{o:.2f}" for o in v["orders"])
+         "**shared with other jobs and loaded** (load per run in the JSON): wall times are "
+         "only roughly comparable. 761 s transient, p+ (NoCavitation), film rtol 1e-7, 2x8 film "
+         "points, step rtol 1e-2; PWR and CWR over 0-367 s in um/m; clearance at L_D "
+         "upstream. Exactly nested grids (refinement ratio 2): n = "
+         + ", ".join(str(n) for n in LEVELS) + " cells a side.", "",
+         "| grid map | exposure | reading | measure | "
+         + " | ".join(f"{n}^2" for n in LEVELS)
+         + " | observed orders | Richardson limit | finest's error |",
+         "|---|---|---|---|" + "---:|" * len(LEVELS) + "---|---:|---:|"]
+    for (fam, exp, reading, m), v in conv.items():
+        cells = [f"{v['values'][v['levels'].index(n)]:.5f}" if n in v["levels"] else "-"
+                 for n in LEVELS]
+        L.append(f"| {fam} | {exp} | {reading} | {m} | " + " | ".join(cells) + " | "
+                 + (", ".join(f"{o:.2f}" for o in v["orders"]) or "-")
                  + f" | {v['limit']:.5f} | "
-                 + ("the limit" if v["reference_is_limit"]
-                    else f"finest grid ({v['values'][-1]:.5f})")
-                 + " |")
-    L += ["", "## Run time against error (errors against the references above)", "",
-          "| grid | film rtol | film points | rtol | steps (cons./printed) | wall cons. (s) | "
-          "wall printed (s) | PWR crater err cons. | CWR err cons. | PWR crater err printed | "
-          "CWR err printed | Pareto |", "|---|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---|"]
-    pareto = _pareto(rows)
-    for r in rows:
-        e = [r[x][f"err_{m}"] for x in READINGS for m in ("PWR_crater", "CWR")]
-        L.append(f"| {r['grid']} | {r['film_rtol']:g} | {r['points']} | {r['rtol']:g} | "
-                 f"{r['consistent']['steps']}/{r['printed']['steps']} | "
-                 f"{r['consistent']['wall_s']:.0f} | {r['printed']['wall_s']:.0f} | "
-                 + " | ".join("-" if x is None else f"{100 * x:.2f} %" for x in e)
-                 + f" | {'**front**' if key_of(r) in pareto else ''} |")
-    L += ["", "The consistent reading's wall time includes the compilation of the case's program "
-          "(the printed reading reuses it); `wall printed` is the run after compilation. "
-          "Pareto: on the front when no other case is both faster (printed wall) and closer "
-          "(larger of its four errors)."]
+                 + (f"{100 * v['finest_error']:.2f} %" if v["finest_error"] == v["finest_error"]
+                    else "-") + " |")
+    L += ["", "## Runs", "", "| case | grid | h_min (um) | steps cons./printed | wall cons. (s) "
+          "| wall printed (s) | crater bottom at 367 s (b), cons. / printed |",
+          "|---|---|---:|---|---:|---:|---|"]
+    for k, r in rows.items():
+        L.append(f"| {k} | {r['grid']} | {r['h_min_um']:.2f} | {r['consistent']['steps']}/"
+                 f"{r['printed']['steps']} | {r['consistent']['wall_s']:.0f} | "
+                 f"{r['printed']['wall_s']:.0f} | "
+                 + " / ".join(f"({r[x]['crater_b'][0]:+.2f}, {r[x]['crater_b'][1]:+.2f})"
+                              for x in READINGS) + " |")
+    extra = [c for c in EXTRA if key(c) in rows]
+    if extra:
+        L += ["", "## Against the limits: the report's grid (bench_wear.grid(1), 80^2, h_min "
+              "2 um, graded as the tip family but with its own map) and the step tolerance", "",
+              "| case | reading | PWR_border | its error vs the limit | CWR | its error vs the "
+              "limit |", "|---|---|---:|---:|---:|---:|"]
+        for c in extra:
+            r = rows[key(c)]
+            for reading in READINGS:
+                cells = []
+                for m in ("PWR_border", "CWR"):
+                    lim = conv.get((c[1], c[2], reading, m), {}).get("limit", float("nan"))
+                    if lim != lim:  # no limit of its own exposure: the continued one's
+                        lim = conv.get((c[1], "continued", reading, m), {}).get(
+                            "limit", float("nan"))
+                    cells += [f"{r[reading][m]:.5f}",
+                              f"{100 * (r[reading][m] / lim - 1):+.2f} %" if lim == lim
+                              else "-"]
+                L.append(f"| {key(c)} | {reading} | " + " | ".join(cells) + " |")
+    wall_first = [r["consistent"]["wall_s"] for r in rows.values()]
+    L += ["", f"Wall time of the runs: the consistent reading's includes the compilation when "
+          f"the case was the first of its grid size; total {sum(wall_first):.0f} s "
+          "(consistent) + "
+          f"{sum(r['printed']['wall_s'] for r in rows.values()):.0f} s (printed)."]
     (RESULTS / f"{stem}.md").write_text("\n".join(L) + "\n")
-    _figures(rows, conv, limits, pareto, stem)
+    _figure(conv, stem)
 
 
-def key_of(r):
-    return (r["level"], r["film_rtol"], r["points"], r["rtol"])
-
-
-def _err(r):
-    e = [r[x][f"err_{m}"] for x in READINGS for m in ("PWR_crater", "CWR")]
-    return max(e) if all(v is not None for v in e) else float("nan")
-
-
-def _pareto(rows):
-    front = set()
-    for r in rows:
-        t, e = r["printed"]["wall_s"], _err(r)
-        if not e == e:
-            continue
-        if not any(o["printed"]["wall_s"] < t and _err(o) < e for o in rows if o is not r):
-            front.add(key_of(r))
-    return front
-
-
-def _figures(rows, conv, limits, pareto, stem):
-    if len(conv) >= 2:
-        fig, axes2 = plt.subplots(2, 2, figsize=(11, 8), layout="constrained")
-        h = np.array([4.0 / 2 ** r["level"] for r in conv])
-        for ax, reading in zip(axes2[0], READINGS, strict=True):
-            for m, c in zip(MEAS, ("C0", "C3", "C1", "C2"), strict=True):
-                v = np.asarray(limits[(reading, m)]["values"])
-                ax.semilogx(h, v / v[-1], c + "o-", label=f"{m} (finest {v[-1]:.5f} um/m)")
-            ax.set_xlabel("h_min (um)")
-            ax.set_ylabel("value / value on the finest grid")
-            ax.set_title(f"B.38 {reading}: the values", fontsize=9)
-            ax.legend(fontsize=7)
-        axes = axes2[1]
-        for ax, reading in zip(axes, READINGS, strict=True):
-            for m, c in zip(MEAS, ("C0", "C3", "C1", "C2"), strict=True):
-                v = limits[(reading, m)]
-                lim = v["limit"]
-                if lim == lim:
-                    err = np.abs(np.asarray(v["values"]) / lim - 1)
-                    ax.loglog(h, err, c + "o-", label=f"{m} (order {v['order']:.2f})")
-            ax.loglog(h, 0.3 * (h / h[0]) ** 2, "k:", lw=0.8, label="slope 2")
-            ax.loglog(h, 0.3 * (h / h[0]), "k--", lw=0.8, label="slope 1")
-            ax.set_xlabel("h_min (um): the grid map, every length halved per level")
-            ax.set_ylabel("|value / Richardson limit - 1|")
-            ax.set_title(f"B.38 {reading}: against the Richardson limit (monotone only)",
-                         fontsize=9)
-            ax.legend(fontsize=7)
-        fig.savefig(RESULTS / f"{stem}.png", dpi=110)
-        plt.close(fig)
-    fig, ax = plt.subplots(figsize=(7, 4.6), layout="constrained")
-    for r in rows:
-        e = _err(r)
-        if not e == e:
-            continue
-        on = key_of(r) in pareto
-        ax.loglog(r["printed"]["wall_s"], 100 * e, "o", color="C3" if on else "C0", ms=6)
-        ax.annotate(f"{r['grid']} f{r['film_rtol']:g} {r['points']} r{r['rtol']:g}",
-                    (r["printed"]["wall_s"], 100 * e), fontsize=6)
-    fr = sorted([r for r in rows if key_of(r) in pareto], key=lambda r: r["printed"]["wall_s"])
-    ax.loglog([r["printed"]["wall_s"] for r in fr], [100 * _err(r) for r in fr], "C3-",
-              lw=1, label="Pareto front")
-    ax.axhline(2.0, color="k", ls=":", lw=0.8, label="2 %")
-    ax.set_xlabel("run time after compilation, printed reading (s; shared, loaded CPU)")
-    ax.set_ylabel("largest error of PWR (crater), CWR, both readings (%)")
-    ax.legend(fontsize=7)
-    fig.savefig(RESULTS / f"{stem.replace('convergence', 'pareto')}.png", dpi=110)
+def _figure(conv, stem):
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8), layout="constrained")
+    colours = {("tip", "continued"): "C0", ("tip", "cell"): "C3", ("crater", "continued"): "C2",
+               ("tip", "fraction"): "C1"}
+    for col, reading in enumerate(READINGS):
+        for row, m in enumerate(("PWR_border", "CWR")):
+            ax = axes[row, col]
+            for (fam, exp), c in colours.items():
+                v = conv.get((fam, exp, reading, m))
+                if not v or len(v["values"]) < 2:
+                    continue
+                vals = np.asarray(v["values"])
+                n = np.asarray(v["levels"], float)
+                ref = v["limit"] if v["limit"] == v["limit"] else vals[-1]
+                err = np.abs(vals / ref - 1)
+                lab = f"{fam}/{exp} (orders " + ", ".join(f"{o:.1f}" for o in v["orders"]) + ")"
+                ax.loglog(n[err > 0], 100 * err[err > 0], c + "o-", label=lab)
+            n = np.asarray(LEVELS, float)
+            ax.loglog(n, 20 * (n / n[0]) ** -2, "k:", lw=0.8, label="slope -2")
+            ax.loglog(n, 20 * (n / n[0]) ** -1, "k--", lw=0.8, label="slope -1")
+            ax.axhline(2.0, color="grey", lw=0.6)
+            ax.axhline(0.5, color="grey", lw=0.6, ls="--")
+            ax.set_xlabel("cells a side (nested grids, ratio 2)")
+            ax.set_ylabel("|value / Richardson limit - 1| (%)")
+            ax.set_title(f"{m}, B.38 {reading}", fontsize=9)
+            ax.legend(fontsize=6)
+    fig.savefig(RESULTS / f"{stem}.png", dpi=110)
     plt.close(fig)
 
 

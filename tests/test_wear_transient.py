@@ -30,7 +30,9 @@ def test_transient_matches_scipy_on_the_same_vector_field():
     pr = _problem()
     sol = W.solve_wear(pr, LAW, 761.0, save_times=[0.0, 367.0, 761.0],
                        stepsize_controller=TIGHT, max_steps=4096)
-    rate = jax.jit(lambda w: W.wear_fields(pr, LAW, w).rate)
+    # the state's derivative: the continued matrix level's rate (also under the exposed
+    # pyramid, where the surface is the pyramid's), the transient's default exposure
+    rate = jax.jit(lambda w: W.wear_fields(pr, LAW, w).level_rate)
     shape = pr.grid.shape
     ref = solve_ivp(lambda t, y: np.asarray(rate(jnp.asarray(y.reshape(shape)))).ravel(),
                     (0.0, 761.0), np.zeros(np.prod(shape)), method="RK45",
@@ -41,10 +43,13 @@ def test_transient_matches_scipy_on_the_same_vector_field():
     got = np.asarray(sol.worn)
     scale = ref_w[-1].max()
     assert scale > 20e-6  # tens of um of wear: the case is not trivial
-    # both integrate the same field to ~1e-8 relative; the caps (rate switching off as the
-    # matrix reaches the pyramid) are kinks both resolve only to their step rejection, which
-    # leaves ~1e-6 of the largest depth
+    # both integrate the same field to ~1e-8 relative; the film's gap has a kink where the
+    # matrix meets the pyramid (min of the two), which both resolve only to their step
+    # rejection (with the former cell exposure the rate itself switched off there and left
+    # ~1e-6 of the largest depth)
     assert np.max(np.abs(got - ref_w)) / scale < 1e-5
+    lev = ref.y.T.reshape((3,) + shape)
+    assert np.max(np.abs(np.asarray(sol.level) - lev)) / lev[-1].max() < 1e-5
 
 
 @pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
@@ -167,7 +172,7 @@ def test_jfo_transient_matches_scipy_on_the_same_vector_field():
     sol = W.solve_wear(pr, LAW, 761.0, save_times=[0.0, 367.0, 761.0], cavitation=jfo,
                        stepsize_controller=ctrl, max_steps=1024)
     assert sol.result == jw.RESULTS.successful
-    rate = jax.jit(lambda w: W.wear_fields(pr, LAW, w, cavitation=jfo).rate)
+    rate = jax.jit(lambda w: W.wear_fields(pr, LAW, w, cavitation=jfo).level_rate)
     shape = pr.grid.shape
     ref = solve_ivp(lambda t, y: np.asarray(rate(jnp.asarray(y.reshape(shape)))).ravel(),
                     (0.0, 761.0), np.zeros(np.prod(shape)), method="RK45",

@@ -13,8 +13,10 @@ from .measures import clearance_height as clearance_height
 from .measures import protrusion_height as protrusion_height
 from .measures import wear_rate_per_distance as wear_rate_per_distance
 from .multiscale import MultiscaleWearLaw as MultiscaleWearLaw
+from .transient import EXPOSURES as EXPOSURES
 from .transient import WearFields as WearFields
 from .transient import WearSolution as WearSolution
+from .transient import matrix_fraction as matrix_fraction
 from .transient import solve_wear as solve_wear
 from .transient import wear_fields as wear_fields
 from .transient import wear_stiffness as wear_stiffness

@@ -4,10 +4,22 @@ State: the worn depth ``w`` of the matrix per cell, ``(ny, nx)``, m. Vector fiel
 B.3.2: the film adapts instantly to the surface): solve the film for the current gap
 (:func:`~jaxwear._macro.reynolds.problem.solve_reynolds`), read the wearing pressure (``p+`` or
 JFO's pressure) and the slip of a debris grain at ``z = h - R_d`` (B.33–B.35), and apply the wear
-law on the exposed matrix (B.44b); zero on the diamond (B.44a). The diamond does not wear: a cell
-whose matrix surface ``h_c0 + w`` reaches the pyramid's surface is exposed diamond from then on,
-so ``w`` is capped per cell at ``cap = max(h_D + delta_D - h_c0, 0)`` (evaluated at the cell
-centre) and the film sees ``min(w, cap)``.
+law on the exposed matrix (B.44b); zero on the diamond (B.44a). The diamond does not wear. How
+the matrix gives way to the pyramid (`exposure`, :data:`EXPOSURES`):
+
+- ``"continued"`` (default): the state ``w`` is the matrix level, integrated with the matrix's
+  rate everywhere, also under the pyramid where it is bare; the surface is
+  ``min(h_c0 + w, h_D + delta_D)`` point by point (the film's face points, the measures). In
+  the continuum this is the same surface (a bared point stays bare: ``w`` only grows), and the
+  level is smooth across the border of the exposed pyramid, so the border moves continuously
+  within the cells (docs/wear.md: the crater's PWR converges with it);
+- ``"cell"`` (the former): a cell whose centre reaches the pyramid stops wearing, ``w`` is
+  capped per cell at ``cap = max(h_D + delta_D - h_c0, 0)`` (at the cell centre) and the film
+  sees ``min(w, cap)``;
+- ``"fraction"``: a cell's rate is weighted by its matrix fraction (:func:`matrix_fraction`,
+  the exact pyramid footprint within the cell at its level), capped at its deepest corner.
+
+:attr:`WearSolution.worn` is ``min(w, cap)`` in every case, :attr:`WearSolution.level` the state.
 
 The vector field is a pure, jit-compiled function of ``(problem, law, w)``: gradients flow to
 the rheology, the gap's parameters, the velocities and the wear law's parameters through the
@@ -62,7 +74,12 @@ from ..reynolds.problem import ReynoldsProblem, solve_reynolds
 from .base import AbstractWearLaw
 from .measures import clearance_height, protrusion_height, wear_rate_per_distance
 
-__all__ = ["WearFields", "WearSolution", "solve_wear", "wear_fields", "wear_stiffness"]
+__all__ = ["EXPOSURES", "WearFields", "WearSolution", "matrix_fraction", "solve_wear",
+           "wear_fields", "wear_stiffness"]
+
+#: How a cell's matrix gives way to the pyramid (module notes, docs/wear.md): "continued"
+#: (default), "cell", "fraction". Held as data (an index), so all three share one program.
+EXPOSURES = ("continued", "cell", "fraction")
 
 
 class WearFields(eqx.Module):
@@ -77,6 +94,10 @@ class WearFields(eqx.Module):
       (:meth:`~jaxwear._macro.wear.base.AbstractWearLaw.hardness`, ``H*``): the matrix would
       yield, so the rigid-surface film (and a wear law calibrated below ``H*``) is not valid
       there. A flag, not an error: it is computed inside the transient's compiled program.
+    - `matrix_fraction`: the part of each cell's area where the matrix, at the cell's level,
+      lies above the pyramid (:func:`matrix_fraction`; -). `level_rate`: the derivative of
+      the transient's state, m/s: `rate` for ``"cell"`` and ``"fraction"``, the continued
+      matrix's rate (also under the exposed diamond) for ``"continued"``.
     - `film_pressure`: the film's own pressure, Pa (negative where ``NoCavitation`` cuts it to
       ``p+``). `void_fraction`: JFO's ``1 - theta`` (-; 0 without a cavitation model). The two
       warm-start the next film solve of a transient.
@@ -95,6 +116,8 @@ class WearFields(eqx.Module):
     film_pressure: Array
     void_fraction: Array
     hardness_exceeded: Array
+    matrix_fraction: Array
+    level_rate: Array
 
     def saturated_fraction(self, area) -> Array:
         """Fraction of the wearing area (matrix, ``p > 0``; `area` in m^2 per cell) saturated."""
@@ -109,6 +132,89 @@ def worn_cap(problem: ReynoldsProblem) -> Array:
     X, Y = problem.grid.meshgrid()
     diamond = problem.gap(X, Y, jnp.ones_like(X))  # the matrix pushed 1 m away: diamonds only
     return jnp.maximum(diamond - problem.gap.matrix(X, Y), 0.0)
+
+
+def worn_cap_max(problem_or_grid, gap=None) -> Array:
+    """Per-cell largest cap over the cell (m): the pyramid's depth at the cell's corner farthest
+    down the pyramid, where ``"fraction"`` exposure caps the worn depth (its matrix fraction is
+    0 there). Cells the pyramid does not reach have no cap (``+inf``)."""
+    grid, gap = _grid_gap(problem_or_grid, gap)
+    xf, yf = grid.x_faces, grid.y_faces
+    corners = []
+    for xs in (xf[:-1], xf[1:]):
+        for ys in (yf[:-1], yf[1:]):
+            X, Y = jnp.meshgrid(xs, ys)
+            corners.append(gap(X, Y, jnp.ones_like(X)) - gap.matrix(X, Y))
+    top = jnp.max(jnp.stack(corners), axis=0)
+    return jnp.where(top > 0.0, top, 0.0)
+
+
+def _grid_gap(problem_or_grid, gap):
+    if gap is None:
+        return problem_or_grid.grid, problem_or_grid.gap
+    return problem_or_grid, gap
+
+
+def _section_area(x0, x1, y0, y1, a, b, c, xv):
+    """Area (m^2) of the rectangle ``[x0, x1] x [y0, y1]`` inside the convex quadrilateral
+    ``a_k x + b_k y <= c_k`` (k = 0..3; no edge with ``a_k`` or ``b_k = 0``) with vertices at
+    x = `xv` (4 of them): the integral over x of the length of the y-section, piecewise linear in x
+    between breakpoints (the vertices' x, the x where an edge crosses ``y0`` or ``y1``, the
+    rectangle's sides), so the trapezoid rule over the sorted breakpoints is exact."""
+    def length(x):
+        hi = jnp.full_like(x, jnp.inf)
+        lo = jnp.full_like(x, -jnp.inf)
+        for k in range(4):
+            bound = (c[k] - a[k] * x) / b[k]
+            hi = jnp.where(b[k] > 0, jnp.minimum(hi, bound), hi)
+            lo = jnp.where(b[k] < 0, jnp.maximum(lo, bound), lo)
+        # outside the polygon's x-range the bounds cross (hi < lo): a zero length
+        return jnp.maximum(jnp.minimum(y1, hi) - jnp.maximum(y0, lo), 0.0)
+
+    pts = [x0, x1, *xv]
+    for k in range(4):
+        for yk in (y0, y1):
+            pts.append((c[k] - b[k] * yk) / a[k])
+    pts = [jnp.clip(jnp.broadcast_to(q, jnp.broadcast_shapes(jnp.shape(x0), jnp.shape(y0))),
+                    x0, x1) for q in pts]
+    xs = jnp.sort(jnp.stack(pts), axis=0)
+    ls = length(xs)
+    return jnp.sum(0.5 * (ls[1:] + ls[:-1]) * (xs[1:] - xs[:-1]), axis=0)
+
+
+def matrix_fraction(problem_or_grid, gap=None, level=None) -> Array:
+    """Part of each cell's area where the matrix at depth `level` lies above the pyramid (-).
+
+    The matrix surface ``h_c0 + level`` (level in m, ``(ny, nx)``, constant over each cell)
+    hides the pyramid of B.25 where ``(|x'| + |y'|) tan(beta) + delta_D > h_c0 + level``; the
+    exposed footprint is the square ``|x'| + |y'| <= r``, ``r = (h_c0 + level - delta_D) /
+    tan(beta)`` in the diamond's axes (any in-plane angle). Its area inside each cell is exact
+    (module :func:`_section_area`), so the fraction moves continuously, and differentiably,
+    with the level. Several diamonds: their footprints are assumed disjoint.
+    **Arguments:** a problem (or a grid and a gap), `level` (m; default 0).
+    """
+    grid, gap = _grid_gap(problem_or_grid, gap)
+    lev = jnp.zeros(grid.shape) if level is None else jnp.asarray(level, jnp.float64)
+    x0, x1 = grid.x_faces[None, :-1], grid.x_faces[None, 1:]
+    y0, y1 = grid.y_faces[:-1, None], grid.y_faces[1:, None]
+    covered = jnp.zeros(grid.shape)
+    for d in gap.diamonds:
+        r = jnp.maximum((gap.h_c0 + lev - d.delta_D) / d.tan_beta, 0.0)
+        # half-planes s1 x' + s2 y' <= r, in the domain's axes (x' = c dx + s dy, y' = -s dx +
+        # c dy); a tiny tilt keeps every edge off b_k = 0 (an angle of pi/4 + k pi/2), exact
+        # to rounding
+        ang = d.angle + jnp.where(jnp.abs(jnp.cos(2 * d.angle)) < 1e-9, 1e-9, 0.0)
+        cs, sn = jnp.cos(ang), jnp.sin(ang)
+        a, b, c = [], [], []
+        for s1, s2 in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+            a.append(s1 * cs - s2 * sn)
+            b.append(s1 * sn + s2 * cs)
+            c.append(r + a[-1] * d.x0 + b[-1] * d.y0)
+        # the square's vertices (x', y') = (+-r, 0), (0, +-r) lie at x = x0 + c x' - s y'
+        xv = [d.x0 + r * cs, d.x0 - r * cs, d.x0 - r * sn, d.x0 + r * sn]
+        area = _section_area(x0, x1, y0, y1, a, b, c, xv)
+        covered = covered + jnp.where(r > 0.0, area, 0.0)
+    return jnp.clip(1.0 - covered / grid.cell_area, 0.0, 1.0)
 
 
 def _safe_hypot(a, b):
@@ -127,6 +233,7 @@ def wear_fields(
     settings: NewtonSettings = NewtonSettings(),
     initial_pressure=None,
     initial_void_fraction=None,
+    exposure="continued",
 ) -> WearFields:
     """Film solve + wear law at worn depth `worn` (m, ``(ny, nx)``; default ``problem.worn`` or 0).
 
@@ -134,7 +241,10 @@ def wear_fields(
     `law` (:class:`~jaxwear._macro.wear.base.AbstractWearLaw`), `worn`; the film's strategies
     by keyword as in :func:`~jaxwear._macro.reynolds.problem.solve_reynolds`, including its
     warm start `initial_pressure` (Pa, ``(ny, nx)``, or None) and, with JFO, its
-    `initial_void_fraction` (-).
+    `initial_void_fraction` (-). `exposure`: how the matrix gives way to the pyramid, one of
+    :data:`EXPOSURES` (or its index as an array, as the transient passes it): `worn` is the
+    continued matrix level for ``"continued"`` (it may exceed the cap under the exposed
+    diamond), the capped depth otherwise (module notes).
 
     **Returns:** :class:`WearFields`. Differentiable; never raises on a failed film (the rate
     is NaN and `film_converged` false). A `worn` of another shape than the grid's cells, or
@@ -149,10 +259,17 @@ def wear_fields(
         raise ValueError(f"worn has shape {jnp.shape(worn)}; it must be the grid's cell shape "
                          f"(ny, nx) = {tuple(problem.grid.shape)} (worn depth, m, each >= 0)")
     check_nonnegative("worn", worn, "m")  # skipped under tracing (the transient's own states)
+    mode = _exposure_index(exposure)
     cap = worn_cap(problem)
-    w = jnp.minimum(jnp.maximum(jnp.asarray(worn, jnp.float64), 0.0), cap)
+    level = jnp.maximum(jnp.asarray(worn, jnp.float64), 0.0)
+    w = jnp.minimum(level, cap)
+    # what the film sees at its face points, min(h_c0 + interpolated depth, pyramid): the
+    # continued level (smooth across the border), the depth capped at the cell's deepest
+    # corner ("fraction") or at its centre ("cell")
+    seen = jnp.where(mode == 0, level,
+                     jnp.where(mode == 2, jnp.minimum(level, worn_cap_max(problem)), w))
     film = ReynoldsProblem(problem.grid, problem.gap, problem.rheology, problem.u1, problem.u2,
-                           worn=w, n_quad=problem.n_quad)
+                           worn=seen, n_quad=problem.n_quad)
     sol = solve_reynolds(film, cavitation=cavitation, quadrature=quadrature, settings=settings,
                          throw=False, initial_pressure=initial_pressure,
                          initial_void_fraction=initial_void_fraction)
@@ -161,18 +278,29 @@ def wear_fields(
     slip = _safe_hypot(problem.u2 - u, -v)
     matrix = w < cap  # the capped depth: where worn < cap, w = max(worn, 0) < cap as well
     ok = sol.converged & jnp.all(jnp.isfinite(p))
-    rate = jnp.where(matrix, law.rate(p, slip), 0.0)
+    frac = matrix_fraction(problem, None, level)
+    local = law.rate(p, slip)
+    rate = jnp.where(mode == 2, frac * local, jnp.where(matrix, local, 0.0))
     rate = jnp.where(ok, rate, jnp.nan)
+    level_rate = jnp.where(mode == 0, jnp.where(ok, local, jnp.nan), rate)
     above = sol.exceeds(law.hardness())
     f = WearFields(rate, p, slip, law.specific_wear_rate(p), law.attack_angle(p), matrix,
                    law.saturated(p), w, ok, sol.newton_steps, sol.pressure, sol.void_fraction,
-                   above)
+                   above, frac, level_rate)
     if is_concrete(above) and bool(above):
         warnings.warn(f"the film's peak wearing pressure {float(jnp.max(p)):.4g} Pa exceeds the "
                       f"wear law's hardness {float(law.hardness()):.4g} Pa: the matrix would "
                       "yield, the rigid-surface film is not valid there", RuntimeWarning,
                       stacklevel=2)
     return f
+
+
+def _exposure_index(exposure):
+    if isinstance(exposure, str):
+        if exposure not in EXPOSURES:
+            raise ValueError(f"exposure = {exposure!r} must be one of {EXPOSURES}")
+        return jnp.asarray(EXPOSURES.index(exposure))
+    return jnp.asarray(exposure)
 
 
 _WARM_STALL = 3
@@ -189,6 +317,7 @@ class _TransientArgs(eqx.Module):
 
     - `problem`, `law`, `cavitation`, `quadrature`, `settings`: as :func:`solve_wear`'s.
     - `limit`: the tip-to-matrix height at which the diamond counts as exposed, m.
+    - `exposure`: the index of the exposure in :data:`EXPOSURES` (data: one program for all).
     - `warm`: start the film solves from the previous step's film (static).
     """
 
@@ -198,6 +327,7 @@ class _TransientArgs(eqx.Module):
     quadrature: FilmQuadrature
     settings: NewtonSettings
     limit: Array
+    exposure: Array
     warm: bool = eqx.field(static=True)
 
 
@@ -220,7 +350,8 @@ def _vector_field(t, y, args):
     void = p_start[1] if jfo_warm else None
     f = wear_fields(problem, law, y[0], cavitation=cavitation, quadrature=quadrature,
                     settings=_warm_jfo_settings(settings) if jfo_warm else settings,
-                    initial_pressure=p_start[0] if warm else None, initial_void_fraction=void)
+                    initial_pressure=p_start[0] if warm else None, initial_void_fraction=void,
+                    exposure=args.exposure)
     if jfo_warm:
         # A warm JFO solve that fails (a start too far from the solution: the line search
         # of its min-function steps finds no decrease) gives up after `_WARM_STALL`
@@ -231,15 +362,18 @@ def _vector_field(t, y, args):
             f.film_converged,
             lambda: f,
             lambda: wear_fields(problem, law, y[0], cavitation=cavitation,
-                                quadrature=quadrature, settings=settings),
+                                quadrature=quadrature, settings=settings,
+                                exposure=args.exposure),
         )
     aux = jnp.stack([f.film_pressure, f.void_fraction])
-    return f.rate, jnp.where(jnp.isfinite(aux), aux, 0.0)
+    return f.level_rate, jnp.where(jnp.isfinite(aux), aux, 0.0)
 
 
 def _exposed(t, y, args, **kwargs):
     d = args.problem.gap.diamonds[0]
-    return args.problem.gap.h_c0 + jnp.max(y[0]) - d.delta_D >= args.limit
+    # the surface, not the continued level (which runs on under the exposed diamond)
+    surface = jnp.minimum(y[0], worn_cap(args.problem))
+    return args.problem.gap.h_c0 + jnp.max(surface) - d.delta_D >= args.limit
 
 
 def _worn_rms(scaled_error):
@@ -293,7 +427,10 @@ class WearSolution(eqx.Module):
     """Result of :func:`solve_wear`.
 
     - `ts (n,)`: saved times, s (inf after an early stop). `worn (n, ny, nx)`: worn depth of the
-      matrix, m (capped at the diamond: ``min(w, cap)``).
+      matrix, m (capped at the diamond: ``min(w, cap)``). `level (n, ny, nx)`: the state, m: the
+      matrix level continued under the exposed diamond (``exposure="continued"``; equal to
+      `worn` where the matrix is exposed), else the state before the cap.
+    - `exposure`: the exposure (one of :data:`EXPOSURES`).
     - `result`: a :class:`RESULTS` item. `stats`: diffrax's (``num_steps``,
       ``num_accepted_steps``, ``num_rejected_steps``).
     - `problem`, `law`, `cavitation`, `quadrature`, `settings`: what was solved.
@@ -304,6 +441,7 @@ class WearSolution(eqx.Module):
 
     ts: Array
     worn: Array
+    level: Array
     result: RESULTS
     stats: dict
     problem: ReynoldsProblem
@@ -311,6 +449,7 @@ class WearSolution(eqx.Module):
     cavitation: AbstractCavitation
     quadrature: FilmQuadrature
     settings: NewtonSettings
+    exposure: str = eqx.field(static=True, default="continued")
 
     @property
     def sliding_distance(self) -> Array:
@@ -336,14 +475,14 @@ class WearSolution(eqx.Module):
                                       self.problem.u1, self.problem.u2, t_m)
 
     def fields(self, i: int) -> WearFields:
-        return _fields_jit(self.problem, self.law, self.worn[i], self.cavitation,
-                           self.quadrature, self.settings)
+        return _fields_jit(self.problem, self.law, self.level[i], self.cavitation,
+                           self.quadrature, self.settings, _exposure_index(self.exposure))
 
 
 @eqx.filter_jit
-def _fields_jit(problem, law, worn, cavitation, quadrature, settings):
+def _fields_jit(problem, law, worn, cavitation, quadrature, settings, exposure="continued"):
     return wear_fields(problem, law, worn, cavitation=cavitation, quadrature=quadrature,
-                       settings=settings)
+                       settings=settings, exposure=exposure)
 
 
 def solve_wear(
@@ -363,6 +502,7 @@ def solve_wear(
     max_protrusion=None,
     progress_meter: dfx.AbstractProgressMeter = dfx.NoProgressMeter(),
     warm_start: bool = True,
+    exposure: str = "continued",
     throw: bool = True,
 ) -> WearSolution:
     """Integrate the worn depth from 0 to `t1` (see module notes).
@@ -392,6 +532,12 @@ def solve_wear(
     - `progress_meter`: e.g. ``diffrax.TextProgressMeter()`` for long runs.
     - `warm_start`: start each step's film solves from the previous step's pressure (static;
       default True; False: every film solve from its own default start).
+    - `exposure`: how the matrix gives way to the pyramid (module notes): ``"continued"``
+      (default: the state is the matrix level, integrated on under the exposed diamond; the
+      surface is ``min(level, pyramid)`` point by point, so the border moves smoothly),
+      ``"cell"`` (the former: a cell stops wearing when its centre reaches the pyramid) or
+      ``"fraction"`` (a cell's rate weighted by its matrix fraction, capped at its deepest
+      corner). A string here; held as data inside, so all three share one program.
     - `throw`: raise unless the result is successful (default); else flag it in `result`.
 
     **Returns:** :class:`WearSolution`.
@@ -419,8 +565,9 @@ def solve_wear(
     limit = problem.gap.diamonds[0].b if max_protrusion is None else max_protrusion
     check_positive("max_protrusion", limit, "m")
     worn0 = problem.worn if problem.worn is not None else jnp.zeros(problem.grid.shape)
+    mode = _exposure_index(exposure)
     args = _TransientArgs(problem, law, cavitation, quadrature, settings,
-                          jnp.asarray(limit, jnp.float64), bool(warm_start))
+                          jnp.asarray(limit, jnp.float64), mode, bool(warm_start))
     y0 = (jnp.asarray(worn0, jnp.float64), jnp.zeros((2, *problem.grid.shape)))
     sol = dfx.diffeqsolve(
         dfx.ODETerm(_vector_field), _WarmStarted(solver), t0=0.0, t1=t1,
@@ -438,8 +585,8 @@ def solve_wear(
         ts_out = sol.ts
     cap = worn_cap(problem)
     worn = jnp.where(jnp.isfinite(sol.ys), jnp.minimum(sol.ys, cap), sol.ys)
-    return WearSolution(ts_out, worn, result, dict(sol.stats), problem, law, cavitation,
-                        quadrature, settings)
+    return WearSolution(ts_out, worn, sol.ys, result, dict(sol.stats), problem, law,
+                        cavitation, quadrature, settings, exposure)
 
 
 def _save_worn(t, y, args):
@@ -477,7 +624,7 @@ def wear_stiffness(
 def _stiffness(problem, law, worn, v0, n_iter, cavitation, quadrature, settings):
     def rate(w):
         return wear_fields(problem, law, w, cavitation=cavitation, quadrature=quadrature,
-                           settings=settings).rate
+                           settings=settings).level_rate
 
     _, vjp = jax.vjp(rate, worn)
 
