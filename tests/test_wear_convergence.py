@@ -59,3 +59,63 @@ def test_crater_border_reading_converges_where_the_bottom_lies_on_the_pyramid():
         old.append(abs(hq / true - 1))
     assert errs[0] < 2.5e-3 and errs[1] / errs[2] > 4.0
     assert all(e < o for e, o in zip(errs, old, strict=True))
+
+
+# --------------------------------------------------------------- the slurry transient, 20^2
+
+U2, T_M = 2.67, 367.0
+
+
+def _nested_faces(focus, n, half=8 * B):
+    """The nested grids of ``benchmarks/bench_wear_convergence.py`` (its ``nested_faces``):
+    the cell-count density of h_min 4 um, growth 1.3, h_max b around `focus`, inverted at
+    n + 1 equally spaced values."""
+    focus = np.asarray(focus, float)
+    pts = [np.linspace(-half, half, 20001)]
+    for f in focus:
+        off = np.geomspace(4e-6 / 50.0, 2 * half, 4000)
+        pts += [f - off, f + off, np.array([f])]
+    x = np.unique(np.clip(np.concatenate(pts), -half, half))
+    d = np.min(np.abs(x[:, None] - focus[None, :]), axis=1)
+    rho = 1.0 / np.minimum(B, 4e-6 + 0.3 * d)
+    phi = np.concatenate([[0.0], np.cumsum(0.5 * (rho[1:] + rho[:-1]) * np.diff(x))])
+    faces = np.interp(np.linspace(0.0, phi[-1], n + 1), phi, x)
+    faces[0], faces[-1] = -half, half
+    return faces
+
+
+# benchmarks/results/wear_convergence.json, n = 20: (PWR at the crater, CWR), um/m
+STUDY_20 = {
+    ("tip", "consistent"): (0.002566279925534027, 0.0009480157863896518),
+    ("tip", "printed"): (0.03895255461615207, 0.014499150023271233),
+    ("crater", "consistent"): (0.0037135146516023764, 0.0008887181721796893),
+    ("crater", "printed"): (0.04317214770110279, 0.020064622761603597),
+}
+FOCUS = {"tip": ((0.0,), (0.0,)), "crater": ((0.0, -B), (0.0, -0.25 * B, 0.25 * B))}
+
+
+@pytest.mark.slow  # one compile of the slurry transient (both maps and readings share it)
+def test_slurry_wear_rates_on_the_cheapest_nested_grids_reproduce_the_study():
+    # The convergence study's coarsest level (20^2) of both grid maps, graded around the tip
+    # and around the crater, at the report's fast settings, continued exposure: the study's
+    # numbers are reproduced by the library's public path. The same steps on the same
+    # machine give the same digits; across machines the film's iterations may end at other
+    # iterates within rtol 1e-7, which moves a rate by ~1e-6 of itself: rel 1e-4.
+    import diffrax as dfx
+
+    from jaxwear._macro.wear.transient import _worn_rms
+
+    slurry = jw.Papanastasiou(61.01, 5.26, 0.48, 2.0)
+    ctrl = dfx.PIDController(rtol=jnp.asarray(1e-2), atol=jnp.asarray(1e-8), norm=_worn_rms)
+    for fam, (fx, fy) in FOCUS.items():
+        g = jw.Grid(_nested_faces(fx, 20), _nested_faces(fy, 20))
+        pr = jw.ReynoldsProblem(g, GAP, slurry, 0.0, U2, n_quad=2)
+        for reading in ("consistent", "printed"):
+            sol = jw.solve_wear(pr, jw.MultiscaleWearLaw(attack_angle_law=reading), 761.0,
+                                save_times=[0.0, T_M, 761.0], stepsize_controller=ctrl,
+                                settings=jw.NewtonSettings(rtol=1e-7),
+                                quadrature=jw.FilmQuadrature(n_points=4))
+            pwr, cwr = jw.crater_pwr(sol, T_M) * 1e6, sol.cwr(T_M) * 1e6
+            ref = STUDY_20[(fam, reading)]
+            assert pwr == pytest.approx(ref[0], rel=1e-4), (fam, reading)
+            assert cwr == pytest.approx(ref[1], rel=1e-4), (fam, reading)
