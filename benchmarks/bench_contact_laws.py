@@ -33,16 +33,31 @@ SCAN_STEPS = 20
 
 # ------------------------------------------------------------------ numpy reference (same law)
 def czm_numpy(p, st, gn, gt):
-    """CZM-fatigue (Annex III, the decisions of docs/contact_laws.md) in vectorised numpy."""
-    k0, plim, dres, pres, pf, dDn, dDt, nt = p
+    """CZM-fatigue (Annex III, the decisions of docs/contact_laws.md) in vectorised numpy, with the
+    grain's elastic spring in series (``CZMParams(k_e=...)``, condensed per pair as in
+    ``jaxwear._meso.contact.czm``).
+
+    ``p = (k0, p_lim, delta_res, p_res, p_f, dD_f_n, dD_f_t, nt_ratio[, compliance])``: the
+    compliance ``1 / k_e`` (m/Pa) is 0 when left out (the interface law alone). The operations
+    are the package's, in its order, so the two agree to rounding."""
+    k0, plim, dres, pres, pf, dDn, dDt, nt = p[:8]
+    c_e = p[8] if len(p) > 8 else 0.0
     D, pn_prev, pt_prev, slip = st
     dlim = plim / k0
+    k_c = k0 / (1.0 + k0 * c_e)  # compression: k0 in series with the spring
     gmax = dlim * (1 - D) + dres * D
     pmax = plim * (1 - D) + pres * D
     k = pmax / gmax
-    r = np.maximum(gn, np.abs(gt) / nt)
-    pn1 = np.where(gn > 0, np.minimum(k * gn, pmax), k0 * gn)
-    pt1 = np.clip(k * gt, -nt * pmax, nt * pmax)
+    G = np.maximum(gn, np.abs(gt) / nt)
+    r = G / (1.0 + k * c_e)  # the interface's share of the governing gap
+
+    def tractions(ks, pm):
+        return (
+            np.where(gn > 0, np.minimum(ks * gn, pm), k_c * gn),
+            np.clip(ks * gt, -nt * pm, nt * pm),
+        )
+
+    pn1, pt1 = tractions(k / (1.0 + k * c_e), pmax)
 
     def fat(pp, prev, pm, dd):
         span = pm - pf
@@ -54,16 +69,21 @@ def czm_numpy(p, st, gn, gt):
         D + fat(np.maximum(pn1, 0), pn_prev, pmax, dDn) + fat(np.abs(pt1), pt_prev, nt * pmax, dDt),
         1.0,
     )
-    Dm = np.minimum(np.maximum(np.clip((r - dlim) / (dres - dlim), 0, 1), D), 1.0)
+    # monotonic damage: the interface's opening on the softening line (stable softening), or a
+    # break in this step (snap-back)
+    slope = (plim - pres) / (dres - dlim)
+    den = 1.0 - slope * c_e
+    stable = den > 0
+    x = np.where(stable, gmax + (G - gmax - c_e * pmax) / np.where(stable, den, 1.0), dres)
+    Dm = np.minimum(np.maximum(np.clip((x - dlim) / (dres - dlim), 0, 1), D), 1.0)
     gm = dlim * (1 - Dm) + dres * Dm
     pm = plim * (1 - Dm) + pres * Dm
     km = pm / gm
-    pnm = np.where(gn > 0, np.minimum(km * gn, pm), k0 * gn)
-    ptm = np.clip(km * gt, -nt * pm, nt * pm)
+    pnm, ptm = tractions(km / (1.0 + km * c_e), pm)
     over = r > gmax
     pna, pta, Da = np.where(over, pnm, pn1), np.where(over, ptm, pt1), np.where(over, Dm, D1)
-    pnb = np.where(gn > 0, np.minimum(k0 * gn, pres), k0 * gn)
-    ptb = np.clip(k0 * (gt - slip), -nt * pres, nt * pres)
+    pnb = np.where(gn > 0, np.minimum(k_c * gn, pres), k_c * gn)
+    ptb = np.clip(k_c * (gt - slip), -nt * pres, nt * pres)
     broken = D >= 1
     pn = np.where(broken, pnb, pna)
     pt = np.where(broken, ptb, pta)
@@ -74,7 +94,7 @@ def czm_numpy(p, st, gn, gt):
             np.where(broken, D, Da),
             np.maximum(pn, 0),
             np.abs(pt),
-            np.where(broken, gt - ptb / k0, slip),
+            np.where(broken, gt - ptb / k_c, slip),
         ),
     )
 
