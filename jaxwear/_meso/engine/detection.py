@@ -32,6 +32,8 @@ __all__ = ["build_neighbour_list", "needs_rebuild", "pair_capacity", "PAIR_FRACT
 # the flat pair list holds capacity x n_nodes / PAIR_FRACTION pairs: 6 a node on average with
 # the scene's capacity 24, where the reduced RVE's nodes have 1.2-1.8 (3-5x headroom)
 PAIR_FRACTION = 4
+# debris nodes per block of a build (a block above the matrix's reach skips the matrix table)
+BUILD_BLOCK = 128
 
 
 def pair_capacity(model) -> int:
@@ -194,20 +196,51 @@ def build_neighbour_list(model, state, old, old_contacts):
     # gathers 9 rows of each instead of 9 cap scattered segments
     geo = [tuple(x[jnp.maximum(t, 0)] for x in (Ax, Ay, abx, aby, seg_body)) for t in tables]
 
-    def one(args):
-        p, body = args
-        cand, gx = [], []
-        for g, t, tg in zip(grids, tables, geo, strict=True):
-            cells, ok = _cells_around(model, p, g)
-            cand.append(jnp.where(ok[:, None], t[cells], -1).reshape(-1))
-            gx.append([x[cells].reshape(-1) for x in tg])
-        cand = jnp.concatenate(cand)
-        ax, ay, sx, sy, sbody = (jnp.concatenate(c) for c in zip(*gx, strict=True))
-        dist = _image_distance(p[0], p[1], ax, ay, sx, sy, L)
-        keep = (cand >= 0) & (sbody != body) & (dist < skin)
-        return _nearest_first(cand, dist, keep, K)
+    def scan_tables(which):
+        def one(args):
+            p, body = args
+            cand, gx = [], []
+            for k in which:
+                cells, ok = _cells_around(model, p, grids[k])
+                cand.append(jnp.where(ok[:, None], tables[k][cells], -1).reshape(-1))
+                gx.append([x[cells].reshape(-1) for x in geo[k]])
+            cand = jnp.concatenate(cand)
+            ax, ay, sx, sy, sbody = (jnp.concatenate(c) for c in zip(*gx, strict=True))
+            dist = _image_distance(p[0], p[1], ax, ay, sx, sy, L)
+            keep = (cand >= 0) & (sbody != body) & (dist < skin)
+            return _nearest_first(cand, dist, keep, K)
 
-    seg, n_cand = jax.lax.map(one, (P, nb), batch_size=min(model.node_batch, max(1, P.shape[0])))
+        return one
+
+    every = tuple(range(len(tables)))
+    nc = P.shape[0]
+    blk = max(1, min(int(BUILD_BLOCK), int(model.node_batch)))
+    if len(tables) < 2 or nc <= blk:
+        seg, n_cand = jax.lax.map(
+            scan_tables(every), (P, nb), batch_size=min(model.node_batch, max(1, nc))
+        )
+    else:
+        # blocks of nodes: a block whose nodes all lie above the highest point of every active
+        # matrix segment by more than the skin cannot keep a matrix segment, and scans the
+        # debris table only (the same kept candidates in the same order: the same list). The
+        # debris layer's upper grains skip the matrix table, 3/4 of a node's candidate slots.
+        top = jnp.max(jnp.where(valid & is_matrix, jnp.maximum(A[:, 1], B[:, 1]), -jnp.inf))
+        reach = top + skin * (1.0 + 1e-6)
+        full, debris_only = jax.vmap(scan_tables(every)), jax.vmap(scan_tables(every[1:]))
+        nblk = -(-nc // blk)
+        pad = nblk * blk - nc  # the last block is completed with copies of the last node
+
+        def blocks(x):
+            x = jnp.concatenate([x, jnp.broadcast_to(x[-1], (pad,) + x.shape[1:])])
+            return x.reshape((nblk, blk) + x.shape[1:])
+
+        def one_block(_, args):
+            near = jnp.min(args[0][:, 1]) < reach
+            return None, jax.lax.cond(near, full, debris_only, args)
+
+        # one compiled copy of each branch, looped over the blocks
+        _, (seg, n_cand) = jax.lax.scan(one_block, None, (blocks(P), blocks(nb)))
+        seg, n_cand = seg.reshape(-1, K)[:nc], n_cand.reshape(-1)[:nc]
     node_overflow = jnp.max(n_cand) > K
     cell_overflow = overflow
 

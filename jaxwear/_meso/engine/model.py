@@ -115,7 +115,9 @@ class MesoModel(eqx.Module):
 
     Static: `length` (x period, m), `y_lo`, `y_hi` (m, extent of the cell grid), `n_matrix`,
     `n_debris`, `capacity` (segments kept per node), `cell_capacity`, `cell_size` (m), `skin` (m),
-    `node_batch`, and the switches `has_bonds`, `has_debris`, `has_workpiece`, `fatigue`,
+    `node_batch`, `pair_block` (pairs per block of the flat pair list, each evaluated by the
+    step only when it holds a pair; 0: the whole list in one pass), and the switches
+    `has_bonds`, `has_debris`, `has_workpiece`, `fatigue`,
     `has_base_contact` (the vertex contact of loose matrix grains with the base plane),
     `has_profile` (a profiled workpiece instead of the plane).
     """
@@ -179,6 +181,7 @@ class MesoModel(eqx.Module):
     fatigue: bool = eqx.field(static=True)
     has_base_contact: bool = eqx.field(static=True, default=False)
     has_profile: bool = eqx.field(static=True, default=False)
+    pair_block: int = eqx.field(static=True, default=1024)
 
     @property
     def n_bodies(self) -> int:
@@ -253,6 +256,7 @@ def build_meso_model(
     y_hi: float | None = None,
     fatigue: bool = True,
     node_batch: int = 4096,
+    pair_block: int = 1024,
     length: float | None = None,
     driven: np.ndarray | None = None,
     driven_velocity: np.ndarray | None = None,
@@ -289,6 +293,9 @@ def build_meso_model(
     - `y_hi`: top of the cell grid, m (default: above the debris layer by its thickness).
     - `fatigue`: False sets the fatigue rates to zero (monotonic CZM).
     - `node_batch`: nodes per batch of the broad phase (memory bound).
+    - `pair_block`: pairs per block of the flat (node, segment) pair list; the step evaluates a
+      block only when it holds a pair (the list is packed at the front), 0 evaluates the whole
+      list in one pass (the former step; the same forces to rounding).
     - `length`: x period, m (default: the microstructure's or the debris layer's).
     - `driven`, `driven_velocity`, `external_force`: per body (n,), (n, 2) m/s, (n, 2) N/m.
     - `base_contact`: contact of the contour vertices of loose matrix grains (no base bond with
@@ -300,6 +307,11 @@ def build_meso_model(
 
     **Returns:** a :class:`MesoModel`.
     """
+    if int(pair_block) != pair_block or not 0 <= pair_block <= 1 << 24:
+        raise ValueError(
+            f"pair_block = {pair_block} is out of range: valid range is whole numbers in "
+            f"[0, {1 << 24}] (pairs; 0: the whole pair list in one pass)"
+        )
     L = _check_inputs(
         micro, debris, length, matrix_density=matrix_density, debris_density=debris_density,
         mass_scale=mass_scale, pressure=pressure, velocity=velocity,
@@ -321,7 +333,7 @@ def build_meso_model(
     model = _assemble(
         bodies, bonds, grid, loading, laws, L, relaxation=relaxation, pressure=pressure,
         velocity=velocity, dt=dt, capacity=capacity, cell_capacity=cell_capacity,
-        cell_capacity_matrix=cell_capacity_matrix, node_batch=node_batch,
+        cell_capacity_matrix=cell_capacity_matrix, node_batch=node_batch, pair_block=pair_block,
         workpiece=workpiece, fatigue=fatigue, has_bonds=bool(micro is not None and bonds.a.size),
         has_profile=workpiece_profile is not None,
     )
@@ -644,7 +656,7 @@ def _loading(
 def _assemble(
     bodies: _BodyArrays, bonds: _BondArrays, grid: _Grid, loading: _Loading, laws: LawSet, L,
     *, relaxation, pressure, velocity, dt, capacity, cell_capacity, cell_capacity_matrix,
-    node_batch, workpiece, fatigue, has_bonds, has_profile,
+    node_batch, workpiece, fatigue, has_bonds, has_profile, pair_block=1024,
 ) -> MesoModel:
     """The device arrays and static switches of :class:`MesoModel` (a step of 1 s stands in
     when `dt` is None: :func:`build_meso_model` sets it from the critical frequency)."""
@@ -703,6 +715,7 @@ def _assemble(
         cell_size_matrix=grid.cell_size_matrix,
         skin=grid.skin,
         node_batch=int(node_batch),
+        pair_block=int(pair_block),
         has_bonds=has_bonds,
         has_debris=bool(n_d > 0),
         has_workpiece=bool(workpiece and n_d > 0),

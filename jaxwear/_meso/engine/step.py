@@ -167,23 +167,27 @@ def _nodes(model, state, fr):
     )
 
 
-def _debris_segment_terms(model, state, nodes, fr, nlist, contacts):
-    """Impact Mohr-Coulomb forces of the debris nodes on the segments of their list.
+class _Segments(eqx.Module):
+    """World geometry of every segment (ns,), placed once a step: end point A, direction A -> B,
+    length, unit tangent, the bisectors at A and B closing its detection box, and A's offset
+    from its body's centroid (m, or dimensionless for the unit vectors)."""
 
-    Each segment is placed once a step (world end point A, direction, length, normal, the
-    bisectors closing its detection box, its offset from its body's centroid: ``ns`` segments),
-    and the flat (npair,) pair list gathers them and its nodes, instead of rotating each
-    pair's segment on its own; only the pairs found within the skin at the last build are
-    evaluated.
+    Ax: jax.Array
+    Ay: jax.Array
+    abx: jax.Array
+    aby: jax.Array
+    ln: jax.Array
+    ttx: jax.Array
+    tty: jax.Array
+    bAx: jax.Array
+    bAy: jax.Array
+    bBx: jax.Array
+    bBy: jax.Array
+    sax: jax.Array
+    say: jax.Array
 
-    **Returns:** ``(fx, fy, t, sb, i, new, n_contact, n_acting)``: force (N/m) and torque (N)
-    of each pair on the segment's body ``sb``, the pair's node ``i``, the new contact
-    histories, the number of pairs in contact (``gap_n < 0``) and the number of pairs that act
-    (in contact, or in the law's interaction range: a non-zero traction, see :func:`forces`).
-    """
-    L = model.length
-    vel, om = state.velocity, state.omega
-    # once per segment
+
+def _segments(model, state, fr):
     bs = model.seg_body
     cs, ss = fr.c[bs], fr.s[bs]
     pos_s = state.position[bs]
@@ -193,23 +197,31 @@ def _debris_segment_terms(model, state, nodes, fr, nlist, contacts):
     abx, aby = (pos_s[:, 0] + sbx) - Ax, (pos_s[:, 1] + sby) - Ay
     ln = jnp.sqrt(abx * abx + aby * aby)
     ln_pos = jnp.maximum(ln, 1e-300)
-    ttx, tty = abx / ln_pos, aby / ln_pos
     bAx, bAy = rotate_xy(model.seg_bis_a[:, 0], model.seg_bis_a[:, 1], cs, ss)
     bBx, bBy = rotate_xy(model.seg_bis_b[:, 0], model.seg_bis_b[:, 1], cs, ss)
-    # per pair: gather
-    seg = nlist.segment  # (npair,)
-    i = nlist.node
+    return _Segments(
+        Ax=Ax, Ay=Ay, abx=abx, aby=aby, ln=ln, ttx=abx / ln_pos, tty=aby / ln_pos,
+        bAx=bAx, bAy=bAy, bBx=bBx, bBy=bBy, sax=sax, say=say,
+    )
+
+
+def _pair_terms(model, state, nodes, geo, i, seg, contacts):
+    """Impact Mohr-Coulomb forces of the (node ``i``, segment ``seg``) pairs (any number of them,
+    ``seg = -1`` an empty slot) on the placed segments ``geo``. **Returns:** as
+    :func:`_debris_segment_terms`."""
+    L = model.length
+    vel, om = state.velocity, state.omega
     s = jnp.maximum(seg, 0)
-    sb = bs[s]
+    sb = model.seg_body[s]
     g = lambda x: x[s]  # noqa: E731
-    ttx_, tty_, ln_ = g(ttx), g(tty), g(ln)
+    ttx_, tty_, ln_ = g(geo.ttx), g(geo.tty), g(geo.ln)
     nnx, nny = tty_, -ttx_
-    dx = nodes.px[i] - g(Ax)
+    dx = nodes.px[i] - g(geo.Ax)
     dx = dx - L * jnp.round(dx / L)  # P - A, minimum image
-    dy = nodes.py[i] - g(Ay)
+    dy = nodes.py[i] - g(geo.Ay)
     gap_n = dx * nnx + dy * nny
-    abx_, aby_ = g(abx), g(aby)
-    bAx_, bAy_, bBx_, bBy_ = g(bAx), g(bAy), g(bBx), g(bBy)
+    abx_, aby_ = g(geo.abx), g(geo.aby)
+    bAx_, bAy_, bBx_, bBy_ = g(geo.bAx), g(geo.bAy), g(geo.bBx), g(geo.bBy)
     inbox = (
         (bAx_ * dy - bAy_ * dx >= 0)
         & (bBx_ * (dy - aby_) - bBy_ * (dx - abx_) < 0)
@@ -219,8 +231,8 @@ def _debris_segment_terms(model, state, nodes, fr, nlist, contacts):
     engaged = (seg >= 0) & state.active[sb] & inbox
     # relative velocity of P against the material point of the segment under it
     # the projection Q = P - gap_n n, from the image of the segment body's centroid nearest P
-    rsx = dx - gap_n * nnx + g(sax)
-    rsy = dy - gap_n * nny + g(say)
+    rsx = dx - gap_n * nnx + g(geo.sax)
+    rsy = dy - gap_n * nny + g(geo.say)
     om_s = om[sb]
     vrx = nodes.vx[i] - (vel[sb, 0] - om_s * rsy)
     vry = nodes.vy[i] - (vel[sb, 1] + om_s * rsx)
@@ -237,6 +249,92 @@ def _debris_segment_terms(model, state, nodes, fr, nlist, contacts):
     n_contact = jnp.sum(engaged & (gap_n < 0))
     n_acting = jnp.sum(engaged & ((gap_n < 0) | (pn != 0) | (pt != 0)), dtype=jnp.int32)
     return fx, fy, rsx * fy - rsy * fx, sb, i, new, n_contact, n_acting
+
+
+def _debris_segment_terms(model, state, nodes, fr, nlist, contacts):
+    """Impact Mohr-Coulomb forces of the debris nodes on the segments of their list.
+
+    Each segment is placed once a step (world end point A, direction, length, normal, the
+    bisectors closing its detection box, its offset from its body's centroid: ``ns`` segments),
+    and the flat (npair,) pair list gathers them and its nodes, instead of rotating each
+    pair's segment on its own; only the pairs found within the skin at the last build are
+    evaluated.
+
+    **Returns:** ``(fx, fy, t, sb, i, new, n_contact, n_acting)``: force (N/m) and torque (N)
+    of each pair on the segment's body ``sb``, the pair's node ``i``, the new contact
+    histories, the number of pairs in contact (``gap_n < 0``) and the number of pairs that act
+    (in contact, or in the law's interaction range: a non-zero traction, see :func:`forces`).
+    """
+    geo = _segments(model, state, fr)
+    return _pair_terms(model, state, nodes, geo, nlist.node, nlist.segment, contacts)
+
+
+def pair_blocks(model) -> list[tuple[int, int]]:
+    """The static blocks ``[(lo, hi), ...]`` of the flat pair list that the step evaluates one
+    by one, each only when it holds a pair (``model.pair_block`` pairs a block, equal blocks;
+    one block, the whole list, when ``pair_block = 0``)."""
+    from .detection import pair_capacity
+
+    npair = pair_capacity(model)
+    if model.pair_block <= 0 or npair <= model.pair_block:
+        return [(0, npair)]
+    nblk = -(-npair // int(model.pair_block))
+    bs = -(-npair // nblk)
+    return [(lo, min(npair, lo + bs)) for lo in range(0, npair, bs)]
+
+
+def _debris_segment_forces(model, state, nodes, fr, nlist, contacts, Fx, Fy, T):
+    """The debris-segment forces added onto ``Fx``, ``Fy``, ``T`` (n,), block by block of the
+    pair list (:func:`pair_blocks`): a block without a pair (``segment = -1`` throughout: the
+    build packs the pairs at the front of the list, so most blocks are empty) is skipped by
+    ``lax.cond``, and its histories are the fresh (zero) ones the evaluation would give. The
+    reduced RVE fills 15-25 % of the list: the step evaluates the filled blocks only. Under
+    ``vmap`` the ``lax.cond`` becomes a ``select`` that evaluates every block.
+
+    **Returns:** ``(Fx, Fy, T, new contacts, n_contact, n_acting)``.
+    """
+    geo = _segments(model, state, fr)
+    nb = model.node_body
+
+    def run(F, seg, i, sub):
+        Fx, Fy, T = F
+        fx, fy, ts, sb, _, new, nc, na = _pair_terms(model, state, nodes, geo, i, seg, sub)
+        # each pair pushes the segment's body and, opposite, its node's body
+        pb = nb[i]
+        Fx = Fx.at[sb].add(fx).at[pb].add(-fx)
+        Fy = Fy.at[sb].add(fy).at[pb].add(-fy)
+        T = T.at[sb].add(ts).at[pb].add(nodes.ry[i] * fx - nodes.rx[i] * fy)
+        return (Fx, Fy, T), new, nc.astype(jnp.int32), na
+
+    def skip(F, seg, i, sub):
+        fresh = jax.tree_util.tree_map(jnp.zeros_like, sub)
+        return F, fresh, jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32)
+
+    blocks = pair_blocks(model)
+    if len(blocks) == 1:
+        (Fx, Fy, T), new, nc, na = run((Fx, Fy, T), nlist.segment, nlist.node, contacts)
+        return Fx, Fy, T, new, nc, na
+    npair = nlist.segment.shape[0]
+    nblk, bs = len(blocks), blocks[0][1] - blocks[0][0]
+    pad = nblk * bs - npair  # the last block is completed with empty slots
+
+    def split(x, fill):
+        return jnp.concatenate([x, jnp.full((pad,), fill, x.dtype)]).reshape(nblk, bs)
+
+    def one_block(F, xs):
+        seg, i, sub = xs
+        F, new, nc, na = jax.lax.cond(jnp.any(seg >= 0), run, skip, F, seg, i, sub)
+        return F, (new, nc, na)
+
+    # one compiled copy of the pair kernel, looped over the blocks
+    xs = (
+        split(nlist.segment, -1),
+        split(nlist.node, 0),
+        jax.tree_util.tree_map(lambda x: split(x, 0), contacts),
+    )
+    (Fx, Fy, T), (new, nc, na) = jax.lax.scan(one_block, (Fx, Fy, T), xs)
+    new = jax.tree_util.tree_map(lambda x: x.reshape(-1)[:npair], new)
+    return Fx, Fy, T, new, jnp.sum(nc), jnp.sum(na)
 
 
 def _wall_terms(model, state, nodes):
@@ -351,15 +449,10 @@ def forces(model, state, nlist, contacts):
         n_updates = n_updates + n_base
     if model.has_debris:
         nodes = _nodes(model, state, fr)
-        fx, fy, ts, sb, i, new_contacts, n_contacts, n_seg = _debris_segment_terms(
-            model, state, nodes, fr, nlist, contacts
-        )
-        # each pair pushes the segment's body and, opposite, its node's body
         nb = model.node_body
-        pb = nb[i]
-        Fx = Fx.at[sb].add(fx).at[pb].add(-fx)
-        Fy = Fy.at[sb].add(fy).at[pb].add(-fy)
-        T = T.at[sb].add(ts).at[pb].add(nodes.ry[i] * fx - nodes.rx[i] * fy)
+        Fx, Fy, T, new_contacts, n_contacts, n_seg = _debris_segment_forces(
+            model, state, nodes, fr, nlist, contacts, Fx, Fy, T
+        )
         n_updates = n_updates + n_seg
         if model.has_workpiece:
             fwx, fwy, wall, n_wall = _wall_terms(model, state, nodes)
