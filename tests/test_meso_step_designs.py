@@ -48,14 +48,19 @@ def _run(model, state, n):
     return jax.jit(lambda s: jax.lax.scan(body, s, None, length=n))(state)
 
 
-def test_blocked_pair_list_equals_the_single_pass(scene):
+@pytest.fixture(scope="module")
+def runs(scene):
+    """160 steps of the new step and of the former one (compiled once for the module)."""
+    model, state = scene
+    former = dataclasses.replace(model, pair_block=0)
+    return _run(model, state, 160), _run(former, state, 160)
+
+
+def test_blocked_pair_list_equals_the_single_pass(scene, runs):
     model, state = scene
     assert len(pair_blocks(model)) >= 4
-    former = dataclasses.replace(model, pair_block=0)
-    assert len(pair_blocks(former)) == 1
-    n = 160
-    new_s, (upd_n, con_n, seg_n) = _run(model, state, n)
-    old_s, (upd_o, con_o, seg_o) = _run(former, state, n)
+    assert len(pair_blocks(dataclasses.replace(model, pair_block=0))) == 1
+    (new_s, (upd_n, con_n, seg_n)), (old_s, (upd_o, con_o, seg_o)) = runs
     # the run makes and loses contacts, and some block is skipped at some step
     assert int(np.max(np.asarray(con_o))) > 0
     seg = np.asarray(seg_o)
@@ -80,9 +85,9 @@ def test_blocked_pair_list_equals_the_single_pass(scene):
     np.testing.assert_allclose(new_s.bonds.damage, old_s.bonds.damage, rtol=0, atol=1e-12)
 
 
-def test_blocked_build_equals_the_one_pass_build(scene, monkeypatch):
-    model, state = scene
-    s, _ = _run(model, state, 60)  # a churned layer: grains at several heights
+def test_blocked_build_equals_the_one_pass_build(scene, runs, monkeypatch):
+    model, _ = scene
+    s = runs[0][0]  # a churned layer: grains at several heights
     # blocks of 32 nodes (one debris grain each): the grains above the matrix's reach skip it
     blk = 32
     A, B, _, _ = detection.segment_world(model, s.position, s.angle)
