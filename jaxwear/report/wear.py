@@ -47,26 +47,32 @@ def _wear_grid(level: int, half: float = 8 * _B):
 DEFAULT_LEVEL, CONVERGED_LEVEL = 1, 2
 #: How far the headline rates of each grid level are from their grid limit, and how that limit
 #: is known: benchmarks/results/wear_convergence.md (Tab. B-2 slurry, p+, film rtol 1e-7,
-#: 2 x 8 points, step rtol 1e-3, nested levels 32^2 to 144^2), relative error of the level's
-#: value against the limit. The report's run has the fitted rheology of section 1 (within 2 %
-#: of Tab. B-2), so these are the errors of the same grid on a nearly equal case.
+#: 2 x 8 points, step rtol 1e-2, continued exposure, the crater's bottom read on the pyramid's
+#: border; exactly nested grids 10^2 to 80^2 in two grid maps, graded to the tip and to the
+#: crater; the report's 80^2 is the study's `report80_tip_continued`), relative error of the
+#: level's value against the limit; None where no limit is known. The report's run has the
+#: fitted rheology of section 1 (within 2 % of Tab. B-2), so these are the errors of the same
+#: grid on a nearly equal case.
 GRID_ERRORS = {
-    1: {"consistent/PWR": (-0.135, "Richardson limit from 48^2, 80^2, 144^2 (observed order "
-                                   "0.73, not the scheme's: the crater's bottom sits on the "
-                                   "moving border of the exposed pyramid)"),
-        "consistent/CWR": (+0.005, "Richardson limit from 48^2, 80^2, 144^2 (order 2.9)"),
-        "printed/PWR": (-0.011, "no order: 32^2 to 144^2 scatter within ±0.8 % of 0.0389 "
-                                "um/m; against 144^2"),
-        "printed/CWR": (+0.027, "Richardson limit from 48^2, 80^2, 144^2 (order 1.2)")},
-    2: {"consistent/PWR": (-0.081, "Richardson limit from 48^2, 80^2, 144^2 (order 0.73)"),
-        "consistent/CWR": (+0.0007, "Richardson limit (order 2.9)"),
-        "printed/PWR": (0.0, "the reference itself; the levels scatter within ±0.8 %"),
-        "printed/CWR": (+0.012, "Richardson limit (order 1.2)")},
+    1: {"consistent/PWR": (-0.0008, "Richardson limit from 20^2, 40^2, 80^2 of the tip map "
+                                    "(0.00336 um/m); the crater map's limit agrees (0.00334, "
+                                    "order 2.1)"),
+        "consistent/CWR": (+0.0153, "Richardson limit from 20^2, 40^2, 80^2 (order 2.2; the "
+                                    "crater map agrees, order 2.2)"),
+        "printed/PWR": (+0.0045, "the crater map's Richardson limit (0.03981 um/m, order 2.5); "
+                                 "the tip map's levels are not monotone, its 80^2 within 0.2 % "
+                                 "of the crater map's"),
+        "printed/CWR": (None, "not known: the levels 20^2 to 80^2 are not monotone on the tip "
+                              "map, and the crater map's limit (order 1.5) is 5.7 % off its "
+                              "80^2")},
+    2: {key: (None, "not measured with the continued exposure (the study's nested grids end at "
+                    "80^2)")
+        for key in ("consistent/PWR", "consistent/CWR", "printed/PWR", "printed/CWR")},
 }
-#: the tolerances' share (step rtol 1e-2 against 1e-3 on 80^2, and film rtol 1e-7 with 2 x 8
-#: points against 1e-10 with 3 x 12: wear_convergence.md, wear_slurry_time.md)
-TOLERANCE_ERRORS = {"consistent/PWR": 1e-5, "consistent/CWR": 1e-5, "printed/PWR": 0.002,
-                    "printed/CWR": 0.005}
+#: the tolerances' share (step rtol 1e-2 against 1e-3 on 80^2: wear_convergence.md; film rtol
+#: 1e-7 with 2 x 8 points against 1e-10 with 3 x 12: wear_slurry_time.md, < 0.1 %)
+TOLERANCE_ERRORS = {"consistent/PWR": 1e-5, "consistent/CWR": 1e-5, "printed/PWR": 3e-4,
+                    "printed/CWR": 0.017}
 #: the saved times, s: every ~95 s (the heights figure) and the end of polishing; the steps
 #: land on them
 SAVE_TIMES = np.sort(np.r_[np.linspace(0.0, _T_END, 9), _T_POLISH])
@@ -280,6 +286,13 @@ def _limits(rep: _Report, level, runs) -> dict:
         reading, name = key.split("/")
         value = runs[reading]["pwr" if name == "PWR" else "cwr"]
         tol = TOLERANCE_ERRORS[key]
+        if err is None:  # no limit known: say so, claim nothing
+            out[key] = {"value_um_per_m": value, "grid_error": None, "tolerance_error": tol,
+                        "limit_um_per_m": None, "within_2_percent": None,
+                        "limit_known_from": how}
+            rows.append([f"{name}, {reading} B.38", f"{value:.5f}", "unknown",
+                         f"{100 * tol:.1f} %", "-", "unknown", how])
+            continue
         total = abs(err) + tol
         out[key] = {"value_um_per_m": value, "grid_error": err, "tolerance_error": tol,
                     "limit_um_per_m": value / (1 + err), "within_2_percent": total <= 0.02,
