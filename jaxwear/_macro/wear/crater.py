@@ -66,14 +66,20 @@ def _cap(grid, gap):
     return jnp.maximum(diamond - gap.matrix(X, Y), 0.0)
 
 
+def _upstream_region(X, Y, d, u1, u2, reach):
+    """The cells upstream of the tip ``d`` (against the sliding u1 + u2) within `reach` (m) of
+    it in x and y: where the crater is read."""
+    up = jnp.where(jnp.asarray(u1) + jnp.asarray(u2) >= 0.0, -1.0, 1.0)
+    return ((up * (X - d.x0) > 0.0) & (jnp.abs(X - d.x0) <= reach)
+            & (jnp.abs(Y - d.y0) <= reach))
+
+
 def _peak(grid, gap, f, u1, u2, reach):
     """(w at the quadratic-interpolated maximum, x, y) of one field ``(ny, nx)`` (m)."""
     d = _tip(gap)
     xc, yc = grid.x_centres, grid.y_centres
     X, Y = grid.meshgrid()
-    up = jnp.where(jnp.asarray(u1) + jnp.asarray(u2) >= 0.0, -1.0, 1.0)
-    region = ((up * (X - d.x0) > 0.0) & (jnp.abs(X - d.x0) <= reach)
-              & (jnp.abs(Y - d.y0) <= reach))
+    region = _upstream_region(X, Y, d, u1, u2, reach)
     w = jnp.minimum(f, _cap(grid, gap))
     masked = jnp.where(region, w, -jnp.inf)
     flat = jax.lax.stop_gradient(jnp.argmax(masked))
@@ -173,9 +179,7 @@ def _border_peak(grid, gap, f, u1, u2, reach):
     d = _tip(gap)
     xc, yc = grid.x_centres, grid.y_centres
     X, Y = grid.meshgrid()
-    up = jnp.where(jnp.asarray(u1) + jnp.asarray(u2) >= 0.0, -1.0, 1.0)
-    region = ((up * (X - d.x0) > 0.0) & (jnp.abs(X - d.x0) <= reach)
-              & (jnp.abs(Y - d.y0) <= reach))
+    region = _upstream_region(X, Y, d, u1, u2, reach)
     cap = _cap(grid, gap)
     surface = jnp.minimum(f, cap)
     flat = jax.lax.stop_gradient(jnp.argmax(jnp.where(region, surface, -jnp.inf)))
@@ -235,9 +239,7 @@ def _pnorm(grid, gap, f, u1, u2, reach, p):
     """Area-weighted p-norm of the capped worn depth over the crater's region (m)."""
     d = _tip(gap)
     X, Y = grid.meshgrid()
-    up = jnp.where(jnp.asarray(u1) + jnp.asarray(u2) >= 0.0, -1.0, 1.0)
-    region = ((up * (X - d.x0) > 0.0) & (jnp.abs(X - d.x0) <= reach)
-              & (jnp.abs(Y - d.y0) <= reach))
+    region = _upstream_region(X, Y, d, u1, u2, reach)
     w = jnp.maximum(jnp.minimum(f, _cap(grid, gap)), 0.0)
     area = jnp.where(region, grid.cell_area, 0.0)
     # scaled by the largest depth (exact for any scale; keeps w^p inside float64's range)
