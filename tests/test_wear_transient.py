@@ -104,17 +104,21 @@ def test_exposed_diamond_is_reported_not_hidden():
 @pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
 def test_stiffness_estimate_against_the_dense_jacobian():
     pr = _problem()
-    jac = jax.jacrev(lambda w: W.wear_fields(pr, LAW, w).rate)(jnp.zeros(pr.grid.shape))
+    jac = jax.jacrev(lambda w: W.wear_fields(pr, LAW, w).level_rate)(jnp.zeros(pr.grid.shape))
     n = int(np.prod(pr.grid.shape))
     eig = np.linalg.eigvals(np.asarray(jac).reshape(n, n))
     rho = np.max(np.abs(eig))
     est = float(W.wear_stiffness(pr, LAW, n_iter=30))
     norm2 = np.linalg.norm(np.asarray(jac).reshape(n, n), 2)
     assert est <= norm2 * (1 + 1e-12)  # |J^T v| for a unit v never exceeds ||J||_2
-    # J is far from normal (the film couples a cell to its downstream neighbours), so 30
-    # power iterations sit between |lambda_max| and ||J||_2 (here 1.6 |lambda_max|): an
-    # upper-side estimate, which is what a stiffness judgement needs
-    assert 0.9 * rho <= est
+    # J (of the matrix level's rate, the state of the continued exposure) is far from normal
+    # (the film couples a cell to its downstream neighbours): 30 power iterations on J^T read
+    # 0.64 |lambda_max| here (1.6 |lambda_max| for the former cell-exposure rate). A stiffness
+    # judgement is an order-of-magnitude one (|lambda| x span of 1-10 is non-stiff), so the
+    # estimate must be within a factor 2 of |lambda_max|; a wrong Jacobian or a broken
+    # iteration misses that by orders of magnitude
+    assert 0.5 * rho <= est <= 2.0 * rho
+    assert rho * 761.0 < 10
     assert est * 761.0 < 10  # the case is not stiff: an explicit solver is the right choice
 
 

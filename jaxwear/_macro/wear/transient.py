@@ -610,8 +610,10 @@ def wear_stiffness(
     through the film's implicit gradient (the film solve has no forward-mode derivative).
     Multiply by the time span to judge stiffness: a product of order 1-10 is non-stiff for an
     explicit adaptive solver. **Returns:** ``|J^T v|`` after the last iteration (1/s): for this
-    strongly non-normal ``J`` an estimate between ``|lambda_max|`` and ``||J||_2`` (test: 1.6
-    ``|lambda_max|`` after 30 iterations on the coarse case), i.e. on the safe side.
+    strongly non-normal ``J`` an estimate within a factor 2 of ``|lambda_max|`` and never above
+    ``||J||_2`` (test: 0.64 ``|lambda_max|`` after 30 iterations on the coarse case with the
+    continued exposure; 1.6 with the former cell exposure), enough for an order-of-magnitude
+    stiffness judgement but not a bound.
     """
     if worn is None:
         worn = problem.worn if problem.worn is not None else jnp.zeros(problem.grid.shape)
