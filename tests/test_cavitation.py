@@ -253,11 +253,12 @@ def test_slurry_warm_start_on_a_worn_gap_converges_and_a_failed_one_is_redone_co
                           settings=_warm_jfo_settings(NewtonSettings()),
                           initial_pressure=bad[0], initial_void_fraction=bad[1])
     assert not bool(attempt.film_converged)  # the case the redo is for
+    # exposure 0: the default (continued: the state is the matrix level, its rate level_rate)
     args = _TransientArgs(pr, law, JFO, FilmQuadrature(), NewtonSettings(),
-                          jnp.asarray(93.75e-6), True)
+                          jnp.asarray(93.75e-6), jnp.asarray(0), True)
     rate, aux = eqx.filter_jit(_vector_field)(0.0, (worn, bad), _WarmArgs(args, bad))
     assert bool(jnp.all(jnp.isfinite(rate)))
-    np.testing.assert_allclose(rate, cold.rate, rtol=0, atol=1e-6 * peak)
+    np.testing.assert_allclose(rate, cold.level_rate, rtol=0, atol=1e-6 * peak)
     np.testing.assert_allclose(aux[1], cold.void_fraction, rtol=0, atol=1e-6)
 
 
