@@ -333,6 +333,19 @@ def _solve_stresses(rheology, h, gx, gy, du, a0, xi, wi, quadrature):
     return jax.lax.while_loop(cond, body, init).a
 
 
+def _film_inputs(rheology, h, gx, gy, u1, u2, quadrature):
+    """What every film evaluation starts from: the film's rheology (tabulated per
+    `quadrature`), `h`, `gx`, `gy` broadcast together, the wall speed difference ``u2 - u1``
+    at their shape (m/s), and the unit quadrature rule ``(xi, wi)``."""
+    rheology = film_rheology(rheology, quadrature.table_points)
+    h, gx, gy = jnp.broadcast_arrays(
+        jnp.asarray(h, float), jnp.asarray(gx, float), jnp.asarray(gy, float)
+    )
+    du = jnp.broadcast_to(jnp.asarray(u2, float) - jnp.asarray(u1, float), h.shape)
+    xi_np, wi_np = quadrature.unit_rule()
+    return rheology, h, gx, gy, du, jnp.asarray(xi_np), jnp.asarray(wi_np)
+
+
 def film_state(
     rheology: Any,
     h: Float[ArrayLike, "*shape"],
@@ -355,15 +368,8 @@ def film_state(
 
     **Returns:** a `FilmState` (shapes: the broadcast shape of `h`, `gx`, `gy`).
     """
-    rheology = film_rheology(rheology, quadrature.table_points)
-    h, gx, gy = jnp.broadcast_arrays(
-        jnp.asarray(h, float), jnp.asarray(gx, float), jnp.asarray(gy, float)
-    )
-    du = jnp.broadcast_to(jnp.asarray(u2, float) - jnp.asarray(u1, float), h.shape)
+    rheology, h, gx, gy, du, xi, wi = _film_inputs(rheology, h, gx, gy, u1, u2, quadrature)
     u2b = jnp.broadcast_to(jnp.asarray(u2, float), h.shape)
-    xi_np, wi_np = quadrature.unit_rule()
-    xi = jnp.asarray(xi_np)
-    wi = jnp.asarray(wi_np)
     split = quadrature.split
     if guess is None:
         guess = _initial_guess(rheology, h, gx, gy, du)
@@ -485,15 +491,8 @@ def film_blocks(
     **Returns:** ``(stresses, blocks)``: the stresses evaluated (solved ones with `solve`) and
     the :class:`FilmBlocks` there.
     """
-    rheology = film_rheology(rheology, quadrature.table_points)
-    h, gx, gy = jnp.broadcast_arrays(
-        jnp.asarray(h, float), jnp.asarray(gx, float), jnp.asarray(gy, float)
-    )
-    du = jnp.broadcast_to(jnp.asarray(u2, float) - jnp.asarray(u1, float), h.shape)
+    rheology, h, gx, gy, du, xi, wi = _film_inputs(rheology, h, gx, gy, u1, u2, quadrature)
     u1b = jnp.broadcast_to(jnp.asarray(u1, float), h.shape)
-    xi_np, wi_np = quadrature.unit_rule()
-    xi = jnp.asarray(xi_np)
-    wi = jnp.asarray(wi_np)
     ax, ay = (jnp.broadcast_to(jnp.asarray(s, float), h.shape) for s in stresses)
     if solve:
         ax, ay = _solve_stresses(rheology, h, gx, gy, du, (ax, ay), xi, wi, quadrature)
