@@ -13,6 +13,7 @@ import csv
 import json
 import math
 import sys
+import time
 from pathlib import Path
 from typing import Callable, NamedTuple
 
@@ -407,18 +408,29 @@ def _wear_arguments(w: argparse.ArgumentParser) -> None:
     w.add_argument("--reading", choices=("consistent", "printed", "both"), default="consistent",
                    help="attack-angle reading of B.38: a_d/r_d* (default) or as printed; both "
                    "(rates file only)")
-    w.add_argument("--fluid", choices=("newtonian", "slurry"), default="newtonian",
-                   help="film: Newtonian equivalent of the SF 32 %% slurry (B.30, default, fast) "
-                   "or the HBP slurry itself (generalised film, minutes)")
+    w.add_argument("--fluid", choices=("newtonian", "slurry"), default=None,
+                   help="film: the HBP SF 32 %% slurry itself (generalised film, the report's; "
+                   "the default for a rates file) or its Newtonian equivalent (B.30; the "
+                   "default for height curves, whose fit compiles the transient's reverse-mode "
+                   "Jacobian: minutes more on the slurry)")
     w.add_argument("--max-steps", type=_positive_int, default=30, metavar="N",
                    help="Levenberg-Marquardt iteration cap (default: 30; a rates file's "
                    "refinement from the map takes at most 10)")
     w.add_argument("--out", type=Path, metavar="DIR", help=_OUT_HELP)
     w.add_argument("--cavitation", choices=("none", "jfo", "both"), default="none",
                    help="rates file only: NoCavitation (p+, the thesis's, default), JFO, or both")
-    w.add_argument("--grid", choices=("coarse", "report"), default="coarse",
-                   help="rates file only: the film grid, coarse 24^2 (default, minutes) or the "
-                   "report's 48^2 (about 5x the time)")
+    w.add_argument("--grid", choices=_WEAR_GRIDS, default="report",
+                   help="rates file only: the film grid of the NoCavitation map and fit: the "
+                   "report's 80^2 (default; within 0.5 %% of its grid limit on PWR, 1.5 %% on "
+                   "CWR), the wear study's level 0, 48^2, or a coarse 24^2 (seconds)")
+    w.add_argument("--starts", type=_positive_int, default=3, metavar="K",
+                   help="rates file only: refine from the K best map nodes and keep the best "
+                   "fit (default 3; stops at the first that fits)")
+    w.add_argument("--jfo-grid", choices=_WEAR_GRIDS, default="coarse",
+                   help="rates file only: the film grid of the JFO map and fit (default "
+                   "coarse, 24^2: a JFO transient costs 6x a NoCavitation one at the thesis's "
+                   "parameters and up to ~100x where the wear is fast, measured: 43 s on 24^2, "
+                   "minutes on 48^2)")
     w.add_argument("--map-size", type=_positive_int, default=5, metavar="N",
                    help="rates file only: N x N points of the misfit map over H* in [0.3, 30] "
                    "GPa and r_d* (log-spaced; default 5: 25 transients per cavitation model)")
@@ -441,13 +453,23 @@ _MAP_H = (0.3e9, 30e9)
 _MAP_R = (2e-9, 0.5e-6)
 
 
+#: the film grids of the rates-file fit: the report's (the wear study's level 1), the study's
+#: level 0, and the former coarse grid (2.25 mm square, h_min 8 um: the tip is not resolved)
+_WEAR_GRIDS = ("report", "level0", "coarse")
+_GRID_TEXT = {"report": "80x80 graded grid (the report's: h_min 2 um, growth 1.15, 3 mm square)",
+              "level0": "48x48 graded grid (the wear study's level 0: h_min 4 um, growth 1.3, "
+                        "3 mm square)",
+              "coarse": "24x24 graded grid (h_min 8 um, growth 1.4, 2.25 mm square)"}
+
+
 def _wear_film(fluid, speed, quick, grid_name="coarse"):
     import jaxwear as jw
 
+    from .report.wear import _wear_grid
+
     b = 187.5e-6
-    if grid_name == "report":  # the report's default: 48^2 on the 3 mm square
-        half = 8 * b
-        grid = jw.Grid.graded(-half, half, -half, half, h_min=2e-6, growth=1.3, h_max=half / 8)
+    if grid_name in ("report", "level0"):  # the report's grid levels (report/wear.py)
+        grid = _wear_grid(1 if grid_name == "report" else 0)
     else:
         half = 6 * b
         grid = jw.Grid.graded(-half, half, -half, half, h_min=8e-6, growth=1.4, h_max=half / 5,
@@ -457,6 +479,13 @@ def _wear_film(fluid, speed, quick, grid_name="coarse"):
         float(jw.newtonian_equivalent_viscosity(slurry, 0.0, speed, 80e-6)))
     n_quad = 2 if quick else 3
     return jw.ReynoldsProblem(grid, jw.thesis_gap(), rheology, 0.0, speed, n_quad=n_quad)
+
+
+def _reading_radius(reading: str, r_consistent: float) -> float:
+    """r_d* (m) of `reading` for the consistent reading's `r_consistent`: the printed B.38 at
+    sqrt(r x 1 um) is the consistent one at r (the same law, multiscale.py)."""
+    return float(r_consistent) if reading == "consistent" else float(
+        np.sqrt(r_consistent * 1e-6))
 
 
 def _tip_flag(grid, gap) -> dict:
@@ -494,7 +523,9 @@ def _wear_rates(args, header, rows) -> int:
 
     from ._macro.wear.calibration import misfit_map, refine_fit
 
-    problem = _wear_film(args.fluid, speed, quick=True, grid_name=args.grid)
+    fluid = args.fluid or "slurry"
+    problems = {cav: _wear_film(fluid, speed, quick=True, grid_name=g)
+                for cav, g in (("none", args.grid), ("jfo", args.jfo_grid))}
     cavs = {"none": ("none",), "jfo": ("jfo",), "both": ("none", "jfo")}[args.cavitation]
     readings = ("consistent", "printed") if args.reading == "both" else (args.reading,)
     n = args.map_size
@@ -504,6 +535,12 @@ def _wear_rates(args, header, rows) -> int:
     for cav in cavs:
         cavitation = jw.JFOCavitation() if cav == "jfo" else jw.NoCavitation()
         law = jw.MultiscaleWearLaw(attack_angle_law="consistent")
+        problem = problems[cav]
+        t0 = time.perf_counter()
+        # one line a stage on stderr (the bars show only on a terminal): the command runs
+        # for minutes
+        print(f"{cav} cavitation: misfit map, {n * n} transients on the "
+              f"{problem.grid.nx}x{problem.grid.ny} film ...", file=sys.stderr, flush=True)
         m, model = misfit_map(problem, law, *target, sigma_pwr=sigma[0], sigma_cwr=sigma[1],
                               H_star=H, r_d=R, t_m=t_m, cavitation=cavitation,
                               desc=f"misfit map ({cav} cavitation)")
@@ -512,13 +549,36 @@ def _wear_rates(args, header, rows) -> int:
             raise RuntimeError(f"every transient of the misfit map failed ({cav} "
                                "cavitation): see the map's ranges")
         i, j = np.unravel_index(int(np.argmin(chi2)), chi2.shape)
-        # one refinement per cavitation model, in the consistent reading's parameters: the
-        # printed reading at r is the consistent one at r^2 / 1 um (the same transients), so
-        # its fit is this one with r_p = sqrt(r x 1 um) and, by the delta method,
-        # se(r_p) / r_p = se(r) / (2 r)
-        p, se, r, ok, steps = refine_fit(model, (H[i], R[j]), target, sigma,
-                                         max_steps=min(args.max_steps, 10),
-                                         desc=f"fit ({cav} cavitation)")
+        print(f"{cav} cavitation: map done in {time.perf_counter() - t0:.0f} s (best chi^2 "
+              f"{chi2[i, j]:.3g}); refining ...", file=sys.stderr, flush=True)
+        # refinements in the consistent reading's parameters: the printed reading at r is the
+        # consistent one at r^2 / 1 um (the same transients), so its fit is this one with
+        # r_p = sqrt(r x 1 um) and, by the delta method, se(r_p) / r_p = se(r) / (2 r).
+        # From the `--starts` best map nodes (default 3), the best fit kept: the valley is
+        # curved and the rates carry the adaptive steps' noise, so a refinement from the best
+        # node alone can stall where a fit exists between other nodes (measured on the 80^2
+        # film: from the best node, 10 rejected steps at PWR +4.2 sigma)
+        flat = np.argsort(chi2, axis=None)
+        starts = [np.unravel_index(int(k), chi2.shape) for k in flat[:args.starts]
+                  if np.isfinite(chi2.flat[int(k)])]
+        tried, best = [], None
+        for a, c in starts:
+            p_k, se_k, r_k, ok_k, steps_k = refine_fit(
+                model, (H[a], R[c]), target, sigma, max_steps=min(args.max_steps, 10),
+                desc=f"fit ({cav} cavitation, start {len(tried) + 1} of {len(starts)})")
+            tried.append({"start": {"H_star": float(H[a]), "r_d": float(R[c])},
+                          "params": {"H_star": float(p_k[0]), "r_d": float(p_k[1])},
+                          "chi2": float(r_k @ r_k), "fits": bool(ok_k), "steps": int(steps_k)})
+            if best is None or float(r_k @ r_k) < float(best[2] @ best[2]):
+                best = (p_k, se_k, r_k, ok_k, steps_k)
+            if ok_k:
+                break
+        p, se, r, ok, steps = best
+        wall = time.perf_counter() - t0  # the map and the fit, compilation included
+        print(f"{cav} cavitation: fit done, {steps} steps, {wall:.0f} s in all",
+              file=sys.stderr, flush=True)
+        grid_name = args.grid if cav == "none" else args.jfo_grid
+        tip = _tip_flag(problem.grid, problem.gap)
         for reading in readings:
             # the printed reading at r is the consistent one at r^2 / 1 um (same transients)
             r_axis = R if reading == "consistent" else np.sqrt(R * 1e-6)
@@ -537,7 +597,12 @@ def _wear_rates(args, header, rows) -> int:
                 "residual_sigma": {"PWR": float(r[0]), "CWR": float(r[1])},
                 "fitted_rates": {"PWR": float(target[0] + r[0] * sigma[0]),
                                  "CWR": float(target[1] + r[1] * sigma[1])},
-                "steps": int(steps)})
+                "steps": int(steps),
+                "refinements": [dict(t, **{k: dict(t[k], r_d=_reading_radius(
+                    reading, t[k]["r_d"])) for k in ("start", "params")}) for t in tried],
+                "grid": _GRID_TEXT[grid_name],
+                "tip_resolution": tip,
+                "wall_time_s": wall})
             if reading == "printed":
                 entry["refined_as"] = ("the consistent reading's fit, r_d mapped to sqrt(r_d x "
                                        "1 um): the same law")
@@ -548,34 +613,69 @@ def _wear_rates(args, header, rows) -> int:
         "measured": {"PWR": {"value": target[0], "stderr": sigma[0]},
                      "CWR": {"value": target[1], "stderr": sigma[1]},
                      "stage_end_s": t_m, "sliding_speed_m_per_s": speed},
-        "film": f"{args.fluid}, {problem.grid.nx}x{problem.grid.ny} graded grid ("
-                + ("h_min 2 um, growth 1.3, 3 mm square" if args.grid == "report" else
-                   "h_min 8 um, growth 1.4, 2.25 mm square")
-                + "), Tab. B-4 geometry; fast transient settings "
-                "(2 Gauss points per face, 4 film points, film rtol 1e-7, step rtol 1e-2)",
+        "film": f"{fluid} (Tab. B-2 HBP, m = 2 s), Tab. B-4 geometry; the grid of each "
+                "fit under its 'grid'; the report's film settings (2 Gauss points per face, "
+                "4 film points, film rtol 1e-7), the step control at rtol 1e-2 (the report's "
+                "1e-3 moves PWR by < 1e-4 and CWR by < 1.7 %, a fifth of the rates' sigmas)",
+        "protrusion": "read at the crater's bottom (jw.crater_height, the report's PWR)",
         "clearance": "read L_D = 375 um upstream of the tip",
-        "tip_resolution": _tip_flag(problem.grid, problem.gap),
         "fits": entries,
         "map": "wear_map.csv, wear_map.png",
         "input": str(args.file),
     }
-    _write_wear_map(target_dir, payload, maps, entries, cavs, readings)
+    _write_wear_map(target_dir, payload, maps, entries)
     return 0
 
 
-def _write_wear_map(target_dir, payload, maps, entries, cavs, readings) -> None:
-    """Write fit.json, wear_map.csv and wear_map.png, and print the table (rates file)."""
+def _wear_map_figure(panels):
+    """The misfit maps as a figure: one panel per (cavitation, reading), log10 chi^2 over
+    (r_d*, H*) with the zero contours of the PWR (solid) and CWR (dashed) residuals and the
+    fit (star: fits, cross: no fit). `panels`: dicts with `cavitation`, `reading`, `H` (Pa),
+    `r` (m), `chi2`, `residual` ``(2, nH, nr)``, `ok`, `fit` ((H*, r_d*) of the fit), `fits`,
+    `grid` (its label). Drawn by ``fit wear`` and by the report from the map's CSV."""
     import matplotlib
     import matplotlib.ticker
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    cavs = list(dict.fromkeys(p["cavitation"] for p in panels))
+    readings = list(dict.fromkeys(p["reading"] for p in panels))
     fig, axes = plt.subplots(len(cavs), len(readings), figsize=(5.2 * len(readings),
                                                                 4.4 * len(cavs)),
                              squeeze=False)
+    for p in panels:
+        ax = axes[cavs.index(p["cavitation"]), readings.index(p["reading"])]
+        X, Y = np.meshgrid(np.asarray(p["r"]) * 1e6, np.asarray(p["H"]) / 1e9)
+        ok = np.asarray(p["ok"], bool)
+        # chi^2 floored at 1e-6 (an exact node, e.g. rates generated by the model, is 0)
+        c = ax.pcolormesh(X, Y, np.log10(np.maximum(np.where(ok, p["chi2"], np.nan), 1e-6)),
+                          shading="nearest", cmap="viridis")
+        fig.colorbar(c, ax=ax, label="log10 chi^2 (PWR and CWR, in sigmas)")
+        for q, style in ((p["residual"][0], "-"), (p["residual"][1], "--")):
+            q = np.where(ok, q, np.nan)
+            if np.isfinite(q).sum() >= 4 and np.nanmin(q) < 0 < np.nanmax(q):
+                ax.contour(X, Y, q, levels=[0.0], colors="w", linestyles=style)
+        ax.plot(p["fit"][1] * 1e6, p["fit"][0] / 1e9, "r*" if p["fits"] else "rx", ms=10)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_xlabel("r_d* (um)")
+        ax.set_ylabel("H* (GPa)")
+        label = "p+ (NoCavitation)" if p["cavitation"] == "none" else "JFO cavitation"
+        ax.set_title(f"{label}, {p['reading']} B.38: {'fits' if p['fits'] else 'no fit'}, "
+                     f"{p['grid']}\n(white: PWR matched -, CWR matched --)", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def _write_wear_map(target_dir, payload, maps, entries) -> None:
+    """Write fit.json, wear_map.csv and wear_map.png, and print the table (rates file)."""
+    import matplotlib.pyplot as plt
+
     lines = ["cavitation,attack_angle_law,H_star_Pa,r_d_m,PWR_m_per_m,CWR_m_per_m,"
              "residual_PWR_sigma,residual_CWR_sigma,chi2,transient_ok,steps"]
+    panels = []
     for k, (cav, reading, m, r_axis) in enumerate(maps):
         res = m.residual
         for i in range(m.H_star.size):
@@ -584,27 +684,12 @@ def _write_wear_map(target_dir, payload, maps, entries, cavs, readings) -> None:
                              f"{m.pwr[i, j]:.6g},{m.cwr[i, j]:.6g},{res[0, i, j]:.6g},"
                              f"{res[1, i, j]:.6g},{m.chi2[i, j]:.6g},{int(m.ok[i, j])},"
                              f"{int(m.steps[i, j])}")
-        ax = axes[k // len(readings), k % len(readings)]
-        X, Y = np.meshgrid(r_axis * 1e6, m.H_star / 1e9)
-        c = ax.pcolormesh(X, Y, np.log10(np.where(m.ok, m.chi2, np.nan)), shading="nearest",
-                          cmap="viridis")
-        fig.colorbar(c, ax=ax, label="log10 chi^2 (PWR and CWR, in sigmas)")
-        for q, style in ((res[0], "-"), (res[1], "--")):
-            if np.isfinite(q).sum() >= 4 and np.nanmin(q) < 0 < np.nanmax(q):
-                ax.contour(X, Y, q, levels=[0.0], colors="w", linestyles=style)
         e = entries[k]
-        ax.plot(e["params"]["r_d"] * 1e6, e["params"]["H_star"] / 1e9,
-                "r*" if e["fits"] else "rx", ms=10)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-        ax.set_xlabel("r_d* (um)")
-        ax.set_ylabel("H* (GPa)")
-        label = "p+ (NoCavitation)" if cav == "none" else "JFO cavitation"
-        ax.set_title(f"{label}, {reading} B.38: "
-                     f"{'fits' if e['fits'] else 'no fit'}\n(white: PWR matched -, CWR "
-                     "matched --)", fontsize=9)
-    fig.tight_layout()
+        panels.append(dict(cavitation=cav, reading=reading, H=m.H_star, r=r_axis, chi2=m.chi2,
+                           residual=res, ok=m.ok, fits=e["fits"],
+                           fit=(e["params"]["H_star"], e["params"]["r_d"]),
+                           grid=e.get("grid", "").split(" (")[0]))
+    fig = _wear_map_figure(panels)
     target_dir.mkdir(parents=True, exist_ok=True)
     (target_dir / "wear_map.csv").write_text("\n".join(lines) + "\n")
     fig.savefig(target_dir / "wear_map.png", dpi=120)
@@ -666,7 +751,7 @@ def _wear(args) -> int:
     grid = jw.Grid.graded(-half, half, -half, half, h_min=8e-6, growth=1.4, h_max=half / 5,
                           multiple=8)
     slurry = jw.Papanastasiou(61.01, 5.26, 0.48, 2.0)
-    rheology = slurry if args.fluid == "slurry" else jw.Newtonian(
+    rheology = slurry if (args.fluid or "newtonian") == "slurry" else jw.Newtonian(
         float(jw.newtonian_equivalent_viscosity(slurry, 0.0, 2.67, 80e-6)))
     problem = jw.ReynoldsProblem(grid, jw.thesis_gap(), rheology, 0.0, 2.67)
     t_m = float(s[-1]) / 2.67
@@ -690,7 +775,8 @@ def _wear(args) -> int:
         "attack_angle_law": args.reading,
         "measured": {k: {"value": v[0], "stderr": v[1], "unit": "m/m"} for k, v in rates.items()},
         "fitted_rates": f.model,
-        "film": f"{args.fluid}, {grid.nx}x{grid.ny} graded grid, Tab. B-4 geometry, 2.67 m/s",
+        "film": f"{args.fluid or 'newtonian'}, {grid.nx}x{grid.ny} graded grid, Tab. B-4 "
+                "geometry, 2.67 m/s",
         "tip_resolution": _tip_flag(grid, problem.gap),
         "steps": int(f.steps),
         "input": str(args.file),

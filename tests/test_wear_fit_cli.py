@@ -78,8 +78,8 @@ def test_fit_wear_on_rates_recovers_a_map_node_and_writes_fit_json(tmp_path, cap
                  f"stage_end_s,sliding_speed_m_per_s\n{pwr!r},{0.05 * pwr!r},{cwr!r},"
                  f"{0.05 * cwr!r},367,2.67\n")
     out = tmp_path / "o"
-    assert fit.main(["wear", str(f), "--map-size", "3", "--reading", "both", "--out",
-                     str(out)]) == 0
+    assert fit.main(["wear", str(f), "--map-size", "3", "--reading", "both", "--fluid",
+                     "newtonian", "--grid", "coarse", "--out", str(out)]) == 0
     j = json.loads((out / "fit.json").read_text())
     assert [(e["cavitation"], e["attack_angle_law"]) for e in j["fits"]] == [
         ("none", "consistent"), ("none", "printed")]
@@ -186,3 +186,45 @@ def test_rate_model_of_batch_one_calls_the_unbatched_transient_per_point(monkeyp
     rates, ok, steps = model.many([1e9, 2e9], [1e-8, 2e-8])
     assert seen == [(1e9, 1e-8), (2e9, 2e-8)] and rates.tolist() == [[1e9, 1e-8], [2e9, 2e-8]]
     assert ok.tolist() == [True, True] and steps.tolist() == [6, 6]
+
+
+def test_report_reads_back_the_maps_fit_wear_writes(tmp_path):
+    # fit wear writes wear_map.csv; the report draws the shipped copy from it
+    # (report/wear.py, _calibration_panels): a map of known values survives the round trip
+    # to the CSV's 6 significant digits, per (cavitation, reading), with failed points kept out
+    from jaxwear._macro.wear.calibration import WearMisfitMap
+    from jaxwear.report.wear import _calibration_panels
+
+    H, R = np.geomspace(0.3e9, 30e9, 3), np.geomspace(2e-9, 0.5e-6, 4)
+    pwr = 1e-8 * (H[:, None] / 3e9) ** -1.5 * (R[None, :] / 3e-8) ** -1.0
+    cwr = 4e-9 * (H[:, None] / 3e9) ** -1.0 * (R[None, :] / 3e-8) ** -0.5
+    ok = np.ones(pwr.shape, bool)
+    ok[0, 0] = False
+    m = WearMisfitMap(H, R, np.where(ok, pwr, np.nan), np.where(ok, cwr, np.nan), ok,
+                      np.full(pwr.shape, 5), (4.3e-8, 2e-8), (3e-9, 2e-9))
+    entries, maps = [], []
+    for cav in ("none", "jfo"):
+        for reading, r_axis in (("consistent", R), ("printed", np.sqrt(R * 1e-6))):
+            maps.append((cav, reading, m, r_axis))
+            entries.append({"cavitation": cav, "attack_angle_law": reading, "fits": False,
+                            "params": {"H_star": 1e9, "r_d": 1e-8},
+                            "stderr": {"H_star": None, "r_d": None},
+                            "residual_sigma": {"PWR": 0.5, "CWR": 2.0},
+                            "grid": "80x80 graded grid (test)"})
+    fit._write_wear_map(tmp_path, {"fits": entries}, maps, entries)
+    import csv
+
+    with (tmp_path / "wear_map.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 4 * H.size * R.size
+    panels = _calibration_panels({"fits": entries}, rows)
+    assert [(p["cavitation"], p["reading"]) for p in panels] == [
+        ("none", "consistent"), ("none", "printed"), ("jfo", "consistent"), ("jfo", "printed")]
+    for p, (_, _, _, r_axis) in zip(panels, maps, strict=True):
+        np.testing.assert_allclose(p["H"], H, rtol=1e-5)
+        np.testing.assert_allclose(p["r"], r_axis, rtol=1e-5)
+        assert p["ok"].tolist() == ok.tolist()
+        np.testing.assert_allclose(p["chi2"][ok], m.chi2[ok], rtol=1e-5)
+        np.testing.assert_allclose(p["residual"][:, ok], m.residual[:, ok], rtol=1e-5)
+        assert p["grid"] == "80x80 graded grid"
+    assert (tmp_path / "wear_map.png").stat().st_size > 10_000

@@ -1,6 +1,7 @@
 """Inverse calibration through the wear transient: wear-law parameters from measured PWR, CWR.
 
-The model values are the transient's PWR and CWR over ``[0, t_m]`` (measures.py definitions);
+The model values are the transient's PWR and CWR over ``[0, t_m]``: the protrusion read at the
+crater's bottom (crater.py, the report's PWR), the clearance upstream (measures.py);
 the residuals are ``(model - measured) / sigma`` with the measurement's standard deviations, so
 the fit's covariance ``(J^T J)^-1`` propagates the experimental uncertainty (no rescaling by the
 residual variance: with as many residuals as parameters that variance is undefined). The fit is
@@ -27,7 +28,8 @@ import numpy as np
 from ..._numerics.results import RESULTS
 from ..._progress import progress_bar
 from ..._validation import check_positive
-from .measures import clearance_height, protrusion_height
+from .crater import _field, crater_height
+from .measures import clearance_height
 from .transient import solve_wear
 
 __all__ = ["WearFit", "WearFitError", "WearMisfitMap", "fit_wear_law", "misfit_map", "refine_fit"]
@@ -56,10 +58,17 @@ def _model(problem, law, names, theta, t_m, distance, max_steps=64):
     )
     sol = solve_wear(problem, law, t_m, save_times=[0.0, t_m], throw=False,
                      max_steps=max_steps)
-    hp = protrusion_height(problem.grid, problem.gap, sol.worn, problem.u1, problem.u2)
+    return _stage_rates(problem, sol, t_m, distance), sol.result
+
+
+def _stage_rates(problem, sol, t_m, distance):
+    """(PWR, CWR) in m/m of a transient saved at ``[0, t_m]``: the protrusion read at the
+    crater's bottom (``crater_height``, the report's PWR: the experiment reads the matrix next
+    to the diamond, where the crater is), the clearance `distance` upstream of the tip."""
+    hp = crater_height(problem.grid, problem.gap, _field(sol), problem.u1, problem.u2)
     hc = clearance_height(problem.grid, problem.gap, sol.worn, problem.u1, problem.u2, distance)
     s = jnp.abs(problem.u2 - problem.u1) * t_m
-    return jnp.stack([(hp[1] - hp[0]) / s, (hc[1] - hc[0]) / s]), sol.result
+    return jnp.stack([(hp[1] - hp[0]) / s, (hc[1] - hc[0]) / s])
 
 
 class WearFitError(RuntimeError):
@@ -228,10 +237,7 @@ def _rates_one(problem, law, t_m, distance, cavitation, quadrature, settings, co
     sol = solve_wear(problem, law, t_m, save_times=[0.0, t_m], cavitation=cavitation,
                      quadrature=quadrature, settings=settings, stepsize_controller=controller,
                      max_steps=max_steps, throw=False)
-    hp = protrusion_height(problem.grid, problem.gap, sol.worn, problem.u1, problem.u2)
-    hc = clearance_height(problem.grid, problem.gap, sol.worn, problem.u1, problem.u2, distance)
-    s = jnp.abs(problem.u2 - problem.u1) * t_m
-    rates = jnp.stack([(hp[1] - hp[0]) / s, (hc[1] - hc[0]) / s])
+    rates = _stage_rates(problem, sol, t_m, distance)
     return rates, sol.result == RESULTS.successful, sol.stats["num_steps"]
 
 
