@@ -28,13 +28,14 @@ EXPERIMENT = {"PWR": (0.043, 0.003), "CWR": (0.020, 0.002), "ratio": (2.11, 0.08
 
 # The transient's settings (benchmarks/results/wear_convergence.md, run time against error):
 # the film to rtol 1e-7 (the step control cannot see below it), 2 Gauss points per face and 4
-# per film part (16 stress solves a face instead of 36), the step control at rtol 1e-2; each
-# moves PWR and CWR by < 0.5 % against the library's defaults, and together they make the
-# slurry transient ~6x faster.
+# per film part (16 stress solves a face instead of 36), the step control at rtol 1e-3 (at
+# 1e-2 the printed reading's CWR is 1.7 % higher on 80^2, 1e-3 to 1e-4 moves it by 0.7 %; PWR
+# moves by < 1e-4 from 1e-2 to 1e-4); the film's joint coupling (the library's default) makes
+# the 761 s slurry transient on 80^2 ~7 s after compilation.
 FILM_SETTINGS = jw.NewtonSettings(rtol=1e-7)
 FILM_QUADRATURE = jw.FilmQuadrature(n_points=4)
 N_QUAD = 2
-STEP_RTOL, STEP_ATOL = 1e-2, 1e-8  # -, m of worn depth (RMS over the cells)
+STEP_RTOL, STEP_ATOL = 1e-3, 1e-8  # -, m of worn depth (RMS over the cells)
 
 
 def _wear_grid(level: int, half: float = 8 * _B):
@@ -45,34 +46,32 @@ def _wear_grid(level: int, half: float = 8 * _B):
 
 
 DEFAULT_LEVEL, CONVERGED_LEVEL = 1, 2
-#: How far the headline rates of each grid level are from their grid limit, and how that limit
-#: is known: benchmarks/results/wear_convergence.md (Tab. B-2 slurry, p+, film rtol 1e-7,
-#: 2 x 8 points, step rtol 1e-2, continued exposure, the crater's bottom read on the pyramid's
-#: border; exactly nested grids 10^2 to 80^2 in two grid maps, graded to the tip and to the
-#: crater; the report's 80^2 is the study's `report80_tip_continued`), relative error of the
-#: level's value against the limit; None where no limit is known. The report's run has the
-#: fitted rheology of section 1 (within 2 % of Tab. B-2), so these are the errors of the same
-#: grid on a nearly equal case.
-GRID_ERRORS = {
-    1: {"consistent/PWR": (-0.0008, "Richardson limit from 20^2, 40^2, 80^2 of the tip map "
-                                    "(0.00336 um/m); the crater map's limit agrees (0.00334, "
-                                    "order 2.1)"),
-        "consistent/CWR": (+0.0153, "Richardson limit from 20^2, 40^2, 80^2 (order 2.2; the "
-                                    "crater map agrees, order 2.2)"),
-        "printed/PWR": (+0.0045, "the crater map's Richardson limit (0.03981 um/m, order 2.5); "
-                                 "the tip map's levels are not monotone, its 80^2 within 0.2 % "
-                                 "of the crater map's"),
-        "printed/CWR": (None, "not known: the levels 20^2 to 80^2 are not monotone on the tip "
-                              "map, and the crater map's limit (order 1.5) is 5.7 % off its "
-                              "80^2")},
-    2: {key: (None, "not measured with the continued exposure (the study's nested grids end at "
-                    "80^2)")
-        for key in ("consistent/PWR", "consistent/CWR", "printed/PWR", "printed/CWR")},
+#: The limits of the headline rates (um/m; benchmarks/results/wear_convergence.md: Tab. B-2
+#: slurry, p+, film rtol 1e-7, 2 x 8 points, continued exposure, the crater's bottom read on
+#: the pyramid's border; exactly nested grids 10^2 to 160^2 in two grid maps, graded to the tip
+#: and to the crater), each with its uncertainty (relative) and how it is known.
+LIMITS = {
+    "consistent/PWR": (0.003335237, 0.0019, "Richardson limit of the crater map's 40^2, 80^2, "
+                       "160^2 (orders 2.1, 1.9); uncertainty: its 160^2's distance to it"),
+    "printed/PWR": (0.03976517, 0.0010, "Richardson limit of the crater map's 40^2, 80^2, "
+                    "160^2 (orders 2.5, 2.1); uncertainty: its 160^2's distance to it"),
+    "consistent/CWR": (0.0007278982, 0.0013, "Richardson limit of the crater map's 40^2, 80^2, "
+                       "160^2 (orders 2.2, 2.6); uncertainty: its 160^2's distance to it"),
+    "printed/CWR": (0.01498192, 0.0036, "the mean of the four finest, tightest runs (80^2 at "
+                    "step rtol 1e-3 and 1e-4, 144^2 and 160^2 at 1e-3: 0.01492-0.01503), the "
+                    "step control's noise being of the grid error's size; uncertainty: half "
+                    "their range"),
 }
-#: the tolerances' share (step rtol 1e-2 against 1e-3 on 80^2: wear_convergence.md; film rtol
-#: 1e-7 with 2 x 8 points against 1e-10 with 3 x 12: wear_slurry_time.md, < 0.1 %)
-TOLERANCE_ERRORS = {"consistent/PWR": 1e-5, "consistent/CWR": 1e-5, "printed/PWR": 3e-4,
-                    "printed/CWR": 0.017}
+#: Each grid level's headline rates against those limits: relative error of the study's run of
+#: that level at the report's settings (``report80_tip_continued_rtol0.001``,
+#: ``report144_tip_continued_rtol0.001``). The report's run has the fitted rheology of section 1
+#: (within 2 % of Tab. B-2), so these are the errors of the same grid on a nearly equal case.
+GRID_ERRORS = {
+    1: {"consistent/PWR": +0.00604, "consistent/CWR": +0.00760, "printed/PWR": +0.00548,
+        "printed/CWR": -0.00394},
+    2: {"consistent/PWR": +0.00139, "consistent/CWR": +0.00358, "printed/PWR": +0.00272,
+        "printed/CWR": +0.00271},
+}
 #: the saved times, s: every ~95 s (the heights figure) and the end of polishing; the steps
 #: land on them
 SAVE_TIMES = np.sort(np.r_[np.linspace(0.0, _T_END, 9), _T_POLISH])
@@ -272,41 +271,38 @@ def _section_wear(rep: _Report) -> None:
     rep.md(f"Numbers in `results/core_drill/summary.json`; the transients and fields took "
            f"{data['wall']:.0f} s (compilation included; started in the background when the "
            f"report runs every section), the tables and figures {wall:.0f} s.", "")
+    _section_calibration(rep)
 
 
 def _limits(rep: _Report, level, runs) -> dict:
-    """The headline rates against their grid and tolerance limits (``GRID_ERRORS``): a table
-    and the numbers for summary.json (empty with --quick: its grid is not in the study)."""
+    """The headline rates against their grid and tolerance limits (``LIMITS``, ``GRID_ERRORS``):
+    a table and the numbers for summary.json (empty with --quick: its grid is not in the
+    study)."""
     if level not in GRID_ERRORS:
         rep.md("(--quick: a Newtonian-equivalent film on a coarse grid, not one of the "
                "convergence study's; no grid limit is known for its numbers.)", "")
         return {}
+    bound = 0.02 if level == DEFAULT_LEVEL else 0.005
     out, rows = {}, []
-    for key, (err, how) in GRID_ERRORS[level].items():
+    for key, err in GRID_ERRORS[level].items():
         reading, name = key.split("/")
         value = runs[reading]["pwr" if name == "PWR" else "cwr"]
-        tol = TOLERANCE_ERRORS[key]
-        if err is None:  # no limit known: say so, claim nothing
-            out[key] = {"value_um_per_m": value, "grid_error": None, "tolerance_error": tol,
-                        "limit_um_per_m": None, "within_2_percent": None,
-                        "limit_known_from": how}
-            rows.append([f"{name}, {reading} B.38", f"{value:.5f}", "unknown",
-                         f"{100 * tol:.1f} %", "-", "unknown", how])
-            continue
-        total = abs(err) + tol
-        out[key] = {"value_um_per_m": value, "grid_error": err, "tolerance_error": tol,
-                    "limit_um_per_m": value / (1 + err), "within_2_percent": total <= 0.02,
-                    "limit_known_from": how}
-        rows.append([f"{name}, {reading} B.38", f"{value:.5f}", f"{100 * err:+.1f} %",
-                     f"{100 * tol:.1f} %", f"{value / (1 + err):.5f}",
-                     "yes" if total <= 0.02 else "**no**", how])
-    rep.md("**The headline rates against their limits** (p+): the grid error of this grid "
-           "level measured by the convergence study (benchmarks/results/wear_convergence.md, "
-           "Tab. B-2 slurry on the same nested grids), the tolerances' share (step rtol 1e-2, "
-           "film rtol 1e-7 and 2 x 8 points, against tighter runs), the limit it implies for "
-           "this run:", "")
-    rep.table(["rate", "this run (um/m)", "grid error", "tolerance error", "limit (um/m)",
-               "within 2 %", "how the limit is known"], rows)
+        limit, unc, how = LIMITS[key]
+        worst = abs(err) + unc
+        out[key] = {"value_um_per_m": value, "error": err, "limit_um_per_m": limit,
+                    "limit_uncertainty": unc, "bound": bound, "within_bound": worst <= bound,
+                    "within_bound_central": abs(err) <= bound, "limit_known_from": how}
+        rows.append([f"{name}, {reading} B.38", f"{value:.5f}", f"{limit:.5f} ± "
+                     f"{100 * unc:.2f} %", f"{100 * err:+.2f} %",
+                     "yes" if worst <= bound else ("yes (central value only)"
+                                                   if abs(err) <= bound else "**no**"), how])
+    rep.md(f"**The headline rates against their limits** (p+; the limit as the grid is refined "
+           f"and the tolerances tightened): the error of this grid level at the report's "
+           f"settings, measured by the convergence study (benchmarks/results/"
+           f"wear_convergence.md, Tab. B-2 slurry on the same grids), against the bound "
+           f"{100 * bound:g} % (of the error plus the limit's uncertainty):", "")
+    rep.table(["rate", "this run (um/m)", "the study's limit (um/m)", "this grid's error",
+               f"within {100 * bound:g} %", "how the limit is known"], rows)
     return out
 
 
@@ -369,3 +365,113 @@ def _figures(rep: _Report, rp, rc, idx) -> None:
                "distance; the experiment's bands are Tab. B-10's rates from h_c0 - delta_D at "
                "t = 0 (the thesis gives S1D2's curve only as a figure, Fig. B-36), drawn up to "
                "the end of polishing (dotted, 367 s)")
+
+
+#: the shipped calibration against Tab. B-10 (S1D2): ``python -m jaxwear.fit wear
+#: jaxwear/data/wear_rates_s1d2.csv --reading both --cavitation both``, its fit.json and
+#: wear_map.csv copied into jaxwear/data (the command takes ~10 min; the report draws its result)
+_THESIS_LAW = {"H_star": 6.39e9, "r_d": 0.073e-6}  # Pa, m: the thesis's (B.7 / Fig. B-9, B.38)
+CALIBRATION_FILES = ("wear_calibration_s1d2.json", "wear_calibration_s1d2_map.csv")
+_CALIBRATION_COMMAND = ("python -m jaxwear.fit wear jaxwear/data/wear_rates_s1d2.csv "
+                        "--reading both --cavitation both")
+
+
+def _calibration_panels(fit: dict, rows: list[dict]) -> list[dict]:
+    """The misfit maps of the shipped calibration (its CSV rows) as ``_wear_map_figure``
+    panels."""
+    panels = []
+    for e in fit["fits"]:
+        sel = [r for r in rows if (r["cavitation"], r["attack_angle_law"])
+               == (e["cavitation"], e["attack_angle_law"])]
+        H = np.unique([float(r["H_star_Pa"]) for r in sel])
+        R = np.unique([float(r["r_d_m"]) for r in sel])
+        shape = (H.size, R.size)
+
+        def grid_of(col, sel=sel, H=H, R=R, shape=shape):
+            out = np.full(shape, np.nan)
+            for r in sel:
+                i = int(np.argmin(np.abs(np.log(H / float(r["H_star_Pa"])))))
+                j = int(np.argmin(np.abs(np.log(R / float(r["r_d_m"])))))
+                out[i, j] = float(r[col])
+            return out
+
+        panels.append(dict(cavitation=e["cavitation"], reading=e["attack_angle_law"], H=H, r=R,
+                           chi2=grid_of("chi2"), ok=grid_of("transient_ok") > 0.5,
+                           residual=np.stack([grid_of("residual_PWR_sigma"),
+                                              grid_of("residual_CWR_sigma")]),
+                           fits=e["fits"], fit=(e["params"]["H_star"], e["params"]["r_d"]),
+                           grid=e.get("grid", "").split(" (")[0]))
+    return panels
+
+
+def _section_calibration(rep: _Report) -> None:
+    """The wear law calibrated against the experiment (Tab. B-10, S1D2): the shipped result of
+    ``fit wear`` (no computation here), its fits and its misfit maps."""
+    import csv
+
+    from .._calibration.data import data_dir
+    from ..fit import _wear_map_figure
+
+    fj, fm = (data_dir() / name for name in CALIBRATION_FILES)
+    fit = json.loads(fj.read_text())
+    with fm.open() as fh:
+        rows = list(csv.DictReader(fh))
+    meas = fit["measured"]
+    wall = sum({e["cavitation"]: e.get("wall_time_s", np.nan) for e in fit["fits"]}.values())
+    rep.md("### Calibration against the experiment (Tab. B-10, diamond S1D2)", "",
+           f"`{_CALIBRATION_COMMAND}` fits H* and r_d* of B.37–B.41 to the experiment's "
+           f"polishing-stage rates, PWR {meas['PWR']['value'] * 1e6:.3f} ± "
+           f"{meas['PWR']['stderr'] * 1e6:.3f} and CWR {meas['CWR']['value'] * 1e6:.3f} ± "
+           f"{meas['CWR']['stderr'] * 1e6:.3f} um/m over 0–{meas['stage_end_s']:.0f} s at "
+           f"{meas['sliding_speed_m_per_s']} m/s (Tab. B-10's S1D2 row, "
+           "`jaxwear/data/wear_rates_s1d2.csv`; B.4.1's 0.038 and 0.017 um/m are not used), "
+           "through the slurry transient: a misfit map over (H*, r_d*), then "
+           "Levenberg–Marquardt fits from its best nodes, standard errors from the Jacobian. "
+           f"Protrusion {fit['protrusion']}; clearance {fit['clearance']}. Its result, "
+           "shipped in `jaxwear/data/wear_calibration_s1d2.json` and `_map.csv` (the maps and "
+           f"fits took {wall:.0f} s on 2 cores, compilation included):", "")
+    trows = []
+    for e in fit["fits"]:
+        se = e["stderr"]
+        trows.append([
+            f"{e['attack_angle_law']} B.38, "
+            + ("p+" if e["cavitation"] == "none" else "JFO"),
+            e.get("grid", "").split(" (")[0],
+            "yes" if e["fits"] else "**no**",
+            f"{e['params']['H_star'] / 1e9:.3g}"
+            + (f" ± {se['H_star'] / 1e9:.2g}" if se["H_star"] is not None else ""),
+            f"{e['params']['r_d'] * 1e6:.3g}"
+            + (f" ± {se['r_d'] * 1e6:.2g}" if se["r_d"] is not None else ""),
+            f"{e['fitted_rates']['PWR'] * 1e6:.4f} ({e['residual_sigma']['PWR']:+.2f} σ)",
+            f"{e['fitted_rates']['CWR'] * 1e6:.4f} ({e['residual_sigma']['CWR']:+.2f} σ)",
+            f"{e['map_best']['chi2']:.2f}"])
+    rep.table(["law", "grid", "fits both rates (to 0.05 σ)", "H* (GPa)", "r_d* (um)",
+               "PWR (um/m)", "CWR (um/m)", "map's best chi^2"], trows)
+    notes = []
+    for e in fit["fits"]:
+        se = e["stderr"]
+        if e["attack_angle_law"] == "printed" and e["fits"] and None not in se.values():
+            dh = (e["params"]["H_star"] - _THESIS_LAW["H_star"]) / se["H_star"]
+            dr = (e["params"]["r_d"] - _THESIS_LAW["r_d"]) / se["r_d"]
+            notes.append(f"with {'p+' if e['cavitation'] == 'none' else 'JFO'} the printed "
+                         f"reading's fit lies {abs(dh):.1f} and {abs(dr):.1f} standard errors "
+                         f"from the thesis's H* = {_THESIS_LAW['H_star'] / 1e9:.2f} GPa and "
+                         f"r_d* = {_THESIS_LAW['r_d'] * 1e6:.3f} um")
+        if not e["fits"] and None in se.values() and e["attack_angle_law"] == "consistent":
+            notes.append(f"with {'p+' if e['cavitation'] == 'none' else 'JFO'} the refinement "
+                         "stops short with a singular Jacobian: the two rates fix only one "
+                         "combination of H* and r_d* there (the curves where PWR and where CWR "
+                         "match run together in the map)")
+    if notes:
+        text = "; ".join(notes) + "."
+        rep.md(text[0].upper() + text[1:], "")
+    rep.figure(_wear_map_figure(_calibration_panels(fit, rows)), "wear_calibration.png",
+               "Misfit of the wear transient against Tab. B-10 (S1D2) over (H*, r_d*): log10 "
+               "chi^2, the zero contours of the PWR (solid) and CWR (dashed) residuals, the "
+               "fit (star: it reaches both rates to 0.05 sigma; cross: it stops short of that, "
+               "see the table's residuals); each panel's film grid in its title")
+    rep.results["wear_calibration"] = {
+        "command": _CALIBRATION_COMMAND, "measured": meas,
+        "fits": [{k: e[k] for k in ("cavitation", "attack_angle_law", "fits", "params",
+                                    "stderr", "residual_sigma", "fitted_rates", "grid")}
+                 for e in fit["fits"]]}
