@@ -29,8 +29,11 @@ grid's coordinates are data).
 of ``min(Q, pyramid)``, Q a quadratic fitted to the matrix level, the pyramid written out) and
 by the former quadratic of the capped field, the centre-line PWR, CWR at L_D upstream.
 Convergence per design, reading and measure: observed orders ``log2(d1/d2)`` over consecutive
-levels and the Richardson limit from the finest three. Also run: the report's own grid
-(``bench_wear.grid(1)``, 80^2, h_min 2 um), whose error against the limits is given.
+levels and the Richardson limit from the finest three. Also run: the report's own grids
+(``bench_wear.grid(1)``, 80^2, h_min 2 um; ``grid(2)``, 144^2, ``--converged``), whose errors
+against the limits are given, and the tip map's continued exposure at step rtol 1e-3 (the
+printed CWR's levels at 1e-2 are not monotone: its step-tolerance share is of the grid error's
+size).
 
 The worn fields (capped surface and state) at 0, 367 and 761 s of every run are cached
 (``--cache``, default ``~/.cache/jaxwear/bench_wear_convergence_nested``; a case found there
@@ -73,8 +76,13 @@ DESIGNS = (("tip", "continued"), ("tip", "cell"), ("crater", "continued"), ("tip
 CASES = [(n, m, e) for n in LEVELS for (m, e) in DESIGNS]
 # the report's own grid with both exposures, and the step tolerance's share of the error
 EXTRA = [("report80", "tip", "continued"), ("report80", "tip", "cell"),
-         (80, "tip", "continued", 1e-3)]
-CASES += EXTRA
+         (80, "tip", "continued", 1e-3), ("report144", "tip", "continued"),
+         ("report80", "tip", "continued", 1e-3), ("report144", "tip", "continued", 1e-3),
+         (80, "tip", "continued", 1e-4)]
+# the tip map's continued exposure again at step rtol 1e-3: the printed CWR's levels at 1e-2
+# are not monotone, its step-tolerance share (1.7 % at 80^2) being of the grid error's size
+STEP_STUDY = [(n, "tip", "continued", 1e-3) for n in LEVELS[1:] if n != 80]
+CASES += EXTRA + STEP_STUDY
 QUICK = [(n, m, e) for n in LEVELS[:2] for (m, e) in DESIGNS[:2]]
 MEAS = ("PWR_border", "PWR_quadratic", "PWR_centre_line", "CWR")
 
@@ -100,8 +108,8 @@ def nested_faces(focus, n):
 
 
 def case_grid(n, family):
-    if n == "report80":
-        return grid(1)
+    if n in ("report80", "report144"):  # the report's default and --converged grids
+        return grid(1 if n == "report80" else 2)
     fx, fy = FOCUS[family]
     return jw.Grid(nested_faces(fx, n), nested_faces(fy, n))
 
@@ -209,13 +217,19 @@ def richardson(vals):
 
 def report(cases, cache: Path, quick: bool) -> None:
     rows = {key(c): m for c in cases if (m := measures(c, cache)) is not None}
-    designs = [d for d in DESIGNS if any(k.endswith(f"_{d[0]}_{d[1]}") for k in rows)]
+    # (family, exposure, key suffix): the designs at the study's step rtol, and the tip map's
+    # continued exposure at rtol 1e-3 (exposure label "continued, rtol 1e-3")
+    designs = [(f, e, "") for f, e in DESIGNS if any(k.endswith(f"_{f}_{e}") for k in rows)]
+    designs += [("tip", "continued, rtol 1e-3", "_rtol0.001")]
     conv = {}
-    for fam, exp in designs:
-        levels = [n for n in LEVELS if f"{n}_{fam}_{exp}" in rows]
+    for fam, exp, sfx in designs:
+        base = exp.split(",")[0]
+        levels = [n for n in LEVELS if f"{n}_{fam}_{base}{sfx}" in rows]
+        if not levels:
+            continue
         for reading in READINGS:
             for m in MEAS:
-                vals = [rows[f"{n}_{fam}_{exp}"][reading][m] for n in levels]
+                vals = [rows[f"{n}_{fam}_{base}{sfx}"][reading][m] for n in levels]
                 orders = [richardson(vals[i:i + 3])[0] for i in range(len(vals) - 2)]
                 p, lim = richardson(vals) if len(vals) >= 3 else (float("nan"),) * 2
                 finest = vals[-1] if vals else float("nan")
@@ -258,8 +272,9 @@ def report(cases, cache: Path, quick: bool) -> None:
                               for x in READINGS) + " |")
     extra = [c for c in EXTRA if key(c) in rows]
     if extra:
-        L += ["", "## Against the limits: the report's grid (bench_wear.grid(1), 80^2, h_min "
-              "2 um, graded as the tip family but with its own map) and the step tolerance", "",
+        L += ["", "## Against the limits: the report's grids (bench_wear.grid(1), 80^2, h_min "
+              "2 um, the default; grid(2), 144^2, h_min 1 um, --converged; graded as the tip "
+              "family but with their own maps) and the step tolerance", "",
               "| case | reading | PWR_border | its error vs the limit | CWR | its error vs the "
               "limit |", "|---|---|---:|---:|---:|---:|"]
         for c in extra:
@@ -268,9 +283,10 @@ def report(cases, cache: Path, quick: bool) -> None:
                 cells = []
                 for m in ("PWR_border", "CWR"):
                     lim = conv.get((c[1], c[2], reading, m), {}).get("limit", float("nan"))
-                    if lim != lim:  # no limit of its own exposure: the continued one's
-                        lim = conv.get((c[1], "continued", reading, m), {}).get(
-                            "limit", float("nan"))
+                    for alt in ("continued", "continued, rtol 1e-3"):
+                        if lim != lim:  # no limit of its own: the continued one's, at 1e-3
+                            lim = conv.get((c[1], alt, reading, m), {}).get(
+                                "limit", float("nan"))
                     cells += [f"{r[reading][m]:.5f}",
                               f"{100 * (r[reading][m] / lim - 1):+.2f} %" if lim == lim
                               else "-"]
@@ -287,7 +303,7 @@ def report(cases, cache: Path, quick: bool) -> None:
 def _figure(conv, stem):
     fig, axes = plt.subplots(2, 2, figsize=(11, 8), layout="constrained")
     colours = {("tip", "continued"): "C0", ("tip", "cell"): "C3", ("crater", "continued"): "C2",
-               ("tip", "fraction"): "C1"}
+               ("tip", "fraction"): "C1", ("tip", "continued, rtol 1e-3"): "C4"}
     for col, reading in enumerate(READINGS):
         for row, m in enumerate(("PWR_border", "CWR")):
             ax = axes[row, col]

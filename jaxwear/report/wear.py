@@ -62,13 +62,16 @@ LIMITS = {
                     "step control's noise being of the grid error's size; uncertainty: half "
                     "their range"),
 }
-#: Each grid level's headline rates against those limits: relative error of the study's run of
-#: that level at the report's settings (``report80_tip_continued_rtol0.001``,
-#: ``report144_tip_continued_rtol0.001``). The report's run has the fitted rheology of section 1
-#: (within 2 % of Tab. B-2), so these are the errors of the same grid on a nearly equal case.
+#: Each grid level's headline rates against those limits: the relative error of a run of that
+#: level at the report's settings with Tab. B-2's rheology: 80^2, the report's own transient
+#: with its saved times (benchmarks/results/wear_film_coupling.md: 13 and 10 steps); 144^2, the
+#: study's ``report144_tip_continued_rtol0.001`` (its saved times differ: the steps land on
+#: them, which moves the printed CWR by up to 0.8 % at rtol 1e-3, within the limit's spread).
+#: The report's run has the fitted rheology of section 1 (within 2 % of Tab. B-2), so these
+#: are the errors of the same grid on a nearly equal case.
 GRID_ERRORS = {
-    1: {"consistent/PWR": +0.00604, "consistent/CWR": +0.00760, "printed/PWR": +0.00548,
-        "printed/CWR": -0.00394},
+    1: {"consistent/PWR": +0.00602, "consistent/CWR": +0.00759, "printed/PWR": +0.00538,
+        "printed/CWR": +0.00412},
     2: {"consistent/PWR": +0.00139, "consistent/CWR": +0.00358, "printed/PWR": +0.00272,
         "printed/CWR": +0.00271},
 }
