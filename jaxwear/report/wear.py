@@ -290,21 +290,27 @@ def _limits(rep: _Report, level, runs) -> dict:
     for key, err in GRID_ERRORS[level].items():
         reading, name = key.split("/")
         value = runs[reading]["pwr" if name == "PWR" else "cwr"]
-        limit, unc, how = LIMITS[key]
+        study, unc, how = LIMITS[key]
         worst = abs(err) + unc
+        # the limit this run's grid error implies for this run (its rheology is section 1's
+        # fit, not Tab. B-2's of the study)
+        limit = value / (1.0 + err)
         out[key] = {"value_um_per_m": value, "error": err, "limit_um_per_m": limit,
-                    "limit_uncertainty": unc, "bound": bound, "within_bound": worst <= bound,
+                    "limit_uncertainty": unc, "study_limit_tab_b2_um_per_m": study,
+                    "bound": bound, "within_bound": worst <= bound,
                     "within_bound_central": abs(err) <= bound, "limit_known_from": how}
         rows.append([f"{name}, {reading} B.38", f"{value:.5f}", f"{limit:.5f} ± "
-                     f"{100 * unc:.2f} %", f"{100 * err:+.2f} %",
+                     f"{100 * unc:.2f} % ({study:.5f})", f"{100 * err:+.2f} %",
                      "yes" if worst <= bound else ("yes (central value only)"
                                                    if abs(err) <= bound else "**no**"), how])
     rep.md(f"**The headline rates against their limits** (p+; the limit as the grid is refined "
            f"and the tolerances tightened): the error of this grid level at the report's "
            f"settings, measured by the convergence study (benchmarks/results/"
-           f"wear_convergence.md, Tab. B-2 slurry on the same grids), against the bound "
-           f"{100 * bound:g} % (of the error plus the limit's uncertainty):", "")
-    rep.table(["rate", "this run (um/m)", "the study's limit (um/m)", "this grid's error",
+           f"wear_convergence.md, on Tab. B-2's slurry: its limit in brackets; this run has "
+           f"section 1's fitted rheology, so its own limit is this value over 1 + the error), "
+           f"against the bound {100 * bound:g} % (of the error plus the limit's uncertainty):",
+           "")
+    rep.table(["rate", "this run (um/m)", "its limit (um/m; Tab. B-2's)", "this grid's error",
                f"within {100 * bound:g} %", "how the limit is known"], rows)
     return out
 
