@@ -57,8 +57,10 @@ Calibrate jaxwear's input laws from measured curves. All quantities are SI.
             are the slopes of straight lines through them (>= 3 rows). Or a rates file (one
             row: pwr_um_per_m, pwr_sigma_um_per_m, cwr_um_per_m, cwr_sigma_um_per_m,
             stage_end_s, sliding_speed_m_per_s; e.g. jaxwear/data/wear_rates_s1d2.csv): a
-            misfit map over (H*, r_d*) (wear_map.csv, wear_map.png) and a fit from its best
-            point per B.38 reading and cavitation, with "fits": false where none matches both.
+            misfit map over (H*, r_d*) (wear_map.csv, wear_map.png) through the slurry on the
+            report's 80^2 film (JFO on 24^2), and fits from its --starts best points per B.38
+            reading and cavitation, with "fits": false where none matches both. PWR is read
+            at the crater's bottom, as in the report.
 
 Writes fit.json ({"model", "params", "stderr", "r2", "aic", ...}; with --model all:
 {"model": "all", "models": [one such entry per model], "best_by_aic"}; rheology adds
