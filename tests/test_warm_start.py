@@ -29,12 +29,17 @@ def _worn(depth=0.1e-6):
 ZERO = jnp.zeros(GRID.shape)
 
 
-def _solve(rheology, worn=ZERO, initial=None, cavitation=None, rtol=1e-10):
+def _solve(rheology, worn=ZERO, initial=None, cavitation=None, rtol=1e-10, films="nested"):
     # `worn` is always an array, so the unworn and the worn solves share one compilation.
+    # The warm start's Newton counts are those of the nested film coupling (the former
+    # default): a pressure alone restarts the default joint coupling's films from their
+    # superposition guess, so a warm joint re-solve takes 4 Newton steps (measured here and in
+    # benchmarks/results/reynolds_generalised.md), tested apart below.
     kw = {} if cavitation is None else {"cavitation": cavitation}
     from jaxwear._macro.reynolds.generalised import NewtonSettings
     return solve_reynolds(ReynoldsProblem(GRID, thesis_gap(), rheology, 0.0, U2, worn=worn),
-                          initial_pressure=initial, settings=NewtonSettings(rtol=rtol), **kw)
+                          initial_pressure=initial, settings=NewtonSettings(rtol=rtol,
+                                                                            films=films), **kw)
 
 
 def _rel(a, b):
@@ -57,6 +62,21 @@ def test_generalised_warm_start_after_small_wear_step():
     assert int(warm.linear_steps) < int(cold.linear_steps)
     print("generalised cold/warm newton", int(cold.newton_steps), int(warm.newton_steps),
           "linear", int(cold.linear_steps), int(warm.linear_steps))
+
+
+@pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
+def test_joint_warm_start_after_small_wear_step_gives_the_same_pressure():
+    # The default (joint) coupling from the unworn pressure: the same answer as its cold
+    # solve, in no more Newton steps (4 against 5-6 measured: its films restart from the
+    # superposition guess, so the pressure alone saves little; the >= 2-step goal is the
+    # nested path's above)
+    base = _solve(SLURRY, films="joint")
+    cold = _solve(SLURRY, worn=_worn(), films="joint")
+    warm = _solve(SLURRY, worn=_worn(), initial=base.pressure, films="joint")
+    assert bool(cold.converged) and bool(warm.converged)
+    assert _rel(base.pressure, cold.pressure) > 1e-6
+    assert _rel(warm.pressure, cold.pressure) < 1e-8
+    assert int(warm.newton_steps) <= int(cold.newton_steps)
 
 
 @pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
@@ -103,7 +123,7 @@ _RHEOLOGIES = [
 @pytest.mark.parametrize("rheology", _RHEOLOGIES)
 def test_none_is_bit_for_bit_the_default(rheology):
     a = solve_reynolds(ReynoldsProblem(GRID, thesis_gap(), rheology, 0.0, U2, worn=ZERO))
-    b = _solve(rheology, initial=None)
+    b = _solve(rheology, initial=None, films="joint")  # the default settings, spelt out
     np.testing.assert_array_equal(np.asarray(a.pressure), np.asarray(b.pressure))
 
 
