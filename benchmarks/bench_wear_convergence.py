@@ -70,6 +70,9 @@ READINGS = ("consistent", "printed")
 LEVELS = (10, 20, 40, 80, 160)
 HALF = 8 * B  # the 3 mm square
 FILM_RTOL, N_QUAD, N_POINTS, STEP_RTOL = 1e-7, 2, 4, 1e-2  # the report's fast settings
+# the film coupling: the runs up to 80^2 were made with "nested", the 160^2 level and the step
+# study with "joint" (the same rates to 3e-8, wear_film_coupling.md)
+FILMS = "joint"
 FOCUS = {"tip": ((0.0,), (0.0,)), "crater": ((0.0, -B), (0.0, -0.25 * B, 0.25 * B))}
 # run order: what the convergence claims need first (the finest level is the costliest)
 DESIGNS = (("tip", "continued"), ("tip", "cell"), ("crater", "continued"), ("tip", "fraction"))
@@ -134,7 +137,7 @@ def run_case(case, cache: Path) -> dict:
         law = jw.MultiscaleWearLaw(attack_angle_law=reading)
         t0 = time.perf_counter()
         sol = jw.solve_wear(pr, law, T_END, save_times=SAVE, stepsize_controller=ctrl,
-                            settings=jw.NewtonSettings(rtol=FILM_RTOL),
+                            settings=jw.NewtonSettings(rtol=FILM_RTOL, films=FILMS),
                             quadrature=jw.FilmQuadrature(n_points=N_POINTS), exposure=exposure)
         sol.worn.block_until_ready()
         wall = time.perf_counter() - t0

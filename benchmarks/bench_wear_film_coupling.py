@@ -6,8 +6,8 @@ The 761 s core-drill transient exactly as the report runs it (``jaxwear/report/w
 80^2 grid of the wear convergence study, Tab. B-2 HBP slurry, p+ (NoCavitation), film rtol 1e-7,
 2 x 8 film points, Bosh3 with PID rtol 1e-3, atol 10 nm, continued exposure, the crater's bottom
 read on the pyramid's border), each B.38 reading, with the film solves' coupling
-``NewtonSettings(films="joint")`` (the default since 2026-12-20) against ``"nested"`` (the former
-default), one process each (compilation cache off, so `first call` includes compilation).
+``NewtonSettings(films="joint")`` (the report's since 2026-12-20) against ``"nested"`` (the
+library's default), one process each (compilation cache off, so `first call` includes compilation).
 `run`: the second call of the same program. PWR (crater) and CWR over 0-367 s against the
 limits of the convergence study (``LIMITS`` of the report). Goals: the transient
 within 1 % of its grid limit in <= 10 s after compilation; first call <= 30 s. Writes

@@ -31,8 +31,8 @@ ZERO = jnp.zeros(GRID.shape)
 
 def _solve(rheology, worn=ZERO, initial=None, cavitation=None, rtol=1e-10, films="nested"):
     # `worn` is always an array, so the unworn and the worn solves share one compilation.
-    # The warm start's Newton counts are those of the nested film coupling (the former
-    # default): a pressure alone restarts the default joint coupling's films from their
+    # The warm start's Newton counts are those of the nested film coupling (the default): a
+    # pressure alone restarts the joint coupling's films (the report's) from their
     # superposition guess, so a warm joint re-solve takes 4 Newton steps (measured here and in
     # benchmarks/results/reynolds_generalised.md), tested apart below.
     kw = {} if cavitation is None else {"cavitation": cavitation}
@@ -66,7 +66,7 @@ def test_generalised_warm_start_after_small_wear_step():
 
 @pytest.mark.slow  # compile-bound (20-100 s); runs in CI's slow suite
 def test_joint_warm_start_after_small_wear_step_gives_the_same_pressure():
-    # The default (joint) coupling from the unworn pressure: the same answer as its cold
+    # The joint coupling (the report's) from the unworn pressure: the same answer as its cold
     # solve, in no more Newton steps (4 against 5-6 measured: its films restart from the
     # superposition guess, so the pressure alone saves little; the >= 2-step goal is the
     # nested path's above)
@@ -123,7 +123,7 @@ _RHEOLOGIES = [
 @pytest.mark.parametrize("rheology", _RHEOLOGIES)
 def test_none_is_bit_for_bit_the_default(rheology):
     a = solve_reynolds(ReynoldsProblem(GRID, thesis_gap(), rheology, 0.0, U2, worn=ZERO))
-    b = _solve(rheology, initial=None, films="joint")  # the default settings, spelt out
+    b = _solve(rheology, initial=None)  # nested: the default settings, spelt out
     np.testing.assert_array_equal(np.asarray(a.pressure), np.asarray(b.pressure))
 
 

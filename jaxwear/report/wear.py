@@ -30,9 +30,9 @@ EXPERIMENT = {"PWR": (0.043, 0.003), "CWR": (0.020, 0.002), "ratio": (2.11, 0.08
 # the film to rtol 1e-7 (the step control cannot see below it), 2 Gauss points per face and 4
 # per film part (16 stress solves a face instead of 36), the step control at rtol 1e-3 (at
 # 1e-2 the printed reading's CWR is 1.7 % higher on 80^2, 1e-3 to 1e-4 moves it by 0.7 %; PWR
-# moves by < 1e-4 from 1e-2 to 1e-4); the film's joint coupling (the library's default) makes
-# the 761 s slurry transient on 80^2 ~7 s after compilation.
-FILM_SETTINGS = jw.NewtonSettings(rtol=1e-7)
+# moves by < 1e-4 from 1e-2 to 1e-4); the film's joint coupling makes the 761 s slurry
+# transient on 80^2 ~10 s after compilation (27 s nested, the same rates to 3e-8).
+FILM_SETTINGS = jw.NewtonSettings(rtol=1e-7, films="joint")
 FILM_QUADRATURE = jw.FilmQuadrature(n_points=4)
 N_QUAD = 2
 STEP_RTOL, STEP_ATOL = 1e-3, 1e-8  # -, m of worn depth (RMS over the cells)

@@ -106,19 +106,21 @@ class NewtonSettings(eqx.Module):
       the wall stresses of ``p`` moved to first order along ``t dp`` (their derivatives with
       respect to the face pressure gradients come with the Jacobian; default True), instead of
       the wall stresses of ``p`` themselves (False, the former start).
-    - `films`: how the face films enter the iteration (static): ``"joint"`` (default: the face
-      wall stresses are unknowns of the Newton iteration beside the pressure, their 2x2 blocks
-      condensed into the pressure stencil: one film evaluation per trial and no film solve),
-      ``"nested"`` (the former default: every trial's films solved to their tolerance, the
-      flux tangents by a ``jax.linearize`` of a further film solve at each step) or
-      ``"closed"`` (films solved at every trial, the tangents in closed form from the solved
-      film's nodes, carried with the accepted trial); :mod:`~jaxwear._macro.reynolds.coupled`.
-      Same equations and tolerances, so the same answer within them (48^2 thesis case: peak
-      and load agree to 1e-11); the gradients are implicit in all three. Measured on a quiet
+    - `films`: how the face films enter the iteration (static): ``"nested"`` (default: every
+      trial's films solved to their tolerance, the flux tangents by a ``jax.linearize`` of a
+      further film solve at each step), ``"joint"`` (the face wall stresses are unknowns of
+      the Newton iteration beside the pressure, their 2x2 blocks condensed into the pressure
+      stencil: one film evaluation per trial and no film solve; what the report and the wear
+      calibration use) or ``"closed"`` (films solved at every trial, the tangents in closed
+      form from the solved film's nodes); :mod:`~jaxwear._macro.reynolds.coupled`. Same
+      equations and tolerances, so the same answer within them (48^2 thesis case: peak and
+      load agree to 1e-11); the gradients are implicit in all three. Measured on a quiet
       2-core CPU (benchmarks/results/reynolds_generalised.md, 48^2): joint 0.186 s cold, 25x
-      the classical solve, 21 s to compile, against nested 1.20 s (153x), 30 s; the 761 s
-      slurry wear transient on 80^2 runs in 7.9 s after compilation against 26.4 s. The
-      mass-conserving (JFO) solve always takes the nested path.
+      the classical solve, 21 s to compile, against nested 1.20 s (153x), 30 s. ``"nested"``
+      stays the default because the joint path does not yet report its failures as the
+      nested one does (a film that cannot be solved, the step cap, a stall:
+      tests/test_results.py pins the nested path's codes). The mass-conserving (JFO) solve
+      always takes the nested path.
     - `compact_films`: with ``films="closed"`` or ``"joint"``, evaluate the part of a face
       film above its cut height only where the cut lies inside the film (default True;
       elsewhere that part is empty and contributes zero: the same sums at ~60 % of the
@@ -135,7 +137,7 @@ class NewtonSettings(eqx.Module):
     max_stall: int = eqx.field(static=True, default=8)
     linear_solver: AbstractLinearSolver | None = eqx.field(static=True, default=None)
     predict_stresses: bool = eqx.field(static=True, default=True)
-    films: str = eqx.field(static=True, default="joint")
+    films: str = eqx.field(static=True, default="nested")
     compact_films: bool = eqx.field(static=True, default=True)
 
     def __check_init__(self):

@@ -345,10 +345,10 @@ def misfit_map(
     (default one; see ``BATCH``), with a progress bar on a terminal. `law`: a
     :class:`~jaxwear._macro.wear.multiscale.MultiscaleWearLaw` (its reading and `R_d` kept).
     `pwr`, `cwr`, `sigma_*`: measured rates and standard deviations, m/m. The film and step
-    strategies default to the fast transient settings of docs/wear.md (film rtol 1e-7, 4
-    points per film part, step rtol 1e-2: rates within 0.5 % of the defaults, measured on the
-    slurry); `cavitation` defaults to ``NoCavitation()``. A failed transient (e.g. the diamond
-    exposed before `t_m`) is a NaN point, never a number.
+    strategies default to the fast transient settings of docs/wear.md (film rtol 1e-7, joint
+    film coupling, 4 points per film part, step rtol 1e-2: rates within 0.5 % of the
+    defaults, measured on the slurry); `cavitation` defaults to ``NoCavitation()``. A failed
+    transient (e.g. the diamond exposed before `t_m`) is a NaN point, never a number.
 
     **Returns:** ``(WearMisfitMap, model)``; `model(H_star, r_d) -> (rates, ok, steps)` and
     `model.many(H_star, r_d)` (1-D arrays of points) run the same compiled transient (for
@@ -369,7 +369,7 @@ def misfit_map(
         problem, law, t_m, clearance_distance,
         NoCavitation() if cavitation is None else cavitation,
         FilmQuadrature(n_points=4) if quadrature is None else quadrature,
-        NewtonSettings(rtol=1e-7) if settings is None else settings,
+        NewtonSettings(rtol=1e-7, films="joint") if settings is None else settings,
         _fast_controller() if stepsize_controller is None else stepsize_controller,
         transient_steps)
     H = np.atleast_1d(np.asarray(H_star, float))
