@@ -423,8 +423,9 @@ def _wear_arguments(w: argparse.ArgumentParser) -> None:
                    help="rates file only: NoCavitation (p+, the thesis's, default), JFO, or both")
     w.add_argument("--grid", choices=_WEAR_GRIDS, default="report",
                    help="rates file only: the film grid of the NoCavitation map and fit: the "
-                   "report's 80^2 (default; within 0.5 %% of its grid limit on PWR, 1.5 %% on "
-                   "CWR), the wear study's level 0, 48^2, or a coarse 24^2 (seconds)")
+                   "report's 80^2 (default; its rates within 0.8 %% of their grid limits, "
+                   "benchmarks/results/wear_convergence.md), the wear study's level 0, 48^2, "
+                   "or a coarse 24^2 (seconds)")
     w.add_argument("--starts", type=_positive_int, default=3, metavar="K",
                    help="rates file only: refine from the K best map nodes and keep the best "
                    "fit (default 3; stops at the first that fits)")
@@ -585,7 +586,7 @@ def _wear_rates(args, header, rows) -> int:
             # the printed reading at r is the consistent one at r^2 / 1 um (same transients)
             r_axis = R if reading == "consistent" else np.sqrt(R * 1e-6)
             maps.append((cav, reading, m, r_axis))
-            r_fit = float(p[1]) if reading == "consistent" else float(np.sqrt(p[1] * 1e-6))
+            r_fit = _reading_radius(reading, float(p[1]))
             se_r = float(se[1]) if reading == "consistent" else 0.5 * r_fit * float(se[1] / p[1])
             entry = {"cavitation": cav, "attack_angle_law": reading,
                      "map_best": {"H_star": float(H[i]), "r_d": float(r_axis[j]),
