@@ -1,6 +1,8 @@
 """The small random scene the mesoscale engine tests share: 5 matrix grains under 6 debris
 grains over a 24 um period, and its contact laws (k0 = 2e15 Pa/m)."""
 
+import numpy as np
+
 import jaxwear as jw
 from jaxwear._meso.engine.model import LawSet
 
@@ -33,4 +35,36 @@ def small_laws(debris_debris=None, debris_workpiece=None):
         debris_matrix=jw.ImpactMohrCoulombParams(k0=K0, mu=0.3, zeta=1.0),
         debris_debris=soft if debris_debris is None else debris_debris,
         debris_workpiece=soft if debris_workpiece is None else debris_workpiece,
+    )
+
+
+def penetrating(model, position, angle):
+    """(nc, ns) bool: the debris node lies inside the body behind the segment, in the segment's
+    detection box (between the outward bisectors at A and B, ``-min(l / 2, h_c) < gap_n < 0``,
+    ``h_c`` the distance from the body's centroid to the segment's line), from the model's
+    body-frame geometry with numpy alone."""
+    pos, ang = np.asarray(position), np.asarray(angle)
+
+    def rot(v, body):
+        c, s = np.cos(ang[body]), np.sin(ang[body])
+        return np.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]], -1)
+
+    sb, nb = np.asarray(model.seg_body), np.asarray(model.node_body)
+    P = pos[nb] + rot(np.asarray(model.node_local), nb)
+    A = pos[sb] + rot(np.asarray(model.seg_a), sb)
+    ab = rot(np.asarray(model.seg_b), sb) - rot(np.asarray(model.seg_a), sb)
+    bA, bB = rot(np.asarray(model.seg_bis_a), sb), rot(np.asarray(model.seg_bis_b), sb)
+    L = model.length
+    dx = P[:, None, 0] - A[None, :, 0]
+    dx -= L * np.round(dx / L)
+    dy = P[:, None, 1] - A[None, :, 1]
+    ln = np.hypot(ab[:, 0], ab[:, 1])[None]
+    a, b = np.asarray(model.seg_a), np.asarray(model.seg_b)
+    h_c = ((a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]) / np.hypot(*(b - a).T))[None]
+    gap = (dx * ab[None, :, 1] - dy * ab[None, :, 0]) / ln
+    return (
+        (bA[None, :, 0] * dy - bA[None, :, 1] * dx >= 0)
+        & (bB[None, :, 0] * (dy - ab[None, :, 1]) - bB[None, :, 1] * (dx - ab[None, :, 0]) < 0)
+        & (gap > -np.minimum(0.5 * ln, h_c))
+        & (gap < 0)
     )

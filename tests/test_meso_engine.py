@@ -226,6 +226,12 @@ def test_neighbour_list_overflow_is_reported():
         meso_simulate(model, state, 10)
     run = meso_simulate(model, state, 10, throw=False)
     assert not run.ok and "overflow" in run.message
+    # the message names the capacity exceeded, its value, the most reached and a value to set;
+    # the cell capacities, not exceeded, are not named
+    most = int(state.nlist.max_candidates)
+    assert f"[numerics] capacity = 1 < {most} candidate segments" in run.message
+    assert f"(e.g. to {2 * most})" in run.message
+    assert "cell_capacity" not in run.message
     ok = build_model(None, lay, laws=_frictionless(), workpiece=False, capacity=16)
     s = initial_state(ok)
     assert not bool(s.nlist.overflow)
@@ -234,7 +240,10 @@ def test_neighbour_list_overflow_is_reported():
 
 def test_neighbour_list_matches_brute_force():
     # the cell-list candidates equal an all-pairs search (every node-segment pair of different
-    # bodies within the skin), on a random packing over a matrix.
+    # bodies within the skin, or with the node inside the segment's body and detection box), on
+    # a random packing over a matrix.
+    from _meso_scene import penetrating
+
     micro = jw.generate_microstructure(
         3, length=30e-6, thickness=6e-6, ks_tolerance=0.15, node_spacing=0.5e-6
     )
@@ -259,8 +268,9 @@ def test_neighbour_list_matches_brute_force():
     t = np.clip(np.sum(d * ab, -1) / np.sum(ab * ab, -1), 0, 1)
     dist = np.linalg.norm(d - t[..., None] * ab, axis=-1)
     sb = np.asarray(model.seg_body)
+    inside = penetrating(model, state.position, state.angle)  # none deeper than the skin here
     ref = (
-        (dist < model.skin)
+        ((dist < model.skin) | inside)
         & (sb[None, :] != np.asarray(model.node_body)[:, None])
         & np.asarray(model.seg_valid)[None]
     )

@@ -1,7 +1,7 @@
 """Mesoscale engine: the neighbour list during a run, against an all-pairs search.
 
 The list holds, at each build, every (debris node, segment of another active body) pair within
-the skin, and is rebuilt once some body point may have moved by half the skin. Checked here on
+the skin, and is rebuilt once the two largest body motions add up to the skin. Checked here on
 the states of a run with rebuilds, against a brute-force numpy search over all node-segment
 pairs (no cell list): exactly the pairs within the skin at the poses of each build; at random
 steps between builds, every pair that can have come within the detection range since (the
@@ -14,6 +14,7 @@ import equinox as eqx
 import jax
 import numpy as np
 import pytest
+from _meso_scene import penetrating as _penetrating
 from _meso_scene import small_laws, small_matrix_and_layer
 
 from jaxwear._meso.engine.detection import build_neighbour_list
@@ -102,7 +103,8 @@ def test_neighbour_list_equals_all_pairs_during_a_run():
     worst = 0
     for i in rebuilt:
         ok = _admissible(model, act[i])
-        ref = (_distances(model, nl.ref_position[i], nl.ref_angle[i]) < skin) & ok
+        at_build = (nl.ref_position[i], nl.ref_angle[i])
+        ref = ((_distances(model, *at_build) < skin) | _penetrating(model, *at_build)) & ok
         got = _listed(model, nl.node[i], nl.segment[i]) & ok
         assert ref.sum() > 0
         np.testing.assert_array_equal(got, ref, err_msg=f"step {i + 1}")
@@ -110,15 +112,15 @@ def test_neighbour_list_equals_all_pairs_during_a_run():
     # the largest count of candidates a node had at a build is what the list recorded
     assert int(np.asarray(nl.max_candidates)[-1]) == worst
     # 2. at random steps: every pair that may have come within the skin since the build is
-    # in the list the next step uses (unless some body moved by more than half the skin: then
-    # the next step rebuilds first)
+    # in the list the next step uses (unless the two largest motions add up to more than the
+    # skin: then the next step rebuilds first)
     r = np.asarray(model.radius)
     checked = 0
     for i in np.sort(rng.choice(n - 1, 16, replace=False)):
         d = np.asarray(pos[i]) - np.asarray(nl.ref_position[i])
         d[:, 0] -= model.length * np.round(d[:, 0] / model.length)
         move = np.hypot(d[:, 0], d[:, 1]) + np.abs(np.asarray(ang[i] - nl.ref_angle[i])) * r
-        if 2.0 * move.max() > skin:
+        if np.sum(np.sort(move)[-2:]) > skin:
             assert builds[i + 1] == builds[i] + 1, f"step {i + 2} did not rebuild"
             continue
         checked += 1
@@ -134,7 +136,8 @@ def test_neighbour_list_equals_all_pairs_during_a_run():
     # 3. overflow: a capacity one below the most candidates of a node at a build overflows
     # there, a capacity equal to it does not
     i = rebuilt[-1]
-    count = (_distances(model, nl.ref_position[i], nl.ref_angle[i]) < skin) & _admissible(
+    at_build = (nl.ref_position[i], nl.ref_angle[i])
+    count = ((_distances(model, *at_build) < skin) | _penetrating(model, *at_build)) & _admissible(
         model, act[i]
     )
     k = int(count.sum(1).max())
@@ -175,3 +178,41 @@ def test_contact_updates_count_the_bond_pairs_that_carry_load():
     assert count(0.0, 0.0) == nb
     assert count(1.0, 1.0) == 0  # grain 1 moves away (+x): the cut bonds open
     assert count(-1.0, 1.0) == nb  # towards grain 0: the cut bonds close and push
+
+
+def test_a_node_deeper_than_the_skin_inside_a_grain_stays_listed_and_is_pushed_back():
+    # two debris octagons, grain 0 turned so that a face looks along +x, grain 1's leftmost
+    # vertex pushed two skins deep into that face (inside its detection box, l / 2 deep): a
+    # build keeps that pair, whose distance exceeds the skin, and the step pushes the grains
+    # apart. Before the build kept penetrating pairs, such a node was dropped at the next
+    # rebuild and felt nothing from the grain it had entered.
+    from _meso_scene import small_laws as laws
+
+    from jaxwear._meso.engine.geometry import debris_from_polygons, regular_polygon
+
+    L, d, n = 60e-6, 8e-6, 8
+    poly = regular_polygon(d, n)
+    lay = debris_from_polygons([poly, poly], [[20e-6, 20e-6], [30e-6, 20e-6]], L)
+    model = build_model(None, lay, laws=laws(), workpiece=False)
+    skin = model.skin
+    nb, local = np.asarray(model.node_body), np.asarray(model.node_local)
+    k = int(np.flatnonzero(nb == 1)[np.argmin(local[nb == 1, 0])])  # vertex at (-r, 0)
+    apothem = float(np.max(np.hypot(*poly.T))) * np.cos(np.pi / n)
+    state = initial_state(model)
+    pos = np.asarray(state.position).copy()
+    pos[1] = pos[0] + np.array([apothem - 2.0 * skin - local[k, 0], -local[k, 1]])
+    ang = np.array([np.pi / n, 0.0])  # grain 0's face between its vertices at -+pi/n
+    at = eqx.tree_at(
+        lambda s: (s.position, s.angle), state, (jax.numpy.asarray(pos), jax.numpy.asarray(ang))
+    )
+    pen = _penetrating(model, at.position, at.angle)[k] & (np.asarray(model.seg_body) == 0)
+    dist = _distances(model, at.position, at.angle)[k]
+    segs = np.flatnonzero(pen)
+    assert segs.size == 1
+    np.testing.assert_allclose(dist[segs[0]], 2.0 * skin, rtol=1e-9)
+    new, _ = build_neighbour_list(model, at, at.nlist, at.contacts)
+    got = _listed(model, new.node, new.segment)
+    assert got[k, segs[0]], "the penetrating pair was dropped by the build"
+    # the next step pushes grain 1 out of grain 0 (+x) and grain 0 the other way
+    s1, _ = meso_step(model, eqx.tree_at(lambda s: s.nlist, at, new))
+    assert float(s1.velocity[1, 0]) > 0.0 > float(s1.velocity[0, 0])

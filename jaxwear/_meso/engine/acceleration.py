@@ -49,6 +49,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..._validation import check_positive, check_range
+from .run import _status as run_status
 from .run import frame_of
 from .step import meso_step
 
@@ -395,12 +396,8 @@ def _window_chunk(model, state, acc, n: int, tol: float):
     return state, acc
 
 
-def _status(state):
-    if bool(state.nlist.overflow):
-        return f"neighbour list overflow at step {int(state.step)}: raise the capacities"
-    if bool(state.nonfinite):
-        return f"non-finite position or velocity at step {int(state.step)}: lower dt"
-    return ""
+def _status(model, state):
+    return run_status(model, state)[1]
 
 
 class _Runner:
@@ -421,7 +418,7 @@ class _Runner:
             self.steps += self.chunk
             frames.append(frame_of(state))
             on_frame(state)
-            msg = _status(state)
+            msg = _status(self.model, state)
             if msg:
                 return state, acc, msg
         return state, acc, ""

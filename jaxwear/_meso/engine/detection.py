@@ -5,17 +5,28 @@ side ``>= skin + l_max / 2`` (``l_max`` the longest segment), periodic in x, cli
 grid ``[y_lo, y_hi]`` (a body outside it lands in the border cells: more candidates, never fewer).
 A debris node looks at the 3 x 3 cells around its own and keeps, nearest first, up to
 ``capacity`` segments of *other* bodies within ``skin`` (true point-to-segment distance, minimum
-image in x). The kept pairs of all nodes are then packed, node by node, into one flat list of
-at most ``pair_capacity(model)`` pairs (``capacity x n_nodes / PAIR_FRACTION``), and the step
-evaluates the contact laws on these pairs only, not on every slot of a (node, capacity) array
-(a node has 1-2 candidates on average in the reduced RVE, where capacity is 24: the dense
-array was 5.7-7.5 % filled). A cell with more segments than ``cell_capacity``, a node with
-more candidates than ``capacity`` or more pairs than the pair capacity set the sticky
-``overflow`` flag: some contact may have been missed, and :func:`jaxwear.meso_simulate` raises
-(or reports, with ``throw=False``). Nothing is ever dropped silently.
+image in x), and every segment whose body it has entered, inside the segment's detection box
+(:func:`_penetrating`, down to ``min(l / 2, h_c)`` below the segment, ``h_c`` the body
+centroid's depth: :func:`_entry_depth`): the step pushes such a node back whatever its
+distance, so a build must not drop it when it lies deeper than the skin (before 2026-12-21 it did: in the
+160 um RVE, 31 debris nodes sat 0.46-1.9 um inside matrix grains after 1000 steps, unlisted and
+pushed by nothing). The cell search finds such a node to a depth of at least
+``sqrt(skin (skin + l))`` below a segment of length ``l`` (the 3 x 3 cells reach
+``skin + l_max / 2`` from the segment's midpoint; 2 um for the longest matrix segments of the
+RVE); the runs' overlap invariant reports the deepest contact.
 
-The list is rebuilt when a body may have moved one of its points by half the skin since the last
-build (``|dx| + |dtheta| r_max > skin / 2``), so that no pair can come into contact unseen.
+The kept pairs of all nodes are then packed, node by node, into one flat list of at most
+``pair_capacity(model)`` pairs (``capacity x n_nodes / PAIR_FRACTION``), and the step evaluates
+the contact laws on these pairs only, not on every slot of a (node, capacity) array (a node has
+1-2 candidates on average in the reduced RVE, where capacity is 24: the dense array was 5.7-7.5
+% filled). A cell with more segments than ``cell_capacity``, a node with more candidates than
+``capacity`` or more pairs than the pair capacity set the sticky ``overflow`` flag: some contact
+may have been missed, and :func:`jaxwear.meso_simulate` raises (or reports, with
+``throw=False``). Nothing is ever dropped silently.
+
+The list is rebuilt when two bodies may together have moved their points by the skin since the
+last build (the two largest motions ``|dx| + |dtheta| r_max`` add up to more than the skin):
+every pair joins two different bodies, so no pair can come into contact unseen.
 Contact histories follow their (node, segment) pair across a rebuild.
 """
 
@@ -49,13 +60,17 @@ def _point_segment_distance(p, a, b):
     return jnp.sqrt(jnp.sum(d * d, -1))
 
 
+def _image_offset(px, py, ax, ay, length):
+    """``P - A`` (m) from A's image nearest P (period ``length`` in x)."""
+    dx = px - ax
+    return dx - length * jnp.round(dx / length), py - ay
+
+
 def _image_distance(px, py, ax, ay, abx, aby, length):
     """Distance (m) from the point ``(px, py)`` to the image nearest it (period ``length`` in x)
     of the segment from ``(ax, ay)`` along ``(abx, aby)``: :func:`_point_segment_distance` of
     the image, written component by component (the same operations, in the same order)."""
-    dx = px - ax
-    dx = dx - length * jnp.round(dx / length)  # P - A, minimum image
-    dy = py - ay
+    dx, dy = _image_offset(px, py, ax, ay, length)
     a_x, a_y = px - dx, py - dy  # the image of A
     sx, sy = (a_x + abx) - a_x, (a_y + aby) - a_y
     t = jnp.clip(
@@ -63,6 +78,36 @@ def _image_distance(px, py, ax, ay, abx, aby, length):
     )
     ex, ey = px - (a_x + t * sx), py - (a_y + t * sy)
     return jnp.sqrt(ex * ex + ey * ey)
+
+
+def _entry_depth(model):
+    """(ns,) depth (m) below each segment down to which a node counts as inside the segment's
+    body: ``min(l / 2, h_c)``, with ``h_c = (a x b) / l`` the distance from the body's centroid
+    (its frame's origin) to the segment's line (contours run counter-clockwise). The step's box
+    reaches ``l / 2`` inwards; behind a grain thinner than that, the box leaves the grain, and a
+    node there (outside the grain, beyond its far face) would be taken for a node ``l / 2``
+    deep. A node above the centroid's depth is inside a convex body (the triangle of the
+    segment and the centroid lies inside it)."""
+    a, b = model.seg_a, model.seg_b
+    ln = jnp.sqrt(jnp.sum((b - a) ** 2, -1))
+    h_c = (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]) / jnp.maximum(ln, 1e-300)
+    return jnp.minimum(0.5 * ln, h_c)
+
+
+def _penetrating(px, py, ax, ay, abx, aby, bax, bay, bbx, bby, depth, length):
+    """True where the point lies inside the body behind the segment, in the segment's detection
+    box (the step's box, :func:`jaxwear._meso.engine.step._pair_terms`: between the outward
+    bisectors ``b_A``, ``b_B`` at A and B) and less than ``depth`` (m, :func:`_entry_depth`)
+    below it: a node pushed into a grain, which the step pushes back whatever its distance."""
+    dx, dy = _image_offset(px, py, ax, ay, length)
+    ln = jnp.sqrt(abx * abx + aby * aby)
+    gap_n = (dx * aby - dy * abx) / jnp.maximum(ln, 1e-300)  # along n = (t_y, -t_x)
+    return (
+        (bax * dy - bay * dx >= 0)
+        & (bbx * (dy - aby) - bby * (dx - abx) < 0)
+        & (gap_n > -depth)
+        & (gap_n < 0)
+    )
 
 
 def _grid(model, cell_size):
@@ -170,12 +215,12 @@ def build_neighbour_list(model, state, old, old_contacts):
     L = model.length
     K = model.capacity
     pos, ang = state.position, state.angle
-    A, B, _, _ = segment_world(model, pos, ang)
+    A, B, bis_a, bis_b = segment_world(model, pos, ang)
     mid = 0.5 * (A + B)
     seg_body = model.seg_body
     valid = model.seg_valid & state.active[seg_body]
     is_matrix = model.kind[seg_body] == 0
-    grids, tables, overflow, fill = [], [], jnp.asarray(False), []
+    grids, tables, overflow, fill, deep = [], [], jnp.asarray(False), [], []
     for cls, size, cap in (
         (True, model.cell_size_matrix, model.cell_capacity_matrix),
         (False, model.cell_size, model.cell_capacity),
@@ -186,6 +231,9 @@ def build_neighbour_list(model, state, old, old_contacts):
         t, o, mx = _table(model, mid, valid & (is_matrix == cls), g, cap)
         grids.append(g), tables.append(t), fill.append(mx)
         overflow = overflow | o
+        # a class whose half segment length (the cell side less the skin) is below the skin
+        # needs no penetration test: a node inside its box is within the skin of the segment
+        deep.append(size - model.skin > model.skin)
 
     P = node_positions(model, pos, ang)
     nb = model.node_body
@@ -193,21 +241,30 @@ def build_neighbour_list(model, state, old, old_contacts):
     Ax, Ay = A[:, 0], A[:, 1]
     abx, aby = B[:, 0] - Ax, B[:, 1] - Ay
     # the geometry of each cell's segments, laid out like the cell tables (ncell, cap): a node
-    # gathers 9 rows of each instead of 9 cap scattered segments
-    geo = [tuple(x[jnp.maximum(t, 0)] for x in (Ax, Ay, abx, aby, seg_body)) for t in tables]
+    # gathers 9 rows of each instead of 9 cap scattered segments; the bisectors and entry
+    # depths only for a class that needs the penetration test
+    base_geo = (Ax, Ay, abx, aby, seg_body)
+    box_geo = (bis_a[:, 0], bis_a[:, 1], bis_b[:, 0], bis_b[:, 1], _entry_depth(model))
+    geo = [
+        tuple(x[jnp.maximum(t, 0)] for x in base_geo + (box_geo if d else ()))
+        for t, d in zip(tables, deep, strict=True)
+    ]
 
     def scan_tables(which):
         def one(args):
             p, body = args
-            cand, gx = [], []
+            cand, keep, dist = [], [], []
             for k in which:
                 cells, ok = _cells_around(model, p, grids[k])
-                cand.append(jnp.where(ok[:, None], tables[k][cells], -1).reshape(-1))
-                gx.append([x[cells].reshape(-1) for x in geo[k]])
-            cand = jnp.concatenate(cand)
-            ax, ay, sx, sy, sbody = (jnp.concatenate(c) for c in zip(*gx, strict=True))
-            dist = _image_distance(p[0], p[1], ax, ay, sx, sy, L)
-            keep = (cand >= 0) & (sbody != body) & (dist < skin)
+                c = jnp.where(ok[:, None], tables[k][cells], -1).reshape(-1)
+                ax, ay, sx, sy, sbody, *box = (x[cells].reshape(-1) for x in geo[k])
+                d = _image_distance(p[0], p[1], ax, ay, sx, sy, L)
+                near = d < skin
+                if box:
+                    near = near | _penetrating(p[0], p[1], ax, ay, sx, sy, *box, L)
+                cand.append(c), dist.append(d)
+                keep.append((c >= 0) & (sbody != body) & near)
+            cand, dist, keep = (jnp.concatenate(x) for x in (cand, dist, keep))
             return _nearest_first(cand, dist, keep, K)
 
         return one
@@ -220,17 +277,21 @@ def build_neighbour_list(model, state, old, old_contacts):
             scan_tables(every), (P, nb), batch_size=min(model.node_batch, max(1, nc))
         )
     else:
-        # blocks of nodes: a block whose nodes all lie above the highest point of every active
-        # matrix segment by more than the skin cannot keep a matrix segment, and scans the
-        # debris table only (the same kept candidates in the same order: the same list). The
-        # debris layer's upper grains skip the matrix table, 3/4 of a node's candidate slots.
+        # blocks of nodes taken by height: a block whose nodes all lie above the highest point
+        # of every active matrix segment by more than the skin cannot keep a matrix segment,
+        # and scans the debris table only (the same kept candidates in the same order: the
+        # same list). The nodes are ordered by height first, so that the few that reach the
+        # matrix (about 10 % in the RVE) fill the first blocks, instead of one low node making
+        # its grain's whole block scan both tables.
         top = jnp.max(jnp.where(valid & is_matrix, jnp.maximum(A[:, 1], B[:, 1]), -jnp.inf))
         reach = top + skin * (1.0 + 1e-6)
         full, debris_only = jax.vmap(scan_tables(every)), jax.vmap(scan_tables(every[1:]))
         nblk = -(-nc // blk)
-        pad = nblk * blk - nc  # the last block is completed with copies of the last node
+        pad = nblk * blk - nc  # the last block is completed with copies of the highest node
+        by_height = jnp.argsort(P[:, 1])
 
         def blocks(x):
+            x = x[by_height]
             x = jnp.concatenate([x, jnp.broadcast_to(x[-1], (pad,) + x.shape[1:])])
             return x.reshape((nblk, blk) + x.shape[1:])
 
@@ -238,9 +299,10 @@ def build_neighbour_list(model, state, old, old_contacts):
             near = jnp.min(args[0][:, 1]) < reach
             return None, jax.lax.cond(near, full, debris_only, args)
 
-        # one compiled copy of each branch, looped over the blocks
-        _, (seg, n_cand) = jax.lax.scan(one_block, None, (blocks(P), blocks(nb)))
-        seg, n_cand = seg.reshape(-1, K)[:nc], n_cand.reshape(-1)[:nc]
+        # one compiled copy of each branch, looped over the blocks; back to node order
+        _, (seg_h, n_h) = jax.lax.scan(one_block, None, (blocks(P), blocks(nb)))
+        seg = jnp.zeros((nc, K), jnp.int32).at[by_height].set(seg_h.reshape(-1, K)[:nc])
+        n_cand = jnp.zeros(nc, n_h.dtype).at[by_height].set(n_h.reshape(-1)[:nc])
     node_overflow = jnp.max(n_cand) > K
     cell_overflow = overflow
 
@@ -254,21 +316,27 @@ def build_neighbour_list(model, state, old, old_contacts):
     segment = jnp.full(npair, -1, jnp.int32).at[at].set(seg.reshape(-1), mode="drop")
     pair_overflow = n_pairs > npair
 
-    # carry the histories of pairs present before and after (keys sorted once, then searched)
-    ns = int(model.seg_body.shape[0])
-    big = jnp.iinfo(jnp.int64).max if jax.config.jax_enable_x64 else jnp.iinfo(jnp.int32).max
-    key_t = jnp.int64 if jax.config.jax_enable_x64 else jnp.int32
-    key = lambda n_, s_: jnp.where(s_ >= 0, n_.astype(key_t) * ns + s_, big)  # noqa: E731
-    old_key = key(old.node, old.segment)
-    order = jnp.argsort(old_key)
-    sorted_key = old_key[order]
-    new_key = key(node, segment)
-    k = jnp.clip(jnp.searchsorted(sorted_key, new_key), 0, npair - 1)
-    has = (sorted_key[k] == new_key) & (segment >= 0)
-    j = order[k]
+    # carry the histories of pairs present before and after, node by node: the old list's
+    # rows (its pairs are packed node by node, so a node's pairs are contiguous) are laid out
+    # as (nc, K) like the new kept segments, and each new pair is looked up in its node's old
+    # row (K x K comparisons a node, no sort of the whole list)
+    old_filled = old.segment >= 0
+    old_node = jnp.where(old_filled, old.node, nc)
+    start = jnp.searchsorted(old_node, jnp.arange(nc, dtype=old_node.dtype))
+    count = jnp.searchsorted(old_node, jnp.arange(nc, dtype=old_node.dtype), side="right") - start
+    col = jnp.arange(K)
+    slot_old = jnp.minimum(start[:, None] + col[None, :], npair - 1)  # (nc, K)
+    old_seg = jnp.where(col[None, :] < count[:, None], old.segment[slot_old], -1)
+    same = (seg[:, :, None] == old_seg[:, None, :]) & (seg[:, :, None] >= 0)  # (nc, K, K)
+    has = jnp.any(same, axis=-1).reshape(-1)
+    j = jnp.take_along_axis(slot_old, jnp.argmax(same, axis=-1), axis=1).reshape(-1)
     fresh = impact_mohr_coulomb_initial_state((npair,))
-    take = lambda o, f: jnp.where(has, o[j], f)  # noqa: E731
-    contacts = jax.tree_util.tree_map(take, old_contacts, fresh)
+
+    def carried(o, f):
+        rows = jnp.where(has, o[j], jnp.zeros((), o.dtype))
+        return f.at[at].set(rows, mode="drop")
+
+    contacts = jax.tree_util.tree_map(carried, old_contacts, fresh)
 
     new = type(old)(
         node=node,
@@ -287,9 +355,24 @@ def build_neighbour_list(model, state, old, old_contacts):
 
 
 def needs_rebuild(model, state):
-    """True when some body point may have moved by more than half the skin since the last build."""
+    """True when two bodies may together have moved their points by more than the skin since
+    the last build: the sum of the two largest motions ``|dx| + |dtheta| r_max`` exceeds the
+    skin.
+
+    Every listed pair joins two different bodies (a debris node and a segment of another
+    body), so a pair's distance changes by at most the sum of its two bodies' motions, and
+    that sum is at most the sum of the two largest motions of all bodies. This bound is never
+    looser than ``2 max |motion|`` (each pair at most twice the largest motion), and it is
+    tighter when one body moves faster than the others, e.g. a debris grain bouncing off the
+    matrix (about 1.3x fewer builds in the reduced RVE).
+    """
     nl = state.nlist
     d = min_image(state.position - nl.ref_position, model.length)
     move = jnp.sqrt(jnp.sum(d * d, -1)) + jnp.abs(state.angle - nl.ref_angle) * model.radius
     move = jnp.where(state.active, move, 0.0)
-    return 2.0 * jnp.max(move) > model.skin
+    if move.shape[0] < 2:
+        return jnp.asarray(False)
+    first = jnp.max(move)
+    i = jnp.argmax(move)
+    second = jnp.max(jnp.where(jnp.arange(move.shape[0]) == i, -jnp.inf, move))
+    return first + second > model.skin

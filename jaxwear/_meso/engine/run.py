@@ -135,19 +135,39 @@ def _chunk(model, state, n: int):
     return state, last
 
 
-def _status(state):
+def _overflow_message(model, state) -> str:
+    """What overflowed, by name: each capacity the run's lists exceeded (the most reached
+    against the capacity set) and a value with room to spare (twice the most reached)."""
+    nl = state.nlist
+    cells = np.asarray(nl.max_cell).tolist()
+    seen = [
+        ("capacity", "candidate segments of a node", int(nl.max_candidates), int(model.capacity)),
+        ("cell_capacity_matrix", "matrix segments in a cell", cells[0],
+         int(model.cell_capacity_matrix)),
+        ("cell_capacity", "debris segments in a cell", cells[1], int(model.cell_capacity)),
+    ]
+    over = [
+        f"[numerics] {key} = {cap} < {most} {what} reached: raise it (e.g. to {2 * most})"
+        for key, what, most, cap in seen
+        if most > cap
+    ]
+    n_pair = int(nl.segment.shape[0])
+    if int(nl.max_pairs) > n_pair:
+        over.append(
+            f"a build listed {int(nl.max_pairs)} pairs > the pair list's {n_pair} (capacity x "
+            "debris nodes / 4): raise [numerics] capacity"
+        )
+    if not over:  # the flag is sticky: reached before the maxima were recorded
+        over.append("raise [numerics] capacity / cell_capacity / cell_capacity_matrix")
+    return f"neighbour list overflow at step {int(state.step)}: " + "; ".join(over)
+
+
+def _status(model, state):
     """``(result, message)`` of a state: its :class:`RESULTS` item and, for a failure, the
-    step and the sizes reached ("" when successful)."""
+    step and what to change ("" when successful)."""
     result = meso_result(state)
     if result == RESULTS.neighbour_overflow:
-        return result, (
-            f"neighbour list overflow at step {int(state.step)}: a node had up to "
-            f"{int(state.nlist.max_candidates)} candidate segments (capacity), a build up to "
-            f"{int(state.nlist.max_pairs)} pairs (pair list of {state.nlist.segment.shape[0]}: "
-            "capacity x debris nodes / 4) and a cell up to "
-            f"{np.asarray(state.nlist.max_cell).tolist()} segments (cell capacities); "
-            "raise the one exceeded"
-        )
+        return result, _overflow_message(model, state)
     if result == RESULTS.nonfinite:
         return result, f"non-finite position or velocity at step {int(state.step)}: lower dt"
     return result, ""
@@ -304,7 +324,7 @@ def meso_simulate(
             f"n_steps = {n_steps} must be a positive multiple of save_every = {save_every} (steps)"
         )
     stream = sys.stderr if stream is None else stream
-    result, msg = _status(state)
+    result, msg = _status(model, state)
     if msg:
         if throw:
             raise RuntimeError(msg)
@@ -330,7 +350,7 @@ def meso_simulate(
             if checkpoint is not None:
                 save_checkpoint(checkpoint, state, scene_digest=scene_digest)
             bar.update(save_every)
-            result, msg = _status(state)
+            result, msg = _status(model, state)
             if msg:
                 ok = False
                 if throw:

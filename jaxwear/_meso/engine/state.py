@@ -19,7 +19,7 @@ class NeighbourList(eqx.Module):
       (each node's segments nearest first); ``segment = -1``: an empty slot (at the end).
       ``npair = detection.pair_capacity(model)``.
     - `ref_position` (n, 2) m, `ref_angle` (n,) rad: body poses when the list was built; it is
-      rebuilt once some body point may have moved by half the skin.
+      rebuilt once the two largest body motions since then add up to the skin.
     - `overflow` bool: sticky; True once a node had more candidates than K, a build more pairs
       than npair or a cell more segments than its capacity (some contact could have been
       missed: the run is invalid).
