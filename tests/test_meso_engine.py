@@ -232,6 +232,12 @@ def test_neighbour_list_overflow_is_reported():
     assert f"[numerics] capacity = 1 < {most} candidate segments" in run.message
     assert f"(e.g. to {2 * most})" in run.message
     assert "cell_capacity" not in run.message
+    # a debris grain below the base plane (fallen through a worn-through matrix) is named
+    from jaxwear._meso.engine.run import _overflow_message
+
+    low = eqx.tree_at(lambda s: s.position, state, state.position.at[1, 1].set(-3e-6))
+    assert "debris grain(s) [1] lie below the base plane" in _overflow_message(model, low)
+    assert "below the base" not in _overflow_message(model, state)
     ok = build_model(None, lay, laws=_frictionless(), workpiece=False, capacity=16)
     s = initial_state(ok)
     assert not bool(s.nlist.overflow)

@@ -159,6 +159,15 @@ def _overflow_message(model, state) -> str:
         )
     if not over:  # the flag is sticky: reached before the maxima were recorded
         over.append("raise [numerics] capacity / cell_capacity / cell_capacity_matrix")
+    # debris below the grid crowd its clipped bottom cells: say why they are there
+    y = np.asarray(state.position)[:, 1]
+    below = np.flatnonzero((np.asarray(model.kind) == 1) & np.asarray(state.active) & (y < 0.0))
+    if below.size:
+        over.append(
+            f"debris grain(s) {below.tolist()} lie below the base plane (centroid y down to "
+            f"{y[below].min():.3g} m): debris have no contact with the base, so where the matrix "
+            "is worn through they fall through it; the run has reached the base"
+        )
     return f"neighbour list overflow at step {int(state.step)}: " + "; ".join(over)
 
 
