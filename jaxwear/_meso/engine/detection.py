@@ -7,13 +7,13 @@ A debris node looks at the 3 x 3 cells around its own and keeps, nearest first, 
 ``capacity`` segments of *other* bodies within ``skin`` (true point-to-segment distance, minimum
 image in x), and every segment whose body it has entered, inside the segment's detection box
 (:func:`_penetrating`, down to ``min(l / 2, h_c)`` below the segment, ``h_c`` the body
-centroid's depth: :func:`_entry_depth`): the step pushes such a node back whatever its
-distance, so a build must not drop it when it lies deeper than the skin (before 2026-12-21 it did: in the
-160 um RVE, 31 debris nodes sat 0.46-1.9 um inside matrix grains after 1000 steps, unlisted and
-pushed by nothing). The cell search finds such a node to a depth of at least
-``sqrt(skin (skin + l))`` below a segment of length ``l`` (the 3 x 3 cells reach
-``skin + l_max / 2`` from the segment's midpoint; 2 um for the longest matrix segments of the
-RVE); the runs' overlap invariant reports the deepest contact.
+centroid's depth: :func:`_entry_depth`): the step pushes such a node back whatever its distance,
+so a build must not drop it when it lies deeper than the skin (before 2026-12-21 it did: in the
+160 um RVE, 6-31 debris nodes sat 0.46-2.3 um inside matrix grains after 1000-5000 steps,
+unlisted and pushed by nothing). The cell search finds such a node to a depth of at least
+``sqrt(skin (skin + l))`` below a segment of length ``l`` (the 3 x 3 cells reach ``skin + l_max
+/ 2`` from the segment's midpoint; 2 um for the longest matrix segments of the RVE); the runs'
+overlap invariant reports the deepest contact.
 
 The kept pairs of all nodes are then packed, node by node, into one flat list of at most
 ``pair_capacity(model)`` pairs (``capacity x n_nodes / PAIR_FRACTION``), and the step evaluates
