@@ -375,14 +375,12 @@ class Run:
         self.meta["worst"]["overlap"] = max(self.meta["worst"]["overlap"], float(acc_over))
 
 
-def _status(state):
-    if bool(state.nlist.overflow):
-        return (f"neighbour list overflow at step {int(state.step)} (candidates "
-                f"{int(state.nlist.max_candidates)}, pairs {int(state.nlist.max_pairs)}, cells "
-                f"{np.asarray(state.nlist.max_cell).tolist()})")
-    if bool(state.nonfinite):
-        return f"non-finite position or velocity at step {int(state.step)}"
-    return ""
+def _status(model, state):
+    """The engine's failure message of a state ("" when it may go on): an overflow names the
+    capacity exceeded and debris fallen below the base (``run._status``)."""
+    from jaxwear._meso.engine.run import _status as engine_status
+
+    return engine_status(model, state)[1]
 
 
 def run_case(name, case, work, deadline):
@@ -429,7 +427,7 @@ def run_case(name, case, work, deadline):
             r.state, acc = _window_chunk(model, r.state, acc, every, tol)
             jax.block_until_ready(r.state.position)
             r.chunk_done(r.state, float(acc.overlap), time.perf_counter() - w0, _cpu() - c0)
-            msg = _status(r.state)
+            msg = _status(model, r.state)
             r.save()
             if msg:
                 return acc, msg
