@@ -216,3 +216,39 @@ def test_a_node_deeper_than_the_skin_inside_a_grain_stays_listed_and_is_pushed_b
     # the next step pushes grain 1 out of grain 0 (+x) and grain 0 the other way
     s1, _ = meso_step(model, eqx.tree_at(lambda s: s.nlist, at, new))
     assert float(s1.velocity[1, 0]) > 0.0 > float(s1.velocity[0, 0])
+
+
+def test_a_node_beyond_the_far_face_of_a_thin_grain_is_not_taken_for_a_deep_one():
+    # a thin rectangle (8 x 1 um, 8 nodes: its faces cut in two) and an octagon whose top vertex
+    # lies 0.6 um below the rectangle's bottom face, outside it. The detection box of a 4 um
+    # segment of the rectangle's top face reaches l / 2 = 2 um inwards, past the far face, so
+    # that vertex lies in the box, 1.6 um "deep";
+    # the entry depth min(l / 2, h_c) (h_c = 0.5 um, the centroid's depth) leaves it out, and
+    # the build lists no pair of it with the rectangle. Taken for a deep node, it was pushed
+    # with 1.6 um of penetration: the 160 um RVE blew up at t = 0 (490 m/s in 50 steps).
+    from _meso_scene import small_laws as laws
+
+    from jaxwear._meso.engine.geometry import debris_from_polygons, regular_polygon
+
+    L = 60e-6
+    rect = 1e-6 * np.array(
+        [[-4, -0.5], [0, -0.5], [4, -0.5], [4, 0], [4, 0.5], [0, 0.5], [-4, 0.5], [-4, 0]]
+    )
+    octagon = regular_polygon(4e-6, 8)
+    r = float(np.max(np.hypot(*octagon.T)))
+    below = 20e-6 - 0.5e-6 - 0.6e-6  # the octagon's top vertex
+    lay = debris_from_polygons([rect, octagon], [[20e-6, 20e-6], [21e-6, below - r]], L)
+    model = build_model(None, lay, laws=laws(), workpiece=False)
+    state = initial_state(model)
+    assert model.skin < 0.6e-6
+    nb, sb = np.asarray(model.node_body), np.asarray(model.seg_body)
+    local = np.asarray(model.node_local)
+    k = int(np.flatnonzero(nb == 1)[np.argmax(local[nb == 1, 1])])  # the top vertex
+    top = int(np.flatnonzero(sb == 0)[4])  # the top face's right half, (4, 0.5) -> (0, 0.5) um
+    a, b = np.asarray(model.seg_a)[top], np.asarray(model.seg_b)[top]
+    np.testing.assert_allclose([a[1], b[1], a[0], b[0]], [0.5e-6, 0.5e-6, 4e-6, 0.0], atol=1e-12)
+    dist = _distances(model, state.position, state.angle)[k]
+    np.testing.assert_allclose(dist[top], 1.6e-6, rtol=1e-9)  # inside l / 2 = 2 um of the face
+    assert not _penetrating(model, state.position, state.angle)[k, top]
+    got = _listed(model, state.nlist.node, state.nlist.segment)
+    assert not np.any(got[k, sb == 0]), "a node outside the thin grain was listed with it"
