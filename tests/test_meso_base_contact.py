@@ -1,4 +1,4 @@
-"""Mesoscale engine: the contact of loose matrix grains with the base plane y = 0."""
+"""Mesoscale engine: the contact of loose matrix grains and of debris with the base plane y = 0."""
 
 import equinox as eqx
 import jax
@@ -90,6 +90,58 @@ def test_grain_falling_on_the_base_after_the_one_under_it_left_is_stopped():
         low[on] = np.asarray(_lowest_vertex(model, state, n)[1])
     assert low[False].min() < -0.4 * A  # falls through the base (-0.5 a by then)
     np.testing.assert_allclose(-low[True].min(), d_max, rtol=1e-2)  # measured 2e-5
+    assert low[True][-1] > -d_max  # and came back up
+
+
+@eqx.filter_jit
+def _lowest_debris_node(model, state, n, r):
+    """Run n steps; per step the height (m) of the bottom node of body 1, a debris diamond of
+    circumradius r on a vertex that does not turn."""
+
+    def body(s, _):
+        s, _ = meso_step(model, s)
+        return s, s.position[1, 1] - r
+
+    return jax.lax.scan(body, state, None, length=n)[1]
+
+
+def test_debris_grain_falling_on_the_exposed_base_is_stopped():
+    # the matrix is gone (its one grain inactive) and a debris diamond (a square polygon on a
+    # vertex), pressed by F, falls a height h onto the base. Before the debris nodes joined the
+    # base contact it fell through (the wear runs' debris below y = 0 once the matrix was worn
+    # through); now its bottom node (tributary l, the side) stops it at the energy-balance depth
+    # F (h + d) = k d^2 / 2, k = l k0 of the base law (undamped, zeta = 1).
+    from jaxwear._meso.engine.geometry import debris_from_polygons, regular_polygon
+
+    micro = square_grid_microstructure(1, 1, A, periodic=False, base=True)
+    diamond = regular_polygon(0.8 * A, 4)  # vertices at angles 0, pi/2, pi, 3 pi/2
+    r = float(np.max(np.hypot(*diamond.T)))
+    h = 0.25 * A
+    lay = debris_from_polygons([diamond], [[0.5 * A, r + h]], micro.length)
+    F = P * A
+    low = {}
+    for on in (True, False):
+        model = build_model(
+            micro,
+            lay,
+            laws=_laws(),
+            external_force=np.array([[0.0, 0.0], [0.0, -F]]),
+            ejection_length=np.inf,
+            dt_safety=0.05,
+            base_contact=on,
+            workpiece=False,
+        )
+        assert int(np.sum(np.asarray(model.vertex_body) == 1)) == 4  # the debris nodes
+        state = eqx.tree_at(lambda s: s.active, initial_state(model), jnp.array([False, True]))
+        side = float(np.hypot(*(diamond[1] - diamond[0])))
+        k = side * float(model.base_law.k0)
+        d_max = (F + np.sqrt(F * F + 2 * k * F * h)) / k
+        m = float(model.mass[1])
+        n = int((np.sqrt(2 * h * m / F) + 2 * np.pi * np.sqrt(m / k)) / float(model.dt))
+
+        low[on] = np.asarray(_lowest_debris_node(model, state, n, r))
+    assert low[False].min() < -2.0 * h  # falls through the base
+    np.testing.assert_allclose(-low[True].min(), d_max, rtol=1e-2)
     assert low[True][-1] > -d_max  # and came back up
 
 

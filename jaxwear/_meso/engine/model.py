@@ -12,7 +12,10 @@ surface ``y = workpiece_y + z(x - x_w)`` instead, ``z`` periodic and piecewise l
 A matrix grain whose base bonds are all broken (or that has none, and fell down to the base once
 the grains under it were ejected) rests on the base through a penalty contact of its contour
 vertices with the plane ``y = 0`` (switch `has_base_contact`, docs/mesoscale_engine.md): its
-broken base bonds then carry no compression, so that the base is never felt twice.
+broken base bonds then carry no compression, so that the base is never felt twice. The debris
+contour nodes meet the same plane under the same law: where the matrix is worn through, the
+debris rest on the non-degradable base instead of falling through it (before 2026-12-21 they
+fell through, and their segments crowded the cell list's clipped bottom row until it overflowed).
 
 Matrix grains are held together by the bond nodes of :class:`jaxwear.Microstructure`: one node
 pair per contact node (one-sided pair formulation: each pair carries the full interface strength,
@@ -104,7 +107,9 @@ class MesoModel(eqx.Module):
       normal (a -> b) and tangent at t = 0, `bond_trib` (nb,) m, `bond_shift` (nb,) m: x offset
       of b seen from a (multiple of the period).
     - `vertex_body` (nv,), `vertex_local` (nv, 2) m, `vertex_trib` (nv,) m: contour vertices
-      of the matrix grains (half the two adjacent edges each), for the base contact.
+      of the matrix grains, then the debris contour nodes (half the two adjacent edges each),
+      for the base contact: a loose matrix grain's vertices and the debris nodes (a debris grain
+      has no bond, so it is always loose) meet the base plane where the matrix is gone.
     - `laws`: :class:`LawSet`; `base_law`: the resolved matrix-base law (``laws.matrix_base``
       or its default); `relaxation`: exact or smooth contact switches.
     - `profile_z` (n_w,) m, `profile_slope` (n_w,) -: heights of a profiled workpiece at
@@ -469,6 +474,10 @@ def _bodies(micro, debris, L, matrix_density, debris_density, mass_scale) -> _Bo
             node_body += [b] * len(p)
             node_local.append(p)
             node_trib.append(0.5 * (ln + np.roll(ln, 1)))
+            # the debris nodes touch the base plane too (where the matrix is worn through)
+            vert_body += [b] * len(p)
+            vert_local.append(p)
+            vert_trib.append(node_trib[-1])
     n = n_m + n_d
     return _BodyArrays(
         n_m=int(n_m), n_d=n_d, masses=np.array(masses), inertias=np.array(inertias),

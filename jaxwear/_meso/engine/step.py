@@ -380,10 +380,11 @@ def _wall_terms(model, state, nodes):
 
 
 def _base_terms(model, state, fr, loose):
-    """Impact Mohr-Coulomb forces between the contour vertices of the loose matrix grains and
-    the base plane ``y = 0`` (outward normal +y, tangent +x): the force (N/m) on each vertex's
-    grain, its torque (N), the new base histories and the number of engaged vertices. A vertex
-    is engaged while it is below the plane and its grain is loose (:func:`_loose`) and active;
+    """Impact Mohr-Coulomb forces between the base plane ``y = 0`` (outward normal +y, tangent
+    +x) and the contour vertices of the loose matrix grains and of the debris (their contour
+    nodes; a debris grain has no bond, so :func:`_loose` holds for it): the force (N/m) on
+    each vertex's grain, its torque (N), the new base histories and the number of engaged
+    vertices. A vertex is engaged while it is below the plane and its grain is loose and active;
     intact grains feel nothing."""
     vb = model.vertex_body
     pos, vel, om = state.position, state.velocity, state.omega
