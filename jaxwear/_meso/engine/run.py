@@ -165,8 +165,8 @@ def _overflow_message(model, state) -> str:
     if below.size:
         over.append(
             f"debris grain(s) {below.tolist()} lie below the base plane (centroid y down to "
-            f"{y[below].min():.3g} m): debris have no contact with the base, so where the matrix "
-            "is worn through they fall through it; the run has reached the base"
+            f"{y[below].min():.3g} m): they went through the base where the matrix is worn "
+            "through (harder than the base contact's penalty holds); the run has reached the base"
         )
     return f"neighbour list overflow at step {int(state.step)}: " + "; ".join(over)
 
