@@ -396,10 +396,6 @@ def _window_chunk(model, state, acc, n: int, tol: float):
     return state, acc
 
 
-def _status(model, state):
-    return run_status(model, state)[1]
-
-
 class _Runner:
     """Resolved windows in chunks of `chunk` steps (one compiled scan, reused)."""
 
@@ -418,7 +414,7 @@ class _Runner:
             self.steps += self.chunk
             frames.append(frame_of(state))
             on_frame(state)
-            msg = _status(self.model, state)
+            msg = run_status(self.model, state)[1]
             if msg:
                 return state, acc, msg
         return state, acc, ""

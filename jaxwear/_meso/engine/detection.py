@@ -363,8 +363,8 @@ def needs_rebuild(model, state):
     body), so a pair's distance changes by at most the sum of its two bodies' motions, and
     that sum is at most the sum of the two largest motions of all bodies. This bound is never
     looser than ``2 max |motion|`` (each pair at most twice the largest motion), and it is
-    tighter when one body moves faster than the others, e.g. a debris grain bouncing off the
-    matrix (about 1.3x fewer builds in the reduced RVE).
+    tighter when one body moves faster than the others (in the 160 um RVE, where many debris
+    move alike, 43 builds against 46 in the first 1000 steps).
     """
     nl = state.nlist
     d = min_image(state.position - nl.ref_position, model.length)

@@ -165,8 +165,14 @@ def _overflow_message(model, state) -> str:
     if below.size:
         over.append(
             f"debris grain(s) {below.tolist()} lie below the base plane (centroid y down to "
-            f"{y[below].min():.3g} m): they went through the base where the matrix is worn "
-            "through (harder than the base contact's penalty holds); the run has reached the base"
+            f"{y[below].min():.3g} m): "
+            + (
+                "they went through the base where the matrix is worn through (harder than the "
+                "base contact's penalty holds); the run has reached the base"
+                if model.has_base_contact
+                else "the scene has no base contact (build_model(base_contact=...)), so "
+                "nothing holds them"
+            )
         )
     return f"neighbour list overflow at step {int(state.step)}: " + "; ".join(over)
 
