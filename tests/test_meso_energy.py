@@ -1,6 +1,8 @@
 """The explicit scheme: a free bonded pair spinning (angular momentum, energy), and the fatigue
 damage's convergence in the step."""
 
+import math
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -38,11 +40,13 @@ def test_free_spinning_pair_conserves_angular_momentum_and_energy():
     # E = kinetic + sum k_s trib |g|^2 / 2 is that of a modified Hamiltonian, bounded but
     # not constant: its swing is O(dt w_max) of the spring energy exchanged (dt w_max = 0.4),
     # and no drift: the last quarter's mean equals the first quarter's to 1e-3 of the spring
-    # energy, and the swing stays below the spring energy's own amplitude.
+    # energy, and the swing stays below the spring energy's own amplitude. No ejection: the
+    # spinning pair's centroids leave their places while no base holds it (a cluster torn out).
     a = 2e-6
     micro = square_grid_microstructure(2, 1, a, periodic=False, base=False)
     bond = jw.CZMParams(k0=K0, p_lim=800e6, delta_res=2e-9, dD_f_n=0.0, k_e=K_E)
-    model = build_meso_model(micro, None, laws=LawSet(bond=bond), matrix_density=8900.0)
+    model = build_meso_model(micro, None, laws=LawSet(bond=bond), matrix_density=8900.0,
+                             ejection_length=math.inf)
     m = np.asarray(model.mass)
     J = np.asarray(model.inertia)
     x0 = np.asarray(model.ref_position)

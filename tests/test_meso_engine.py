@@ -211,6 +211,31 @@ def test_ejection_by_mask_at_l_de():
     assert np.isinf(float(s.ejected_at[0]))
 
 
+def test_a_cluster_torn_out_whole_is_ejected_with_all_its_grains():
+    # grains 1 and 2 keep the bond between them but none to grain 0 or the base, and fly up at
+    # 1 m/s together: both are ejected once displaced by l_de (to one step); grain 0 stays.
+    # Counted as matrix while they are bonded to each other, they would stay in the wear level
+    # however far they flew.
+    a = 2e-6
+    micro = square_grid_microstructure(3, 1, a, periodic=False, base=True)
+    laws = LawSet(bond=jw.CZMParams(k0=K0, p_lim=800e6, delta_res=2.5 * 800e6 / K0, dD_f_n=0.0))
+    model = build_model(micro, None, laws=laws, ejection_length=0.5e-6)
+    ba, bb = np.asarray(model.bond_a), np.asarray(model.bond_b)
+    pair = ((ba == 1) & (bb == 2)) | ((ba == 2) & (bb == 1))
+    assert pair.any()
+    broken = np.where(np.isin(ba, (1, 2)) | np.isin(bb, (1, 2)), 1.0, 0.0)
+    broken[pair] = 0.0
+    v0 = np.array([[0.0, 0.0], [0.0, 1.0], [0.0, 1.0]])
+    state = initial_state(model, velocity=v0, initial_damage=broken)
+    n = int(0.8e-6 / 1.0 / float(model.dt))
+    run = meso_simulate(model, state, 8 * (n // 8 + 1), save_every=n // 8 + 1)
+    s = run.state
+    assert np.asarray(s.active).tolist() == [True, False, False]
+    np.testing.assert_allclose(np.asarray(s.ejected_at)[1:], 0.5e-6 / 1.0,
+                               atol=1.5 * float(model.dt))
+    assert float(np.min(np.asarray(s.bonds.damage)[pair])) < 1.0  # the pair was still bonded
+
+
 def test_neighbour_list_overflow_is_reported():
     # a node touching another grain has several candidate segments within the skin; a capacity
     # of one cannot hold them: the run raises, or with throw=False stops and says why.

@@ -70,6 +70,28 @@ def _frames(state):
     return _Frames(c=jnp.cos(state.angle), s=jnp.sin(state.angle))
 
 
+def _ejected(model, pos, damage, active):
+    """The matrix grains ejected now (C.19): displaced by l_de from their reference centroid
+    and not held, a grain being held while one of its intact bonds (D < 1) ties it to the base
+    or to an active grain not displaced by l_de. A grain whose bonds are all broken is ejected
+    once displaced, as is every grain of a cluster torn out whole (its grains still bonded to
+    one another, all displaced): counting such a cluster as matrix would leave it in the wear
+    level however far it flies. The test is local (one bond away), not a search of the bond
+    graph: in a chain pried up, a displaced grain bonded only to a displaced grain that is
+    itself held goes."""
+    d = min_image(pos - model.ref_position, model.length)
+    moved = jnp.sqrt(jnp.sum(d * d, -1)) >= model.ejection_length
+    anchor = active & ~moved
+    intact = damage < 1.0
+    has_b = model.bond_b >= 0
+    b = jnp.where(has_b, model.bond_b, model.bond_a)
+    held_a = intact & jnp.where(has_b, anchor[b], True)  # by grain b, or by the base
+    held_b = intact & has_b & anchor[model.bond_a]
+    held = jnp.zeros(model.n_bodies, bool).at[model.bond_a].max(held_a).at[b].max(held_b)
+    idx = jnp.arange(model.n_bodies)
+    return active & (model.kind == 0) & ~held & moved & (idx < model.n_matrix)
+
+
 def _loose(model, state):
     """(n,) bool: no base bond with ``D < 1`` (all broken, or none): the grains that rest on
     the base through the vertex contact of :func:`_base_terms` instead of their bonds."""
@@ -497,21 +519,11 @@ def meso_step(model, state):
         wx = wx + dt * model.velocity
         # the drive supplies -F_x at velocity v; the pressure load works on the vertical motion
         work = work + dt * (-wp_force[0] * model.velocity + f_load * wvy)
-    # ejection (C.19): a matrix grain whose bonds are all broken, displaced by l_de
+    # ejection (C.19): a matrix grain displaced by l_de that no intact bond holds to the matrix
     active = state.active
     ejected_at = state.ejected_at
     if model.has_bonds:
-        nm = model.n_matrix
-        Dn = bonds.damage
-        low = jnp.full((model.n_bodies,), 1.0).at[model.bond_a].min(Dn)
-        low = low.at[jnp.where(model.bond_b >= 0, model.bond_b, model.bond_a)].min(
-            jnp.where(model.bond_b >= 0, Dn, 1.0)
-        )
-        d = min_image(pos - model.ref_position, L)
-        moved = jnp.sqrt(jnp.sum(d * d, -1)) >= model.ejection_length
-        eject = (
-            active & (model.kind == 0) & (low >= 1.0) & moved & (jnp.arange(model.n_bodies) < nm)
-        )
+        eject = _ejected(model, pos, bonds.damage, active)
         active = active & ~eject
         ejected_at = jnp.where(eject, state.time + dt, ejected_at)
         vel = jnp.where(active[:, None], vel, 0.0)
