@@ -97,11 +97,10 @@ def _define_cases(steps, jump_passes):
 
     def seed(k):
         return _case(_merge(R, {"scene": {"seed": k}}, _bond(0.1)), steps,
-                     group=("seeds", "ddf") if k == 1 else ("seeds",), seed=k, ddf=0.1,
-                     p_lim=800e6, h_m=8e-6)
+                     group=("seeds_hm8",), seed=k, ddf=0.1, p_lim=800e6, h_m=8e-6)
 
     def ddf(x):
-        return _case(_merge(R, _bond(x)), steps, jump=jump_passes, group=("ddf",), seed=1,
+        return _case(_merge(R, _bond(x)), steps, jump=jump_passes, group=("ddf_hm8",), seed=1,
                      ddf=x, p_lim=800e6, h_m=8e-6)
 
     CASES.clear()
@@ -117,6 +116,27 @@ def _define_cases(steps, jump_passes):
                                  group=("hm",), seed=1, ddf=0.1, p_lim=800e6, h_m=16e-6)
     CASES["L40_seed1_ddf0.1"] = _case(_merge({"workpiece": ROUGH}, _bond(0.1)), steps,
                                       group=("size",), seed=1, ddf=0.1, p_lim=800e6, h_m=8e-6)
+    # the thesis's matrix thickness (h_m = 20 um) at L_x = 20 um: at h_m = 8 um the accelerating
+    # wear reaches the base before any steady stage; seeds and a dD_f sweep about 0.1 MPa^-1
+    def thick(k, x):
+        group = ("seeds",) * (x == 0.1) + ("ddf",) * (k == 1)
+        return _case(_merge(R, {"matrix": {"thickness": 20e-6}, "scene": {"seed": k}}, _bond(x)),
+                     max(steps, REGIME_STEPS), group=group, seed=k, ddf=x, p_lim=800e6,
+                     h_m=20e-6)
+
+    for k in (1, 2, 3):
+        CASES[f"hm20_seed{k}_ddf0.1"] = thick(k, 0.1)
+    for x in (0.3, 0.03):
+        CASES[f"hm20_seed1_ddf{x:g}"] = thick(1, x)
+    for k in (1, 2, 3):  # the size check: L_x = 40 um, 10 debris grains
+        CASES[f"hm20_L40_seed{k}_ddf0.1"] = _case(
+            _merge({"workpiece": ROUGH, "matrix": {"thickness": 20e-6}, "scene": {"seed": k}},
+                   _bond(0.1)),
+            max(steps, REGIME_STEPS * 3 // 5), group=("seeds40",), seed=k, ddf=0.1, p_lim=800e6,
+            h_m=20e-6)
+    CASES["hm20_plim50_ddf0.1"] = _case(
+        _merge(R, {"matrix": {"thickness": 20e-6}}, _bond(0.1, 50e6)), max(steps, 150_000),
+        group=("plim",), seed=1, ddf=0.1, p_lim=50e6, h_m=20e-6)
 
 
 def _now():
@@ -626,15 +646,44 @@ def rates(run):
     sel = t >= 0.3 * t[-1]
     out["default"] = fit_steady_rate(t[sel], z[sel]).as_dict()
     ne = np.asarray(run["n_ejected"])
+    b = burst(t, ne, run["n_matrix"])
+    out["burst"] = b
+    out["before_burst"] = None
+    if b:
+        sel = (t >= 0.3 * b["t"]) & (t <= b["t"])
+        out["before_burst"] = fit_steady_rate(t[sel], z[sel]).as_dict()
     first = np.nonzero(ne > 0)[0]
     out["t_first_ejection"] = float(t[first[0]]) if first.size else None
     return out
 
 
+def burst(t, n_ejected, n_matrix, span=0.5e-6, share=0.2):
+    """The largest rise of the ejected count within `span` (s) when it holds at least `share`
+    of the matrix grains: the rest of a matrix whose base bonds have all broken, leaving at
+    once as one cluster (measured in the h_m = 20 um runs: every base bond broken while the
+    bonds within 4 um above it hold 7 % broken). None without such a rise."""
+    t, ne = np.asarray(t), np.asarray(n_ejected)
+    best = (0, 0, 0)
+    for i in range(t.size):
+        j = min(int(np.searchsorted(t, t[i] + span)), t.size - 1)
+        if ne[j] - ne[i] > best[0]:
+            best = (int(ne[j] - ne[i]), i, j)
+    k, i, j = best
+    if k < share * n_matrix:
+        return None
+    return dict(t=float(t[i]), t_end=float(t[j]), grains=k, i=int(i))
+
+
 def best_rate(rt):
-    """The steady rate used downstream: stage II's fit when accepted, else the default
-    window's when accepted, else None (a refusal)."""
-    for k in ("stage2", "default"):
+    """The steady rate used downstream: with a burst (:func:`burst`), the fit of the window
+    before it (from 30 % of the burst's time), stage II and the default window then holding the
+    burst; else stage II's fit where the stage criterion identified three stages, else the
+    default window's (after 30 % of the run); None where the window's fit is refused."""
+    if rt.get("burst"):
+        f = rt.get("before_burst")
+        return (f, "before_burst") if f and f["ok"] else (None, None)
+    keys = ("stage2", "default") if rt["stages"].get("found") else ("default",)
+    for k in keys:
         f = rt.get(k)
         if f and f["ok"]:
             return f, k
@@ -691,6 +740,7 @@ def _label(run):
     s = f"seed {c['seed']}, dD_f {c['ddf']:g} MPa^-1, p_lim {c['p_lim'] / 1e6:g} MPa"
     if c["h_m"] != 8e-6:
         s += f", h_m {c['h_m'] * 1e6:g} um"
+    s += f", L_x {run['length'] * 1e6:g} um"
     return s + (" (cycle jumping)" if c["jump"] else "")
 
 
@@ -709,6 +759,11 @@ def fig_wear(data, path):
         ax.plot(t, np.asarray(r["z_w"]) * 1e6, "-", color="C0", lw=1.3, label="z_m^w (wear)")
         ax.plot(t, np.asarray(r["z_d"]) * 1e6, "--", color="C3", lw=1.0, label="z_m^d (damage)")
         ax.plot(t, np.asarray(r["z_s"]) * 1e6, ":", color="0.4", lw=0.9, label="z_s (surface)")
+        b = data.get("rates", {}).get(name, {}).get("burst")
+        if b:
+            ax.axvline(b["t"] * 1e6, color="C3", lw=0.9, ls=":")
+            ax.text(b["t"] * 1e6, 0.5 * ax.get_ylim()[1], f" burst: {b['grains']} grains",
+                    color="C3", fontsize=7)
         st = data.get("rates", {}).get(name, {}).get("stages", {})
         if st.get("t1") is not None:
             for tb in (st["t1"], st["t2"]):
@@ -744,7 +799,7 @@ def fig_powerlaw(data, path):
     plt = _plt()
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
     x = np.array([p["ddf"] for p in pts])
-    xt = np.geomspace(1e-4, 1e-1, 50)
+    xt = np.geomspace(1e-4, max(1e-1, x.max()), 50)
     ax.plot(xt, THESIS_CHI1 * xt**THESIS_CHI2, ":", color="0.3",
             label="thesis Fig. C-30: 2.099 dD_f^0.4363 (read as um/ms = mm/s)")
     for p in pts:
@@ -791,10 +846,10 @@ def fig_powerlaw(data, path):
 
 def fig_plim_hm(data, path):
     runs = data.get("runs", {})
-    groups = [("p_lim: 50 against 800 MPa (dD_f 0.1 MPa^-1, seed 1)",
-               ["seed1_ddf0.1", "plim50_ddf0.1"]),
-              ("h_m: 8 against 16 um (p_lim 800 MPa, dD_f 0.1 MPa^-1, seed 1)",
-               ["seed1_ddf0.1", "hm16_ddf0.1"])]
+    groups = [("p_lim: 50 against 800 MPa (h_m 20 um, dD_f 0.1 MPa^-1, seed 1)",
+               ["hm20_seed1_ddf0.1", "hm20_plim50_ddf0.1"]),
+              ("L_x: 20 against 40 um (h_m 20 um, p_lim 800 MPa, dD_f 0.1 MPa^-1, seeds 1-3)",
+               [f"hm20{w}_seed{k}_ddf0.1" for w in ("", "_L40") for k in (1, 2, 3)])]
     plt = _plt()
     fig, axs = plt.subplots(2, 2, figsize=(11, 7))
     for col, (title, names) in enumerate(groups):
@@ -835,13 +890,17 @@ def analyse():
     data = _load()
     runs = data.get("runs", {})
     data["rates"] = {n: rates(r) for n, r in runs.items()}
-    seeds = [n for n, r in runs.items() if "seeds" in r["case"]["group"]]
-    vals = []
-    for n in seeds:
-        f, _ = best_rate(data["rates"][n])
-        if f:
-            vals.append(f["rate"])
-    data["seed_rates"] = dict(runs=seeds, accepted=vals, interval=seed_interval(vals))
+    data["seed_rates"] = {}
+    for group, label in SEED_GROUPS.items():
+        seeds = [n for n, r in runs.items() if group in r["case"]["group"]]
+        vals = []
+        for n in seeds:
+            f, _ = best_rate(data["rates"][n])
+            if f:
+                vals.append(f["rate"])
+        if seeds:
+            data["seed_rates"][label] = dict(runs=seeds, accepted=vals,
+                                             interval=seed_interval(vals))
     pts = []
     for n, r in runs.items():
         if "ddf" not in r["case"]["group"] or r["case"]["seed"] != 1:
@@ -872,6 +931,10 @@ def analyse():
 
 def _f(x, fmt=".3g", none="-"):
     return none if x is None else format(x, fmt)
+
+
+def _burst_cell(b):
+    return "-" if not b else f"{b['t'] * 1e6:.3g}, {b['grains']}"
 
 
 def report(data):
@@ -935,8 +998,9 @@ def report(data):
                  "steps/s (CPU ms a step) | first ejection (us) | ejected | damaged | "
                  "z_m^w end (um) | "
                  "stages (t_1, t_2 us) | stage II rate (mm/s) [95 %] | default-window rate | "
-                 "invariants | stopped |")
-        L.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---|---|---|---|")
+                 "burst: t (us), grains | rate before the burst | invariants | stopped |")
+        L.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---|---|---|---|---|"
+                 "---|")
         for n, r in runs.items():
             rt = data["rates"][n]
             st = rt["stages"]
@@ -963,7 +1027,9 @@ def report(data):
                 f"({r['cpu'] / max(r['resolved_steps'], 1) * 1e3:.2f}) | "
                 f"{_f(rt['t_first_ejection'] and rt['t_first_ejection'] * 1e6)} | "
                 f"{r['n_ejected'][-1]} | {r['n_damaged'][-1]} | {r['z_w'][-1] * 1e6:.3g} | "
-                f"{stc} | {rate_cell(s2)} | {rate_cell(d)} | {invc} | {r['message']} |")
+                f"{stc} | {rate_cell(s2)} | {rate_cell(d)} | "
+                f"{_burst_cell(rt.get('burst'))} | {rate_cell(rt.get('before_burst'))} | "
+                f"{invc} | {r['message']} |")
         L.append("")
         L.append("Invariants (first run): " + "; ".join(
             f"{k} = {v:.3g}" for k, v in next(iter(runs.values()))["invariants"].items()
@@ -989,18 +1055,19 @@ def report(data):
                      f"{r['broken'][-1]} | {_f(pk)} | {jl} | "
                      f"{r['invariants']['overlap_ratio']:.2f} |")
         L.append("")
-        sr = data.get("seed_rates", {})
-        iv = sr.get("interval")
         L.append("## 4. Steady rate over seeds\n")
-        L.append(f"Runs {sr.get('runs')}; accepted rates (mm/s): "
-                 f"{[round(v * 1e3, 4) for v in sr.get('accepted', [])]}; " + (
-                     f"mean {iv['mean'] * 1e3:.4g} mm/s, 95 % interval over seeds "
-                     f"[{iv['lo'] * 1e3:.4g}, {iv['hi'] * 1e3:.4g}] (n = {iv['n']}, "
-                     f"sd {iv['sd'] * 1e3:.3g})" if iv else
-                     "fewer than two accepted rates: no interval over seeds")
-                 + ". A rate is the stage II fit when `fit_steady_rate` accepts it, whether or "
-                 "not the stage criterion found three stages (see the stages column: where it "
-                 "did not, the rate is that of a middle segment, not of a steady stage).\n")
+        for label, sr in data.get("seed_rates", {}).items():
+            iv = sr.get("interval")
+            L.append(f"- {label}: runs {sr.get('runs')}; accepted rates (mm/s): "
+                     f"{[round(v * 1e3, 4) for v in sr.get('accepted', [])]}; " + (
+                         f"mean {iv['mean'] * 1e3:.4g} mm/s, 95 % interval over seeds "
+                         f"[{iv['lo'] * 1e3:.4g}, {iv['hi'] * 1e3:.4g}] (n = {iv['n']}, "
+                         f"sd {iv['sd'] * 1e3:.3g})" if iv else
+                         "fewer than two accepted rates: no interval over seeds"))
+        L.append("\nA run's rate is that of `best_rate`: with a burst (the rest of the matrix "
+                 "leaving at once), the window before it; else stage II where the criterion "
+                 "identified three stages; else the frames after 30 % of the run; a refused fit "
+                 "gives no rate.\n")
         L.append("## 5. dD_f power law\n")
         for p in data.get("ddf_points", []):
             L.append(f"- dD_f = {p['ddf']:g} MPa^-1 ({p['run']}): rate "
@@ -1021,6 +1088,27 @@ def report(data):
                      + ", ".join(f"{x:g}: {y:.3g}" for x, y in dpl["points"])
                      + f"; power law exponent {f['chi2']:.3f} +- {f['se']:.3f} (95 % "
                      f"[{f['lo']:.3f}, {f['hi']:.3f}], R^2 = {f['r2']:.3f}).\n")
+    former = data.get("runs_former", {})
+    if former:
+        L.append("## 6. Runs of the former engine (not comparable)\n")
+        L.append("Run on an engine with one or more of three faults since fixed: (a) "
+                 "neighbour-list builds dropped debris nodes deeper than the skin inside a grain "
+                 "(no force pushed them out again); (b) the debris had no contact with the base "
+                 "(they fell through where the matrix was worn through); (c) a grain was ejected "
+                 "only once all its own bonds had broken, so a cluster torn out whole stayed in "
+                 "the wear level. Kept for their fatigue figures; not in the fits above.\n")
+        L.append("| run | faults | dD_f (MPa^-1) | h_m (um) | resolved steps | passes (equiv.) "
+                 "| jumped | ejected | z_m^w end (um) | mean bond D end | mean D per pass, "
+                 "2nd half | stopped |")
+        L.append("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+        for n, r in former.items():
+            c = r["case"]
+            L.append(f"| {n} | {r.get('faults', 'a, b, c')} | {c['ddf']:g} | "
+                     f"{c['h_m'] * 1e6:g} | {r['resolved_steps']} | "
+                     f"{r['passes']:.2f} | {r['jumped']} | {r['n_ejected'][-1]} | "
+                     f"{r['z_w'][-1] * 1e6:.3g} | "
+                     f"{r['mean_D'][-1]:.3f} | {_f(damage_per_pass(r))} | {r['message']} |")
+        L.append("")
     L.append("Figures: `meso_thesis_rve_wear.png` (z_m^w, z_m^d, z_s per run with the stages; "
              "bond damage on the right axis), `meso_thesis_rve_powerlaw.png`, "
              "`meso_thesis_rve_plim_hm.png`.\n")
@@ -1057,6 +1145,10 @@ def main():
 
 
 CAMPAIGN_STEPS = 50000
+# the seed sets whose steady rates are pooled (case group -> label)
+SEED_GROUPS = {"seeds": "h_m 20 um, L_x 20 um", "seeds40": "h_m 20 um, L_x 40 um",
+               "seeds_hm8": "h_m 8 um, L_x 20 um"}
+REGIME_STEPS = 1_000_000  # the h_m = 20 um runs: incubation, wear and the base
 
 if __name__ == "__main__":
     main()
