@@ -174,3 +174,59 @@ def test_intact_scene_is_unchanged_by_the_base_contact():
         (r_on.state.velocity, r_off.state.velocity),
     ):
         np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-12, atol=0)
+
+
+def _pulled_column(base_bond, n_periods=4.0, **law):
+    """A column of two square grains on the base, the top one pulled up at once by 0.3 p_lim a
+    (undamped): every bond oscillates in tension between 0 and 0.6 p_lim, so each rise adds
+    fatigue damage (C.17) and none reaches the monotonic limit. **Returns:** (model, damage
+    of the base bonds, damage of the inner bonds) after `n_periods` periods."""
+    micro = square_grid_microstructure(1, 2, A, periodic=False, base=True)
+    bond = jw.CZMParams(k0=K0, p_lim=800e6, delta_res=2.5 * 800e6 / K0, dD_f_n=1e-9, **law)
+    F = 0.3 * 800e6 * A
+    model = build_model(
+        micro,
+        None,
+        laws=LawSet(bond=bond, base_bond=base_bond(bond)),
+        external_force=np.array([[0.0, 0.0], [0.0, F]]),
+        ejection_length=np.inf,
+        dt_safety=0.05,
+    )
+    period = 2 * np.pi * np.sqrt(float(model.mass[1]) / (A * K0))
+    n = int(n_periods * period / float(model.dt))
+
+    @eqx.filter_jit
+    def run(state):
+        return jax.lax.scan(lambda s, _: (meso_step(model, s)[0], None), state, None, length=n)[0]
+
+    D = np.asarray(run(initial_state(model)).bonds.damage)
+    base = np.asarray(model.bond_b) < 0
+    return model, D[base], D[~base]
+
+
+def test_base_bonds_follow_their_own_law():
+    # laws.base_bond = None: one law for every bond (the thesis's); both interfaces fatigue
+    one, d_base, d_inner = _pulled_column(lambda b: None)
+    assert not one.has_base_law
+    assert d_base.min() > 1e-3 and d_inner.min() > 1e-3  # measured 0.27 and 0.18
+    # the same law given as the base's: the per-pair path is the same law, to rounding
+    same, s_base, s_inner = _pulled_column(lambda b: b)
+    assert same.has_base_law
+    np.testing.assert_allclose(s_base, d_base, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(s_inner, d_inner, rtol=1e-12, atol=0)
+    # a base interface without fatigue: its bonds stay undamaged, to the bit, while the inner
+    # ones still fatigue (measured 0.30 against 0.18 with one law: the base bonds keep their
+    # stiffness, so the column's motion differs)
+    _, n_base, n_inner = _pulled_column(
+        lambda b: eqx.tree_at(lambda p: (p.dD_f_n, p.dD_f_t), b, (b.dD_f_n * 0, b.dD_f_t * 0))
+    )
+    assert np.all(n_base == 0.0)
+    assert n_inner.min() > 1e-3
+
+
+def test_base_law_with_another_stiffness_is_refused():
+    def stiffer(b):
+        return jw.CZMParams(k0=2 * K0, p_lim=800e6, delta_res=2.5 * 800e6 / K0, dD_f_n=0.0)
+
+    with pytest.raises(ValueError, match=r"^laws.base_bond k0 \(Pa/m\) = 2e\+15 differs"):
+        _pulled_column(stiffer, n_periods=0.0)

@@ -120,3 +120,16 @@ def test_inside_many_against_a_square():
     inside, depth = _inside_many(pts, sq[None])
     np.testing.assert_array_equal(inside[0], [True, True, False, False])
     np.testing.assert_allclose(depth[0], [0.5, 0.1, 0.5, np.hypot(0.25, 1.0)], rtol=1e-14)
+
+
+def test_base_fatigue_ratio_sets_the_base_bonds_law():
+    # [bond] base_fatigue_ratio: the base interface's fatigue rates over the bonds' (1: one
+    # law, the step unchanged; 0: no fatigue at the base); out of range refused by name
+    _, _, one, _ = build_scene(_scene(dD_f=1e-7))
+    assert not one.has_base_law and one.laws.base_bond is None
+    _, _, half, _ = build_scene(_scene(dD_f=1e-7, base_fatigue_ratio=0.5))
+    assert half.has_base_law
+    np.testing.assert_allclose(float(half.laws.base_bond.dD_f_n), 5e-8, rtol=1e-15)
+    assert float(half.laws.base_bond.p_lim) == float(half.laws.bond.p_lim)
+    with pytest.raises(ValueError, match=r"^\[bond\] base_fatigue_ratio = -1"):
+        _scene(base_fatigue_ratio=-1.0)

@@ -49,6 +49,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..._validation import check_positive, check_range
+from .model import bond_law
 from .run import _status as run_status
 from .run import frame_of
 from .step import meso_step
@@ -386,7 +387,7 @@ def _window_chunk(model, state, acc, n: int, tol: float):
         new, _info = meso_step(model, s)
         if model.has_bonds:
             grew = new.bonds.damage > s.bonds.damage
-            mono = a.monotonic | (grew & _on_envelope(model.laws.bond, new.bonds, tol))
+            mono = a.monotonic | (grew & _on_envelope(bond_law(model), new.bonds, tol))
         else:
             mono = a.monotonic
         ov = jnp.maximum(a.overlap, _overlap(new)) if model.has_debris else a.overlap

@@ -54,6 +54,7 @@ from ..contact.base import ExactRelaxation
 from ..contact.czm import czm_fatigue
 from ..contact.mohr_coulomb import impact_mohr_coulomb
 from .kinematics import min_image, rotate_xy
+from .model import bond_law, bond_law_axes
 from .step import meso_step
 
 __all__ = [
@@ -237,8 +238,9 @@ def _bonds(model, s, cs):
     dvx = jnp.where(base, 0.0, vel[bi, 0] - om[bi] * rby) - (vel[a, 0] - om[a] * ray)
     dvy = jnp.where(base, 0.0, vel[bi, 1] + om[bi] * rbx) - (vel[a, 1] + om[a] * rax)
     law = functools.partial(czm_fatigue, fatigue=model.fatigue)
-    bond = model.laws.bond
-    pn, pt, new = jax.vmap(law, in_axes=(None, 0, 0, 0))(bond, s.bonds, gap_n, gap_t)
+    bond = bond_law(model)
+    axes = (bond_law_axes(model), 0, 0, 0)
+    pn, pt, new = jax.vmap(law, in_axes=axes)(bond, s.bonds, gap_n, gap_t)
     holding = (s.bonds.damage < 1.0) | (gap_n < 0)
     if model.has_base_contact:
         low = jnp.ones(model.n_bodies).at[a].min(jnp.where(base, s.bonds.damage, 1.0))

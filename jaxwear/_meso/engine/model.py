@@ -34,6 +34,7 @@ import dataclasses
 import math
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
@@ -46,7 +47,9 @@ from ..debris import DebrisLayer, polygon_properties
 from ..microstructure import Microstructure
 from .stability import critical_frequency
 
-__all__ = ["MesoModel", "build_meso_model", "build_model", "LawSet"]
+__all__ = [
+    "MesoModel", "build_meso_model", "build_model", "LawSet", "bond_law", "bond_law_axes"
+]
 
 MATRIX = 0
 DEBRIS = 1
@@ -57,7 +60,15 @@ class LawSet(eqx.Module):
 
     **Arguments:**
 
-    - `bond`: :class:`jaxwear.CZMParams` of matrix-matrix and matrix-base bonds.
+    - `bond`: :class:`jaxwear.CZMParams` of the matrix-matrix bonds (and of the matrix-base
+      bonds when `base_bond` is None).
+    - `base_bond`: CZM law of the bonds between the matrix grains and the non-degradable base;
+      None (default): `bond`, as in the thesis (C.1.2.2: "CZM with fatigue for the degradable
+      and non-degradable contact"). It may differ from `bond` in strength and fatigue
+      (``p_lim``, ``delta_res``, ``p_res``, ``p_f``, the fatigue rates, ``nt_ratio``) but must
+      have its stiffness (``k0``, ``k_e``): the critical step, the bond dashpot and the base
+      contact are set from the bonds' stiffness. For a rigid base whose bonds fatigue faster
+      than the deformable base of the thesis (docs/mesoscale_engine.md §6).
     - `debris_matrix`: :class:`jaxwear.ImpactMohrCoulombParams` of debris-matrix contacts;
       the thesis's plain Mohr-Coulomb law is ``zeta = 1`` (the default), which the impact law
       reproduces exactly.
@@ -77,6 +88,7 @@ class LawSet(eqx.Module):
     debris_debris: ImpactMohrCoulombParams = ImpactMohrCoulombParams(mu=0.3, zeta=0.1)
     debris_workpiece: ImpactMohrCoulombParams = ImpactMohrCoulombParams(mu=0.3, zeta=0.1)
     matrix_base: ImpactMohrCoulombParams | None = None
+    base_bond: CZMParams | None = None
 
 
 def _halve(p: ImpactMohrCoulombParams) -> ImpactMohrCoulombParams:
@@ -110,6 +122,11 @@ class MesoModel(eqx.Module):
       of the matrix grains, then the debris contour nodes (half the two adjacent edges each),
       for the base contact: a loose matrix grain's vertices and the debris nodes (a debris grain
       has no bond, so it is always loose) meet the base plane where the matrix is gone.
+    - `tip_body` (nt,), `tip_local` (nt, 2) m, `tip_trib` (nt,) m: the matrix contour's nodes
+      that meet the scratch indenter (:func:`jaxwear._meso.engine.indenter.tip_nodes`; empty
+      without one); `indenter_radius` m, `indenter_law`: its radius and contact law
+      (``has_indenter``: the workpiece slot of the state and `pressure`, `velocity`,
+      `workpiece_mass` are the indenter's, ``pressure = F_s / length``).
     - `laws`: :class:`LawSet`; `base_law`: the resolved matrix-base law (``laws.matrix_base``
       or its default); `relaxation`: exact or smooth contact switches.
     - `profile_z` (n_w,) m, `profile_slope` (n_w,) -: heights of a profiled workpiece at
@@ -124,6 +141,8 @@ class MesoModel(eqx.Module):
     step only when it holds a pair; 0: the whole list in one pass), and the switches
     `has_bonds`, `has_debris`, `has_workpiece`, `fatigue`,
     `has_base_contact` (the vertex contact of loose matrix grains with the base plane),
+    `has_base_law` (the bonds to the base follow ``laws.base_bond``, see :func:`bond_law`),
+    `has_indenter` (the scratch test's rigid circular indenter, C.3.2),
     `has_profile` (a profiled workpiece instead of the plane).
     """
 
@@ -159,6 +178,11 @@ class MesoModel(eqx.Module):
     vertex_body: Int[Array, " nv"]
     vertex_local: Float[Array, "nv 2"]
     vertex_trib: Float[Array, " nv"]
+    tip_body: Int[Array, " nt"]
+    tip_local: Float[Array, "nt 2"]
+    tip_trib: Float[Array, " nt"]
+    indenter_radius: Float[Array, ""]
+    indenter_law: ImpactMohrCoulombParams
     laws: LawSet
     base_law: ImpactMohrCoulombParams
     relaxation: AbstractRelaxation
@@ -187,6 +211,8 @@ class MesoModel(eqx.Module):
     has_base_contact: bool = eqx.field(static=True, default=False)
     has_profile: bool = eqx.field(static=True, default=False)
     pair_block: int = eqx.field(static=True, default=1024)
+    has_base_law: bool = eqx.field(static=True, default=False)
+    has_indenter: bool = eqx.field(static=True, default=False)
 
     @property
     def n_bodies(self) -> int:
@@ -268,6 +294,7 @@ def build_meso_model(
     external_force: np.ndarray | None = None,
     base_contact: bool | None = None,
     workpiece_profile: np.ndarray | None = None,
+    indenter=None,
 ) -> MesoModel:
     """Assemble a :class:`MesoModel` from a microstructure and/or a debris layer.
 
@@ -309,6 +336,9 @@ def build_meso_model(
     - `workpiece_profile`: (n_w,) heights z_k (m) of a profiled workpiece at ``k L / n_w``
       (periodic, linear between; slopes at most 1, :func:`check_profile`), e.g. from
       :func:`sinusoid_profile`; None (default): the flat plane. Needs `workpiece`.
+    - `indenter`: :class:`jaxwear._meso.engine.indenter.Indenter`, the scratch test's rigid
+      circular indenter (C.3.2), for a matrix without debris; its load, velocity and mass
+      replace `pressure`, `velocity` and `workpiece_mass`. None (default): none.
 
     **Returns:** a :class:`MesoModel`.
     """
@@ -323,6 +353,14 @@ def build_meso_model(
         bond_damping_ratio=bond_damping_ratio, dt=dt, dt_safety=dt_safety, capacity=capacity,
         cell_capacity=cell_capacity,
     )
+    if indenter is not None:
+        if micro is None or debris is not None:
+            raise ValueError(
+                "indenter: the scratch test's indenter presses a matrix without debris: pass a "
+                f"microstructure and debris = None (got micro = {type(micro).__name__}, debris "
+                f"= {type(debris).__name__})"
+            )
+        pressure, velocity, workpiece_mass = indenter.load / L, indenter.velocity, indenter.mass
     bodies = _bodies(micro, debris, L, matrix_density, debris_density, mass_scale)
     bonds = _bonds(micro, bodies.centroids, L)
     laws = _resolve_laws(laws, fatigue)
@@ -336,7 +374,8 @@ def build_meso_model(
         workpiece_profile=workpiece_profile,
     )
     model = _assemble(
-        bodies, bonds, grid, loading, laws, L, relaxation=relaxation, pressure=pressure,
+        bodies, bonds, grid, loading, laws, L, indenter=indenter, relaxation=relaxation,
+        pressure=pressure,
         velocity=velocity, dt=dt, capacity=capacity, cell_capacity=cell_capacity,
         cell_capacity_matrix=cell_capacity_matrix, node_batch=node_batch, pair_block=pair_block,
         workpiece=workpiece, fatigue=fatigue, has_bonds=bool(micro is not None and bonds.a.size),
@@ -526,15 +565,61 @@ def _bonds(micro, centroids, L) -> _BondArrays:
     )
 
 
+_CZM_STIFFNESS = ("k0", "compliance")
+
+
+def _check_base_bond(laws: LawSet) -> None:
+    """A base law must keep the bonds' stiffness (k0, k_e): refused otherwise, by name."""
+    if laws.base_bond is None:
+        return
+    for name in _CZM_STIFFNESS:
+        mine = np.asarray(getattr(laws.base_bond, name), float)
+        theirs = np.asarray(getattr(laws.bond, name), float)
+        label = "k0 (Pa/m)" if name == "k0" else "compliance 1/k_e (m/Pa)"
+        if mine.ndim or theirs.ndim:
+            raise ValueError(
+                f"laws.base_bond and laws.bond must give {label} as one scalar each (shapes "
+                f"{mine.shape} and {theirs.shape}): the base law is one law for the base bonds"
+            )
+        if mine != theirs:
+            raise ValueError(
+                f"laws.base_bond {label} = {float(mine):.6g} differs from laws.bond's "
+                f"{float(theirs):.6g}: the base law may change strength and fatigue only (the "
+                "step, the dashpot and the base contact are set from the bonds' stiffness)"
+            )
+
+
+def _no_fatigue(p: CZMParams) -> CZMParams:
+    return eqx.tree_at(lambda b: (b.dD_f_n, b.dD_f_t), p, (p.dD_f_n * 0.0, p.dD_f_t * 0.0))
+
+
 def _resolve_laws(laws: LawSet, fatigue: bool) -> LawSet:
     """Stage 4: the laws as the step uses them (no fatigue: the bonds' fatigue rates zero)."""
+    _check_base_bond(laws)
     if fatigue:
         return laws
-    bond = laws.bond
-    bond = eqx.tree_at(
-        lambda b: (b.dD_f_n, b.dD_f_t), bond, (bond.dD_f_n * 0.0, bond.dD_f_t * 0.0)
-    )
-    return eqx.tree_at(lambda s: s.bond, laws, bond)
+    laws = eqx.tree_at(lambda s: s.bond, laws, _no_fatigue(laws.bond))
+    if laws.base_bond is not None:
+        laws = eqx.tree_at(
+            lambda s: s.base_bond, laws, _no_fatigue(laws.base_bond), is_leaf=lambda x: x is None
+        )
+    return laws
+
+
+def bond_law(model: "MesoModel") -> CZMParams:
+    """The CZM parameters of the bond node pairs: ``laws.bond`` (scalars, one law for all)
+    or, with ``model.has_base_law``, per node pair (nb,), ``laws.base_bond`` where the pair
+    ties a grain to the base (``bond_b = -1``)."""
+    bond = model.laws.bond
+    if not model.has_base_law:
+        return bond
+    base = model.bond_b < 0
+    return jax.tree_util.tree_map(lambda x, y: jnp.where(base, y, x), bond, model.laws.base_bond)
+
+
+def bond_law_axes(model: "MesoModel"):
+    """``in_axes`` of :func:`bond_law`'s parameters for a ``jax.vmap`` over the node pairs."""
+    return 0 if model.has_base_law else None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -665,11 +750,21 @@ def _loading(
 def _assemble(
     bodies: _BodyArrays, bonds: _BondArrays, grid: _Grid, loading: _Loading, laws: LawSet, L,
     *, relaxation, pressure, velocity, dt, capacity, cell_capacity, cell_capacity_matrix,
-    node_batch, workpiece, fatigue, has_bonds, has_profile, pair_block=1024,
+    node_batch, workpiece, fatigue, has_bonds, has_profile, pair_block=1024, indenter=None,
 ) -> MesoModel:
     """The device arrays and static switches of :class:`MesoModel` (a step of 1 s stands in
     when `dt` is None: :func:`build_meso_model` sets it from the critical frequency)."""
     n_d = bodies.n_d
+    if indenter is not None:
+        from .indenter import tip_nodes
+
+        tb, tl, tt = tip_nodes(
+            bodies.vert_local[: bodies.n_m], range(bodies.n_m), indenter.spacing
+        )
+        radius, ind_law = indenter.radius, indenter.law
+    else:
+        tb, tl, tt = np.zeros(0, int), np.zeros((0, 2)), np.zeros(0)
+        radius, ind_law = 0.0, ImpactMohrCoulombParams(k0=1.0, mu=0.0, zeta=1.0)
     return MesoModel(
         inv_mass=_f64(loading.inv_m),
         inv_inertia=_f64(loading.inv_i),
@@ -703,6 +798,11 @@ def _assemble(
         vertex_body=_i32(bodies.vert_body),
         vertex_local=_f64(_cat2(bodies.vert_local)),
         vertex_trib=_f64(np.concatenate(bodies.vert_trib) if bodies.vert_trib else np.zeros(0)),
+        tip_body=_i32(tb),
+        tip_local=_f64(tl),
+        tip_trib=_f64(tt),
+        indenter_radius=_f64(radius),
+        indenter_law=ind_law,
         laws=laws,
         base_law=loading.base_law,
         relaxation=relaxation,
@@ -731,4 +831,6 @@ def _assemble(
         fatigue=bool(fatigue),
         has_base_contact=loading.base_contact,
         has_profile=has_profile,
+        has_base_law=bool(laws.base_bond is not None and np.any(bonds.b < 0)),
+        has_indenter=indenter is not None,
     )

@@ -65,6 +65,7 @@ DEFAULTS: dict[str, dict[str, float | int]] = {
         "dD_f": 1e-7,
         "nt_ratio": 1.0,
         "damping_ratio": 0.1,
+        "base_fatigue_ratio": 1.0,
     },
     "friction": {"k0": 0.0, "mu_matrix": 0.3, "mu_debris": 0.3, "zeta": 0.1},
     "loading": {"pressure": 3.4e6, "velocity": 50.0, "workpiece_mass": 0.0},
@@ -221,6 +222,9 @@ def _validate(v):
     for k in ("p_res", "p_f", "dD_f", "k0"):
         check_range(name("bond", k), v["bond"][k], 0.0, math.inf, unit=_UNITS[k])
     check_range(name("bond", "damping_ratio"), v["bond"]["damping_ratio"], 0.0, 10.0, unit="-")
+    check_range(
+        name("bond", "base_fatigue_ratio"), v["bond"]["base_fatigue_ratio"], 0.0, math.inf, unit="-"
+    )
     check_range(name("friction", "zeta"), v["friction"]["zeta"], 0.0, 1.0, unit="-", lo_open=True)
     for k in ("mu_matrix", "mu_debris", "k0"):
         check_range(name("friction", k), v["friction"][k], 0.0, math.inf, unit=_UNITS.get(k, "-"))
@@ -311,17 +315,25 @@ def build_meso_scene(cfg: SceneConfig):
     k_e = 1.0 / (1.0 / k_s - 1.0 / k0) if b["k0"] > 0 else math.inf
     d_res = b["delta_ratio"] * b["p_lim"] / k0
     kf = fr["k0"] if fr["k0"] > 0 else k_s
-    laws = LawSet(
-        bond=_czm.CZMParams(
+
+    def czm(dD_f):
+        return _czm.CZMParams(
             k0=k0,
             p_lim=b["p_lim"],
             delta_res=d_res,
             p_res=b["p_res"],
             p_f=b["p_f"],
-            dD_f_n=b["dD_f"],
+            dD_f_n=dD_f,
             nt_ratio=b["nt_ratio"],
             k_e=k_e,
-        ),
+        )
+
+    # the bonds to the rigid base: the same law, their fatigue rates times base_fatigue_ratio
+    # (1, the default: the thesis's one law; 0: a base interface without fatigue)
+    ratio = b["base_fatigue_ratio"]
+    laws = LawSet(
+        bond=czm(b["dD_f"]),
+        base_bond=None if ratio == 1.0 else czm(b["dD_f"] * ratio),
         debris_matrix=_mc.ImpactMohrCoulombParams(k0=kf, mu=fr["mu_matrix"], zeta=1.0),
         debris_debris=_mc.ImpactMohrCoulombParams(k0=kf, mu=fr["mu_debris"], zeta=fr["zeta"]),
         debris_workpiece=_mc.ImpactMohrCoulombParams(k0=kf, mu=fr["mu_debris"], zeta=fr["zeta"]),

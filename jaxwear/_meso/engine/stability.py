@@ -8,7 +8,11 @@ holds it, translational ``k_lin`` (N/m per m of depth) and rotational ``k_rot``:
   bonds), times its tributary length, and for the rotation times the squared lever arm of the
   node about the body's centroid;
 - a debris grain: the largest debris contact stiffness (debris-matrix or debris-workpiece) over
-  a tenth of its perimeter (a few contact patches), lever arm its radius.
+  a tenth of its perimeter (a few contact patches), lever arm its radius;
+- a matrix grain under the scratch indenter: the indenter's contact stiffness over a half of
+  its perimeter (the most of a convex grain a disc of larger radius can press), lever arm its
+  radius. The indenter's own vertical mode (its mass on the contact) is far slower and is not
+  counted.
 
 ``omega = sqrt(max(k_lin / m, k_rot / J))`` per body, the largest over the bodies that move (a
 driven body's motion is imposed; all bodies if none moves). :func:`build_meso_model` takes its
@@ -59,6 +63,13 @@ def critical_frequency(model) -> float:
         r = np.asarray(model.radius)
         k_lin += kd * 0.1 * per
         k_rot += kd * 0.1 * per * r**2
+    if model.has_indenter:
+        ki = float(np.max(np.asarray(model.indenter_law.k0)))
+        per = np.zeros(n)
+        np.add.at(per, np.asarray(model.tip_body), np.asarray(model.tip_trib))
+        r = np.asarray(model.radius)
+        k_lin += ki * 0.5 * per
+        k_rot += ki * 0.5 * per * r**2
     om = np.sqrt(np.maximum(k_lin / m, k_rot / np.maximum(inertia, 1e-300)))
     free = ~np.asarray(model.driven)
     om = om[free] if free.any() else om

@@ -46,10 +46,12 @@ class MesoState(eqx.Module):
     - `step` int, `time` s.
     - `position` (n, 2) m (debris x wrapped into [0, L)), `angle` (n,) rad,
       `velocity` (n, 2) m/s, `omega` (n,) rad/s.
-    - `workpiece` (3,): x (m, unwrapped), y (m) and vertical velocity (m/s) of the workpiece.
+    - `workpiece` (3,): x (m, unwrapped), y (m) and vertical velocity (m/s) of the workpiece;
+      in a scratch scene, of the indenter (x of its centre, y of its lowest point).
     - `bonds`: :class:`jaxwear.CZMState` (nb,); `contacts`: impact Mohr-Coulomb state of each
       pair of the neighbour list (npair,); `wall`: of each node against the workpiece (nc,);
-      `base`: of each matrix contour vertex against the base plane (nv,).
+      `base`: of each matrix contour vertex against the base plane (nv,); `tip`: of each tip
+      node against the scratch indenter (nt,; empty without one).
     - `nlist`: :class:`NeighbourList`.
     - `active` (n,) bool: False once a matrix grain is ejected.
     - `ejected_at` (n,) s: time of ejection (inf if not ejected).
@@ -69,6 +71,7 @@ class MesoState(eqx.Module):
     contacts: ImpactMohrCoulombState
     wall: ImpactMohrCoulombState
     base: ImpactMohrCoulombState
+    tip: ImpactMohrCoulombState
     nlist: NeighbourList
     active: Bool[Array, " n"]
     ejected_at: Float[Array, " n"]
@@ -85,7 +88,8 @@ def meso_initial_state(model, *, velocity=None, workpiece_y=None, initial_damage
     - `velocity`: optional (n, 2) initial body velocities, m/s.
     - `workpiece_y`: height of the workpiece plane, m (default: the top of the highest debris
       grain, so that it just touches; for a profiled workpiece, the lowest height at which no
-      debris node is above the surface ``workpiece_y + z(x)``).
+      debris node is above the surface ``workpiece_y + z(x)``; for the scratch indenter, the
+      height of its lowest point at which it just touches the matrix, centre at x = 0).
     - `initial_damage`: optional (nb,) initial bond damage (-), e.g. 1 for a pre-cut bond.
 
     **Returns:** a :class:`MesoState` whose neighbour list still has to be built
@@ -109,6 +113,10 @@ def meso_initial_state(model, *, velocity=None, workpiece_y=None, initial_damage
                 workpiece_y = jnp.max(xy[:, 1] - z)
             else:
                 workpiece_y = jnp.max(xy[:, 1])
+        elif model.has_indenter:
+            from .indenter import indenter_touch_height
+
+            workpiece_y = indenter_touch_height(model, pos, jnp.zeros(n, f))
         else:
             workpiece_y = model.y_hi
     nc, npair = model.n_nodes, pair_capacity(model)
@@ -143,6 +151,7 @@ def meso_initial_state(model, *, velocity=None, workpiece_y=None, initial_damage
         contacts=impact_mohr_coulomb_initial_state((npair,)),
         wall=impact_mohr_coulomb_initial_state((nc,)),
         base=impact_mohr_coulomb_initial_state((int(model.vertex_body.shape[0]),)),
+        tip=impact_mohr_coulomb_initial_state((int(model.tip_body.shape[0]),)),
         nlist=empty,
         active=jnp.ones(n, bool),
         ejected_at=jnp.full((n,), jnp.inf, f),

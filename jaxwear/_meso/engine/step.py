@@ -31,7 +31,9 @@ import jax.numpy as jnp
 from ..contact.czm import czm_fatigue
 from ..contact.mohr_coulomb import ImpactMohrCoulombState, impact_mohr_coulomb
 from .detection import build_neighbour_list, needs_rebuild
+from .indenter import indenter_terms
 from .kinematics import min_image, rotate_xy
+from .model import bond_law, bond_law_axes
 
 __all__ = ["meso_step", "forces"]
 
@@ -130,8 +132,8 @@ def _bond_terms(model, state, fr, loose=None):
     dvx = jnp.where(base, 0.0, vel[bi, 0] - ob * rby) - (vel[a, 0] - oa * ray)
     dvy = jnp.where(base, 0.0, vel[bi, 1] + ob * rbx) - (vel[a, 1] + oa * rax)
     law = functools.partial(czm_fatigue, fatigue=model.fatigue)  # no fatigue: branch not traced
-    pn, pt, new = jax.vmap(law, in_axes=(None, 0, 0, 0, None))(
-        model.laws.bond, state.bonds, gap_n, gap_t, model.relaxation
+    pn, pt, new = jax.vmap(law, in_axes=(bond_law_axes(model), 0, 0, 0, None))(
+        bond_law(model), state.bonds, gap_n, gap_t, model.relaxation
     )
     # viscous dashpot in parallel while the bond holds (and in compression)
     eta = model.bond_damping
@@ -448,7 +450,7 @@ def forces(model, state, nlist, contacts):
     n = model.n_bodies
     Fx, Fy = model.external_force[:, 0], model.external_force[:, 1]
     T = jnp.zeros(n, Fx.dtype)
-    bonds, new_contacts, wall, base = state.bonds, contacts, state.wall, state.base
+    bonds, new_contacts, wall, base, tip = state.bonds, contacts, state.wall, state.base, state.tip
     wp_force = jnp.zeros(2, Fx.dtype)
     n_contacts = jnp.asarray(0)
     n_updates = jnp.asarray(0, jnp.int32)
@@ -470,6 +472,12 @@ def forces(model, state, nlist, contacts):
         Fy = Fy.at[vb].add(fy)
         T = T.at[vb].add(tv)
         n_updates = n_updates + n_base
+    if model.has_indenter:
+        fx, fy, tq, tb, tip, wp_force, n_tip = indenter_terms(model, state, fr)
+        Fx = Fx.at[tb].add(fx)
+        Fy = Fy.at[tb].add(fy)
+        T = T.at[tb].add(tq)
+        n_updates = n_updates + n_tip
     if model.has_debris:
         nodes = _nodes(model, state, fr)
         nb = model.node_body
@@ -485,7 +493,7 @@ def forces(model, state, nlist, contacts):
             wp_force = jnp.stack([jnp.sum(fwx), jnp.sum(fwy)])
             n_updates = n_updates + n_wall
     F = jnp.stack([Fx, Fy], -1)
-    return F, T, wp_force, bonds, new_contacts, wall, base, n_contacts, n_updates
+    return F, T, wp_force, bonds, new_contacts, wall, base, tip, n_contacts, n_updates
 
 
 def meso_step(model, state):
@@ -499,7 +507,7 @@ def meso_step(model, state):
             lambda: build_neighbour_list(model, state, state.nlist, state.contacts),
             lambda: (state.nlist, state.contacts),
         )
-    F, T, wp_force, bonds, contacts, wall, base, n_contacts, n_updates = forces(
+    F, T, wp_force, bonds, contacts, wall, base, tip, n_contacts, n_updates = forces(
         model, state, nlist, contacts
     )
     free = state.active & ~model.driven
@@ -512,7 +520,7 @@ def meso_step(model, state):
     pos = pos.at[:, 0].set(jnp.where(is_debris, jnp.mod(pos[:, 0], L), pos[:, 0]))
     wx, wy, wvy = state.workpiece[0], state.workpiece[1], state.workpiece[2]
     work = state.work
-    if model.has_workpiece:
+    if model.has_workpiece or model.has_indenter:
         f_load = -model.pressure * L
         wvy = wvy + dt * (wp_force[1] + f_load) / model.workpiece_mass
         wy = wy + dt * wvy
@@ -547,6 +555,7 @@ def meso_step(model, state):
             s.contacts,
             s.wall,
             s.base,
+            s.tip,
             s.nlist,
             s.active,
             s.ejected_at,
@@ -566,6 +575,7 @@ def meso_step(model, state):
             contacts,
             wall,
             base,
+            tip,
             nlist,
             active,
             ejected_at,
