@@ -22,6 +22,14 @@ An interrupted run (Ctrl-C, a kill, a crash) keeps every chunk it finished; ``--
 run's new end), with the same scene file (any other value is refused), and reports from the
 initial surface: its outputs equal those of the uninterrupted run. Bad input: a one-line
 message on stderr, exit code 2, nothing written.
+
+A scratch scene (``[scratch] passes > 0``, thesis C.3.2; no debris) runs the indenter's passes
+in one go and writes ``scene.json``, ``checks.txt``, ``scratch.csv`` (per record: x, pass,
+indentation depth, apparent friction, tangential and normal force; SI), ``passes.csv`` (per
+pass: mean depth, mean friction, wear depth C.25, the experiment's C.26), ``summary.json``,
+``scratch.png`` (depth and friction along x, as Fig. C-38), ``scratch_passes.png`` (as Fig.
+C-39) and ``scratch_maps.png`` (damage and von Mises stress after each pass, as Fig. C-41);
+``--restart`` and ``--steps`` do not apply.
 """
 
 from __future__ import annotations
@@ -105,6 +113,8 @@ def main(argv=None) -> int:
     from ._meso.engine.run import read_checkpoint
 
     digest = scene_digest(cfg)
+    if cfg["scratch"]["passes"] > 0:
+        return _scratch(args, cfg, digest)
     total = int(cfg["scene"]["steps"])
     every = int(cfg["scene"]["save_every"])
     resume = args.restart is not None
@@ -351,6 +361,101 @@ def _run(
         f"wrote {out}: {int(run.state.step)} steps, wear level {hist.wear_level[-1] * 1e6:.3g} um, "
         f"{run.steps_per_second:.0f} steps/s" + ("" if run.ok else f"; stopped: {run.message}")
     )
+    return 0 if run.ok else 1
+
+
+def _scratch(args, cfg, digest) -> int:
+    """A scratch scene ([scratch] passes > 0): the indenter's passes in one go, then its files
+    (scene.json, checks.txt, scratch.csv, passes.csv, summary.json, scratch.png,
+    scratch_passes.png, scratch_maps.png)."""
+    if args.restart is not None or args.steps is not None:
+        return _fail(
+            "--restart and --steps do not apply to a scratch scene: its length is "
+            f"[scratch] passes = {cfg['scratch']['passes']} (minutes, run in one go)"
+        )
+    out = args.out or os.path.splitext(args.scene)[0] + "_meso"
+    if os.path.exists(out):
+        return _fail(
+            f"output folder {out} exists: choose another with --out (files are never overwritten)"
+        )
+    import numpy as np
+
+    from . import load_scratch_series
+    from ._meso.engine import runfolder as rf
+    from ._meso.engine import scratch as scr
+    from ._meso.engine.results import result_name
+    from ._meso.engine.scene import build_scene
+    from ._meso.engine.state import initial_state
+
+    try:
+        micro, _, model, info = build_scene(cfg)
+        state0 = initial_state(model)
+    except ValueError as e:
+        return _fail(str(e).splitlines()[0])
+    os.makedirs(out)
+    rf.write_manifest(out, cfg.values, digest, os.path.abspath(args.scene), False)
+    checks = info["checks"]
+    with open(os.path.join(out, "checks.txt"), "w") as fh:
+        fh.write("\n".join(checks.lines()) + "\n")
+    for line in checks.lines():
+        print(line)
+    sc, m = cfg["scratch"], cfg["matrix"]
+    passes = int(sc["passes"])
+    try:
+        run = scr.scratch_run(
+            model, state0, passes, density=m["density"] * cfg["numerics"]["mass_scale"],
+            record_every=int(sc["record_every"]), skip_first=sc["skip_first"], throw=False,
+        )
+    except KeyboardInterrupt:
+        print(f"jaxwear.meso: interrupted; the scratch keeps only {out}/scene.json and checks.txt",
+              file=sys.stderr)
+        return 130
+    L = micro.length
+    cols = np.c_[run.x, np.floor(run.x / L - 1e-12) + 1, run.depth, run.friction,
+                 -run.force[:, 0], run.force[:, 1]]
+    rf.write_atomic(os.path.join(out, "scratch.csv"), lambda fh: np.savetxt(
+        fh, cols, delimiter=",", comments="",
+        header="x,pass,depth,friction,tangential_force,normal_force"))
+    exp = scr.experimental_wear_depths(load_scratch_series()["residual_depth"])
+    rows = [[q.index, q.mean_depth, q.mean_friction, q.wear_depth,
+             exp[q.index - 1] if q.index <= exp.size else np.nan] for q in run.passes]
+    rf.write_atomic(os.path.join(out, "passes.csv"), lambda fh: np.savetxt(
+        fh, np.asarray(rows, float).reshape(-1, 5), delimiter=",", comments="",
+        header="pass,mean_depth,mean_friction,wear_depth,experimental_wear_depth"))
+    scr.plot_scratch(run, L, os.path.join(out, "scratch.png"))
+    scr.plot_scratch_passes(run, exp, os.path.join(out, "scratch_passes.png"))
+    scr.plot_scratch_maps(micro, model, run, os.path.join(out, "scratch_maps.png"))
+    summary = {
+        "ok": run.ok,
+        "result": result_name(run.result),
+        "message": run.message,
+        "passes": [{"pass": q.index, "mean_depth_m": q.mean_depth,
+                    "mean_friction": q.mean_friction, "wear_depth_m": q.wear_depth,
+                    "averaged_from_x_m": q.x_from, "averaged_to_x_m": q.x_to,
+                    "records": q.n_records} for q in run.passes],
+        "experimental_wear_depth_m": exp.tolist(),
+        "experimental_source": "jaxwear/data/scratch_co6102.csv: h_r,s - h_r,1 (C.26) of the "
+        "series reconstructed from the Fig. B-9 law",
+        "load_N_per_m": run.load,
+        "steps": run.steps,
+        "time_s": float(run.state.time),
+        "dt_s": float(model.dt),
+        "compile_s": run.compile_seconds,
+        "run_s": run.run_seconds,
+        "steps_per_s": run.steps_per_second,
+        "contact_updates_per_s": run.contact_updates_per_second,
+        "n_grains": micro.n_grains,
+        "n_bond_nodes": model.n_bond_nodes,
+        "n_tip_nodes": int(model.tip_body.shape[0]),
+        "ejected": int(np.sum(~np.asarray(run.state.active)[: model.n_matrix])),
+        "scene_digest": digest,
+        "checks": checks.lines(),
+    }
+    rf.write_atomic(os.path.join(out, "summary.json"),
+                    lambda fh: fh.write(json.dumps(summary, indent=1).encode()))
+    print(f"wrote {out}: {passes} passes, wear depth per pass (um) "
+          + ", ".join(f"{q.wear_depth * 1e6:.3g}" for q in run.passes)
+          + f"; {run.steps_per_second:.0f} steps/s" + ("" if run.ok else f"; {run.message}"))
     return 0 if run.ok else 1
 
 

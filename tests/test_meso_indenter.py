@@ -139,3 +139,87 @@ def test_indenter_refusals():
     lay = generate_debris_layer(2, n_grains=2, length=A, thickness=30e-6, bottom=A + 1e-6)
     with pytest.raises(ValueError, match="^indenter: the scratch test's indenter presses a matrix"):
         build_model(micro, lay, indenter=Indenter(radius=R, load=1.0, velocity=1.0, mass=1.0))
+
+
+def test_grain_stress_of_a_pressed_column_is_the_load_over_its_width():
+    # one square grain bonded to the base, the indenter resting on it under F (load ramped,
+    # its bounce damped): at rest the grain carries F through its base bonds, so its
+    # Love-Weber stress is s_yy = -F / A (compression) and s_xx, s_xy ~ 0 (the disc's normals
+    # lean by at most a / R = 0.07 over the contact, symmetric about the centre)
+    import jaxwear as jw
+    from jaxwear._meso.engine.indenter import critical_damping
+    from jaxwear._meso.engine.model import LawSet
+    from jaxwear._meso.engine.scratch import grain_stress, von_mises
+
+    F = 1e3
+    micro = square_grid_microstructure(1, 1, A, periodic=False, base=True)
+    bond = jw.CZMParams(k0=K0, p_lim=1e12, delta_res=2.5e12 / K0, dD_f_n=0.0)
+    ind = Indenter(radius=R, load=F, velocity=1e-3, mass=1e-4, k0=K0, spacing=H, cohesion=0.0,
+                   ramp_time=2e-6, damping=critical_damping(1.0, 1e-4, K0 * A))
+    model = build_model(micro, None, laws=LawSet(bond=bond), indenter=ind,
+                        ejection_length=np.inf, bond_damping_ratio=1.0)
+    s = initial_state(model)
+    s = eqx.tree_at(lambda s: s.workpiece, s, jnp.array([A / 2, A, 0.0]))
+    s, _ = _run(model, s, int(8e-6 / float(model.dt)))
+    sig = np.asarray(grain_stress(model, s, 8900.0))[0]
+    # the bounce decays as exp(-t / tau): measured -0.99994 F / A at 8 us, -0.9988 at 6 us
+    np.testing.assert_allclose(sig[1], -F / A, rtol=1e-3)
+    assert abs(sig[0]) < 5e-3 * F / A and abs(sig[2]) < 1e-3 * F / A  # measured 1.4e-3, 2e-6
+    np.testing.assert_allclose(von_mises(sig), F / A, rtol=5e-3)
+
+
+def _scratch_toml(path, **scratch):
+    sc = {"passes": 2, "velocity": 200.0, **scratch}
+    lines = [
+        "[matrix]", "length = 20e-6", "thickness = 6e-6", "node_spacing = 0.5e-6",
+        "[debris]", "n_grains = 0",
+        "[bond]", "youngs_modulus = 211e9", "k0 = 1e20", "p_lim = 12e9", "p_res = 6e9",
+        "dD_f = 0.0", "delta_ratio = 16.666666666666668",
+        "[scratch]", *[f"{k} = {v!r}" for k, v in sc.items()],
+    ]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_scratch_run_means_and_the_command_line(tmp_path):
+    # python -m jaxwear.meso on a small scratch scene (2 passes over 20 um): the files, the
+    # per-pass means recomputed from scratch.csv's records by the stated windows (pass 1 from
+    # skip_first L, the others whole), the wear depth |h_s - h_1| (C.25), the apparent friction
+    # F_t / F_s (C.24), and the experiment's h_r,s - h_r,1 (C.26) from the shipped series
+    import json
+
+    from jaxwear import load_scratch_series
+    from jaxwear.meso import main
+
+    scene = _scratch_toml(tmp_path / "s.toml")
+    out = tmp_path / "run"
+    assert main([str(scene), "--out", str(out), "--no-progress"]) == 0
+    for f in ("scene.json", "checks.txt", "scratch.csv", "passes.csv", "summary.json",
+              "scratch.png", "scratch_passes.png", "scratch_maps.png"):
+        assert (out / f).is_file(), f
+    rec = np.genfromtxt(out / "scratch.csv", delimiter=",", names=True)
+    summ = json.loads((out / "summary.json").read_text())
+    L, skip = 20e-6, 0.3
+    assert rec["x"].max() <= 2 * L and rec["x"].max() > 2 * L - 0.1 * L
+    h = []
+    for p, q in enumerate(summ["passes"]):
+        sel = (rec["x"] > p * L + (skip * L if p == 0 else 0)) & (rec["x"] <= (p + 1) * L)
+        np.testing.assert_allclose(q["mean_depth_m"], rec["depth"][sel].mean(), rtol=1e-12)
+        np.testing.assert_allclose(q["mean_friction"], rec["friction"][sel].mean(), rtol=1e-12)
+        h.append(q["mean_depth_m"])
+    np.testing.assert_allclose([q["wear_depth_m"] for q in summ["passes"]],
+                               np.abs(np.array(h) - h[0]), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(rec["friction"], rec["tangential_force"] / summ["load_N_per_m"],
+                               rtol=1e-12)
+    np.testing.assert_allclose(summ["load_N_per_m"], 4.93e5, rtol=2e-3)  # jaxwear's Tab. C-8
+    hr = load_scratch_series()["residual_depth"]
+    np.testing.assert_allclose(summ["experimental_wear_depth_m"], hr - hr[0], rtol=1e-15)
+    assert summ["ok"] and 0.1e-6 < h[0] < 5e-6  # indented under 22 GPa of peak pressure
+    # refusals: one line, exit 2, nothing written
+    assert main([str(scene), "--out", str(out)]) == 2  # the folder exists
+    bad = tmp_path / "bad.toml"
+    bad.write_text(scene.read_text().replace("n_grains = 0", "n_grains = 3"))
+    assert main([str(bad), "--out", str(tmp_path / "b")]) == 2
+    assert not (tmp_path / "b").exists()
+    assert main([str(scene), "--out", str(tmp_path / "c"), "--steps", "100"]) == 2
+    assert not (tmp_path / "c").exists()

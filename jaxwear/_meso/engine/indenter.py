@@ -36,7 +36,23 @@ from ..._validation import check_nonnegative, check_positive
 from ..contact.mohr_coulomb import ImpactMohrCoulombParams, impact_mohr_coulomb
 from .kinematics import rotate_xy
 
-__all__ = ["Indenter", "tip_nodes", "indenter_terms", "indenter_touch_height"]
+__all__ = [
+    "Indenter",
+    "critical_damping",
+    "tip_nodes",
+    "indenter_terms",
+    "indenter_touch_height",
+]
+
+
+def critical_damping(ratio: float, mass: float, modulus: float) -> float:
+    """Dashpot coefficient (N s/m^2) of damping ratio `ratio` for the indenter's vertical mode:
+    ``2 ratio sqrt(k m)`` with the contact's stiffness per unit depth ``k = 2 E`` (`modulus` E,
+    Pa, the matrix's): a line contact's stiffness is of the order of the modulus (2D Hertz);
+    measured on a 168-grain matrix of E = 211 GPa, the undamped bounce's period gives
+    ``k = 2.1 E``."""
+    check_nonnegative("damping ratio", ratio, "-")
+    return 2.0 * ratio * math.sqrt(2.0 * modulus * mass)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,6 +70,11 @@ class Indenter:
     - `cohesion`: Gamma, the tangential traction's cap, Pa (Tab. C-10: 3, 4.5, 6 GPa).
     - `mu`: Coulomb friction coefficient (-), 0 for the thesis's purely cohesive law.
     - `spacing`: longest piece of a matrix grain's contour carried by one tip node, m.
+    - `ramp_time`: the load grows linearly from 0 to F_s over this time, s (0: all at once,
+      which overshoots to about twice the static depth).
+    - `damping`: a vertical dashpot on the indenter, N s/m^2 per unit depth (force
+      ``-damping v_y``), so that its bounce on the matrix dies out and the depth is the
+      quasi-static one; 0: none. :func:`critical_damping` gives the value of a damping ratio.
     """
 
     radius: float
@@ -64,6 +85,8 @@ class Indenter:
     cohesion: float = 4.5e9
     mu: float = 0.0
     spacing: float = 0.25e-6
+    ramp_time: float = 0.0
+    damping: float = 0.0
 
     def __post_init__(self):
         check_positive("indenter radius", self.radius, "m")
@@ -74,6 +97,8 @@ class Indenter:
         check_nonnegative("indenter cohesion", self.cohesion, "Pa")
         check_nonnegative("indenter mu", self.mu, "-")
         check_positive("indenter spacing", self.spacing, "m")
+        check_nonnegative("indenter ramp_time", self.ramp_time, "s")
+        check_nonnegative("indenter damping", self.damping, "N s/m^2")
 
     @property
     def law(self) -> ImpactMohrCoulombParams:

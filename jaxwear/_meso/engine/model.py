@@ -133,7 +133,10 @@ class MesoModel(eqx.Module):
       ``k L / n_w`` and the slopes of the segments after them (empty for the plane).
     - `pressure` Pa, `velocity` m/s: workpiece loading; `workpiece_mass` kg/m;
       `bond_damping` Pa s/m: viscous traction per unit relative velocity of a bond node pair
-      (0: none); `dt` s; `ejection_length` m (l_de, C.19).
+      (0: none); `dt` s; `ejection_length` m (l_de, C.19), measured along y only with the
+      static `ejection_vertical` (the scratch test's deactivation, C.3.3.2); `load_ramp` s: the
+      workpiece's (or indenter's) load grows linearly from 0 over this time (0: all at once);
+      `indenter_damping` N s/m^2: the indenter's vertical dashpot (0: none).
 
     Static: `length` (x period, m), `y_lo`, `y_hi` (m, extent of the cell grid), `n_matrix`,
     `n_debris`, `capacity` (segments kept per node), `cell_capacity`, `cell_size` (m), `skin` (m),
@@ -192,6 +195,8 @@ class MesoModel(eqx.Module):
     bond_damping: Float[Array, ""]
     dt: Float[Array, ""]
     ejection_length: Float[Array, ""]
+    load_ramp: Float[Array, ""]
+    indenter_damping: Float[Array, ""]
     length: float = eqx.field(static=True)
     y_lo: float = eqx.field(static=True)
     y_hi: float = eqx.field(static=True)
@@ -213,6 +218,7 @@ class MesoModel(eqx.Module):
     pair_block: int = eqx.field(static=True, default=1024)
     has_base_law: bool = eqx.field(static=True, default=False)
     has_indenter: bool = eqx.field(static=True, default=False)
+    ejection_vertical: bool = eqx.field(static=True, default=False)
 
     @property
     def n_bodies(self) -> int:
@@ -280,6 +286,7 @@ def build_meso_model(
     dt: float | None = None,
     dt_safety: float = 0.2,
     ejection_length: float | None = None,
+    ejection_vertical: bool = False,
     capacity: int = 16,
     cell_capacity: int = 24,
     cell_capacity_matrix: int = 64,
@@ -318,6 +325,8 @@ def build_meso_model(
     - `dt`: time step, s; default `dt_safety` times the critical step ``2 / omega_max``.
     - `ejection_length`: l_de, m; default half the mean equivalent diameter of the grains
       (C.19).
+    - `ejection_vertical`: measure l_de along y only (the scratch test's deactivation at a
+      vertical displacement, C.3.3.2); False (default): the displacement's length.
     - `capacity`: segments kept per debris node (the neighbour list's width).
     - `cell_capacity`, `cell_capacity_matrix`: debris / matrix segments per cell of the broad
       phase (two cell lists, each with cells of side ``skin + l_max / 2`` of its class).
@@ -379,7 +388,7 @@ def build_meso_model(
         velocity=velocity, dt=dt, capacity=capacity, cell_capacity=cell_capacity,
         cell_capacity_matrix=cell_capacity_matrix, node_batch=node_batch, pair_block=pair_block,
         workpiece=workpiece, fatigue=fatigue, has_bonds=bool(micro is not None and bonds.a.size),
-        has_profile=workpiece_profile is not None,
+        has_profile=workpiece_profile is not None, ejection_vertical=ejection_vertical,
     )
     if dt is None:
         omega_max = critical_frequency(model)
@@ -751,6 +760,7 @@ def _assemble(
     bodies: _BodyArrays, bonds: _BondArrays, grid: _Grid, loading: _Loading, laws: LawSet, L,
     *, relaxation, pressure, velocity, dt, capacity, cell_capacity, cell_capacity_matrix,
     node_batch, workpiece, fatigue, has_bonds, has_profile, pair_block=1024, indenter=None,
+    ejection_vertical=False,
 ) -> MesoModel:
     """The device arrays and static switches of :class:`MesoModel` (a step of 1 s stands in
     when `dt` is None: :func:`build_meso_model` sets it from the critical frequency)."""
@@ -812,6 +822,8 @@ def _assemble(
         bond_damping=_f64(loading.damping),
         dt=_f64(1.0 if dt is None else dt),
         ejection_length=_f64(loading.ejection_length),
+        load_ramp=_f64(indenter.ramp_time if indenter is not None else 0.0),
+        indenter_damping=_f64(indenter.damping if indenter is not None else 0.0),
         length=L,
         y_lo=grid.y_lo,
         y_hi=grid.y_hi,
@@ -833,4 +845,5 @@ def _assemble(
         has_profile=has_profile,
         has_base_law=bool(laws.base_bond is not None and np.any(bonds.b < 0)),
         has_indenter=indenter is not None,
+        ejection_vertical=bool(ejection_vertical),
     )

@@ -30,6 +30,7 @@ __all__ = [
     "scene_digest",
     "check_no_overlap",
     "DEFAULTS",
+    "THESIS_SCRATCH",
 ]
 
 DEFAULTS: dict[str, dict[str, float | int]] = {
@@ -70,6 +71,24 @@ DEFAULTS: dict[str, dict[str, float | int]] = {
     "friction": {"k0": 0.0, "mu_matrix": 0.3, "mu_debris": 0.3, "zeta": 0.1},
     "loading": {"pressure": 3.4e6, "velocity": 50.0, "workpiece_mass": 0.0},
     "workpiece": {"amplitude": 0.0, "wavelength": 10e-6, "points_per_wavelength": 32},
+    # the numerical scratch test (C.3.2): passes = 0, a wear scene; > 0, the indenter's passes
+    # over a matrix without debris (zeros below: the defaults named in SCRATCH_KEYS)
+    "scratch": {
+        "passes": 0,
+        "radius": 100e-6,
+        "load": 0.0,
+        "velocity": 200.0,
+        "mass": 0.0,
+        "k0": 0.0,
+        "cohesion": 4.5e9,
+        "mu": 0.0,
+        "spacing": 0.0,
+        "ramp": 0.1,
+        "damping_ratio": 1.0,
+        "deactivation": 1.0,
+        "record_every": 10,
+        "skip_first": 0.3,
+    },
     "numerics": {
         "dt_safety": 0.2,
         "mass_scale": 1.0,
@@ -98,6 +117,32 @@ _UNITS = {
     "workpiece_mass": "kg/m",
     "amplitude": "m",
     "wavelength": "m",
+    "radius": "m",
+    "load": "N/m",
+    "mass": "kg/m",
+    "cohesion": "Pa",
+    "spacing": "m",
+}
+# what a zero means in [scratch]
+SCRATCH_KEYS = {
+    "load": "the 2D load of equal Hertz peak pressure as the thesis's 10 N experiment "
+    "(jaxwear.hertz_equivalent_load_2d(): 4.93e5 N/m)",
+    "mass": "a diamond disc, 3520 kg/m^3 x pi R^2",
+    "k0": "the bonds' node pair stiffness k_s (the interface in series with the grain)",
+    "spacing": "[matrix] node_spacing",
+    "damping_ratio": "(not a zero default) 1: the indenter's vertical mode critically damped",
+    "deactivation": "no deactivation (l_de = inf); > 0: l_de = deactivation x d_m, vertical",
+}
+# the thesis's numerical scratch (C.3.2, Tab. C-9, C-11): real modulus, 40 um of matrix; the
+# damage monotonic only (dD_f = 0): C.3.2.2 limits the scratch's law to p_lim and p_res, and
+# Tab. C-9's 0.003 MPa^-1 at GPa pressures breaks every bond of the matrix as the load rises
+# (measured: 3263 of 3263 bond nodes at D = 1 within the first pass, 168 grains)
+THESIS_SCRATCH = {
+    "matrix": {"length": 200e-6, "thickness": 40e-6},
+    "debris": {"n_grains": 0},
+    "bond": {"youngs_modulus": 211e9, "k0": 1e20, "p_lim": 12e9, "p_res": 6e9, "p_f": 10e6,
+             "dD_f": 0.0, "delta_ratio": 2e-9 / (12e9 / 1e20)},
+    "scratch": {"passes": 3},
 }
 
 
@@ -106,6 +151,7 @@ _INTEGER_KEYS = {
     "scene": ("seed", "steps", "save_every"),
     "debris": ("n_grains", "n_nodes", "cutoff"),
     "workpiece": ("points_per_wavelength",),
+    "scratch": ("passes", "record_every"),
     "numerics": ("capacity", "cell_capacity", "cell_capacity_matrix"),
 }
 
@@ -248,6 +294,23 @@ def _validate(v):
             "is (0, 1), the step's fraction of the stability limit 2 / omega_max"
         )
     check_positive(name("numerics", "mass_scale"), v["numerics"]["mass_scale"], "-")
+    sc = v["scratch"]
+    check_range(name("scratch", "passes"), sc["passes"], 0, 1e4, unit="passes")
+    for k in ("radius", "velocity"):
+        check_positive(name("scratch", k), sc[k], _UNITS.get(k, "m/s"))
+    for k in ("load", "mass", "k0", "cohesion", "mu", "spacing", "deactivation"):
+        check_range(name("scratch", k), sc[k], 0.0, math.inf, unit=_UNITS.get(k, "-"))
+    check_range(name("scratch", "ramp"), sc["ramp"], 0.0, 1.0, unit="(fraction of a pass)")
+    check_range(name("scratch", "damping_ratio"), sc["damping_ratio"], 0.0, 100.0, unit="-")
+    check_range(name("scratch", "record_every"), sc["record_every"], 1, 1e7, unit="steps")
+    check_range(name("scratch", "skip_first"), sc["skip_first"], 0.0, 1.0,
+                unit="(fraction of a pass)", hi_open=True)
+    if sc["passes"] > 0 and v["debris"]["n_grains"] > 0:
+        raise ValueError(
+            f"[scratch] passes = {sc['passes']} with [debris] n_grains = "
+            f"{v['debris']['n_grains']}: the scratch test presses a matrix without debris (set "
+            "[debris] n_grains = 0)"
+        )
     w = v["workpiece"]
     check_range(name("workpiece", "amplitude"), w["amplitude"], 0.0, 1e-3, unit="m")
     check_positive(name("workpiece", "wavelength"), w["wavelength"], "m")
@@ -367,10 +430,21 @@ def build_meso_scene(cfg: SceneConfig):
         profile = sinusoid_profile(
             wk["amplitude"], wk["wavelength"], m["length"], int(wk["points_per_wavelength"])
         )
+    sc = cfg["scratch"]
+    scratch = None
+    if sc["passes"] > 0:
+        scratch = _indenter(sc, m, k_s, b["youngs_modulus"])
     model = build_model(
         micro,
         debris,
         laws=laws,
+        indenter=scratch,
+        ejection_vertical=scratch is not None,
+        ejection_length=(
+            (sc["deactivation"] * dm if sc["deactivation"] > 0 else math.inf)
+            if scratch is not None
+            else None
+        ),
         matrix_density=m["density"],
         debris_density=d["density"],
         mass_scale=nu["mass_scale"],
@@ -413,6 +487,28 @@ def build_meso_scene(cfg: SceneConfig):
 
 
 build_scene = build_meso_scene  # the name inside the engine
+
+
+def _indenter(sc, m, k_s, modulus):
+    """The scene's :class:`~.indenter.Indenter` from [scratch] (zeros: SCRATCH_KEYS)."""
+    from ..._calibration.hertz import hertz_equivalent_load_2d
+    from .indenter import Indenter, critical_damping
+
+    R = sc["radius"]
+    load = sc["load"] if sc["load"] > 0 else hertz_equivalent_load_2d(R_s=R).load_2d
+    mass = sc["mass"] if sc["mass"] > 0 else 3520.0 * math.pi * R * R
+    return Indenter(
+        radius=R,
+        load=load,
+        velocity=sc["velocity"],
+        mass=mass,
+        damping=critical_damping(sc["damping_ratio"], mass, modulus),
+        k0=sc["k0"] if sc["k0"] > 0 else k_s,
+        cohesion=sc["cohesion"],
+        mu=sc["mu"],
+        spacing=sc["spacing"] if sc["spacing"] > 0 else m["node_spacing"],
+        ramp_time=sc["ramp"] * m["length"] / sc["velocity"],
+    )
 
 
 def _inside_many(points, polys):

@@ -82,7 +82,10 @@ def _ejected(model, pos, damage, active):
     graph: in a chain pried up, a displaced grain bonded only to a displaced grain that is
     itself held goes."""
     d = min_image(pos - model.ref_position, model.length)
-    moved = jnp.sqrt(jnp.sum(d * d, -1)) >= model.ejection_length
+    if model.ejection_vertical:
+        moved = jnp.abs(d[:, 1]) >= model.ejection_length
+    else:
+        moved = jnp.sqrt(jnp.sum(d * d, -1)) >= model.ejection_length
     anchor = active & ~moved
     intact = damage < 1.0
     has_b = model.bond_b >= 0
@@ -521,8 +524,14 @@ def meso_step(model, state):
     wx, wy, wvy = state.workpiece[0], state.workpiece[1], state.workpiece[2]
     work = state.work
     if model.has_workpiece or model.has_indenter:
-        f_load = -model.pressure * L
-        wvy = wvy + dt * (wp_force[1] + f_load) / model.workpiece_mass
+        ramp = model.load_ramp
+        f_load = -model.pressure * L * jnp.where(
+            ramp > 0, jnp.minimum(state.time / jnp.where(ramp > 0, ramp, 1.0), 1.0), 1.0
+        )
+        f_y = wp_force[1] + f_load
+        if model.has_indenter:
+            f_y = f_y - model.indenter_damping * wvy
+        wvy = wvy + dt * f_y / model.workpiece_mass
         wy = wy + dt * wvy
         wx = wx + dt * model.velocity
         # the drive supplies -F_x at velocity v; the pressure load works on the vertical motion
