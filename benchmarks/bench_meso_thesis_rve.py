@@ -134,6 +134,31 @@ def _define_cases(steps, jump_passes):
                    _bond(0.1)),
             max(steps, REGIME_STEPS * 3 // 5), group=("seeds40",), seed=k, ddf=0.1, p_lim=800e6,
             h_m=20e-6)
+    # the same three seeds with a base interface that does not fatigue ([bond]
+    # base_fatigue_ratio = 0): with one law, the rigid base's bonds fatigue fastest and the whole
+    # matrix leaves at once when they have broken (docs §6); the thesis's deformable base keeps
+    # its grains ("strong cohesion", C.2)
+    def base0(k, x):
+        group = ("seeds40_base0",) * (x == 0.1) + ("ddf40_base0",) * (k == 1)
+        return _case(
+            _merge({"workpiece": ROUGH, "matrix": {"thickness": 20e-6}, "scene": {"seed": k},
+                    "numerics": {"capacity": 32}}, _bond(x),
+                   {"bond": {"base_fatigue_ratio": 0.0}}),
+            max(steps, REGIME_STEPS * 4 // 5), group=group, seed=k, ddf=x, p_lim=800e6,
+            h_m=20e-6)
+
+    for k in (1, 2, 3):
+        CASES[f"hm20_L40_base0_seed{k}_ddf0.1"] = base0(k, 0.1)
+    for x in (0.3, 0.03):
+        CASES[f"hm20_L40_base0_seed1_ddf{x:g}"] = base0(1, x)
+    for k in (1, 2, 3):  # the size check of the base-law runs: L_x = 80 um, 20 debris grains
+        CASES[f"hm20_L80_base0_seed{k}_ddf0.1"] = _case(
+            _merge({"workpiece": ROUGH, "matrix": {"thickness": 20e-6, "length": 80e-6},
+                    "debris": {"n_grains": 20}, "scene": {"seed": k},
+                    "numerics": {"capacity": 32, "cell_capacity": 48}}, _bond(0.1),
+                   {"bond": {"base_fatigue_ratio": 0.0}}),
+            max(steps, REGIME_STEPS * 4 // 5), every=1000, group=("seeds80_base0",), seed=k,
+            ddf=0.1, p_lim=800e6, h_m=20e-6)
     CASES["hm20_plim50_ddf0.1"] = _case(
         _merge(R, {"matrix": {"thickness": 20e-6}}, _bond(0.1, 50e6)), max(steps, 150_000),
         group=("plim",), seed=1, ddf=0.1, p_lim=50e6, h_m=20e-6)
@@ -690,6 +715,14 @@ def best_rate(rt):
     return None, None
 
 
+def stage2_slope(rt):
+    """The stage II slope (m/s) of a run's three-stage fit where the criterion identified the
+    stages (:func:`stages`) and the run has no burst (where it has one, the fit's steepest
+    segment is the burst), else None."""
+    st = rt.get("stages", {})
+    return float(st["slopes"][1]) if st.get("found") and not rt.get("burst") else None
+
+
 def seed_interval(values, confidence=0.95):
     from scipy import stats
 
@@ -741,6 +774,8 @@ def _label(run):
     if c["h_m"] != 8e-6:
         s += f", h_m {c['h_m'] * 1e6:g} um"
     s += f", L_x {run['length'] * 1e6:g} um"
+    if c.get("scene", {}).get("bond", {}).get("base_fatigue_ratio") == 0.0:
+        s += ", base without fatigue"
     return s + (" (cycle jumping)" if c["jump"] else "")
 
 
@@ -792,53 +827,60 @@ def fig_wear(data, path):
 
 
 def fig_powerlaw(data, path):
-    pl = data.get("powerlaw")
-    pts = data.get("ddf_points", [])
-    if not pts:
+    sweeps = data.get("sweeps", {})
+    if not sweeps:
         return
     plt = _plt()
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
-    x = np.array([p["ddf"] for p in pts])
-    xt = np.geomspace(1e-4, max(1e-1, x.max()), 50)
+    xt = np.geomspace(1e-4, 1e-1, 50)
     ax.plot(xt, THESIS_CHI1 * xt**THESIS_CHI2, ":", color="0.3",
             label="thesis Fig. C-30: 2.099 dD_f^0.4363 (read as um/ms = mm/s)")
-    for p in pts:
-        if p["rate"] is not None:
-            ax.errorbar(p["ddf"], p["rate"] * 1e3, yerr=p["stderr"] * 1e3, fmt="o", color="C0")
-        else:
-            ax.plot(p["ddf"], 1e-2, "v", color="C3")
+    for c, (label, sw) in enumerate(sweeps.items()):
+        pts, pl, col = sw["points"], sw["powerlaw"], f"C{c}"
+        x = np.array([p["ddf"] for p in pts])
+        for i, p in enumerate(pts):
+            if p["rate"] is not None:
+                ax.errorbar(p["ddf"], p["rate"] * 1e3, yerr=p["stderr"] * 1e3, fmt="o",
+                            color=col, label=label if i == 0 else None)
+            else:
+                ax.plot(p["ddf"], 1e-2, "v", color=col, label=f"{label}: refused" if i == 0
+                        else None)
+        if pl:
+            xx = np.geomspace(x.min(), x.max(), 50)
+            ax.plot(xx, pl["chi1"] * xx ** pl["chi2"] * 1e3, "-", color=col,
+                    label=f"fit: chi_2 = {pl['chi2']:.3f} [{pl['lo']:.3f}, {pl['hi']:.3f}]")
+        sl = [p for p in pts if p.get("slope")]
+        if sl:
+            ax.plot([p["ddf"] for p in sl], [p["slope"] * 1e3 for p in sl], "s", mfc="none",
+                    color=col, label=f"{label}: stage II slope")
+        ps = sw.get("powerlaw_slopes")
+        if ps:
+            xx = np.geomspace(min(p["ddf"] for p in sl), max(p["ddf"] for p in sl), 50)
+            ax.plot(xx, ps["chi1"] * xx ** ps["chi2"] * 1e3, "--", color=col,
+                    label=f"slopes: chi_2 = {ps['chi2']:.3f} [{ps['lo']:.3f}, {ps['hi']:.3f}]")
+        dp = sw["damage_powerlaw"]
+        if dp.get("points"):
+            px, py = np.array(dp["points"]).T
+            bx.plot(px, py, "o", color=col, label=label)
+            f = dp.get("fit")
+            if f:
+                xx = np.geomspace(px.min(), px.max(), 50)
+                bx.plot(xx, f["chi1"] * xx ** f["chi2"], "-", color=col,
+                        label=f"exponent {f['chi2']:.2f} [{f['lo']:.2f}, {f['hi']:.2f}] (95 %)")
     ax.text(1.2e-4, 1.3e-2, "refused: no steady rate in reach (triangles)", color="C3",
             fontsize=8)
-    if pl:
-        xx = np.geomspace(x.min(), x.max(), 50)
-        ax.plot(xx, pl["chi1"] * xx ** pl["chi2"] * 1e3, "-", color="C0",
-                label=f"fit: chi_2 = {pl['chi2']:.3f} [{pl['lo']:.3f}, {pl['hi']:.3f}]")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("dD_f (MPa^-1)")
     ax.set_ylabel("steady wear rate z_m^w / t (mm/s)")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=6)
     ax.set_title("wear rate against dD_f (seed 1, p_lim 800 MPa)", fontsize=9)
-    dp = data.get("damage_powerlaw", {})
-    if dp.get("points"):
-        px, py = np.array(dp["points"]).T
-        bx.plot(px, py, "o", color="C2", label="mean bond damage per pass, 2nd half of each run")
-        f = dp.get("fit")
-        if f:
-            xx = np.geomspace(px.min(), px.max(), 50)
-            lx = np.log(xx)
-            mx = np.mean(np.log(px))
-            bx.plot(xx, f["chi1"] * xx ** f["chi2"], "-", color="C2",
-                    label=f"fit: exponent {f['chi2']:.2f} [{f['lo']:.2f}, {f['hi']:.2f}] (95 %)")
-            for e in (f["lo"], f["hi"]):  # the slopes of the interval through the data's centre
-                ym = f["chi1"] * math.exp(mx) ** f["chi2"]
-                bx.plot(xx, ym * np.exp(e * (lx - mx)), ":", color="C2", lw=0.8)
-        bx.set_xscale("log")
-        bx.set_yscale("log")
-        bx.set_xlabel("dD_f (MPa^-1)")
-        bx.set_ylabel("mean bond damage per pass (-)")
-        bx.legend(fontsize=7)
-        bx.set_title("beside it: the fatigue (not a wear rate)", fontsize=9)
+    bx.set_xscale("log")
+    bx.set_yscale("log")
+    bx.set_xlabel("dD_f (MPa^-1)")
+    bx.set_ylabel("mean bond damage per pass, 2nd half of each run (-)")
+    bx.legend(fontsize=6)
+    bx.set_title("beside it: the fatigue (not a wear rate)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -849,9 +891,11 @@ def fig_plim_hm(data, path):
     groups = [("p_lim: 50 against 800 MPa (h_m 20 um, dD_f 0.1 MPa^-1, seed 1)",
                ["hm20_seed1_ddf0.1", "hm20_plim50_ddf0.1"]),
               ("L_x: 20 against 40 um (h_m 20 um, p_lim 800 MPa, dD_f 0.1 MPa^-1, seeds 1-3)",
-               [f"hm20{w}_seed{k}_ddf0.1" for w in ("", "_L40") for k in (1, 2, 3)])]
+               [f"hm20{w}_seed{k}_ddf0.1" for w in ("", "_L40") for k in (1, 2, 3)]),
+              ("L_x 40 um, seeds 1-3: one law against a base without fatigue",
+               [f"hm20_L40{w}_seed{k}_ddf0.1" for w in ("", "_base0") for k in (1, 2, 3)])]
     plt = _plt()
-    fig, axs = plt.subplots(2, 2, figsize=(11, 7))
+    fig, axs = plt.subplots(2, 3, figsize=(16, 7))
     for col, (title, names) in enumerate(groups):
         for k, name in enumerate(names):
             if name not in runs:
@@ -898,27 +942,41 @@ def analyse():
             f, _ = best_rate(data["rates"][n])
             if f:
                 vals.append(f["rate"])
+        # beside the accepted fits: each seed's stage II slope (the three-stage fit's middle
+        # segment, where the criterion identified the stages). Within a run the wear comes in
+        # steps (lag-1 autocorrelation 0.92-0.99), so a run's own interval is mostly refused;
+        # between seeds the samples are independent, and their scatter is the interval
+        slopes = [stage2_slope(data["rates"][n]) for n in seeds]
+        slopes = [x for x in slopes if x is not None]
         if seeds:
             data["seed_rates"][label] = dict(runs=seeds, accepted=vals,
-                                             interval=seed_interval(vals))
-    pts = []
-    for n, r in runs.items():
-        if "ddf" not in r["case"]["group"] or r["case"]["seed"] != 1:
+                                             interval=seed_interval(vals), stage2_slopes=slopes,
+                                             slope_interval=seed_interval(slopes))
+    data["sweeps"] = {}
+    for group, label in SWEEP_GROUPS.items():
+        pts = []
+        for n, r in runs.items():
+            if group not in r["case"]["group"] or r["case"]["seed"] != 1:
+                continue
+            f, k = best_rate(data["rates"][n])
+            pts.append(dict(run=n, ddf=r["case"]["ddf"], rate=f["rate"] if f else None,
+                            stderr=f["stderr"] if f else None, window=k,
+                            slope=stage2_slope(data["rates"][n])))
+        if not pts:
             continue
-        f, k = best_rate(data["rates"][n])
-        pts.append(dict(run=n, ddf=r["case"]["ddf"], rate=f["rate"] if f else None,
-                        stderr=f["stderr"] if f else None, window=k))
-    pts.sort(key=lambda p: p["ddf"])
-    data["ddf_points"] = pts
-    ok = [p for p in pts if p["rate"] is not None and p["rate"] > 0]
-    data["powerlaw"] = power_law([p["ddf"] for p in ok], [p["rate"] for p in ok])
-    # beside it (not a wear rate): the mean bond damage per pass against dD_f, the fatigue
-    # the wear is made of
-    dp = [(p["ddf"], damage_per_pass(runs[p["run"]])) for p in pts]
-    dp = [(x, y) for x, y in dp if y and y > 0]
-    data["damage_powerlaw"] = dict(points=dp, fit=power_law([x for x, _ in dp],
-                                                            [y for _, y in dp]))
-    for key in ("rates", "seed_rates", "ddf_points", "powerlaw", "damage_powerlaw"):
+        pts.sort(key=lambda p: p["ddf"])
+        ok = [p for p in pts if p["rate"] is not None and p["rate"] > 0]
+        # beside it (not a wear rate): the mean bond damage per pass against dD_f, the
+        # fatigue the wear is made of
+        dp = [(p["ddf"], damage_per_pass(runs[p["run"]])) for p in pts]
+        dp = [(x, y) for x, y in dp if y and y > 0]
+        sl = [p for p in pts if p["slope"] is not None and p["slope"] > 0]
+        data["sweeps"][label] = dict(
+            points=pts, powerlaw=power_law([p["ddf"] for p in ok], [p["rate"] for p in ok]),
+            powerlaw_slopes=power_law([p["ddf"] for p in sl], [p["slope"] for p in sl]),
+            damage_powerlaw=dict(points=dp, fit=power_law([x for x, _ in dp],
+                                                          [y for _, y in dp])))
+    for key in ("rates", "seed_rates", "sweeps"):
         _store(key, data[key])
     fig_wear(data, OUT / "meso_thesis_rve_wear.png")
     fig_powerlaw(data, OUT / "meso_thesis_rve_powerlaw.png")
@@ -1064,30 +1122,50 @@ def report(data):
                          f"[{iv['lo'] * 1e3:.4g}, {iv['hi'] * 1e3:.4g}] (n = {iv['n']}, "
                          f"sd {iv['sd'] * 1e3:.3g})" if iv else
                          "fewer than two accepted rates: no interval over seeds"))
+            si = sr.get("slope_interval")
+            if sr.get("stage2_slopes"):
+                L.append(f"  - stage II slopes (mm/s): "
+                         f"{[round(v * 1e3, 4) for v in sr['stage2_slopes']]}; " + (
+                             f"mean {si['mean'] * 1e3:.4g} mm/s, 95 % interval over seeds "
+                             f"[{si['lo'] * 1e3:.4g}, {si['hi'] * 1e3:.4g}] (n = {si['n']}, "
+                             f"sd {si['sd'] * 1e3:.3g})" if si else "one slope: no interval"))
         L.append("\nA run's rate is that of `best_rate`: with a burst (the rest of the matrix "
                  "leaving at once), the window before it; else stage II where the criterion "
                  "identified three stages; else the frames after 30 % of the run; a refused fit "
                  "gives no rate.\n")
         L.append("## 5. dD_f power law\n")
-        for p in data.get("ddf_points", []):
-            L.append(f"- dD_f = {p['ddf']:g} MPa^-1 ({p['run']}): rate "
-                     + (f"{p['rate'] * 1e3:.4g} +- {p['stderr'] * 1e3:.2g} mm/s ({p['window']})"
-                        if p["rate"] is not None else "refused (no accepted steady rate)"))
-        pl = data.get("powerlaw")
-        L.append("")
-        L.append((f"Power law rate = chi_1 dD_f^chi_2 over {pl['n']} values: chi_2 = "
-                  f"{pl['chi2']:.3f} +- {pl['se']:.3f} (95 % [{pl['lo']:.3f}, {pl['hi']:.3f}]), "
-                  f"R^2 = {pl['r2']:.3f}; thesis chi_2 = {THESIS_CHI2} (R^2 = {THESIS_R2})")
-                 if pl else "No power law: fewer than three dD_f values with an accepted rate.")
-        L.append("")
-        dpl = data.get("damage_powerlaw", {})
-        if dpl.get("fit"):
-            f = dpl["fit"]
-            L.append("Beside it, not a wear rate: the mean bond damage gained per pass (second "
-                     "half of each run) against dD_f, "
-                     + ", ".join(f"{x:g}: {y:.3g}" for x, y in dpl["points"])
-                     + f"; power law exponent {f['chi2']:.3f} +- {f['se']:.3f} (95 % "
-                     f"[{f['lo']:.3f}, {f['hi']:.3f}], R^2 = {f['r2']:.3f}).\n")
+        for label, sw in data.get("sweeps", {}).items():
+            L.append(f"**{label}**\n")
+            for p in sw["points"]:
+                L.append(f"- dD_f = {p['ddf']:g} MPa^-1 ({p['run']}): rate "
+                         + (f"{p['rate'] * 1e3:.4g} +- {p['stderr'] * 1e3:.2g} mm/s "
+                            f"({p['window']})" if p["rate"] is not None
+                            else "refused (no accepted steady rate)"))
+            pl = sw["powerlaw"]
+            ps = sw.get("powerlaw_slopes")
+            if any(p["slope"] is not None for p in sw["points"]):
+                L.append("- stage II slopes (mm/s): " + ", ".join(
+                    f"{p['ddf']:g}: {_f(p['slope'] and p['slope'] * 1e3, '.4g')}"
+                    for p in sw["points"]))
+                L.append((f"- power law over the stage II slopes ({ps['n']} values): chi_2 = "
+                          f"{ps['chi2']:.3f} +- {ps['se']:.3f} (95 % [{ps['lo']:.3f}, "
+                          f"{ps['hi']:.3f}]), R^2 = {ps['r2']:.3f}") if ps else
+                         "- fewer than three stage II slopes: no power law over them")
+            L.append("")
+            L.append((f"Power law rate = chi_1 dD_f^chi_2 over {pl['n']} values: chi_2 = "
+                      f"{pl['chi2']:.3f} +- {pl['se']:.3f} (95 % [{pl['lo']:.3f}, "
+                      f"{pl['hi']:.3f}]), R^2 = {pl['r2']:.3f}; thesis chi_2 = {THESIS_CHI2} "
+                      f"(R^2 = {THESIS_R2})") if pl else
+                     "No power law: fewer than three dD_f values with an accepted rate.")
+            L.append("")
+            dpl = sw.get("damage_powerlaw", {})
+            if dpl.get("fit"):
+                f = dpl["fit"]
+                L.append("Beside it, not a wear rate: the mean bond damage gained per pass "
+                         "(second half of each run) against dD_f, "
+                         + ", ".join(f"{x:g}: {y:.3g}" for x, y in dpl["points"])
+                         + f"; power law exponent {f['chi2']:.3f} +- {f['se']:.3f} (95 % "
+                         f"[{f['lo']:.3f}, {f['hi']:.3f}], R^2 = {f['r2']:.3f}).\n")
     former = data.get("runs_former", {})
     if former:
         L.append("## 6. Runs of the former engine (not comparable)\n")
@@ -1147,7 +1225,12 @@ def main():
 CAMPAIGN_STEPS = 50000
 # the seed sets whose steady rates are pooled (case group -> label)
 SEED_GROUPS = {"seeds": "h_m 20 um, L_x 20 um", "seeds40": "h_m 20 um, L_x 40 um",
+               "seeds40_base0": "h_m 20 um, L_x 40 um, base without fatigue",
+               "seeds80_base0": "h_m 20 um, L_x 80 um, base without fatigue",
                "seeds_hm8": "h_m 8 um, L_x 20 um"}
+# the dD_f sweeps (seed 1; case group -> label)
+SWEEP_GROUPS = {"ddf": "h_m 20 um, L_x 20 um, one law",
+                "ddf40_base0": "h_m 20 um, L_x 40 um, base without fatigue"}
 REGIME_STEPS = 1_000_000  # the h_m = 20 um runs: incubation, wear and the base
 
 if __name__ == "__main__":
