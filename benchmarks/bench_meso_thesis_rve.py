@@ -774,7 +774,7 @@ def _label(run):
     if c["h_m"] != 8e-6:
         s += f", h_m {c['h_m'] * 1e6:g} um"
     s += f", L_x {run['length'] * 1e6:g} um"
-    if c.get("scene", {}).get("bond", {}).get("base_fatigue_ratio") == 0.0:
+    if any("base0" in g for g in c.get("group", [])):  # the groups of the base-law runs
         s += ", base without fatigue"
     return s + (" (cycle jumping)" if c["jump"] else "")
 
