@@ -223,3 +223,45 @@ def test_scratch_run_means_and_the_command_line(tmp_path):
     assert not (tmp_path / "b").exists()
     assert main([str(scene), "--out", str(tmp_path / "c"), "--steps", "100"]) == 2
     assert not (tmp_path / "c").exists()
+
+
+def test_window_depths_match_the_loop_and_their_gradient_central_differences():
+    # scratch_window_depths against a plain scan of the steps (the same windows' means, to
+    # rounding), and its reverse-mode gradient through checkpointed blocks against central
+    # differences: the mean depth of a grain bonded to the base under the indenter (elastic:
+    # the bonds stay below their peak), d/dF_s and d/d(contact stiffness). The contact set
+    # changes with the parameters (a node enters the disc at another step), so the depth is
+    # piecewise smooth and central differences across those kinks err by O(h): measured 1.7e-6
+    # and 3.8e-6 of dF at relative steps 1e-5 and 1e-4; at 1e-5, 1e-5 is asked
+    import jaxwear as jw
+    from jaxwear._meso.engine.indenter import critical_damping
+    from jaxwear._meso.engine.model import LawSet
+    from jaxwear._meso.engine.scratch import scratch_window_depths
+
+    micro = square_grid_microstructure(1, 1, A, periodic=False, base=True)
+    bond = jw.CZMParams(k0=K0, p_lim=1e12, delta_res=2.5e12 / K0, dD_f_n=0.0)
+    ind = Indenter(radius=R, load=1e3, velocity=1.0, mass=1e-4, k0=K0, spacing=H,
+                   cohesion=0.0, ramp_time=1e-6, damping=critical_damping(0.5, 1e-4, K0 * A))
+    model = build_model(micro, None, laws=LawSet(bond=bond), indenter=ind,
+                        ejection_length=np.inf, bond_damping_ratio=0.5)
+    s0 = eqx.tree_at(lambda s: s.workpiece, initial_state(model), jnp.array([A / 2, A, 0.0]))
+    windows, nb, blk = ((100, 400), (400, 800)), 20, 40
+    h = np.asarray(scratch_window_depths(model, s0, windows, nb, blk))
+    _, (y, _) = _run(model, s0, nb * blk)
+    d = A - np.asarray(y)
+    np.testing.assert_allclose(h, [d[a:b].mean() for a, b in windows], rtol=1e-12)
+
+    def depth(load, k):
+        m = eqx.tree_at(lambda m: (m.pressure, m.indenter_law.k0), model, (load / A, k))
+        return scratch_window_depths(m, s0, windows, nb, blk)[1]
+
+    f = jax.jit(depth)
+    g = jax.jit(jax.grad(depth, argnums=(0, 1)))
+    F0, k0 = jnp.asarray(1e3), jnp.asarray(K0)
+    gF, gk = (float(x) for x in g(F0, k0))
+    hF, hk = 1e-5 * 1e3, 1e-5 * K0
+    fdF = (float(f(F0 + hF, k0)) - float(f(F0 - hF, k0))) / (2 * hF)
+    fdk = (float(f(F0, k0 + hk)) - float(f(F0, k0 - hk))) / (2 * hk)
+    assert fdF > 0 and fdk < 0  # deeper under a larger load, shallower on a stiffer contact
+    np.testing.assert_allclose(gF, fdF, rtol=1e-5)
+    np.testing.assert_allclose(gk, fdk, rtol=1e-5)

@@ -389,3 +389,51 @@ def plot_scratch_maps(micro, model, run: ScratchRun, path: str, depth: float = 2
                 fig.colorbar(pc, ax=axes[:, col].tolist(), label=lab, shrink=0.7)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+# ---------------------------------------------------------------- differentiable form
+
+
+def scratch_window_depths(model, state, windows, n_blocks: int, block: int):
+    """Mean indentation depths (m) over windows of steps, differentiable (reverse mode through
+    ``n_blocks`` blocks of ``block`` steps, each under ``jax.checkpoint``: the memory holds one
+    state per block plus one block's residuals).
+
+    **Arguments:**
+
+    - `model`, `state`: a model with an indenter (for gradients, built with a
+      :class:`jaxwear.SmoothRelaxation`, and without deactivation: an ejection is a jump) and
+      the state to start from (its tip height is the depth's reference).
+    - `windows`: a tuple of static ``(first, last)`` step offsets from `state` (``first <= k <
+      last``); e.g. the steps of each pass.
+    - `n_blocks`, `block`: static ints (steps = product; the windows must end by then).
+
+    **Returns:** (nw,) mean depth ``y_tip(0) - y_tip`` over each window's steps (m).
+    """
+    lo = jnp.asarray([w[0] for w in windows])
+    hi = jnp.asarray([w[1] for w in windows])
+    if not all(0 <= a < b <= n_blocks * block for a, b in windows):
+        raise ValueError(
+            f"windows = {windows} must satisfy 0 <= first < last <= n_blocks * block = "
+            f"{n_blocks * block} (steps)"
+        )
+    y0 = state.workpiece[1]
+    k0 = state.step
+
+    @jax.checkpoint
+    def run_block(carry):
+        def body(c, _):
+            s, acc = c
+            s, _ = meso_step(model, s)
+            k = s.step - k0 - 1
+            inside = (k >= lo) & (k < hi)
+            return (s, acc + jnp.where(inside, y0 - s.workpiece[1], 0.0)), None
+
+        return jax.lax.scan(body, carry, None, length=block)[0]
+
+    def outer(c, _):
+        return run_block(c), None
+
+    acc0 = jnp.zeros(len(windows), state.workpiece.dtype)
+    (_, acc), _ = jax.lax.scan(outer, (state, acc0), None, length=n_blocks)
+    return acc / (hi - lo)
