@@ -869,18 +869,17 @@ def fig_powerlaw(data, path):
                         label=f"exponent {f['chi2']:.2f} [{f['lo']:.2f}, {f['hi']:.2f}] (95 %)")
     ax.text(1.2e-4, 1.3e-2, "refused: no steady rate in reach (triangles)", color="C3",
             fontsize=8)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("dD_f (MPa^-1)")
-    ax.set_ylabel("steady wear rate z_m^w / t (mm/s)")
-    ax.legend(fontsize=6)
-    ax.set_title("wear rate against dD_f (seed 1, p_lim 800 MPa)", fontsize=9)
-    bx.set_xscale("log")
-    bx.set_yscale("log")
-    bx.set_xlabel("dD_f (MPa^-1)")
-    bx.set_ylabel("mean bond damage per pass, 2nd half of each run (-)")
-    bx.legend(fontsize=6)
-    bx.set_title("beside it: the fatigue (not a wear rate)", fontsize=9)
+    for a, ylabel, title in (
+        (ax, "steady wear rate z_m^w / t (mm/s)", "wear rate against dD_f (seed 1, p_lim 800 MPa)"),
+        (bx, "mean bond damage per pass, 2nd half of each run (-)",
+         "beside it: the fatigue (not a wear rate; a run on its plateau gains little)"),
+    ):
+        a.set_xscale("log")
+        a.set_yscale("log")
+        a.set_xlabel("dD_f (MPa^-1)")
+        a.set_ylabel(ylabel)
+        a.legend(fontsize=6)
+        a.set_title(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
