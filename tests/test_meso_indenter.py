@@ -181,6 +181,7 @@ def _scratch_toml(path, **scratch):
     return path
 
 
+@pytest.mark.slow
 def test_scratch_run_means_and_the_command_line(tmp_path):
     # python -m jaxwear.meso on a small scratch scene (2 passes over 20 um): the files, the
     # per-pass means recomputed from scratch.csv's records by the stated windows (pass 1 from
@@ -225,6 +226,7 @@ def test_scratch_run_means_and_the_command_line(tmp_path):
     assert not (tmp_path / "c").exists()
 
 
+@pytest.mark.slow
 def test_window_depths_match_the_loop_and_their_gradient_central_differences():
     # scratch_window_depths against a plain scan of the steps (the same windows' means, to
     # rounding), and its reverse-mode gradient through checkpointed blocks against central
