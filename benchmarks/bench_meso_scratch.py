@@ -146,20 +146,23 @@ def report():
                      f"{p['compile_s']:.0f} | {p['cpu_per_step'] * 1e3:.2f} | "
                      f"{p['wall_per_step'] * 1e3:.2f} | {p['updates_per_step']:.0f} | "
                      f"{p['projected_cpu_s'] / 60:.1f} | {p['load']:.1f} |")
-        L.append("")
+        L.append("\nThe probe times 300 steps right after compilation at the load shown; a full "
+                 "run's CPU per step (below) is the steadier figure.\n")
     runs = data.get("runs", {})
     if runs:
         L.append("## Three passes\n")
-        L.append("| size | steps | compile (s) | run (s) | steps/s | contact updates/s | "
+        L.append("| size | steps | compile (s) | run (s) | CPU a step (ms) | steps/s | "
+                 "contact updates/s | "
                  "pass | mean depth (um) | mean friction | wear depth h_{s-1} (um) | "
                  "experiment h_r,s - h_r,1 (um) |")
-        L.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+        L.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
         for k, r in runs.items():
             for q in r["passes"]:
                 e = r["experimental_wear_depth"][q["index"] - 1]
                 head = (f"| {k} | {r['steps']} | {r['compile_s']:.0f} | {r['run_s']:.0f} | "
+                        f"{r['cpu_s'] / r['steps'] * 1e3:.2f} | "
                         f"{r['steps_per_s']:.0f} | {r['contact_updates_per_s']:.3g} |"
-                        if q["index"] == 1 else "| | | | | | |")
+                        if q["index"] == 1 else "| | | | | | | |")
                 L.append(f"{head} {q['index']} | {q['mean_depth'] * 1e6:.3f} | "
                          f"{q['mean_friction']:.3f} | {q['wear_depth'] * 1e6:.3f} | "
                          f"{e * 1e6:.3f} |")
@@ -180,6 +183,8 @@ def main():
     elif mode == "run":
         for size in sys.argv[2:]:
             _store("runs", {size: run(size)})
+    elif mode != "report":
+        raise SystemExit(f"mode {mode!r}: valid modes are probe, run, report")
     report()
 
 
