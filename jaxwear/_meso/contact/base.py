@@ -66,6 +66,11 @@ class AbstractRelaxation(eqx.Module):
         """``min(max(x, lo), hi)`` (``lo <= hi``)."""
         return self.minimum(self.maximum(x, lo, scale), hi, scale)
 
+    def ratchet(self, history: ArrayLike, candidate: ArrayLike, scale: ArrayLike) -> Array:
+        """``max(history, candidate)`` for a history variable (damage): never below `history`
+        and never above the exact maximum, so that a relaxed history does not creep."""
+        return jnp.maximum(history, candidate)
+
 
 class ExactRelaxation(AbstractRelaxation):
     """The exact, piecewise law: ``jnp.where`` and ``jnp.maximum``."""
@@ -89,8 +94,10 @@ class SmoothRelaxation(AbstractRelaxation):
     With the width ``w = temperature * scale`` of each switch:
     ``select = a s + b (1 - s)`` with ``s = sigmoid(margin / w)``;
     ``maximum(a, b) = w log(exp(a / w) + exp(b / w))`` (exceeds the max by at most ``w log 2``);
-    ``absolute(x) = maximum(x, -x)``. Every output converges to the exact law as
-    ``temperature -> 0`` (the measured error is tabulated in ``docs/contact_laws.md``).
+    ``absolute(x) = maximum(x, -x)``; ``ratchet(h, c) = h + w s((c - h) / w)`` with the C1 ramp
+    ``s`` (0 below 0, z^2 / 2 on [0, 1], z - 1/2 above), for history variables. Every output
+    converges to the exact law as ``temperature -> 0`` (the measured error is tabulated in
+    ``docs/contact_laws.md``).
 
     **Arguments:**
 
@@ -117,6 +124,15 @@ class SmoothRelaxation(AbstractRelaxation):
 
     def absolute(self, x, scale):
         return self.maximum(x, -jnp.asarray(x), scale)
+
+    def ratchet(self, history, candidate, scale):
+        # history + w s((candidate - history) / w), s the C1 ramp (0 below 0, z^2 / 2 on [0, 1],
+        # z - 1/2 above): a log-sum-exp maximum would add up to w log 2 every step a bond sits at
+        # its limit, and the damage would creep to 1
+        w = self._w(scale)
+        h = jnp.asarray(history)
+        z = jnp.clip((jnp.asarray(candidate) - h) / w, 0.0, None)
+        return h + w * jnp.where(z < 1.0, 0.5 * z * z, z - 0.5)
 
 
 EXACT = ExactRelaxation()

@@ -350,7 +350,7 @@ def czm_fatigue(
     x = jnp.where(
         stable, g_max + (G - g_max - c_e * p_max) / jnp.where(stable, den, 1.0), d_res
     )
-    D_m = rel.maximum(rel.clip((x - d_lim) / (d_res - d_lim), 0.0, 1.0, 1.0), D, 1.0)
+    D_m = rel.ratchet(D, rel.clip((x - d_lim) / (d_res - d_lim), 0.0, 1.0, 1.0), 1.0)
     D_m = jnp.minimum(D_m, 1.0)  # exact bound, so that D stays in [0, 1] when relaxed too
     g_max_m = d_lim * (1.0 - D_m) + d_res * D_m
     p_max_m = params.p_lim * (1.0 - D_m) + params.p_res * D_m
