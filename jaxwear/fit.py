@@ -1,4 +1,4 @@
-"""Command line calibration: ``python -m jaxwear.fit rheology|scratch FILE.csv ...``.
+"""Command line calibration: ``python -m jaxwear.fit rheology|scratch|czm|wear FILE.csv ...``.
 
 Fits a flow curve (Herschel–Bulkley, Bingham, power law, Herschel–Bulkley–Papanastasiou) or
 the multi-pass scratch hardening law to a CSV file, writes ``fit.json`` and ``fit.png`` into an
@@ -51,6 +51,13 @@ Calibrate jaxwear's input laws from measured curves. All quantities are SI.
             with columns pass and either residual_depth (m) or scratch_hardness (Pa); the
             hardness is computed from the depth by H_s = F_s / (pi a^2 / 2),
             a = sqrt(2 R h - h^2), with --load F_s and --radius R.
+  czm:      fit the cohesive law's p_lim and p_res (Pa; --params adds the indenter's
+            cohesion) to a CSV with columns pass and wear_depth_um (h_s - h_1, passes 2..n)
+            or residual_depth_um (passes 1..n), optional friction (-) and sigma_um (um),
+            through jaxwear's numerical scratch (--scene, a [scratch] scene; default: the
+            calibration scene) with its contact laws smoothly relaxed (--temperature) and
+            deactivation off: Levenberg-Marquardt with a forward-mode Jacobian, or optax
+            L-BFGS; the Jacobian is checked against central differences at the fit.
   wear:     fit H_star [Pa] and r_d [m] of the multiscale wear law (B.37-B.41) through the
             core-drill wear transient to a CSV with columns sliding_distance_m (m),
             protrusion_um and clearance_um (um, from the diamond tip); the measured PWR and CWR
@@ -401,6 +408,186 @@ def _scratch(args) -> int:
     ax.legend(fontsize=8)
     fig.tight_layout()
     _print_table([payload])
+    _finish(target, payload, fig)
+    return 0
+
+
+def _czm_arguments(c: argparse.ArgumentParser) -> None:
+    c.add_argument("file", type=Path, metavar="FILE.csv",
+                   help="CSV with a header row: pass and wear_depth_um (passes 2..n) or "
+                   "residual_depth_um (passes 1..n); optional friction (-) and sigma_um (um)")
+    c.add_argument("--scene", type=Path, metavar="SCENE.toml",
+                   help="the scratch scene ([scratch] section; default: jaxwear's calibration "
+                   "scene, the thesis's scratch on a 40 x 10 um matrix, see "
+                   "docs/numerical_scratch.md)")
+    c.add_argument("--params", default="p_lim,p_res", metavar="LIST",
+                   help="the parameters to fit, comma-separated, from p_lim, p_res, cohesion "
+                   "(default: p_lim,p_res)")
+    c.add_argument("--temperature", type=_positive_float("-"), default=0.1, metavar="T",
+                   help="the smooth relaxation's temperature of the contact laws for the "
+                   "gradient (default: 0.1)")
+    c.add_argument("--solver", choices=("lm", "lbfgs"), default="lm",
+                   help="lm: Levenberg-Marquardt, Jacobian by forward mode (default); lbfgs: "
+                   "optax L-BFGS, gradient by reverse mode")
+    c.add_argument("--max-steps", type=_positive_int, default=8, metavar="N",
+                   help="iteration cap (default: 8); a fit that has not converged within it "
+                   "exits with code 1")
+    c.add_argument("--out", type=Path, metavar="DIR", help=_OUT_HELP)
+
+
+def _czm_table(path, header, rows):
+    """pass numbers and the targets of a czm file: (passes, wear m (passes 2..n), friction or
+    None (passes 1..n), sigma m or None)."""
+    n = _column(path, header, rows, "pass", "-")
+    if np.any(n != np.round(n)):
+        raise InputError(f"{path}: column 'pass' must hold whole pass numbers 1, 2, ...")
+    n = n.astype(int)
+    if "wear_depth_um" in header and "residual_depth_um" in header:
+        raise InputError(f"{path}: give one of the columns 'wear_depth_um', 'residual_depth_um'")
+    if "residual_depth_um" in header:
+        if not np.array_equal(n, np.arange(1, n.size + 1)):
+            raise InputError(f"{path}: with residual_depth_um, column 'pass' must be 1, 2, ..., "
+                             f"n in order (found {n.tolist()})")
+        h = _column(path, header, rows, "residual_depth_um", "um") * 1e-6
+        wear, first = h[1:] - h[0], 1
+    elif "wear_depth_um" in header:
+        w = _column(path, header, rows, "wear_depth_um", "um", positive=False) * 1e-6
+        first = int(n[0])
+        if first not in (1, 2) or not np.array_equal(n, np.arange(first, first + n.size)):
+            raise InputError(f"{path}: with wear_depth_um, column 'pass' must be 2, 3, ..., n "
+                             f"(or 1, 2, ..., n with 0 at pass 1) in order (found {n.tolist()})")
+        if first == 1 and w[0] != 0:
+            raise InputError(f"{path}: line 2, column 'wear_depth_um': pass 1's wear depth "
+                             f"is 0 by definition (C.25), found {w[0]:g}")
+        wear = w[1:] if first == 1 else w
+    else:
+        raise InputError(f"{path}: missing column 'wear_depth_um' or 'residual_depth_um' "
+                         f"(found: {', '.join(header) or 'none'})")
+    n_passes = wear.size + 1
+    if n_passes < 2:
+        raise InputError(f"{path}: a wear depth needs a second pass (found passes {n.tolist()})")
+    friction = sigma = None
+    if "friction" in header:
+        f = _column(path, header, rows, "friction", "-")
+        if f.size != n_passes:
+            raise InputError(f"{path}: column 'friction' needs one value per pass 1..{n_passes}"
+                             " (pass 1 included)")
+        friction = f
+    if "sigma_um" in header:
+        sg = _column(path, header, rows, "sigma_um", "um") * 1e-6
+        sigma = sg[-wear.size:]
+    return n_passes, wear, friction, sigma
+
+
+def _czm(args) -> int:
+    import jax.numpy as jnp  # noqa: F401  (x64 through jaxwear)
+
+    from . import SmoothRelaxation
+    from ._meso.engine.scene import CALIBRATION_SCRATCH, build_scene, load_scene, scene_digest
+    from ._meso.engine.scratch_fit import (
+        SCRATCH_FIT_PARAMETERS,
+        fit_scratch_czm,
+        scratch_objective,
+    )
+    from ._meso.engine.state import initial_state
+
+    header, rows = _read_csv(args.file)
+    n_passes, wear, friction, sigma = _czm_table(args.file, header, rows)
+    names = tuple(x.strip() for x in args.params.split(",") if x.strip())
+    bad = [x for x in names if x not in SCRATCH_FIT_PARAMETERS]
+    if bad or not names or len(set(names)) != len(names):
+        raise InputError(f"--params {args.params}: each must be one of "
+                         f"{', '.join(SCRATCH_FIT_PARAMETERS)}, once")
+    if args.scene is not None:
+        if not args.scene.is_file():
+            raise InputError(f"--scene {args.scene}: no such file")
+        try:
+            cfg = load_scene(str(args.scene))
+        except ValueError as e:
+            raise InputError(f"--scene {args.scene}: {str(e).splitlines()[0]}") from None
+        source = str(args.scene)
+    else:
+        cfg = load_scene(CALIBRATION_SCRATCH)
+        source = "jaxwear calibration scene (CALIBRATION_SCRATCH)"
+    if cfg["debris"]["n_grains"] > 0 or cfg["scratch"]["passes"] == 0:
+        raise InputError(f"--scene {args.scene}: not a scratch scene ([scratch] passes > 0 and "
+                         "[debris] n_grains = 0)")
+    values = {k: dict(v) for k, v in cfg.values.items()}
+    deactivation = values["scratch"]["deactivation"]
+    values["scratch"].update(passes=n_passes, deactivation=0.0)
+    cfg = load_scene(values)
+    target = _output_dir(args.file, args.out)
+    if deactivation != 0:
+        print(f"note: deactivation = {deactivation:g} d_m is switched off for the fit (an "
+              "ejected grain is a jump in the wear depth: no gradient)", file=sys.stderr)
+    micro, _, model, info = build_scene(cfg)
+    import equinox as eqx
+
+    model = eqx.tree_at(lambda m: m.relaxation, model, SmoothRelaxation(args.temperature))
+    obj = scratch_objective(model, initial_state(model), n_passes, names,
+                            skip_first=cfg["scratch"]["skip_first"])
+    print(f"czm: {model.n_matrix} grains, {obj.steps} steps a scratch of {n_passes} passes; "
+          f"fitting {', '.join(names)}", file=sys.stderr)
+    fit = fit_scratch_czm(
+        obj, wear, sigma=sigma, friction=friction, solver=args.solver,
+        max_steps=args.max_steps,
+        progress=lambda k, p, c: print(
+            f"  iteration {k}: " + ", ".join(f"{n} = {v / 1e9:.4g} GPa" for n, v in p.items())
+            + f", cost {c:.4g}", file=sys.stderr),
+    )
+    if not fit.converged:
+        raise RuntimeError(f"the czm fit did not converge: {fit.message}")
+    units = {n: "Pa" for n in names}
+    start = {n: float(v) for n, v in zip(names, np.asarray(obj.x0), strict=True)}
+    payload = {
+        "model": "czm_scratch",
+        "params": fit.params,
+        "stderr": {k: (None if v is None else _finite_or_none(v)) for k, v in fit.stderr.items()},
+        "units": units,
+        "start": start,
+        "wear_depth_m": {"model": fit.wear.tolist(), "data": fit.target_wear.tolist(),
+                         "passes": list(range(2, n_passes + 1))},
+        "friction": (None if friction is None else
+                     {"model": fit.friction.tolist(), "data": friction.tolist()}),
+        "residual": fit.residual.tolist(),
+        "weighted": sigma is not None,
+        "cost": fit.cost,
+        "gradient_check": fit.gradient_check,
+        "scratch_runs": {"forward": fit.n_forward, "tangent": fit.n_tangent,
+                         "reverse": fit.n_reverse},
+        "cpu_seconds": fit.seconds,
+        "solver": fit.solver,
+        "message": fit.message,
+        "history": fit.history,
+        "temperature": args.temperature,
+        "scene": source,
+        "scene_digest": scene_digest(cfg),
+        "deactivation": "off (an ejection is a jump)",
+        "n_grains": int(model.n_matrix),
+        "input": str(args.file),
+    }
+    plt = _pyplot()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4.2))
+    k = np.arange(2, n_passes + 1)
+    a1.plot(k, wear * 1e6, "o", color="k", label="data")
+    a1.plot(k, fit.wear * 1e6, "s-", label="jaxwear at the fit")
+    a1.set_xlabel("pass")
+    a1.set_ylabel("wear depth h_s - h_1 (um)")
+    a1.set_xticks(k)
+    a1.set_title(", ".join(f"{n} = {fit.params[n] / 1e9:.3g} GPa" for n in names), fontsize=9)
+    a1.legend(fontsize=8)
+    a2.semilogy([h["cost"] for h in fit.history], "o-")
+    a2.set_xlabel("accepted iterate")
+    a2.set_ylabel("cost (half the sum of squared residuals)")
+    a2.set_title(f"{fit.solver}: {fit.n_forward} forward + {fit.n_tangent} tangent runs",
+                 fontsize=9)
+    fig.tight_layout()
+    print(f"{'parameter':<11}{'value':>14}{'stderr':>14}  unit")
+    for n in names:
+        se = payload["stderr"][n]
+        print(f"{n:<11}{fit.params[n]:14.6g}{se if se is not None else 'none':>14}  Pa")
+    for k, (a, b) in enumerate(zip(fit.wear, wear, strict=True)):
+        print(f"h{k + 2} - h1: {a * 1e6:.4f} um (data {b * 1e6:.4f} um)")
     _finish(target, payload, fig)
     return 0
 
@@ -841,6 +1028,16 @@ _COMMANDS: dict[str, _Command] = {
         description="Fit H_s = H_star + delta_H exp(-kappa n) to multi-pass scratch data.",
         arguments=_scratch_arguments,
         run=_scratch,
+    ),
+    "czm": _Command(
+        help="fit the cohesive law (p_lim, p_res, optionally the indenter's cohesion) to "
+        "multi-pass scratch wear depths through the numerical scratch: columns pass, "
+        "wear_depth_um or residual_depth_um",
+        description="Fit the cohesive law's p_lim and p_res (Pa; optionally the indenter "
+        "contact's cohesion Gamma) to the wear depths h_s - h_1 of a multi-pass scratch "
+        "(C.25-C.26) by gradient through jaxwear's numerical scratch.",
+        arguments=_czm_arguments,
+        run=_czm,
     ),
     "wear": _Command(
         help="fit H_star and r_d of the multiscale wear law through the core-drill transient: "

@@ -31,6 +31,7 @@ __all__ = [
     "check_no_overlap",
     "DEFAULTS",
     "THESIS_SCRATCH",
+    "CALIBRATION_SCRATCH",
 ]
 
 DEFAULTS: dict[str, dict[str, float | int]] = {
@@ -143,6 +144,15 @@ THESIS_SCRATCH = {
     "bond": {"youngs_modulus": 211e9, "k0": 1e20, "p_lim": 12e9, "p_res": 6e9, "p_f": 10e6,
              "dD_f": 0.0, "delta_ratio": 2e-9 / (12e9 / 1e20)},
     "scratch": {"passes": 3},
+}
+
+
+# the scene `python -m jaxwear.fit czm` calibrates on by default: the thesis's scratch on a
+# matrix of 40 x 10 um (75 grains) with nodes every 0.5 um, so that a fit's dozen scratches take
+# minutes on a CPU (docs/numerical_scratch.md, "Calibration by gradient")
+CALIBRATION_SCRATCH = {
+    **{k: dict(v) for k, v in THESIS_SCRATCH.items()},
+    "matrix": {"length": 40e-6, "thickness": 10e-6, "node_spacing": 0.5e-6},
 }
 
 

@@ -394,10 +394,11 @@ def plot_scratch_maps(micro, model, run: ScratchRun, path: str, depth: float = 2
 # ---------------------------------------------------------------- differentiable form
 
 
-def scratch_window_depths(model, state, windows, n_blocks: int, block: int):
-    """Mean indentation depths (m) over windows of steps, differentiable (reverse mode through
-    ``n_blocks`` blocks of ``block`` steps, each under ``jax.checkpoint``: the memory holds one
-    state per block plus one block's residuals).
+def scratch_window_means(model, state, windows, n_blocks: int, block: int):
+    """Mean indentation depths (m) and mean apparent friction ``-F_x / F_s`` (-) over windows of
+    steps, differentiable (reverse mode through ``n_blocks`` blocks of ``block`` steps, each
+    under ``jax.checkpoint``: the memory holds one state per block plus one block's residuals;
+    forward mode holds one state and its tangents, whatever the steps).
 
     **Arguments:**
 
@@ -408,7 +409,8 @@ def scratch_window_depths(model, state, windows, n_blocks: int, block: int):
       last``); e.g. the steps of each pass.
     - `n_blocks`, `block`: static ints (steps = product; the windows must end by then).
 
-    **Returns:** (nw,) mean depth ``y_tip(0) - y_tip`` over each window's steps (m).
+    **Returns:** ``(depth, friction)``, each (nw,): the mean of ``y_tip(0) - y_tip`` (m) and of
+    ``-F_x / F_s`` over each window's steps.
     """
     lo = jnp.asarray([w[0] for w in windows])
     hi = jnp.asarray([w[1] for w in windows])
@@ -419,15 +421,18 @@ def scratch_window_depths(model, state, windows, n_blocks: int, block: int):
         )
     y0 = state.workpiece[1]
     k0 = state.step
+    load = model.pressure * model.length
 
     @jax.checkpoint
     def run_block(carry):
         def body(c, _):
-            s, acc = c
-            s, _ = meso_step(model, s)
+            s, acc_h, acc_f = c
+            s, info = meso_step(model, s)
             k = s.step - k0 - 1
             inside = (k >= lo) & (k < hi)
-            return (s, acc + jnp.where(inside, y0 - s.workpiece[1], 0.0)), None
+            acc_h = acc_h + jnp.where(inside, y0 - s.workpiece[1], 0.0)
+            acc_f = acc_f + jnp.where(inside, -info.workpiece_force[0], 0.0)
+            return (s, acc_h, acc_f), None
 
         return jax.lax.scan(body, carry, None, length=block)[0]
 
@@ -435,5 +440,11 @@ def scratch_window_depths(model, state, windows, n_blocks: int, block: int):
         return run_block(c), None
 
     acc0 = jnp.zeros(len(windows), state.workpiece.dtype)
-    (_, acc), _ = jax.lax.scan(outer, (state, acc0), None, length=n_blocks)
-    return acc / (hi - lo)
+    (_, acc_h, acc_f), _ = jax.lax.scan(outer, (state, acc0, acc0), None, length=n_blocks)
+    return acc_h / (hi - lo), acc_f / ((hi - lo) * load)
+
+
+def scratch_window_depths(model, state, windows, n_blocks: int, block: int):
+    """The depths of :func:`scratch_window_means` alone: (nw,) mean ``y_tip(0) - y_tip`` over
+    each window's steps (m)."""
+    return scratch_window_means(model, state, windows, n_blocks, block)[0]
