@@ -37,6 +37,7 @@ TEMPERATURE = 0.1
 GRID_P_LIM = (3e9, 6e9, 9e9, 12e9)
 GRID_P_RES = (1e9, 3e9, 6e9, 9e9)  # p_res <= p_lim kept: 13 points (the thesis ran a dozen)
 SYNTHETIC = {"p_lim": 10e9, "p_res": 4.5e9}  # the round trip's truth
+SMOOTH_WIDTH = 0.25  # smooth deactivation's width, in units of l_de = d_m
 FD_STEP = 0.03  # central differences in the fit's coordinates (3 % of the parameters)
 
 
@@ -53,7 +54,8 @@ def _store(key, value):
     JSON.write_text(json.dumps(data, indent=1))
 
 
-def _objective(block=200, passes=PASSES, exact=False, names=("p_lim", "p_res"), **scratch):
+def _objective(block=200, passes=PASSES, exact=False, names=("p_lim", "p_res"), smooth=None,
+               **scratch):
     """The calibration scene's scratch as a function of log-parameters: relaxed without
     deactivation (the differentiable model), or with ``exact=True`` the thesis's model (exact
     laws, deactivation at ``scratch["deactivation"]`` d_m, default 1)."""
@@ -65,11 +67,15 @@ def _objective(block=200, passes=PASSES, exact=False, names=("p_lim", "p_res"), 
     from jaxwear._meso.engine.state import initial_state
 
     sc = {k: dict(v) for k, v in CALIBRATION_SCRATCH.items()}
-    sc["scratch"].update(passes=passes, deactivation=0.0 if not exact else 1.0)
+    sc["scratch"].update(passes=passes, deactivation=0.0 if not (exact or smooth) else 1.0)
     sc["scratch"].update(scratch)
     micro, _, model, info = build_scene(load_scene(sc))
     if not exact:
         model = eqx.tree_at(lambda m: m.relaxation, model, jw.SmoothRelaxation(TEMPERATURE))
+    if smooth:
+        from jaxwear._meso.engine.scratch_fit import smooth_deactivation
+
+        model = smooth_deactivation(model, smooth * float(model.ejection_length))
     return scratch_objective(model, initial_state(model), passes, names, block=block)
 
 
@@ -226,12 +232,12 @@ def _fit_entry(fit, obj):
     }
 
 
-def fit(jacobian="forward"):
+def fit(jacobian="forward", smooth=None):
     """Levenberg-Marquardt to the experiment with the given Jacobian ("forward": forward-mode
     differentiation through the scratch; "central": central differences of step FD_STEP)."""
     from jaxwear._meso.engine.scratch_fit import fit_scratch_czm
 
-    obj = _objective()
+    obj = _objective(smooth=smooth)
     wear, sigma = _targets()
     t0 = time.time()
     res = fit_scratch_czm(obj, wear, sigma=sigma, max_steps=12, jacobian=jacobian,
@@ -240,7 +246,8 @@ def fit(jacobian="forward"):
     e = _fit_entry(res, obj)
     e["wall"] = time.time() - t0
     e["jacobian"] = jacobian
-    _store(f"fit_{jacobian}", e)
+    e["smooth_deactivation"] = smooth
+    _store(f"fit_{jacobian}" + ("_smooth" if smooth else ""), e)
     print(e, flush=True)
 
 
@@ -385,7 +392,8 @@ def main():
 
     what = sys.argv[1] if len(sys.argv) > 1 else "report"
     {"costs": costs, "grid": grid, "grid_exact": lambda: grid(True), "sens": sensitivities,
-     "cliff": cliff, "fit": fit, "fit_central": lambda: fit("central"),
+     "cliff": cliff, "fit": fit, "fit_smooth": lambda: fit(smooth=SMOOTH_WIDTH),
+     "fit_central": lambda: fit("central"),
      "roundtrip": roundtrip, "report": report}[what]()
 
 

@@ -56,8 +56,9 @@ Calibrate jaxwear's input laws from measured curves. All quantities are SI.
             or residual_depth_um (passes 1..n), optional friction (-) and sigma_um (um),
             through jaxwear's numerical scratch (--scene, a [scratch] scene; default: the
             calibration scene) with its contact laws smoothly relaxed (--temperature) and
-            deactivation off: Levenberg-Marquardt with a forward-mode Jacobian, or optax
-            L-BFGS; the Jacobian is checked against central differences at the fit.
+            its deactivation smooth (--deactivation-width): Levenberg-Marquardt with a
+            forward-mode Jacobian, or optax L-BFGS; the Jacobian is checked against central
+            differences at the fit.
   wear:     fit H_star [Pa] and r_d [m] of the multiscale wear law (B.37-B.41) through the
             core-drill wear transient to a CSV with columns sliding_distance_m (m),
             protrusion_um and clearance_um (um, from the diamond tip); the measured PWR and CWR
@@ -88,6 +89,21 @@ def _positive_float(unit):
             ) from None
         if not (math.isfinite(v) and v > 0):
             raise argparse.ArgumentTypeError(f"{text} must be a finite number > 0 ({unit})")
+        return v
+
+    return parse
+
+
+def _nonnegative_float(unit):
+    def parse(text):
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"cannot parse {text!r} as a number ({unit})"
+            ) from None
+        if not (math.isfinite(v) and v >= 0):
+            raise argparse.ArgumentTypeError(f"{text} must be a finite number >= 0 ({unit})")
         return v
 
     return parse
@@ -426,6 +442,11 @@ def _czm_arguments(c: argparse.ArgumentParser) -> None:
     c.add_argument("--temperature", type=_positive_float("-"), default=0.1, metavar="T",
                    help="the smooth relaxation's temperature of the contact laws for the "
                    "gradient (default: 0.1)")
+    c.add_argument("--deactivation-width", type=_nonnegative_float("l_de"), default=0.25,
+                   metavar="W", help="the smooth deactivation's width in units of the scene's "
+                   "deactivation length l_de: a grain's forces fade as sigmoid((l_de - |dy|) / "
+                   "(W l_de)) instead of its removal at l_de, a jump (default: 0.25; 0: no "
+                   "deactivation)")
     c.add_argument("--solver", choices=("lm", "lbfgs"), default="lm",
                    help="lm: Levenberg-Marquardt, Jacobian by forward mode (default); lbfgs: "
                    "optax L-BFGS, gradient by reverse mode")
@@ -488,6 +509,7 @@ def _czm(args) -> int:
         SCRATCH_FIT_PARAMETERS,
         fit_scratch_czm,
         scratch_objective,
+        smooth_deactivation,
     )
     from ._meso.engine.state import initial_state
 
@@ -514,16 +536,22 @@ def _czm(args) -> int:
                          "[debris] n_grains = 0)")
     values = {k: dict(v) for k, v in cfg.values.items()}
     deactivation = values["scratch"]["deactivation"]
-    values["scratch"].update(passes=n_passes, deactivation=0.0)
+    if args.deactivation_width == 0:
+        values["scratch"]["deactivation"] = 0.0
+    values["scratch"].update(passes=n_passes)
     cfg = load_scene(values)
     target = _output_dir(args.file, args.out)
-    if deactivation != 0:
-        print(f"note: deactivation = {deactivation:g} d_m is switched off for the fit (an "
-              "ejected grain is a jump in the wear depth: no gradient)", file=sys.stderr)
+    if deactivation != 0 and args.deactivation_width == 0:
+        print(f"note: deactivation = {deactivation:g} d_m is switched off for the fit "
+              "(--deactivation-width 0)", file=sys.stderr)
     micro, _, model, info = build_scene(cfg)
     import equinox as eqx
 
     model = eqx.tree_at(lambda m: m.relaxation, model, SmoothRelaxation(args.temperature))
+    l_de = float(model.ejection_length)
+    smooth = math.isfinite(l_de) and args.deactivation_width > 0
+    if smooth:
+        model = smooth_deactivation(model, args.deactivation_width * l_de)
     obj = scratch_objective(model, initial_state(model), n_passes, names,
                             skip_first=cfg["scratch"]["skip_first"])
     print(f"czm: {model.n_matrix} grains, {obj.steps} steps a scratch of {n_passes} passes; "
@@ -562,7 +590,8 @@ def _czm(args) -> int:
         "temperature": args.temperature,
         "scene": source,
         "scene_digest": scene_digest(cfg),
-        "deactivation": "off (an ejection is a jump)",
+        "deactivation": ({"length_m": l_de, "smooth_width_m": args.deactivation_width * l_de}
+                         if smooth else "off"),
         "n_grains": int(model.n_matrix),
         "input": str(args.file),
     }

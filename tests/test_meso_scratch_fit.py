@@ -182,7 +182,7 @@ def test_round_trip_and_the_command_line(tmp_path):
     inp = tmp_path / "synthetic.csv"
     inp.write_text("pass,wear_depth_um\n" + "".join(
         f"{k + 2},{float(x) * 1e6!r}\n" for k, x in enumerate(w)))
-    scene = _toml(tmp_path / "tiny.toml", {**TINY, "scratch": {"passes": 3, "deactivation": 1.0}})
+    scene = _toml(tmp_path / "tiny.toml", {**TINY, "scratch": {"passes": 3, "deactivation": 0.0}})
     out = tmp_path / "fit"
     assert main(["czm", str(inp), "--scene", str(scene), "--out", str(out),
                  "--temperature", str(TEMPERATURE), "--max-steps", "8"]) == 0
@@ -192,4 +192,42 @@ def test_round_trip_and_the_command_line(tmp_path):
     np.testing.assert_allclose(fit["params"]["p_res"], truth[1], rtol=0.1)
     assert fit["params"]["p_res"] < fit["params"]["p_lim"]
     assert fit["scratch_runs"]["forward"] >= 2 and fit["gradient_check"]["step"] == 1e-2
-    assert fit["deactivation"].startswith("off") and fit["n_grains"] == 22
+    assert fit["deactivation"] == "off" and fit["n_grains"] == 22
+
+
+def test_smooth_deactivation_weights_a_grains_forces_by_its_displacement():
+    # one square grain bonded to the base under the indenter, lifted by dy: with the smooth
+    # deactivation every force on it (bond and indenter) is the removal-free force times
+    # sigmoid((l_de - |dy|) / w), the indenter's reaction with it, and no grain is removed
+    from jaxwear._meso.engine.geometry import square_grid_microstructure
+    from jaxwear._meso.engine.indenter import Indenter
+    from jaxwear._meso.engine.model import LawSet, build_model
+    from jaxwear._meso.engine.scratch_fit import smooth_deactivation
+    from jaxwear._meso.engine.step import forces, meso_step
+
+    a, k0, l_de, w = 40e-6, 1e15, 1e-6, 0.2e-6
+    micro = square_grid_microstructure(1, 1, a, periodic=False, base=True)
+    bond = jw.CZMParams(k0=k0, p_lim=1e12, delta_res=2.5e12 / k0, dD_f_n=0.0)
+    ind = Indenter(radius=100e-6, load=1e3, velocity=1.0, mass=1e-4, k0=k0, spacing=0.1e-6)
+    hard = build_model(micro, None, laws=LawSet(bond=bond), indenter=ind, ejection_length=l_de,
+                       ejection_vertical=True)
+    soft = smooth_deactivation(hard, w)
+    with pytest.raises(ValueError, match="width"):
+        smooth_deactivation(hard, 0.0)
+    for dy in (0.0, 0.5e-6, 1e-6, 1.4e-6):
+        s = initial_state(hard)
+        s = eqx.tree_at(lambda s: (s.position, s.workpiece), s,
+                        (s.position.at[0, 1].add(dy), jnp.array([a / 2, a + dy - 20e-9, 0.0])))
+        Fh, Th, wph, *_ = forces(hard, s, s.nlist, s.contacts)
+        Fs, Ts, wps, *_ = forces(soft, s, s.nlist, s.contacts)
+        alpha = 1.0 / (1.0 + np.exp(-(l_de - np.hypot(dy, 1e-3 * w)) / w))
+        assert abs(float(Fh[0, 1])) > 0 and abs(float(wph[1])) > 0
+        np.testing.assert_allclose(np.asarray(Fs), alpha * np.asarray(Fh), rtol=1e-12,
+                                   atol=1e-30)
+        np.testing.assert_allclose(np.asarray(wps), alpha * np.asarray(wph), rtol=1e-12)
+        assert bool(meso_step(soft, s)[0].active[0])
+    s = initial_state(hard)
+    s = eqx.tree_at(lambda s: s.position, s, s.position.at[0, 1].add(1.4e-6))
+    bonds = eqx.tree_at(lambda b: b.damage, s.bonds, jnp.ones_like(s.bonds.damage))
+    s = eqx.tree_at(lambda s: s.bonds, s, bonds)
+    assert not bool(meso_step(hard, s)[0].active[0])  # removed at l_de without it

@@ -219,6 +219,10 @@ class MesoModel(eqx.Module):
     has_base_law: bool = eqx.field(static=True, default=False)
     has_indenter: bool = eqx.field(static=True, default=False)
     ejection_vertical: bool = eqx.field(static=True, default=False)
+    # smooth deactivation (for gradients): instead of removing a grain at l_de, its interactions
+    # are weighted by sigmoid((l_de - |dy|) / ejection_width) (scratch_fit.smooth_deactivation)
+    smooth_ejection: bool = eqx.field(static=True, default=False)
+    ejection_width: Float[Array, ""] | float = 0.0
 
     @property
     def n_bodies(self) -> int:

@@ -43,7 +43,7 @@ from ..._validation import check_positive, check_range
 from .scratch import scratch_window_means
 
 __all__ = ["SCRATCH_FIT_PARAMETERS", "ScratchObjective", "ScratchCalibration",
-           "scratch_objective", "fit_scratch_czm"]
+           "scratch_objective", "fit_scratch_czm", "smooth_deactivation"]
 
 # the parameters a scratch fit may move, Pa: the bonds' peak and residual strengths, the
 # indenter contact's cohesion Gamma
@@ -70,6 +70,21 @@ def _set(model, names, values):
         if model.has_base_law:
             model = eqx.tree_at(lambda m, f=field: getattr(m.laws.base_bond, f), model, v)
     return model
+
+
+def smooth_deactivation(model, width: float):
+    """`model` with its deactivation made smooth, for gradients: a matrix grain is no longer
+    removed at the vertical displacement l_de (``model.ejection_length``, m; a jump in every
+    output) but every force on it (bonds, base, indenter) is weighted by
+    ``sigmoid((l_de - |dy|) / width)``, ``width`` in m (> 0); a pair by both its grains'
+    weights. As ``width -> 0`` it is the removal at l_de, less the grains' inertia after it.
+    """
+    check_positive("width", width, "m")
+    if not math.isfinite(float(model.ejection_length)):
+        raise ValueError("smooth_deactivation needs a finite deactivation length "
+                         "(model.ejection_length = inf: [scratch] deactivation = 0)")
+    return dataclasses.replace(model, smooth_ejection=True,
+                               ejection_width=jnp.asarray(float(width)))
 
 
 class ScratchObjective(eqx.Module):

@@ -97,6 +97,18 @@ def _ejected(model, pos, damage, active):
     return active & (model.kind == 0) & ~held & moved & (idx < model.n_matrix)
 
 
+def _presence(model, pos):
+    """(n,) weight of each body's interactions under a smooth deactivation: for a matrix grain
+    ``sigmoid((l_de - |dy|) / w)``, ``dy`` its vertical displacement from its reference and ``w``
+    the model's ``ejection_width`` (``|dy|`` smoothed over 1e-3 w); 1 for the other bodies."""
+    w = model.ejection_width
+    dy = pos[:, 1] - model.ref_position[:, 1]
+    ady = jnp.sqrt(dy * dy + (1e-3 * w) ** 2)
+    alpha = jax.nn.sigmoid((model.ejection_length - ady) / w)
+    idx = jnp.arange(model.n_bodies)
+    return jnp.where((idx < model.n_matrix) & (model.kind == 0), alpha, 1.0)
+
+
 def _loose(model, state):
     """(n,) bool: no base bond with ``D < 1`` (all broken, or none): the grains that rest on
     the base through the vertex contact of :func:`_base_terms` instead of their bonds."""
@@ -459,9 +471,13 @@ def forces(model, state, nlist, contacts):
     n_updates = jnp.asarray(0, jnp.int32)
     fr = _frames(state)
     loose = _loose(model, state) if model.has_base_contact else None
+    alpha = _presence(model, state.position) if model.smooth_ejection else None
     if model.has_bonds:
         fx, fy, ta, fbx, fby, tb, bi, _, _, _, bonds = _bond_terms(model, state, fr, loose)
         a = model.bond_a
+        if alpha is not None:  # a pair acts with both its grains' weights (action = reaction)
+            wab = alpha[a] * jnp.where(model.bond_b < 0, 1.0, alpha[bi])
+            fx, fy, ta, fbx, fby, tb = (x * wab for x in (fx, fy, ta, fbx, fby, tb))
         Fx = Fx.at[a].add(fx).at[bi].add(fbx)
         Fy = Fy.at[a].add(fy).at[bi].add(fby)
         T = T.at[a].add(ta).at[bi].add(tb)
@@ -471,12 +487,17 @@ def forces(model, state, nlist, contacts):
     if model.has_base_contact:
         fx, fy, tv, base, n_base = _base_terms(model, state, fr, loose)
         vb = model.vertex_body
+        if alpha is not None:
+            fx, fy, tv = fx * alpha[vb], fy * alpha[vb], tv * alpha[vb]
         Fx = Fx.at[vb].add(fx)
         Fy = Fy.at[vb].add(fy)
         T = T.at[vb].add(tv)
         n_updates = n_updates + n_base
     if model.has_indenter:
         fx, fy, tq, tb, tip, wp_force, n_tip = indenter_terms(model, state, fr)
+        if alpha is not None:
+            fx, fy, tq = fx * alpha[tb], fy * alpha[tb], tq * alpha[tb]
+            wp_force = jnp.stack([-jnp.sum(fx), -jnp.sum(fy)])
         Fx = Fx.at[tb].add(fx)
         Fy = Fy.at[tb].add(fy)
         T = T.at[tb].add(tq)
@@ -539,7 +560,7 @@ def meso_step(model, state):
     # ejection (C.19): a matrix grain displaced by l_de that no intact bond holds to the matrix
     active = state.active
     ejected_at = state.ejected_at
-    if model.has_bonds:
+    if model.has_bonds and not model.smooth_ejection:
         eject = _ejected(model, pos, bonds.damage, active)
         active = active & ~eject
         ejected_at = jnp.where(eject, state.time + dt, ejected_at)
