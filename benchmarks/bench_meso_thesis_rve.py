@@ -159,6 +159,13 @@ def _define_cases(steps, jump_passes):
                    {"bond": {"base_fatigue_ratio": 0.0}}),
             max(steps, REGIME_STEPS * 4 // 5), every=1000, group=("seeds80_base0",), seed=k,
             ddf=0.1, p_lim=800e6, h_m=20e-6)
+    for k in (1, 2, 3):  # the thesis's RVE (THESIS: L_x 200 um, h_TB 50 um, d_d 8.98 um)
+        CASES[f"hm20_L200_base0_seed{k}_ddf0.1"] = _case(
+            _merge(THESIS, {"scene": {"seed": k}, "numerics": {"capacity": 32,
+                                                              "cell_capacity": 48}},
+                   _bond(0.1), {"bond": {"base_fatigue_ratio": 0.0}}),
+            max(steps, REGIME_STEPS * 4 // 5), every=1000, group=("seeds200_base0",), seed=k,
+            ddf=0.1, p_lim=800e6, h_m=20e-6)
     CASES["hm20_plim50_ddf0.1"] = _case(
         _merge(R, {"matrix": {"thickness": 20e-6}}, _bond(0.1, 50e6)), max(steps, 150_000),
         group=("plim",), seed=1, ddf=0.1, p_lim=50e6, h_m=20e-6)
@@ -1226,6 +1233,7 @@ CAMPAIGN_STEPS = 50000
 SEED_GROUPS = {"seeds": "h_m 20 um, L_x 20 um", "seeds40": "h_m 20 um, L_x 40 um",
                "seeds40_base0": "h_m 20 um, L_x 40 um, base without fatigue",
                "seeds80_base0": "h_m 20 um, L_x 80 um, base without fatigue",
+               "seeds200_base0": "the thesis's RVE (L_x 200 um), base without fatigue",
                "seeds_hm8": "h_m 8 um, L_x 20 um"}
 # the dD_f sweeps (seed 1; case group -> label)
 SWEEP_GROUPS = {"ddf": "h_m 20 um, L_x 20 um, one law",
