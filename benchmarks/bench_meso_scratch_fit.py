@@ -251,6 +251,34 @@ def fit(jacobian="forward", smooth=None):
     print(e, flush=True)
 
 
+def fit_p_res(p_lim=9e9, jacobian="forward"):
+    """p_res alone at p_lim = 9 GPa (the thesis's calibrated p_lim; the weakly identified one
+    held) on the differentiable model with the smooth deactivation, from 6 GPa."""
+    import equinox as eqx
+
+    from jaxwear._meso.engine.scratch_fit import fit_scratch_czm
+
+    obj = _objective(smooth=SMOOTH_WIDTH, names=("p_res",))
+    obj = eqx.tree_at(lambda o: o.model.laws.bond.p_lim, obj, jnp_asarray(p_lim))
+    wear, sigma = _targets()
+    t0 = time.time()
+    res = fit_scratch_czm(obj, wear, sigma=sigma, max_steps=12, jacobian=jacobian,
+                          fd_step=FD_STEP, progress=lambda k, p, c: print(k, p, c, flush=True))
+    e = _fit_entry(res, obj)
+    e["wall"] = time.time() - t0
+    e["p_lim"] = p_lim
+    e["jacobian"] = jacobian
+    e["smooth_deactivation"] = SMOOTH_WIDTH
+    _store("fit_p_res_smooth" + ("_central" if jacobian == "central" else ""), e)
+    print(e, flush=True)
+
+
+def jnp_asarray(x):
+    import jax.numpy as jnp
+
+    return jnp.asarray(x)
+
+
 def roundtrip():
     """Depths made by the model at SYNTHETIC, fitted from Tab. C-9's (12, 6) GPa."""
     import jax.numpy as jnp
@@ -393,7 +421,8 @@ def main():
     what = sys.argv[1] if len(sys.argv) > 1 else "report"
     {"costs": costs, "grid": grid, "grid_exact": lambda: grid(True), "sens": sensitivities,
      "cliff": cliff, "fit": fit, "fit_smooth": lambda: fit(smooth=SMOOTH_WIDTH),
-     "fit_central": lambda: fit("central"),
+     "fit_central": lambda: fit("central"), "fit_p_res": fit_p_res,
+     "fit_p_res_central": lambda: fit_p_res(jacobian="central"),
      "roundtrip": roundtrip, "report": report}[what]()
 
 

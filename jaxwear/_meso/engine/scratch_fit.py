@@ -18,8 +18,9 @@ the wear depths on them (C.27, C.28, Tab. C-13). Here the same residual, the wea
   gradient by reverse mode through checkpointed blocks of steps (memory: one state a block plus
   one block's residuals);
 - standard errors from the Jacobian at the optimum, ``cov = (J^T W J)^-1`` with the data's
-  weights ``W = 1 / sigma^2`` (or, without sigmas and with more data than parameters, the
-  residual variance);
+  weights ``W = 1 / sigma^2``, times the reduced chi^2 where there are more data than
+  parameters and it exceeds 1 (without sigmas: times the residual variance); the Jacobian of
+  central differences where the pathwise one disagrees with them;
 - at the optimum the Jacobian is checked against central differences of the same runs.
 
 A pathwise derivative is the slope of the run's trend only where the run is smooth in the
@@ -161,8 +162,10 @@ class ScratchCalibration:
     - `wear`, `friction`: the model's at the optimum (m; -); `target_wear`, `target_friction`.
     - `residual`: the weighted residuals at the optimum; `cost` = half their sum of squares.
     - `jacobian`: d(data)/d(log p) at the optimum (wear rows in m, then friction rows).
-    - `gradient_check`: {"step": relative step, "fd": the central-difference Jacobian,
-      "max_rel_error": max |J - J_fd| / max |J_fd| per column} (None if not asked).
+    - `gradient_check`: {"step": the step in the fit's coordinates, "ad", "fd": the pathwise and
+      the central-difference Jacobians in log p, "max_rel_error": max |J - J_fd| / max |J_fd|
+      per column, "agrees": all <= 0.2, "stderr_from": which Jacobian the standard errors use:
+      central differences where the pathwise one disagrees} (None if not asked).
     - `history`: one dict per accepted iterate: params, cost.
     - `n_forward`, `n_tangent`, `n_reverse`: scratch runs by kind (a forward run; a run carrying
       the p tangents, forward mode; a forward-and-reverse run) and their CPU seconds in
@@ -229,6 +232,7 @@ def fit_scratch_czm(
     max_steps: int = 12,
     xtol: float = 1e-3,
     bounds: tuple = (0.05, 20.0),
+    max_step: float = 0.5,
     check_gradient: bool = True,
     fd_step: float = 1e-2,
     progress: Callable | None = None,
@@ -255,6 +259,8 @@ def fit_scratch_czm(
     - `max_steps`: iterations (>= 1); `xtol`: convergence on the step in log-parameters.
     - `bounds`: the factors (lo, hi) of the start the parameters may reach; a fit that ends on a
       bound is not converged.
+    - `max_step`: the largest step in the fit's (logarithmic) coordinates an iteration may take
+      (a trust radius: 0.5 is a factor 1.65); a longer Levenberg-Marquardt step is shortened.
     - `check_gradient`: check the Jacobian at the optimum against central differences of
       relative step `fd_step`.
     - `progress`: optional callable ``progress(iteration, params, cost)``.
@@ -294,6 +300,7 @@ def fit_scratch_czm(
     check_range("max_steps", max_steps, 1, 1e4, unit="iterations")
     check_positive("xtol", xtol, "(log-parameter)")
     check_range("fd_step", fd_step, 1e-6, 0.5, unit="(relative)")
+    check_positive("max_step", max_step, "(log-parameter)")
     lo, hi = (float(b) for b in bounds)
     if not 0 < lo < 1 < hi:
         raise ValueError(f"bounds = {bounds!r} must satisfy 0 < lo < 1 < hi (factors of the start)")
@@ -380,7 +387,9 @@ def fit_scratch_czm(
             g = J.T @ r
             A = J.T @ J
             D = np.diag(np.maximum(np.diag(A), 1e-12 * max(1.0, np.max(np.diag(A)))))
-            zn = np.clip(z - np.linalg.solve(A + lam * D, g), zlo, zhi)
+            dz = -np.linalg.solve(A + lam * D, g)
+            dz = dz * min(1.0, max_step / max(float(np.max(np.abs(dz))), 1e-300))
+            zn = np.clip(z + dz, zlo, zhi)
             rn, auxn = residual(zn)
             cn = 0.5 * float(rn @ rn)
             if cn < cost:
@@ -449,32 +458,43 @@ def fit_scratch_czm(
                    f"{dict(zip(objective.names, _params(z), strict=True))} Pa")
     p = np.asarray(_params(z))
     G = np.asarray(jax.jacfwd(to_q)(jnp.asarray(z)))  # d log p / d z
-    J_q = J @ np.linalg.inv(G)  # d(data)/d(log p), weighted units
+    G_inv = np.linalg.inv(G)
+    check = None
+    J_stats, stats_from = J, "the solver's Jacobian"
+    if check_gradient:
+        t0 = _cpu()
+        J_solver = J
+        J_ad = np.asarray(ad_jac(jnp.asarray(z))) if jacobian == "central" else J
+        if jacobian == "central":
+            counts["tangent"] += 1
+        Jfd = central(z)
+        secs["check"] += _cpu() - t0
+        counts["forward"] += 2 * n_p
+        err = np.max(np.abs(J_ad - Jfd), 0) / np.maximum(np.max(np.abs(Jfd), 0), 1e-300)
+        agrees = bool(np.all(err <= 0.2))
+        if jacobian == "forward" and not agrees:  # the runs' slope, not the path's
+            J_stats, stats_from = Jfd, "central differences (the pathwise Jacobian disagrees)"
+        else:
+            J_stats = J_solver
+        check = {"step": fd_step, "coordinates": "z (the fit's)",
+                 "ad": (J_ad @ G_inv * scale[:, None]).tolist(),
+                 "fd": (Jfd @ G_inv * scale[:, None]).tolist(),
+                 "max_rel_error": dict(zip(objective.names, err.tolist(), strict=True)),
+                 "agrees": agrees, "stderr_from": stats_from}
+    J_q = J_stats @ G_inv  # d(data)/d(log p), weighted units
     Jd = J_q * scale[:, None]  # data units
     stderr = {n: None for n in objective.names}
     corr = None
     dof = r.size - n_p
     JtJ = J_q.T @ J_q
     if np.linalg.matrix_rank(JtJ) == n_p and (weighted or dof > 0):
-        cov = np.linalg.inv(JtJ) * (1.0 if weighted else float(r @ r) / dof)
+        # with sigmas, inflated by the reduced chi^2 where it exceeds 1 (a model that cannot
+        # match the data to their noise: its misfit, not the noise, bounds the estimates)
+        chi2 = float(r @ r) / dof if dof > 0 else 1.0
+        cov = np.linalg.inv(JtJ) * (max(1.0, chi2) if weighted else chi2)
         d = np.sqrt(np.diag(cov))
         stderr = dict(zip(objective.names, (p * d).tolist(), strict=True))
         corr = cov / np.outer(d, d)
-    check = None
-    if check_gradient:
-        t0 = _cpu()
-        if jacobian == "central" and solver == "lm":  # check the pathwise derivative instead
-            J = np.asarray(ad_jac(jnp.asarray(z)))
-            counts["tangent"] += 1
-            Jfd = central(z)
-        else:
-            Jfd = central(z)
-        secs["check"] += _cpu() - t0
-        counts["forward"] += 2 * n_p
-        err = np.max(np.abs(J - Jfd), 0) / np.maximum(np.max(np.abs(Jfd), 0), 1e-300)
-        check = {"step": fd_step, "coordinates": "z (the fit's)",
-                 "ad": (J * scale[:, None]).tolist(), "fd": (Jfd * scale[:, None]).tolist(),
-                 "max_rel_error": dict(zip(objective.names, err.tolist(), strict=True))}
     w, mu = (np.asarray(a) for a in aux)
     return ScratchCalibration(
         params=dict(zip(objective.names, p.tolist(), strict=True)), stderr=stderr, correlation=corr,
