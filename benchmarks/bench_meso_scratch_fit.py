@@ -362,9 +362,13 @@ def report():
                      "| " + ", ".join(f"{x:.3f}" for x in r["friction"]) + " |")
         L.append("")
     for key, title in (("fit_forward", "Levenberg-Marquardt to the experiment, forward-mode "
-                        "Jacobian"),
-                       ("fit_central", "Levenberg-Marquardt to the experiment, central "
-                        "differences"),
+                        "Jacobian, no deactivation"),
+                       ("fit_forward_smooth", "Levenberg-Marquardt to the experiment, p_lim and "
+                        "p_res, forward-mode Jacobian, smooth deactivation"),
+                       ("fit_p_res_smooth", "Levenberg-Marquardt to the experiment, p_res at "
+                        "p_lim = 9 GPa, forward-mode Jacobian, smooth deactivation"),
+                       ("fit_p_res_smooth_central", "Levenberg-Marquardt to the experiment, "
+                        "p_res at p_lim = 9 GPa, central differences, smooth deactivation"),
                        ("roundtrip", "Round trip from synthetic depths (central differences)")):
         f = d.get(key)
         if not f:
