@@ -79,34 +79,26 @@ nothing written), 1 if a fit does not converge within --max-steps Levenberg-Marq
 """
 
 
+def _float_option(unit, *, zero=False):
+    """An argparse type: a finite number > 0 (``>= 0`` with `zero`), in `unit`."""
+
+    def parse(text):
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"cannot parse {text!r} as a number ({unit})"
+            ) from None
+        if not (math.isfinite(v) and (v >= 0 if zero else v > 0)):
+            raise argparse.ArgumentTypeError(
+                f"{text} must be a finite number {'>=' if zero else '>'} 0 ({unit})")
+        return v
+
+    return parse
+
+
 def _positive_float(unit):
-    def parse(text):
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"cannot parse {text!r} as a number ({unit})"
-            ) from None
-        if not (math.isfinite(v) and v > 0):
-            raise argparse.ArgumentTypeError(f"{text} must be a finite number > 0 ({unit})")
-        return v
-
-    return parse
-
-
-def _nonnegative_float(unit):
-    def parse(text):
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"cannot parse {text!r} as a number ({unit})"
-            ) from None
-        if not (math.isfinite(v) and v >= 0):
-            raise argparse.ArgumentTypeError(f"{text} must be a finite number >= 0 ({unit})")
-        return v
-
-    return parse
+    return _float_option(unit)
 
 
 def _positive_int(text):
@@ -442,7 +434,7 @@ def _czm_arguments(c: argparse.ArgumentParser) -> None:
     c.add_argument("--temperature", type=_positive_float("-"), default=0.1, metavar="T",
                    help="the smooth relaxation's temperature of the contact laws for the "
                    "gradient (default: 0.1)")
-    c.add_argument("--deactivation-width", type=_nonnegative_float("l_de"), default=0.25,
+    c.add_argument("--deactivation-width", type=_float_option("l_de", zero=True), default=0.25,
                    metavar="W", help="the smooth deactivation's width in units of the scene's "
                    "deactivation length l_de: a grain's forces fade as sigmoid((l_de - |dy|) / "
                    "(W l_de)) instead of its removal at l_de, a jump (default: 0.25; 0: no "
