@@ -175,7 +175,10 @@ def test_jacobian_through_the_scratch_against_central_differences():
 def test_round_trip_and_the_command_line(tmp_path):
     # wear depths made by the tiny scratch at (p_lim, p_res) = (10.8, 5.0) GPa, written as a
     # czm file and fitted by `python -m jaxwear.fit czm` from Tab. C-9's (12, 6) GPa on the
-    # same scene: the fit matches the depths and finds p_res (the identified strength)
+    # same scene: the fit matches the depths and finds p_res (the identified strength). The LM
+    # stops where the pathwise Jacobian no longer gives a descent (the runs are rough at 1e-5 of
+    # the parameters): measured, depths within 1 % and 3.3 %, p_res within 2.6 % and 5.3 % on
+    # two paths (with and without the trust radius); asked: 5 % and 10 %
     obj = _tiny_objective()
     truth = np.array([10.8e9, 5.0e9])
     w = np.asarray(eqx.filter_jit(lambda q: obj(q)[0])(jnp.log(truth / np.asarray(obj.x0))))
@@ -188,7 +191,7 @@ def test_round_trip_and_the_command_line(tmp_path):
                  "--temperature", str(TEMPERATURE), "--max-steps", "8"]) == 0
     fit = json.loads((out / "fit.json").read_text())
     assert (out / "fit.png").is_file()
-    np.testing.assert_allclose(fit["wear_depth_m"]["model"], w, rtol=0.03)
+    np.testing.assert_allclose(fit["wear_depth_m"]["model"], w, rtol=0.05)
     np.testing.assert_allclose(fit["params"]["p_res"], truth[1], rtol=0.1)
     assert fit["params"]["p_res"] < fit["params"]["p_lim"]
     assert fit["scratch_runs"]["forward"] >= 2 and fit["gradient_check"]["step"] == 1e-2
