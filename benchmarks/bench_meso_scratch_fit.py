@@ -255,11 +255,12 @@ def fit_p_res(p_lim=9e9, jacobian="forward"):
     """p_res alone at p_lim = 9 GPa (the thesis's calibrated p_lim; the weakly identified one
     held) on the differentiable model with the smooth deactivation, from 6 GPa."""
     import equinox as eqx
+    import jax.numpy as jnp
 
     from jaxwear._meso.engine.scratch_fit import fit_scratch_czm
 
     obj = _objective(smooth=SMOOTH_WIDTH, names=("p_res",))
-    obj = eqx.tree_at(lambda o: o.model.laws.bond.p_lim, obj, jnp_asarray(p_lim))
+    obj = eqx.tree_at(lambda o: o.model.laws.bond.p_lim, obj, jnp.asarray(p_lim))
     wear, sigma = _targets()
     t0 = time.time()
     res = fit_scratch_czm(obj, wear, sigma=sigma, max_steps=12, jacobian=jacobian,
@@ -271,12 +272,6 @@ def fit_p_res(p_lim=9e9, jacobian="forward"):
     e["smooth_deactivation"] = SMOOTH_WIDTH
     _store("fit_p_res_smooth" + ("_central" if jacobian == "central" else ""), e)
     print(e, flush=True)
-
-
-def jnp_asarray(x):
-    import jax.numpy as jnp
-
-    return jnp.asarray(x)
 
 
 def roundtrip():
