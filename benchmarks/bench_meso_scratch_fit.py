@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import datetime
 import json
+import math
 import platform
 import sys
 import time
@@ -38,6 +39,7 @@ GRID_P_LIM = (3e9, 6e9, 9e9, 12e9)
 GRID_P_RES = (1e9, 3e9, 6e9, 9e9)  # p_res <= p_lim kept: 13 points (the thesis ran a dozen)
 SYNTHETIC = {"p_lim": 10e9, "p_res": 4.5e9}  # the round trip's truth
 SMOOTH_WIDTH = 0.25  # smooth deactivation's width, in units of l_de = d_m
+SEEDS = (2, 3)  # the other microstructures of the p_res fit (the scene's own is seed 1)
 FD_STEP = 0.03  # central differences in the fit's coordinates (3 % of the parameters)
 
 
@@ -55,10 +57,11 @@ def _store(key, value):
 
 
 def _objective(block=200, passes=PASSES, exact=False, names=("p_lim", "p_res"), smooth=None,
-               **scratch):
+               seed=None, **scratch):
     """The calibration scene's scratch as a function of log-parameters: relaxed without
     deactivation (the differentiable model), or with ``exact=True`` the thesis's model (exact
-    laws, deactivation at ``scratch["deactivation"]`` d_m, default 1)."""
+    laws, deactivation at ``scratch["deactivation"]`` d_m, default 1); ``seed``: another
+    microstructure of the same statistics (default: the scene's)."""
     import equinox as eqx
 
     import jaxwear as jw
@@ -69,6 +72,8 @@ def _objective(block=200, passes=PASSES, exact=False, names=("p_lim", "p_res"), 
     sc = {k: dict(v) for k, v in CALIBRATION_SCRATCH.items()}
     sc["scratch"].update(passes=passes, deactivation=0.0 if not (exact or smooth) else 1.0)
     sc["scratch"].update(scratch)
+    if seed is not None:
+        sc["scene"] = {**sc.get("scene", {}), "seed": seed}
     micro, _, model, info = build_scene(load_scene(sc))
     if not exact:
         model = eqx.tree_at(lambda m: m.relaxation, model, jw.SmoothRelaxation(TEMPERATURE))
@@ -251,15 +256,16 @@ def fit(jacobian="forward", smooth=None):
     print(e, flush=True)
 
 
-def fit_p_res(p_lim=9e9, jacobian="forward"):
+def fit_p_res(p_lim=9e9, jacobian="forward", seed=None):
     """p_res alone at p_lim = 9 GPa (the thesis's calibrated p_lim; the weakly identified one
-    held) on the differentiable model with the smooth deactivation, from 6 GPa."""
+    held) on the differentiable model with the smooth deactivation, from 6 GPa; ``seed``:
+    another microstructure (the calibrated value's scatter over microstructures)."""
     import equinox as eqx
     import jax.numpy as jnp
 
     from jaxwear._meso.engine.scratch_fit import fit_scratch_czm
 
-    obj = _objective(smooth=SMOOTH_WIDTH, names=("p_res",))
+    obj = _objective(smooth=SMOOTH_WIDTH, names=("p_res",), seed=seed)
     obj = eqx.tree_at(lambda o: o.model.laws.bond.p_lim, obj, jnp.asarray(p_lim))
     wear, sigma = _targets()
     t0 = time.time()
@@ -270,7 +276,9 @@ def fit_p_res(p_lim=9e9, jacobian="forward"):
     e["p_lim"] = p_lim
     e["jacobian"] = jacobian
     e["smooth_deactivation"] = SMOOTH_WIDTH
-    _store("fit_p_res_smooth" + ("_central" if jacobian == "central" else ""), e)
+    e["seed"] = seed
+    _store("fit_p_res_smooth" + ("_central" if jacobian == "central" else "")
+           + ("" if seed is None else f"_seed{seed}"), e)
     print(e, flush=True)
 
 
@@ -364,6 +372,8 @@ def report():
                         "p_lim = 9 GPa, forward-mode Jacobian, smooth deactivation"),
                        ("fit_p_res_smooth_central", "Levenberg-Marquardt to the experiment, "
                         "p_res at p_lim = 9 GPa, central differences, smooth deactivation"),
+                       *((f"fit_p_res_smooth_central_seed{k}", "The same fit on microstructure "
+                          f"seed {k}") for k in SEEDS),
                        ("roundtrip", "Round trip from synthetic depths (central differences)")):
         f = d.get(key)
         if not f:
@@ -391,6 +401,19 @@ def report():
                      "per column " + ", ".join(f"{k} {v:.2g}"
                                                for k, v in gc["max_rel_error"].items()) + ".")
         L.append("")
+    seeds = ["fit_p_res_smooth_central"] + [f"fit_p_res_smooth_central_seed{k}" for k in SEEDS]
+    if all(k in d for k in seeds):
+        import scipy.stats
+
+        p = np.array([d[k]["params"]["p_res"] for k in seeds])
+        half = scipy.stats.t.ppf(0.975, p.size - 1) * p.std(ddof=1) / math.sqrt(p.size)
+        L += ["## p_res over microstructures", "",
+              f"Seeds 1 (the scene's), {', '.join(str(k) for k in SEEDS)}: p_res = "
+              + ", ".join(f"{x / 1e9:.3f}" for x in p) + f" GPa; mean {p.mean() / 1e9:.3f} GPa, "
+              f"standard deviation {p.std(ddof=1) / 1e9:.3f} GPa, 95 % interval (Student t, "
+              f"n = {p.size}) [{(p.mean() - half) / 1e9:.3f}, {(p.mean() + half) / 1e9:.3f}] GPa "
+              "(thesis, Tab. C-13: 8.5 GPa). Shipped in jaxwear/data/scratch_czm_calibration.json "
+              "(mode ship).", ""]
     (OUT / "meso_scratch_fit.md").write_text("\n".join(L) + "\n")
     gr = d.get("grid_exact")
     if gr:
@@ -414,6 +437,67 @@ def report():
     print((OUT / "meso_scratch_fit.md").read_text())
 
 
+def ship():
+    """The p_res fits on the three microstructures and the thesis's method beside them, into
+    ``jaxwear/data/scratch_czm_calibration.json`` (drawn by the report's section 8)."""
+    import scipy.stats
+
+    from jaxwear._meso.engine.scene import CALIBRATION_SCRATCH, load_scene, scene_digest
+
+    data = _load()
+    keys = ["fit_p_res_smooth_central"] + [f"fit_p_res_smooth_central_seed{k}" for k in SEEDS]
+    missing = [k for k in keys if k not in data]
+    if missing:
+        raise SystemExit(f"ship: run the fits first ({', '.join(missing)} missing)")
+    fits = []
+    for key in keys:
+        e = data[key]
+        seed = e.get("seed") or int(CALIBRATION_SCRATCH.get("scene", {}).get("seed", 1))
+        sc = {k: dict(v) for k, v in CALIBRATION_SCRATCH.items()}
+        sc["scratch"].update(passes=PASSES, deactivation=1.0)
+        sc["scene"] = {"seed": seed}
+        if not e["converged"]:
+            raise SystemExit(f"ship: {key} did not converge ({e['message']})")
+        fits.append({
+            "seed": seed, "p_res": e["params"]["p_res"], "stderr": e["stderr"]["p_res"],
+            "wear_m": e["wear"], "residual_sigma": e["residual"],
+            "runs": e["n_forward"] + e["n_tangent"] + e["n_reverse"],
+            "cpu_s": sum(e["seconds"].values()), "message": e["message"],
+            "scene_digest": scene_digest(load_scene(sc)),
+        })
+    p = np.array([f["p_res"] for f in fits])
+    half = scipy.stats.t.ppf(0.975, p.size - 1) * p.std(ddof=1) / math.sqrt(p.size)
+    g = data["grid_exact"]
+    at9 = [r for r in g["rows"] if r["p_lim"] == 9e9] + data["cliff"]["rows"]
+    at9 = sorted(at9, key=lambda r: r["p_res"])
+    wear, sigma = _targets()
+    out = {
+        "description": "p_res of the CZM fitted to the experimental scratch's wear depths "
+        "(C.26, passes 2-3) at p_lim = 9 GPa on jaxwear's calibration scene, three "
+        "microstructures; beside it the thesis's method (grid + C.27/C.28) on the exact model",
+        "produced_by": "python benchmarks/bench_meso_scratch_fit.py fit_p_res_central; "
+        "fit_p_res_seeds; ship",
+        "scene": "CALIBRATION_SCRATCH", "passes": PASSES, "p_lim": 9e9,
+        "temperature": TEMPERATURE, "deactivation_d_m": 1.0,
+        "deactivation_width": SMOOTH_WIDTH, "fd_step": FD_STEP, "skip_first": 0.3,
+        "target_wear_m": wear.tolist(), "sigma_m": sigma.tolist(),
+        "fits": fits,
+        "seeds": {"n": int(p.size), "p_res_mean": float(p.mean()),
+                  "p_res_std": float(p.std(ddof=1)),
+                  "p_res_interval": [float(p.mean() - half), float(p.mean() + half)]},
+        "grid": {"p_lim": g["best"]["p_lim"], "p_res": g["best"]["p_res"],
+                 "wear_m": g["check"]["wear"], "runs": g["n_runs"],
+                 "cpu_s": sum(r["cpu"] for r in g["rows"]) + g["check"]["cpu"],
+                 "cliff": {"p_lim": 9e9, "p_res": [r["p_res"] for r in at9],
+                           "wear_m": [r["wear"] for r in at9]}},
+        "date": datetime.date.today().isoformat(),
+    }
+    path = Path(__file__).resolve().parent.parent / "jaxwear" / "data" / (
+        "scratch_czm_calibration.json")
+    path.write_text(json.dumps(out, indent=1) + "\n")
+    print(json.dumps(out["seeds"]), path)
+
+
 def main():
     import jaxwear  # noqa: F401  (x64)
 
@@ -422,7 +506,8 @@ def main():
      "cliff": cliff, "fit": fit, "fit_smooth": lambda: fit(smooth=SMOOTH_WIDTH),
      "fit_central": lambda: fit("central"), "fit_p_res": fit_p_res,
      "fit_p_res_central": lambda: fit_p_res(jacobian="central"),
-     "roundtrip": roundtrip, "report": report}[what]()
+     "fit_p_res_seeds": lambda: [fit_p_res(jacobian="central", seed=k) for k in SEEDS],
+     "roundtrip": roundtrip, "ship": ship, "report": report}[what]()
 
 
 if __name__ == "__main__":
