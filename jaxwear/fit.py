@@ -442,6 +442,15 @@ def _czm_arguments(c: argparse.ArgumentParser) -> None:
     c.add_argument("--solver", choices=("lm", "lbfgs"), default="lm",
                    help="lm: Levenberg-Marquardt, Jacobian by forward mode (default); lbfgs: "
                    "optax L-BFGS, gradient by reverse mode")
+    c.add_argument("--jacobian", choices=("forward", "central"), default="forward",
+                   help="lm's Jacobian: forward, forward-mode differentiation through the "
+                   "scratch (the pathwise derivative, default); central, central differences of "
+                   "--fd-step (the slope of the runs over that step: for a rough objective, e.g. "
+                   "at the wear's cliff in p_res)")
+    c.add_argument("--fd-step", type=_positive_float("-"), default=0.01, metavar="H",
+                   help="the central differences' step in the fit's logarithmic coordinates, "
+                   "for --jacobian central and for the gradient check at the optimum (default: "
+                   "0.01; the shipped calibration used 0.03), in (0, 0.5]")
     c.add_argument("--max-steps", type=_positive_int, default=8, metavar="N",
                    help="iteration cap (default: 8); a fit that has not converged within it "
                    "exits with code 1")
@@ -512,6 +521,11 @@ def _czm(args) -> int:
     if bad or not names or len(set(names)) != len(names):
         raise InputError(f"--params {args.params}: each must be one of "
                          f"{', '.join(SCRATCH_FIT_PARAMETERS)}, once")
+    if args.fd_step > 0.5:
+        raise InputError(f"--fd-step {args.fd_step:g}: the step must be in (0, 0.5]")
+    if args.jacobian == "central" and args.solver != "lm":
+        raise InputError("--jacobian central applies to --solver lm (lbfgs takes the "
+                         "reverse-mode gradient)")
     if args.scene is not None:
         if not args.scene.is_file():
             raise InputError(f"--scene {args.scene}: no such file")
@@ -550,7 +564,7 @@ def _czm(args) -> int:
           f"fitting {', '.join(names)}", file=sys.stderr)
     fit = fit_scratch_czm(
         obj, wear, sigma=sigma, friction=friction, solver=args.solver,
-        max_steps=args.max_steps,
+        jacobian=args.jacobian, fd_step=args.fd_step, max_steps=args.max_steps,
         progress=lambda k, p, c: print(
             f"  iteration {k}: " + ", ".join(f"{n} = {v / 1e9:.4g} GPa" for n, v in p.items())
             + f", cost {c:.4g}", file=sys.stderr),
@@ -577,6 +591,7 @@ def _czm(args) -> int:
                          "reverse": fit.n_reverse},
         "cpu_seconds": fit.seconds,
         "solver": fit.solver,
+        "jacobian": args.jacobian if fit.solver == "lm" else "reverse-mode gradient",
         "message": fit.message,
         "history": fit.history,
         "temperature": args.temperature,

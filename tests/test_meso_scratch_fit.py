@@ -143,6 +143,9 @@ def test_czm_command_refuses_bad_options_and_scenes(tmp_path, capsys):
         (["--scene", str(tmp_path / "none.toml")], "no such file"),
         (["--scene", str(wear_scene)], "not a scratch scene"),
         (["--temperature", "0"], "argument --temperature"),
+        (["--fd-step", "0.7"], "--fd-step 0.7: the step must be in (0, 0.5]"),
+        (["--jacobian", "central", "--solver", "lbfgs"], "--jacobian central applies to"),
+        (["--jacobian", "backward"], "argument --jacobian"),
     ]:
         assert main(["czm", str(inp), *argv]) == 2
         err = capsys.readouterr().err.strip()
@@ -234,3 +237,30 @@ def test_smooth_deactivation_weights_a_grains_forces_by_its_displacement():
     bonds = eqx.tree_at(lambda b: b.damage, s.bonds, jnp.ones_like(s.bonds.damage))
     s = eqx.tree_at(lambda s: s.bonds, s, bonds)
     assert not bool(meso_step(hard, s)[0].active[0])  # removed at l_de without it
+
+
+def test_shipped_calibration_is_tied_to_the_scene_jaxwear_builds():
+    # jaxwear/data/scratch_czm_calibration.json (section 8 of the report, notebook 04) was fitted
+    # on CALIBRATION_SCRATCH's microstructures: a change of that scene (or of its defaults) must
+    # come with a new calibration, not leave the report drawing a stale one
+    from jaxwear._calibration.data import data_dir
+    from jaxwear._meso.engine.scene import CALIBRATION_SCRATCH, scene_digest
+
+    cal = json.loads((data_dir() / "scratch_czm_calibration.json").read_text())
+    assert len(cal["fits"]) >= 3 and len({f["seed"] for f in cal["fits"]}) == len(cal["fits"])
+    for f in cal["fits"]:
+        sc = copy.deepcopy(CALIBRATION_SCRATCH)
+        sc["scratch"].update(passes=cal["passes"], deactivation=cal["deactivation_d_m"])
+        sc["scene"] = {"seed": f["seed"]}
+        assert scene_digest(load_scene(sc)) == f["scene_digest"], f["seed"]
+        assert 0 < f["p_res"] < cal["p_lim"]
+    # its targets are the experiment's C.26 depths of the shipped series, its interval the
+    # Student t of the seeds' p_res
+    h = jw.load_scratch_series()["residual_depth"]
+    np.testing.assert_allclose(cal["target_wear_m"], h[1:cal["passes"]] - h[0], rtol=1e-12)
+    p = np.array([f["p_res"] for f in cal["fits"]])
+    import scipy.stats
+
+    half = scipy.stats.t.ppf(0.975, p.size - 1) * p.std(ddof=1) / np.sqrt(p.size)
+    np.testing.assert_allclose(cal["seeds"]["p_res_interval"], [p.mean() - half, p.mean() + half],
+                               rtol=1e-12)
