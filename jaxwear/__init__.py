@@ -124,6 +124,21 @@ from ._meso.engine.state import MesoState as MesoState
 from ._meso.engine.state import meso_initial_state as meso_initial_state
 from ._meso.engine.step import meso_step as meso_step
 
+# --- mesoscale: the numerical scratch (C.3) and the cohesive law calibrated against it ---
+from ._meso.engine.scene import CALIBRATION_SCRATCH as CALIBRATION_SCRATCH
+from ._meso.engine.scene import THESIS_SCRATCH as THESIS_SCRATCH
+from ._meso.engine.scratch import ScratchPass as ScratchPass
+from ._meso.engine.scratch import ScratchRun as ScratchRun
+from ._meso.engine.scratch import experimental_wear_depths as experimental_wear_depths
+from ._meso.engine.scratch import scratch_run as scratch_run
+from ._meso.engine.scratch import scratch_window_means as scratch_window_means
+from ._meso.engine.scratch_fit import SCRATCH_FIT_PARAMETERS as SCRATCH_FIT_PARAMETERS
+from ._meso.engine.scratch_fit import ScratchCalibration as ScratchCalibration
+from ._meso.engine.scratch_fit import ScratchObjective as ScratchObjective
+from ._meso.engine.scratch_fit import fit_scratch_czm as fit_scratch_czm
+from ._meso.engine.scratch_fit import scratch_objective as scratch_objective
+from ._meso.engine.scratch_fit import smooth_deactivation as smooth_deactivation
+
 # --- macroscale: grid, geometry, classical Reynolds ---
 from ._macro.geometry import Gap as Gap
 from ._macro.geometry import PyramidDiamond as PyramidDiamond

@@ -358,7 +358,9 @@ def plot_scratch_maps(micro, model, run: ScratchRun, path: str, depth: float = 2
     R = float(model.indenter_radius)
     fig, axes = plt.subplots(len(frames), 2, figsize=(13, 1.9 * len(frames) + 0.8),
                              squeeze=False, layout="constrained")
-    vm_max = max(float(np.max(von_mises(s[:nm]))) for s in stresses) / 1e9
+    # the colour scale ends at the 99th percentile of the grains' stresses: a sliver grain's
+    # Love-Weber stress (force over a tiny area) would otherwise wash the map out
+    vm_max = float(np.percentile(np.concatenate([von_mises(s[:nm]) for s in stresses]), 99)) / 1e9
     for row, (f, s) in enumerate(zip(frames, stresses, strict=True)):
         polys = grain_polygons(micro, f)
         keep = np.nonzero(f.active[:nm])[0]
@@ -386,7 +388,8 @@ def plot_scratch_maps(micro, model, run: ScratchRun, path: str, depth: float = 2
                          f"{f.time * 1e6:.3g} µs)", fontsize=8)
             if row == len(frames) - 1:
                 ax.set_xlabel("x (µm)")
-                fig.colorbar(pc, ax=axes[:, col].tolist(), label=lab, shrink=0.7)
+                fig.colorbar(pc, ax=axes[:, col].tolist(), label=lab, shrink=0.7,
+                             extend="max" if col else "neither")
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
