@@ -204,10 +204,12 @@ def test_round_trip_and_the_command_line(tmp_path):
 def test_smooth_deactivation_weights_a_grains_forces_by_its_displacement():
     # one square grain bonded to the base under the indenter, lifted by dy: with the smooth
     # deactivation every force on it (bond and indenter) is the removal-free force times
-    # sigmoid((l_de - |dy|) / w), the indenter's reaction with it, and no grain is removed
+    # sigmoid((l_de - |dy|) / w), the indenter's reaction with it and its grain stress, and no
+    # grain is removed
     from jaxwear._meso.engine.geometry import square_grid_microstructure
     from jaxwear._meso.engine.indenter import Indenter
     from jaxwear._meso.engine.model import LawSet, build_model
+    from jaxwear._meso.engine.scratch import grain_stress
     from jaxwear._meso.engine.scratch_fit import smooth_deactivation
     from jaxwear._meso.engine.step import forces, meso_step
 
@@ -231,6 +233,10 @@ def test_smooth_deactivation_weights_a_grains_forces_by_its_displacement():
         np.testing.assert_allclose(np.asarray(Fs), alpha * np.asarray(Fh), rtol=1e-12,
                                    atol=1e-30)
         np.testing.assert_allclose(np.asarray(wps), alpha * np.asarray(wph), rtol=1e-12)
+        # its Love-Weber stress too: the forces it is computed from act with the weight
+        sh, ss = (np.asarray(grain_stress(m, s, 8900.0)) for m in (hard, soft))
+        assert np.max(np.abs(sh)) > 0
+        np.testing.assert_allclose(ss, alpha * sh, rtol=1e-12, atol=1e-30)
         assert bool(meso_step(soft, s)[0].active[0])
     s = initial_state(hard)
     s = eqx.tree_at(lambda s: s.position, s, s.position.at[0, 1].add(1.4e-6))

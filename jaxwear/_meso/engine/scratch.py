@@ -39,7 +39,7 @@ from .indenter import indenter_terms
 from .kinematics import rotate_xy
 from .results import RESULTS
 from .run import _status, meso_frame
-from .step import _bond_terms, _frames, _loose, meso_step
+from .step import _bond_terms, _frames, _loose, _presence, meso_step
 
 __all__ = [
     "ScratchPass",
@@ -105,24 +105,32 @@ def grain_stress(model, state, density) -> jax.Array:
     node pairs and the indenter's tip nodes acting on it (Love-Weber: ``(1/A) sum r (x) f``
     over the forces f on the grain at the levers r from its centroid, symmetrised; its drive's
     force, on a driven body, is not counted), ``A = mass / density`` the grain's area;
-    `density` kg/m^3 is the grains' density times the model's mass scale."""
+    `density` kg/m^3 is the grains' density times the model's mass scale. Under a smooth
+    deactivation each force carries the weight it acts with in the step, so a fading grain's
+    stress fades with it."""
     fr = _frames(state)
     n = model.n_bodies
     sxx = jnp.zeros(n)
     syy = jnp.zeros(n)
     sxy = jnp.zeros(n)
+    alpha = _presence(model, state.position) if model.smooth_ejection else None
     if model.has_bonds:
         loose = _loose(model, state) if model.has_base_contact else None
         fx, fy, _, fbx, fby, _, bi, base, (rax, ray), (rbx, rby), _ = _bond_terms(
             model, state, fr, loose
         )
         a = model.bond_a
+        if alpha is not None:
+            wab = alpha[a] * jnp.where(base, 1.0, alpha[bi])
+            fx, fy, fbx, fby = fx * wab, fy * wab, fbx * wab, fby * wab
         sxx = sxx.at[a].add(rax * fx).at[bi].add(jnp.where(base, 0.0, rbx * fbx))
         syy = syy.at[a].add(ray * fy).at[bi].add(jnp.where(base, 0.0, rby * fby))
         sxy = sxy.at[a].add(0.5 * (rax * fy + ray * fx))
         sxy = sxy.at[bi].add(jnp.where(base, 0.0, 0.5 * (rbx * fby + rby * fbx)))
     if model.has_indenter:
         fx, fy, _, tb, _, _, _ = indenter_terms(model, state, fr)
+        if alpha is not None:
+            fx, fy = fx * alpha[tb], fy * alpha[tb]
         rx, ry = rotate_xy(model.tip_local[:, 0], model.tip_local[:, 1], fr.c[tb], fr.s[tb])
         sxx = sxx.at[tb].add(rx * fx)
         syy = syy.at[tb].add(ry * fy)
@@ -358,9 +366,7 @@ def plot_scratch_maps(micro, model, run: ScratchRun, path: str, depth: float = 2
     R = float(model.indenter_radius)
     fig, axes = plt.subplots(len(frames), 2, figsize=(13, 1.9 * len(frames) + 0.8),
                              squeeze=False, layout="constrained")
-    # the colour scale ends at the 99th percentile of the grains' stresses: a sliver grain's
-    # Love-Weber stress (force over a tiny area) would otherwise wash the map out
-    vm_max = float(np.percentile(np.concatenate([von_mises(s[:nm]) for s in stresses]), 99)) / 1e9
+    vm_max = max(float(np.max(von_mises(s[:nm]))) for s in stresses) / 1e9
     for row, (f, s) in enumerate(zip(frames, stresses, strict=True)):
         polys = grain_polygons(micro, f)
         keep = np.nonzero(f.active[:nm])[0]
@@ -388,8 +394,7 @@ def plot_scratch_maps(micro, model, run: ScratchRun, path: str, depth: float = 2
                          f"{f.time * 1e6:.3g} µs)", fontsize=8)
             if row == len(frames) - 1:
                 ax.set_xlabel("x (µm)")
-                fig.colorbar(pc, ax=axes[:, col].tolist(), label=lab, shrink=0.7,
-                             extend="max" if col else "neither")
+                fig.colorbar(pc, ax=axes[:, col].tolist(), label=lab, shrink=0.7)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
