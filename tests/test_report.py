@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 
 from jaxwear import report
@@ -51,3 +52,21 @@ def test_round_trip_calibration_sections(tmp_path):
         assert f"figures/{fig}" in text
     # a second run may overwrite its own earlier output
     report.build_report(out, quick=True, sections=["scratch"])
+
+
+@pytest.mark.slow
+def test_numerical_scratch_section(tmp_path):
+    """Section 8 end to end (about a minute): it re-runs the shipped calibration's first
+    scratch, which must give the fit's wear depths (the fit averaged windows of 200-step
+    blocks, the report the records of each pass: measured 0.5 nm apart), and the hardening law of
+    section 2 gives the experiment's depths (the series it fits is generated from that law)."""
+    out = tmp_path / "r"
+    md = report.build_report(out, sections=["scratch", "numerical scratch"])
+    res = json.loads((out / "results.json").read_text())["numerical_scratch"]
+    np.testing.assert_allclose(res["rerun"]["wear_m"], res["fits"][0]["wear_m"], rtol=0.01)
+    np.testing.assert_allclose(res["law_wear_m"], res["target_wear_m"], rtol=0.03)
+    assert res["seeds"]["p_res_interval"][0] < res["seeds"]["p_res_mean"]
+    text = md.read_text()
+    for fig in ("numerical_scratch.png", "numerical_scratch_maps.png"):
+        assert (out / "figures" / fig).stat().st_size > 10_000
+        assert f"figures/{fig}" in text

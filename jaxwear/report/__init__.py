@@ -17,7 +17,11 @@ figures.
 6. the mesoscale matrix: a Voronoi microstructure and the cohesive-zone law;
 7. wear in time: the multiscale wear law integrated with diffrax on the core-drill case, PWR
    and CWR against Tab. B-10 (both readings of B.38), maps at 0, 367 and 761 s; also writes
-   ``DIR/results/core_drill/summary.json``. ``--converged`` selects its converged resolution.
+   ``DIR/results/core_drill/summary.json``. ``--converged`` selects its converged resolution;
+8. the numerical scratch (C.3): the cohesive law's p_res calibrated against the experimental
+   scratch on three microstructures (the shipped result of
+   ``benchmarks/bench_meso_scratch_fit.py``), beside the thesis's Tab. C-13, and one scratch
+   re-run at it (depth along x, wear depths, damage and stress maps).
 
 Units inside are SI; the report converts only for display (um, kPa, GPa).
 A folder that exists and was not written by this job is never written into.
@@ -39,6 +43,7 @@ from ._timing import CompileMeter
 from .cavitation import _section_cavitation
 from .film import _section_film
 from .mesoscale import _section_mesoscale
+from .numerical_scratch import _scratch_compute, _section_numerical_scratch
 from .real_flow_curves import _section_real
 from .rheology import _section_rheology
 from .scratch import _section_scratch
@@ -55,15 +60,18 @@ SECTIONS: list[tuple[str, Callable[[_Report], None]]] = [
     ("cavitation", _section_cavitation),
     ("mesoscale", _section_mesoscale),
     ("wear", _section_wear),
+    ("numerical scratch", _section_numerical_scratch),
 ]
 
 #: Work started in a background thread: ``(after, key, compute)``: when section `after` has
 #: run (at once if it is not run), ``compute(rep)`` starts and section `key` reads its result.
 #: The wear section's transients (pure JAX, no figures) need section 1's fitted rheology and
 #: nothing else, so on 2 cores they run beside the film sections instead of after them; JAX
-#: releases the GIL while it compiles and runs.
+#: releases the GIL while it compiles and runs. The numerical scratch's re-run (section 8) needs
+#: nothing of the others and queues behind them in the same worker.
 BACKGROUND: list[tuple[str, str, Callable[[_Report], object]]] = [
     ("rheology", "wear", _wear_compute),
+    ("scratch", "numerical scratch", _scratch_compute),
 ]
 
 
