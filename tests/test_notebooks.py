@@ -17,8 +17,8 @@ def test_notebooks_are_found():
 
 # Executing a notebook starts a kernel that compiles again what the tests compile in-process
 # (20 s a notebook on 2 cores; the wear notebook's slurry transients and calibration about
-# 80 s, the numerical scratch's runs and fits about 3 min): every notebook runs in CI's slow suite, at every CI run; the default run checks that
-# they are found.
+# 80 s, the numerical scratch's runs and fits about 3 min): every notebook runs in CI's slow
+# suite, at every CI run; the default run checks that they are found.
 _SLOW_NOTEBOOKS = {
     "01_rheology_and_scratch.ipynb",
     "02_mesoscale_contact_calibration.ipynb",
