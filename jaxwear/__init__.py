@@ -138,6 +138,7 @@ from ._meso.engine.scratch_fit import ScratchObjective as ScratchObjective
 from ._meso.engine.scratch_fit import fit_scratch_czm as fit_scratch_czm
 from ._meso.engine.scratch_fit import scratch_objective as scratch_objective
 from ._meso.engine.scratch_fit import smooth_deactivation as smooth_deactivation
+from ._meso.engine.scratch_fit import with_scratch_parameters as with_scratch_parameters
 
 # --- macroscale: grid, geometry, classical Reynolds ---
 from ._macro.geometry import Gap as Gap

@@ -102,6 +102,15 @@ def test_fit_refusals_before_any_run():
         scratch_objective(m, obj.state, 1)
     with pytest.raises(ValueError, match="names"):
         scratch_objective(m, obj.state, 3, ("p_lim", "delta_res"))
+    # a scratch at given strengths: set where the fit sets them, bad names and values refused
+    m2 = jw.with_scratch_parameters(m, p_lim=9e9, p_res=3.3e9, cohesion=2e9)
+    assert (float(m2.laws.bond.p_lim), float(m2.laws.bond.p_res),
+            float(m2.indenter_law.gamma)) == (9e9, 3.3e9, 2e9)
+    assert float(m.laws.bond.p_lim) == 12e9  # the model given is not changed
+    with pytest.raises(ValueError, match="delta_res: the scratch's parameters are"):
+        jw.with_scratch_parameters(m, delta_res=1e-9)
+    with pytest.raises(ValueError, match="p_res"):
+        jw.with_scratch_parameters(m, p_res=-1.0)
     # the windows tile the passes: pass 1 from 0.3 L, the others whole
     n = float(m.length) / (float(m.velocity) * float(m.dt))
     (a1, b1), (a2, b2), (a3, b3) = obj.windows

@@ -38,11 +38,10 @@ def _scratch_compute(rep: _Report) -> dict:
     on the fit's model (relaxed laws, smooth deactivation). Pure JAX and host numbers, no
     figure: safe off the main thread (``jaxwear.report.BACKGROUND``)."""
     import equinox as eqx
-    import jax.numpy as jnp
 
     from .._meso.engine.scene import CALIBRATION_SCRATCH, build_scene, load_scene, scene_digest
     from .._meso.engine.scratch import scratch_run
-    from .._meso.engine.scratch_fit import _set, smooth_deactivation
+    from .._meso.engine.scratch_fit import smooth_deactivation, with_scratch_parameters
     from .._meso.engine.state import initial_state
 
     cal = _calibration()
@@ -60,8 +59,7 @@ def _scratch_compute(rep: _Report) -> dict:
     micro, _, model, _ = build_scene(cfg)
     model = eqx.tree_at(lambda m: m.relaxation, model, jw.SmoothRelaxation(cal["temperature"]))
     model = smooth_deactivation(model, cal["deactivation_width"] * float(model.ejection_length))
-    model = _set(model, ("p_lim", "p_res"),
-                 (jnp.asarray(cal["p_lim"]), jnp.asarray(fit["p_res"])))
+    model = with_scratch_parameters(model, p_lim=cal["p_lim"], p_res=fit["p_res"])
     build_s = time.perf_counter() - t0
     sc, m = cfg["scratch"], cfg["matrix"]
     run = scratch_run(model, initial_state(model), int(cal["passes"]),

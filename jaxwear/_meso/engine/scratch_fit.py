@@ -44,7 +44,8 @@ from ..._validation import check_positive, check_range
 from .scratch import scratch_window_means
 
 __all__ = ["SCRATCH_FIT_PARAMETERS", "ScratchObjective", "ScratchCalibration",
-           "scratch_objective", "fit_scratch_czm", "smooth_deactivation"]
+           "scratch_objective", "fit_scratch_czm", "smooth_deactivation",
+           "with_scratch_parameters"]
 
 # the parameters a scratch fit may move, Pa: the bonds' peak and residual strengths, the
 # indenter contact's cohesion Gamma
@@ -57,6 +58,20 @@ def _get(model, name):
     if name == "p_res":
         return model.laws.bond.p_res
     return model.indenter_law.gamma
+
+
+def with_scratch_parameters(model, **values):
+    """`model` with the scratch fit's parameters set (Pa): any of ``p_lim``, ``p_res`` (the
+    bonds' CZM strengths, and a base law's of its own) and ``cohesion`` (the indenter contact's
+    Gamma), e.g. ``with_scratch_parameters(model, p_lim=9e9, p_res=3.3e9)`` to run a scratch at a
+    calibration. Raises ``ValueError`` on another name or a value that is not > 0."""
+    bad = [k for k in values if k not in SCRATCH_FIT_PARAMETERS]
+    if bad:
+        raise ValueError(f"{', '.join(bad)}: the scratch's parameters are "
+                         f"{', '.join(SCRATCH_FIT_PARAMETERS)}")
+    for k, v in values.items():
+        check_positive(k, v, "Pa")
+    return _set(model, tuple(values), tuple(jnp.asarray(v, float) for v in values.values()))
 
 
 def _set(model, names, values):
