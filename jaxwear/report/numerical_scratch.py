@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 
 import matplotlib
 
@@ -24,7 +23,6 @@ from ._document import _Report
 CALIBRATION_FILE = "scratch_czm_calibration.json"
 #: the thesis's calibrated strengths (Tab. C-13) and its residuals on h2 - h1, h3 - h1 (m)
 _THESIS = {"p_lim": 9e9, "p_res": 8.5e9, "errors": (0.2e-6, 0.002e-6)}
-_F_S, _R_S = 10.0, 100e-6  # the experiment's scratch load (N) and indenter radius (m), B.1.2
 
 
 def _calibration() -> dict:
@@ -55,27 +53,26 @@ def _scratch_compute(rep: _Report) -> dict:
             f"{CALIBRATION_FILE}: its scene (digest {fit['scene_digest'][:12]}) is not the "
             f"calibration scene jaxwear builds now ({scene_digest(cfg)[:12]}): run the "
             "calibration again (benchmarks/bench_meso_scratch_fit.py)")
-    t0 = time.perf_counter()
     micro, _, model, _ = build_scene(cfg)
     model = eqx.tree_at(lambda m: m.relaxation, model, jw.SmoothRelaxation(cal["temperature"]))
     model = smooth_deactivation(model, cal["deactivation_width"] * float(model.ejection_length))
     model = with_scratch_parameters(model, p_lim=cal["p_lim"], p_res=fit["p_res"])
-    build_s = time.perf_counter() - t0
     sc, m = cfg["scratch"], cfg["matrix"]
     run = scratch_run(model, initial_state(model), int(cal["passes"]),
                       density=m["density"] * cfg["numerics"]["mass_scale"],
                       record_every=int(sc["record_every"]), skip_first=sc["skip_first"])
-    return dict(cal=cal, micro=micro, model=model, run=run, build_s=build_s)
+    return dict(cal=cal, micro=micro, model=model, run=run)
 
 
 def _law_wear_depths(params: dict, passes: int) -> np.ndarray:
     """h_r,s - h_r,1 (m), s = 2..passes, of the hardening law B.7 fitted in section 2 (B.4/B.6
     inverted at the experiment's load and radius)."""
+    from .._calibration.data import SCRATCH_LOAD, SCRATCH_RADIUS
     from .._calibration.scratch import residual_depth_from_hardness
 
     n = np.arange(1, passes + 1, dtype=float)
     H = np.asarray(jw.hardening_law(params, n))
-    h = np.asarray(residual_depth_from_hardness(_F_S, H, _R_S))
+    h = np.asarray(residual_depth_from_hardness(SCRATCH_LOAD, H, SCRATCH_RADIUS))
     return h[1:] - h[0]
 
 
