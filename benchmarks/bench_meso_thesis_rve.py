@@ -2,7 +2,9 @@
 
 What is measured, in this order (each step stores its results in ``meso_thesis_rve.json`` as it
 finishes and is skipped when the JSON holds it; runs are resumable from their checkpoints in
-``--work``, so a killed campaign continues where it stopped):
+``--work``, by default ``benchmarks/results/meso_thesis_rve_runs/`` (one folder a run: its
+``checkpoint.npz``, tied to its scene by digest, and ``rows.json``), so a killed or
+deadline-stopped campaign continues where it stopped, on this clone or another):
 
 1. ``probe``: the thesis's RVE (L_x = 200 um, h_m = 20 um, h_b = 30 um, h_TB = 50 um, debris of
    d_d = 8.98 um) built and stepped for a few chunks: its sizes, C.1.1.4 checks, compile time,
@@ -46,7 +48,9 @@ import jaxwear  # noqa: F401  (x64)
 
 OUT = Path(__file__).resolve().parent / "results"
 JSON = OUT / "meso_thesis_rve.json"
-WORK = Path(os.environ.get("TMPDIR", "/tmp")) / "meso_thesis_rve"  # checkpoints, rows
+# checkpoints and rows of each run (every chunk), kept beside the results: a campaign that a
+# deadline stopped continues from them on any clone of the repository
+WORK = OUT / "meso_thesis_rve_runs"
 THESIS_CHI2 = 0.4363
 THESIS_CHI1 = 2.099  # Fig. C-30; its unit is not printed: um/ms (mm/s) fits Fig. C-22
 THESIS_R2 = 0.9099
@@ -346,6 +350,65 @@ def vmap_cost():
                                 per_state_step_wall=w / (b * VMAP_STEPS),
                                 per_state_step_cpu=c / (b * VMAP_STEPS), builds=nb))
         print(out["rows"][-1], flush=True)
+    return out
+
+
+BATCH_STEPS = 600
+
+
+def batch_cost():
+    """The same scene and dD_f values as :func:`vmap_cost`, over BATCH_STEPS steps (builds
+    inside the chunk): the unbatched chunk against :func:`jaxwear.meso_batch_simulate` in its
+    two modes: ``vmap`` (the rebuild one ``lax.cond`` for the whole batch: any member past its
+    skin rebuilds all), B = 1, 2, 4, and ``map`` (each member's own chunk in one program),
+    B = 2, 4; per state and step, compile apart (a second call, timed)."""
+    import equinox as eqx
+
+    import jaxwear as jw
+    from jaxwear._meso.engine.run import meso_simulate
+    from jaxwear._meso.engine.state import initial_state
+
+    cfg, micro, debris, model, info = _build(_merge(REDUCED, _bond(0.1)))
+    s0 = initial_state(model)
+    s0 = meso_simulate(model, s0, 200, save_every=200, throw=False).state
+    n = BATCH_STEPS
+    comp = 0.0
+    out = dict(steps=n, scene="reduced", n_bond_nodes=int(model.n_bond_nodes), rows=[])
+    for _ in range(2):  # the second call reuses the compiled chunk
+        w0, c0 = time.perf_counter(), _cpu()
+        r = meso_simulate(model, s0, n, save_every=n, throw=False)
+        w, c = time.perf_counter() - w0, _cpu() - c0
+        comp = max(comp, r.compile_seconds)
+    builds = int(r.state.nlist.n_builds - s0.nlist.n_builds)
+    final = {0: r.state}
+    out["rows"].append(dict(batch=0, label="meso_simulate (lax.cond)", compile=comp, wall=w,
+                            cpu=c, per_state_step_wall=w / n, per_state_step_cpu=c / n,
+                            builds=builds, contact_updates=int(
+                                r.contact_updates_per_second * r.run_seconds)))
+    print(out["rows"][-1], flush=True)
+    for mode, b in [("vmap", b) for b in VMAP_BATCHES] + [("map", 2), ("map", 4)]:
+        ddf = np.geomspace(1e-10, 1e-7, b) if b > 1 else [1e-7]
+        models = [eqx.tree_at(lambda m: (m.laws.bond.dD_f_n, m.laws.bond.dD_f_t), model,
+                              (float(x), float(x))) for x in ddf]
+        batch = jw.stack_meso_models(models)
+        states = jw.stack_meso_states([s0] * b)
+        first = jw.meso_batch_simulate(batch, states, n, throw=False, mode=mode)
+        w0, c0 = time.perf_counter(), _cpu()
+        res = jw.meso_batch_simulate(batch, states, n, throw=False, mode=mode)
+        w, c = time.perf_counter() - w0, _cpu() - c0
+        if b == 1:
+            final[1] = res.state_of(0)
+        label = ("one lax.cond rebuild for the batch, vmapped step" if mode == "vmap" else
+                 "lax.map: each member's own chunk")
+        out["rows"].append(dict(
+            batch=b, mode=mode, label=f"jw.meso_batch_simulate, B = {b}, {mode} ({label})",
+            compile=first.compile_seconds, wall=w, cpu=c, per_state_step_wall=w / (b * n),
+            per_state_step_cpu=c / (b * n), builds=np.asarray(res.builds).tolist(),
+            contact_updates=np.asarray(res.contact_updates).tolist()))
+        print(out["rows"][-1], flush=True)
+    # B = 1 is the unbatched step: the same final state
+    out["b1_position_diff"] = float(np.max(np.abs(np.asarray(final[1].position)
+                                                  - np.asarray(final[0].position))))
     return out
 
 
@@ -686,6 +749,35 @@ def rates(run):
         out["before_burst"] = fit_steady_rate(t[sel], z[sel]).as_dict()
     first = np.nonzero(ne > 0)[0]
     out["t_first_ejection"] = float(t[first[0]]) if first.size else None
+    out["wear_stage"] = wear_stage_rate(run, st)
+    return out
+
+
+REACHED = 0.8  # a run has worn its matrix once z_m^w >= REACHED h_m (the base-bonded remnant)
+MIN_STAGE_EVENTS = 20  # ejection rises a wear-stage rate must hold
+
+
+def wear_stage_rate(run, st):
+    """The mean rate of the wear stage, for runs whose wear does not settle to a steady stage
+    (the thesis-size RVE: an incubation, then a wear that accelerates to the base): the secant
+    ``(z(t_end) - z(t_1)) / (t_end - t_1)`` from the end of the incubation (the three-segment
+    fit's first breakpoint, :func:`stages`) to the frame where z_m^w first reaches
+    ``REACHED h_m`` (or the run's last frame). Not a fit: its error is the scatter between
+    seeds, pooled only over runs that reached the remnant; refused (``ok`` False, with the
+    reason) with fewer than ``MIN_STAGE_EVENTS`` ejection rises in the span."""
+    t, z = np.asarray(run["t"]), np.asarray(run["z_w"])
+    if st.get("t1") is None:
+        return dict(ok=False, reason=st.get("reason", "no stages"))
+    i = int(st["i1"])
+    h_m = float(run["case"]["h_m"])
+    hit = np.nonzero(z >= REACHED * h_m)[0]
+    j = int(hit[0]) if hit.size else t.size - 1
+    events = int(np.sum(np.diff(z[i:j + 1]) > 0))
+    out = dict(t1=float(t[i]), t_end=float(t[j]), z1=float(z[i]), z_end=float(z[j]),
+               reached=bool(hit.size), events=events, ok=True, reason="")
+    out["rate"] = (out["z_end"] - out["z1"]) / (out["t_end"] - out["t1"]) if j > i else None
+    if j <= i or events < MIN_STAGE_EVENTS:
+        out.update(ok=False, reason=f"{events} ejection rises after t_1 (< {MIN_STAGE_EVENTS})")
     return out
 
 
@@ -954,10 +1046,16 @@ def analyse():
         # between seeds the samples are independent, and their scatter is the interval
         slopes = [stage2_slope(data["rates"][n]) for n in seeds]
         slopes = [x for x in slopes if x is not None]
+        # and the wear stage's mean rate (:func:`wear_stage_rate`) of the seeds that wore
+        # their matrix to the remnant: the rate where no steady stage comes out
+        ws = [data["rates"][n]["wear_stage"] for n in seeds]
+        ws = [w["rate"] for w in ws if w.get("ok") and w.get("reached")]
         if seeds:
             data["seed_rates"][label] = dict(runs=seeds, accepted=vals,
                                              interval=seed_interval(vals), stage2_slopes=slopes,
-                                             slope_interval=seed_interval(slopes))
+                                             slope_interval=seed_interval(slopes),
+                                             wear_stage_rates=ws,
+                                             wear_stage_interval=seed_interval(ws))
     data["sweeps"] = {}
     for group, label in SWEEP_GROUPS.items():
         pts = []
@@ -1053,6 +1151,23 @@ def report(data):
                      f"{r['per_state_step_cpu'] * 1e3:.2f} ({r['per_state_step_cpu'] / base:.1f}x)"
                      f" | {r['builds']} |")
         L.append("")
+    bt = data.get("batch")
+    if bt:
+        L.append("### The batch with its rebuild decided outside the vmap "
+                 "(`jw.meso_batch_simulate`)\n")
+        L.append(f"Same scene and dD_f values, {bt['steps']} steps after 200 (builds inside "
+                 "the chunk), in one process; B = 1 vectorised is the unbatched step's state to "
+                 f"{bt['b1_position_diff']:.2g} m after the steps:\n")
+        L.append("| program | compile (s) | wall (s) | CPU (s) | per state and step: wall (ms) "
+                 "| CPU (ms) | builds | contact updates |")
+        L.append("|---|---:|---:|---:|---:|---:|---|---|")
+        base = bt["rows"][0]["per_state_step_cpu"]
+        for r in bt["rows"]:
+            L.append(f"| {r['label']} | {r['compile']:.1f} | {r['wall']:.2f} | {r['cpu']:.2f} "
+                     f"| {r['per_state_step_wall'] * 1e3:.2f} | "
+                     f"{r['per_state_step_cpu'] * 1e3:.2f} ({r['per_state_step_cpu'] / base:.2f}x)"
+                     f" | {r['builds']} | {r['contact_updates']} |")
+        L.append("")
     for extra in data.get("notes", []):
         L.append(extra)
     runs = data.get("runs", {})
@@ -1135,6 +1250,21 @@ def report(data):
                              f"mean {si['mean'] * 1e3:.4g} mm/s, 95 % interval over seeds "
                              f"[{si['lo'] * 1e3:.4g}, {si['hi'] * 1e3:.4g}] (n = {si['n']}, "
                              f"sd {si['sd'] * 1e3:.3g})" if si else "one slope: no interval"))
+            wr = [(n, data["rates"][n]["wear_stage"]) for n in sr.get("runs", [])]
+            if any(w.get("rate") is not None for _, w in wr):
+                wi = sr.get("wear_stage_interval")
+                cells = [f"{n.split('_seed')[-1].split('_')[0]}: "
+                         + (f"{w['rate'] * 1e3:.4g} mm/s over {w['t1'] * 1e6:.3g}-"
+                            f"{w['t_end'] * 1e6:.3g} us ({w['events']} rises"
+                            + (", to the remnant)" if w["reached"] else ", not at the remnant)")
+                            if w.get("rate") is not None else "-")
+                         for n, w in wr]
+                L.append("  - wear stage's mean rate (`wear_stage_rate`: from t_1 to z_m^w = "
+                         f"{REACHED:g} h_m), seed " + "; ".join(cells) + "; " + (
+                             f"mean {wi['mean'] * 1e3:.4g} mm/s, 95 % interval over the seeds "
+                             f"at the remnant [{wi['lo'] * 1e3:.4g}, {wi['hi'] * 1e3:.4g}] "
+                             f"(n = {wi['n']})" if wi else
+                             "fewer than two seeds at the remnant: no interval"))
         L.append("\nA run's rate is that of `best_rate`: with a burst (the rest of the matrix "
                  "leaving at once), the window before it; else stage II where the criterion "
                  "identified three stages; else the frames after 30 % of the run; a refused fit "
@@ -1201,7 +1331,7 @@ def report(data):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("mode", choices=["probe", "vmap", "campaign", "report", "all"])
+    ap.add_argument("mode", choices=["probe", "vmap", "batch", "campaign", "report", "all"])
     ap.add_argument("--deadline", default="2026-12-20T19:10")
     ap.add_argument("--work", default=str(WORK))
     ap.add_argument("--only", nargs="*")
@@ -1223,6 +1353,8 @@ def main():
                 _store("probe", pr)
     if a.mode in ("vmap", "all") and "vmap" not in _load():
         _store("vmap", vmap_cost())
+    if a.mode in ("batch", "all") and "batch" not in _load():
+        _store("batch", batch_cost())
     if a.mode in ("campaign", "all"):
         campaign(deadline, a.work, a.only)
     report(analyse())

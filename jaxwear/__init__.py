@@ -123,6 +123,12 @@ from ._meso.engine.scene import load_meso_scene as load_meso_scene
 from ._meso.engine.state import MesoState as MesoState
 from ._meso.engine.state import meso_initial_state as meso_initial_state
 from ._meso.engine.step import meso_step as meso_step
+from ._meso.engine.batch import MesoBatch as MesoBatch
+from ._meso.engine.batch import MesoBatchRun as MesoBatchRun
+from ._meso.engine.batch import meso_batch_simulate as meso_batch_simulate
+from ._meso.engine.batch import meso_batch_step as meso_batch_step
+from ._meso.engine.batch import stack_meso_models as stack_meso_models
+from ._meso.engine.batch import stack_meso_states as stack_meso_states
 
 # --- mesoscale: the numerical scratch (C.3) and the cohesive law calibrated against it ---
 from ._meso.engine.scene import CALIBRATION_SCRATCH as CALIBRATION_SCRATCH

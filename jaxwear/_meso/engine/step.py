@@ -35,7 +35,7 @@ from .indenter import indenter_terms
 from .kinematics import min_image, rotate_xy
 from .model import bond_law, bond_law_axes
 
-__all__ = ["meso_step", "forces"]
+__all__ = ["meso_step", "advance", "forces"]
 
 
 class StepInfo(eqx.Module):
@@ -522,8 +522,6 @@ def forces(model, state, nlist, contacts):
 
 def meso_step(model, state):
     """Advance ``state`` by one step ``model.dt``. **Returns:** ``(new_state, StepInfo)``."""
-    dt = model.dt
-    L = model.length
     nlist, contacts = state.nlist, state.contacts
     if model.has_debris:
         nlist, contacts = jax.lax.cond(
@@ -531,6 +529,17 @@ def meso_step(model, state):
             lambda: build_neighbour_list(model, state, state.nlist, state.contacts),
             lambda: (state.nlist, state.contacts),
         )
+    return advance(model, state, nlist, contacts)
+
+
+def advance(model, state, nlist, contacts):
+    """The step of :func:`meso_step` after its rebuild decision: forces on the list `nlist`
+    (with its contact histories `contacts`), then the update of velocities, poses, workpiece,
+    ejections. :func:`meso_step` is ``advance`` after a ``lax.cond`` rebuild; a batch of
+    scenes (``batch.meso_batch_step``) takes that decision for the whole batch instead, outside
+    its ``vmap``. **Returns:** ``(new_state, StepInfo)``."""
+    dt = model.dt
+    L = model.length
     F, T, wp_force, bonds, contacts, wall, base, tip, n_contacts, n_updates = forces(
         model, state, nlist, contacts
     )
