@@ -675,6 +675,53 @@ def campaign(deadline, work, only=None):
 # ---------------------------------------------------------------- 4. analysis
 
 
+def _design(t, i, j):
+    return np.c_[np.ones(t.size), t, np.maximum(t - t[i], 0), np.maximum(t - t[j], 0)]
+
+
+def _best_breakpoints(t, z, min_frames, recheck=8):
+    """The breakpoint frames (i, j) of the continuous three-segment least-squares fit of z(t)
+    and its coefficients: every pair scanned through the normal equations (the 4 x 4 Gram
+    matrices of all pairs from one product of the hinge columns, on t and z scaled to [0, 1]),
+    then the `recheck` best pairs refitted by ``lstsq`` and the least residual kept. The same
+    pair as a ``lstsq`` per pair (seconds instead of tens of minutes for 1 600 frames)."""
+    n = t.size
+    span = t[-1] - t[0] if t[-1] > t[0] else 1.0
+    zs = max(float(np.max(np.abs(z))), 1e-300)
+    ts, zz = (t - t[0]) / span, z / zs
+    P = np.maximum(ts[None, :] - ts[:, None], 0.0)  # P[k] = (t - t_k)+
+    Q = P @ P.T
+    S1, St, Sz = P.sum(1), P @ ts, P @ zz
+    n_t, s_t, s_tt, s_z, s_tz, s_zz = n, ts.sum(), ts @ ts, zz.sum(), ts @ zz, zz @ zz
+    cand = []
+    for i in range(min_frames - 1, n - 2 * min_frames + 1):
+        js = np.arange(i + min_frames, n - min_frames + 1)
+        if js.size == 0:
+            continue
+        G = np.empty((js.size, 4, 4))
+        G[:, 0, 0], G[:, 0, 1], G[:, 1, 1] = n_t, s_t, s_tt
+        G[:, 0, 2], G[:, 1, 2], G[:, 2, 2] = S1[i], St[i], Q[i, i]
+        G[:, 0, 3], G[:, 1, 3], G[:, 2, 3], G[:, 3, 3] = S1[js], St[js], Q[i, js], Q[js, js]
+        iu = np.triu_indices(4, 1)
+        G[:, iu[1], iu[0]] = G[:, iu[0], iu[1]]
+        b = np.empty((js.size, 4))
+        b[:, 0], b[:, 1], b[:, 2], b[:, 3] = s_z, s_tz, Sz[i], Sz[js]
+        with np.errstate(all="ignore"):
+            c = np.linalg.solve(G, b[..., None])[..., 0]
+        e = s_zz - np.sum(c * b, 1)
+        e = np.where(np.isfinite(e), e, np.inf)
+        k = np.argsort(e)[:recheck]
+        cand += [(float(e[m]), i, int(js[m])) for m in k]
+    best = (math.inf, None)
+    for _, i, j in sorted(cand)[:recheck]:
+        A = _design(t, i, j)
+        c, *_ = np.linalg.lstsq(A, z, rcond=None)
+        e = float(np.sum((A @ c - z) ** 2))
+        if e < best[0]:
+            best = (e, (i, j, c))
+    return best[1]
+
+
 def stages(t, z, min_frames=3, min_events=3):
     """The three wear stages of z_m^w(t), by a stated criterion: the continuous three-segment
     piecewise-linear least-squares fit of z(t) with breakpoints t_1 < t_2 at frame times (each
@@ -692,16 +739,7 @@ def stages(t, z, min_frames=3, min_events=3):
         out["reason"] = ("no wear within the horizon (z_m^w = 0): stage I only" if n and
                          np.ptp(z) <= 0 else f"{n} frames: too few to split in three stages")
         return out
-    best = (math.inf, None)
-    for i in range(min_frames - 1, n - 2 * min_frames + 1):
-        for j in range(i + min_frames, n - min_frames + 1):
-            t1, t2 = t[i], t[j]
-            A = np.c_[np.ones(n), t, np.maximum(t - t1, 0), np.maximum(t - t2, 0)]
-            c, *_ = np.linalg.lstsq(A, z, rcond=None)
-            e = float(np.sum((A @ c - z) ** 2))
-            if e < best[0]:
-                best = (e, (i, j, c))
-    i, j, c = best[1]
+    i, j, c = _best_breakpoints(t, z, min_frames)
     s1, s2, s3 = c[1], c[1] + c[2], c[1] + c[2] + c[3]
     out.update(t1=float(t[i]), t2=float(t[j]), i1=int(i), i2=int(j),
                slopes=[float(s1), float(s2), float(s3)])
