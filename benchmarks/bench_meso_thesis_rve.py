@@ -1137,6 +1137,20 @@ def _burst_cell(b):
     return "-" if not b else f"{b['t'] * 1e6:.3g}, {b['grains']}"
 
 
+def _cost_table(rows):
+    """The markdown rows of a cost table (first row: the unbatched baseline)."""
+    out = ["| program | compile (s) | wall (s) | CPU (s) | per state and step: wall (ms) "
+           "| CPU (ms) | builds in the chunk | contact updates |",
+           "|---|---:|---:|---:|---:|---:|---|---|"]
+    base = rows[0]["per_state_step_cpu"]
+    for r in rows:
+        out.append(f"| {r['label']} | {r['compile']:.1f} | {r['wall']:.2f} | {r['cpu']:.2f} "
+                   f"| {r['per_state_step_wall'] * 1e3:.2f} | "
+                   f"{r['per_state_step_cpu'] * 1e3:.2f} ({r['per_state_step_cpu'] / base:.2f}x)"
+                   f" | {r['builds']} | {r.get('contact_updates', '-')} |")
+    return out + [""]
+
+
 def report(data):
     L = []
     L.append("# The thesis-scale RVE: throughput, wear stages, steady rate, dD_f, p_lim, h_m\n")
@@ -1179,16 +1193,7 @@ def report(data):
         L.append("## 2. Batched program (`jw.sweep`) against the unbatched chunk\n")
         L.append(f"Reduced scene ({vm['n_bond_nodes']} bond nodes), {vm['steps']} steps "
                  "after 200, dD_f values batched (same geometry):\n")
-        L.append("| program | compile (s) | wall (s) | CPU (s) | per state and step: wall (ms) "
-                 "| CPU (ms) | builds in the chunk |")
-        L.append("|---|---:|---:|---:|---:|---:|---|")
-        base = vm["rows"][0]["per_state_step_cpu"]
-        for r in vm["rows"]:
-            L.append(f"| {r['label']} | {r['compile']:.1f} | {r['wall']:.2f} | {r['cpu']:.2f} "
-                     f"| {r['per_state_step_wall'] * 1e3:.2f} | "
-                     f"{r['per_state_step_cpu'] * 1e3:.2f} ({r['per_state_step_cpu'] / base:.1f}x)"
-                     f" | {r['builds']} |")
-        L.append("")
+        L += _cost_table(vm["rows"])
     bt = data.get("batch")
     if bt:
         L.append("### The batch with its rebuild decided outside the vmap "
@@ -1196,16 +1201,7 @@ def report(data):
         L.append(f"Same scene and dD_f values, {bt['steps']} steps after 200 (builds inside "
                  "the chunk), in one process; B = 1 vectorised is the unbatched step's state to "
                  f"{bt['b1_position_diff']:.2g} m after the steps:\n")
-        L.append("| program | compile (s) | wall (s) | CPU (s) | per state and step: wall (ms) "
-                 "| CPU (ms) | builds | contact updates |")
-        L.append("|---|---:|---:|---:|---:|---:|---|---|")
-        base = bt["rows"][0]["per_state_step_cpu"]
-        for r in bt["rows"]:
-            L.append(f"| {r['label']} | {r['compile']:.1f} | {r['wall']:.2f} | {r['cpu']:.2f} "
-                     f"| {r['per_state_step_wall'] * 1e3:.2f} | "
-                     f"{r['per_state_step_cpu'] * 1e3:.2f} ({r['per_state_step_cpu'] / base:.2f}x)"
-                     f" | {r['builds']} | {r['contact_updates']} |")
-        L.append("")
+        L += _cost_table(bt["rows"])
     for extra in data.get("notes", []):
         L.append(extra)
     runs = data.get("runs", {})

@@ -34,7 +34,7 @@ from jax.sharding import NamedSharding, PartitionSpec
 
 from ..._numerics.sweep import batch_sharding
 from .detection import build_neighbour_list, needs_rebuild
-from .run import _status
+from .run import _status, compile_cached
 from .step import advance, meso_step
 
 __all__ = ["MesoBatch", "MesoBatchRun", "stack_meso_models", "stack_meso_states",
@@ -179,7 +179,8 @@ def _member_chunks(batch, states, n: int):
 
 
 @eqx.filter_jit
-def _batch_chunk(batch, states, n: int, mode: str):
+def _batch_chunk(batch, states, n: int, mode: str, devices: tuple):
+    del devices  # static, so that each set of devices (the inputs' shardings) compiles its own
     if mode == "map":
         return _member_chunks(batch, states, n)
 
@@ -196,26 +197,9 @@ MODES = ("auto", "vmap", "map")
 
 
 def _compiled(batch, states, n: int, mode: str, devices: tuple):
-    """The compiled chunk for this batch's and states' structure (compiled once per process, as
-    ``run._compiled_chunk``; one per mode and set of devices), and the seconds its compilation
-    took now (0 when reused)."""
-    leaves, tree = jax.tree_util.tree_flatten((batch, states))
-    key = (tree, tuple((np.shape(x), str(x.dtype)) if eqx.is_array(x) else x for x in leaves), n,
-           mode, devices)
-    try:
-        hash(key)
-    except TypeError:
-        key = None
-    if key is not None and key in _COMPILED:
-        return _COMPILED[key], 0.0
-    t0 = _time.perf_counter()
-    compiled = _batch_chunk.lower(batch, states, n, mode).compile()
-    t = _time.perf_counter() - t0
-    if key is not None:
-        if len(_COMPILED) >= 4:
-            _COMPILED.pop(next(iter(_COMPILED)))
-        _COMPILED[key] = compiled
-    return compiled, t
+    """The compiled chunk for this batch's and states' structure, mode and devices (one per
+    process, :func:`run.compile_cached`), and the seconds its compilation took now."""
+    return compile_cached(_COMPILED, _batch_chunk, batch, states, n, mode, devices)
 
 
 @dataclass(frozen=True)
@@ -335,12 +319,13 @@ def meso_batch_simulate(batch: MesoBatch, states, n_steps: int, *, chunk: int | 
         # than the chunk was compiled for: put them back on the batch's before the next chunk
         reshard = batch_sharding(devices)
     builds0 = np.asarray(states.nlist.n_builds)
-    compiled, t_compile = _compiled(batch, states, chunk, mode, tuple(d.id for d in devices))
+    dev = tuple(d.id for d in devices)
+    compiled, t_compile = _compiled(batch, states, chunk, mode, dev)
     updates = np.zeros(batch.size, np.int64)
     done = 0
     t0 = _time.perf_counter()
     for _ in range(n_steps // chunk):
-        states, u = compiled(batch, states, chunk, mode)
+        states, u = compiled(batch, states, chunk, mode, dev)
         if reshard is not None:
             states = jax.device_put(states, reshard)
         jax.block_until_ready(states.position)

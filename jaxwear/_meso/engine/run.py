@@ -271,30 +271,33 @@ load_checkpoint = load_meso_checkpoint  # the name inside the engine
 _COMPILED: dict = {}
 
 
-def _compiled_chunk(model, state, n: int):
-    """The compiled chunk of `n` steps for this model's and state's structure, compiled once per
-    process (a resumed run, or a second run of the same scene, reuses it); and the seconds its
-    compilation took now (0 when reused)."""
-    leaves, tree = jax.tree_util.tree_flatten((model, state))
-    key = (
-        tree,
-        tuple((np.shape(x), str(x.dtype)) if eqx.is_array(x) else x for x in leaves),
-        n,
-    )
+def compile_cached(cache: dict, jitted, *args):
+    """``jitted`` (an ``eqx.filter_jit`` function) lowered and compiled for `args`, once per
+    process for their structure (tree, array shapes and dtypes, the values of the static
+    arguments) and kept in `cache` (the 4 latest); and the seconds its compilation took now (0
+    when reused: a resumed run, or a second run of the same scene)."""
+    leaves, tree = jax.tree_util.tree_flatten(args)
+    key = (tree, tuple((np.shape(x), str(x.dtype)) if eqx.is_array(x) else x for x in leaves))
     try:
         hash(key)
     except TypeError:
         key = None
-    if key is not None and key in _COMPILED:
-        return _COMPILED[key], 0.0
+    if key is not None and key in cache:
+        return cache[key], 0.0
     t0 = _time.perf_counter()
-    compiled = _chunk.lower(model, state, n).compile()
+    compiled = jitted.lower(*args).compile()
     t = _time.perf_counter() - t0
     if key is not None:
-        if len(_COMPILED) >= 4:
-            _COMPILED.pop(next(iter(_COMPILED)))
-        _COMPILED[key] = compiled
+        if len(cache) >= 4:
+            cache.pop(next(iter(cache)))
+        cache[key] = compiled
     return compiled, t
+
+
+def _compiled_chunk(model, state, n: int):
+    """The compiled chunk of `n` steps for this model's and state's structure
+    (:func:`compile_cached`), and the seconds its compilation took now."""
+    return compile_cached(_COMPILED, _chunk, model, state, n)
 
 
 def meso_simulate(
