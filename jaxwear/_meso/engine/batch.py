@@ -211,8 +211,9 @@ class MesoBatchRun:
     - `steps_per_second`: batch steps per second (each advances every member by one step);
     - `contact_updates`: (members,) contact updates of each member over the run (counted as
       in :func:`step.forces`: pairs that act, not slots);
-    - `builds`: (members,) neighbour-list builds of each member during the run (the same for
-      every member: one decision for the batch);
+    - `builds`: (members,) neighbour-list builds of each member during the run (with
+      ``mode="vmap"`` the same for every member: one decision for the batch; with ``"map"``
+      each member's own);
     - `ok`, `messages`: False and each failing member's message when a member failed (an
       overflow or a non-finite state; the run stops at the chunk where it happened).
     """
