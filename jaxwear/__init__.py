@@ -110,7 +110,9 @@ from ._meso.engine.geometry import square_grid_microstructure as square_grid_mic
 from ._meso.engine.model import LawSet as LawSet
 from ._meso.engine.model import MesoModel as MesoModel
 from ._meso.engine.model import build_meso_model as build_meso_model
+from ._meso.engine.outputs import DamageProfile as DamageProfile
 from ._meso.engine.outputs import WearHistory as WearHistory
+from ._meso.engine.outputs import damage_depth_profile as damage_depth_profile
 from ._meso.engine.outputs import wear_history as wear_history
 from ._meso.engine.run import MesoRun as MesoRun
 from ._meso.engine.run import meso_frame as meso_frame

@@ -15,7 +15,9 @@ written into, except by ``--restart`` into the run's own folder):
   digest);
 - at the end: ``trajectory.npz`` (body poses, ejection mask, bond damage and workpiece at every
   saved frame), ``summary.json``, ``wear.png`` (levels, counts, roughness), ``frames.png``
-  (damage maps), and with ``--vtk`` ``vtk/frames.pvd`` (the ParaView collection of the frames).
+  (damage maps), ``damage_depth.csv`` / ``.png`` (bond damage against depth below the initial
+  surface at every saved frame, :func:`jaxwear.damage_depth_profile`), and with ``--vtk``
+  ``vtk/frames.pvd`` (the ParaView collection of the frames).
 
 An interrupted run (Ctrl-C, a kill, a crash) keeps every chunk it finished; ``--restart DIR``
 (or DIR/checkpoint.npz) continues it in DIR to ``[scene] steps`` (``--steps N``: to step N, the
@@ -320,6 +322,7 @@ def _run(
 
         rf.write_atomic(os.path.join(out, "trajectory.npz"), w)
     plot_wear(hist, os.path.join(out, "wear.png"))
+    write_damage_depth(micro, model, [init] + all_frames, hist.wear_level, out)
     if all_frames:
         dv = np.asarray(debris.vertices_body) if debris is not None else None
         plot_frames(micro, model, all_frames, os.path.join(out, "frames.png"), debris_vertices=dv)
@@ -362,6 +365,29 @@ def _run(
         f"{run.steps_per_second:.0f} steps/s" + ("" if run.ok else f"; stopped: {run.message}")
     )
     return 0 if run.ok else 1
+
+
+def write_damage_depth(micro, model, frames, wear_levels, out, n_bins: int = 10) -> None:
+    """``damage_depth.csv`` (per frame and depth bin: time, bin centre, mean damage, the intact
+    pairs' mean damage, broken fraction; SI) and ``damage_depth.png`` of the frames."""
+    import numpy as np
+
+    from ._meso.engine import runfolder as rf
+    from ._meso.engine.outputs import damage_depth_profile, plot_damage_depth
+
+    profs = [damage_depth_profile(micro, model, f.damage, n_bins=n_bins) for f in frames]
+    times = [f.time for f in frames]
+    data = np.concatenate([
+        np.c_[np.full(n_bins, t), p.depth, p.mean_damage, p.mean_intact_damage,
+              p.broken_fraction] for t, p in zip(times, profs, strict=True)])
+
+    def w(fh):
+        np.savetxt(fh, data, delimiter=",", comments="",
+                   header="time_s,depth_m,mean_damage,intact_damage,broken_fraction")
+
+    rf.write_atomic(os.path.join(out, "damage_depth.csv"), w)
+    plot_damage_depth(times, profs, os.path.join(out, "damage_depth.png"),
+                      wear_levels=wear_levels)
 
 
 def _scratch(args, cfg, digest) -> int:

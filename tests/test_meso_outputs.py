@@ -135,3 +135,37 @@ def test_steady_rate_refuses_noise():
     assert not r.ok and r.n_effective < 5 and "independent" in r.reason
     # three points are the least
     assert not fit_steady_rate(t[:2], t[:2]).ok
+
+
+def test_damage_depth_profile_of_a_square_matrix():
+    # 4 x 3 grains of side a (h_m = 3a), 4 nodes a bond at (k + 1/2) a / 4 along it, 4 depth bins
+    # of 3a/4: the top row's vertical interfaces (nodes at depths 1/8, 3/8, 5/8, 7/8 a) at
+    # D = 0.4, the interface under the top row (depth a) broken, the rest intact. Bin 0 holds 3
+    # nodes of each of the 4 top vertical interfaces; bin 1 the fourth (D 0.4), the 16 broken
+    # nodes and 2 nodes of each middle-row vertical interface (depths 9/8, 11/8 a; D = 0); the
+    # base pairs (depth 3a) fall in the last bin.
+    from jaxwear._meso.engine.outputs import damage_depth_profile
+
+    a, nx = 2e-6, 4
+    micro = square_grid_microstructure(nx, 3, a)
+    model = build_model(micro, None, dt=1e-12)
+    ba, bb = np.asarray(model.bond_a), np.asarray(model.bond_b)
+    row_a, row_b = ba // nx, np.where(bb >= 0, bb // nx, -1)
+    d = np.zeros(model.n_bond_nodes)
+    d[(row_a == 2) & (row_b == 2)] = 0.4
+    d[((row_a == 1) & (row_b == 2)) | ((row_a == 2) & (row_b == 1))] = 1.0
+    p = damage_depth_profile(micro, model, d, n_bins=4)
+    np.testing.assert_allclose(p.depth_edges, np.arange(5) * 0.75 * a, rtol=1e-12)
+    np.testing.assert_array_equal(p.n_pairs[:2], [12, 4 + 16 + 8])
+    np.testing.assert_array_equal(p.n_intact[:2], [12, 12])
+    np.testing.assert_allclose(p.mean_damage[:2], [0.4, (4 * 0.4 + 16) / 28], rtol=1e-12)
+    np.testing.assert_allclose(p.mean_intact_damage[:2], [0.4, 4 * 0.4 / 12], rtol=1e-12)
+    np.testing.assert_allclose(p.broken_fraction[:2], [0.0, 16 / 28], rtol=1e-12)
+    np.testing.assert_allclose(p.mean_damage[2:], 0.0, atol=0.0)
+    base = int(np.sum(bb < 0))
+    assert base == 4 * nx and p.n_pairs[3] >= base
+    assert p.n_pairs.sum() == model.n_bond_nodes
+    with pytest.raises(ValueError, match="n_bins"):
+        damage_depth_profile(micro, model, d, n_bins=0)
+    with pytest.raises(ValueError, match="bond node pairs"):
+        damage_depth_profile(micro, model, d[:-1])

@@ -40,6 +40,9 @@ __all__ = [
     "wear_history",
     "grain_damage",
     "grain_polygons",
+    "DamageProfile",
+    "damage_depth_profile",
+    "plot_damage_depth",
     "plot_wear",
     "plot_frames",
 ]
@@ -62,6 +65,74 @@ def grain_damage(model, damage):
     np.add.at(w, b[inner], tr[inner])
     np.minimum.at(low, b[inner], D[inner])
     return s / np.maximum(w, 1e-300), low >= 1.0
+
+
+@dataclasses.dataclass(frozen=True)
+class DamageProfile:
+    """Bond damage against depth below the initial free surface (:func:`damage_depth_profile`).
+
+    Per depth bin (``n_bins``; the depth of a bond node pair is that of its node at t = 0,
+    ``thickness - y0``, so the bins follow the material, not the worn surface):
+
+    - `depth_edges` (n_bins + 1,) m, from 0 (the initial surface) to h_m (the base);
+    - `mean_damage`: tributary-weighted mean damage of all its bond node pairs (broken = 1);
+    - `mean_intact_damage`: the same over the pairs still intact (D < 1): the fatigue of the
+      matter that holds; NaN where none is left;
+    - `broken_fraction`: tributary-weighted fraction of broken pairs (D >= 1);
+    - `n_pairs`, `n_intact`: pairs in the bin, and those intact.
+    """
+
+    depth_edges: np.ndarray
+    mean_damage: np.ndarray
+    mean_intact_damage: np.ndarray
+    broken_fraction: np.ndarray
+    n_pairs: np.ndarray
+    n_intact: np.ndarray
+
+    @property
+    def depth(self) -> np.ndarray:
+        """Bin centres (m)."""
+        return 0.5 * (self.depth_edges[1:] + self.depth_edges[:-1])
+
+    def as_dict(self) -> dict:
+        """JSON-ready lists (NaN as None)."""
+        return {k: [None if isinstance(v, float) and not math.isfinite(v) else v
+                    for v in np.asarray(getattr(self, k)).tolist()]
+                for k in (f.name for f in dataclasses.fields(self))}
+
+
+def damage_depth_profile(micro, model, damage, *, n_bins: int = 10) -> DamageProfile:
+    """Bond damage of a state (`damage`, (n_bond_nodes,)) binned by the depth of each bond node
+    pair below the initial free surface ``y = micro.thickness`` (:class:`DamageProfile`): where
+    the fatigue is, a surface layer or the whole matrix. The pairs bonded to the base sit at
+    depth h_m, in the last bin."""
+    if not (isinstance(n_bins, int) and n_bins >= 1):
+        raise ValueError(f"n_bins must be an integer >= 1, got {n_bins!r}")
+    D = np.asarray(damage, dtype=float)
+    y0 = np.asarray(micro.node_position)[:, 1]
+    if D.shape != y0.shape:
+        raise ValueError(f"damage has shape {D.shape}; the microstructure has {y0.shape[0]} "
+                         "bond node pairs")
+    h = float(micro.thickness)
+    tr = np.asarray(model.bond_trib, dtype=float)
+    edges = np.linspace(0.0, h, n_bins + 1)
+    k = np.clip(((h - y0) / h * n_bins).astype(int), 0, n_bins - 1)
+    broken = D >= 1.0
+
+    def wsum(v, mask=None):
+        w = tr if mask is None else tr * mask
+        return np.bincount(k, weights=w * v, minlength=n_bins)
+
+    w_all, w_int = wsum(1.0), wsum(1.0, ~broken)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = wsum(np.minimum(D, 1.0)) / w_all
+        mean_int = np.where(w_int > 0, wsum(D, ~broken) / w_int, np.nan)
+        frac = wsum(1.0, broken) / w_all
+    return DamageProfile(
+        depth_edges=edges, mean_damage=mean, mean_intact_damage=mean_int, broken_fraction=frac,
+        n_pairs=np.bincount(k, minlength=n_bins),
+        n_intact=np.bincount(k[~broken], minlength=n_bins),
+    )
 
 
 def grain_polygons(micro, frame):
@@ -357,6 +428,49 @@ def wear_history(micro, model, frames, initial, *, n_samples: int = 400) -> Wear
         profiles.append(h)
         rows.append(row)
     return history_from_rows(model, x, profiles, rows)
+
+
+def plot_damage_depth(times, profiles, path: str, *, wear_levels=None, title: str = "",
+                      max_curves: int = 8) -> None:
+    """Broken fraction and the intact pairs' mean damage against depth below the initial
+    surface (µm, downwards, as the thesis's Fig. C-28), one curve per time (s) of `times` (at
+    most `max_curves`, evenly picked), for :class:`DamageProfile` `profiles`; `wear_levels`
+    (m): the wear level at each time, drawn dotted in the curve's colour. Written to `path`."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(profiles)
+    if n == 0 or len(times) != n or (wear_levels is not None and len(wear_levels) != n):
+        raise ValueError(f"plot_damage_depth needs as many times ({len(times)}) and wear levels "
+                         f"as profiles ({n}), at least one")
+    pick = sorted(set(np.linspace(0, n - 1, min(n, max_curves)).round().astype(int).tolist()))
+    fig, (a0, a1) = plt.subplots(1, 2, figsize=(10, 4.2))
+    cm = plt.get_cmap("viridis")
+    for j, k in enumerate(pick):
+        p, c = profiles[k], cm(j / max(len(pick) - 1, 1))
+        z = p.depth * 1e6
+        lab = f"{times[k] * 1e6:.3g} µs"
+        if wear_levels is not None:
+            lab += f", $z_m^w$ {wear_levels[k] * 1e6:.2g} µm"
+            for a in (a0, a1):
+                a.axhline(wear_levels[k] * 1e6, color=c, lw=0.7, ls=":")
+        a0.plot(p.broken_fraction, z, "-o", ms=2.5, lw=1.0, color=c, label=lab)
+        a1.plot(p.mean_intact_damage, z, "-o", ms=2.5, lw=1.0, color=c)
+    for a, xl in ((a0, "broken fraction of the bond pairs"),
+                  (a1, "mean damage of the intact pairs")):
+        a.set_ylim(profiles[0].depth_edges[-1] * 1e6, 0.0)
+        a.set_xlabel(xl)
+        a.set_ylabel("depth below the initial surface (µm)")
+        a.grid(alpha=0.3)
+    a0.set_xlim(0.0, 1.0)
+    a0.legend(fontsize=7, loc="lower right")
+    a0.set_title(title or "where the bonds broke", fontsize=9)
+    a1.set_title("fatigue of the matter that still holds", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def plot_wear(history: WearHistory, path: str, title: str = "") -> None:
