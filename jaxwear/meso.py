@@ -368,22 +368,24 @@ def _run(
 
 
 def write_damage_depth(micro, model, frames, wear_levels, out, n_bins: int = 10) -> None:
-    """``damage_depth.csv`` (per frame and depth bin: time, bin centre, mean damage, the intact
-    pairs' mean damage, broken fraction; SI) and ``damage_depth.png`` of the frames."""
+    """``damage_depth.csv`` (per frame and depth bin: time, bin centre, mean damage, the
+    holding pairs' mean damage, broken and removed fractions; SI) and ``damage_depth.png``."""
     import numpy as np
 
     from ._meso.engine import runfolder as rf
     from ._meso.engine.outputs import damage_depth_profile, plot_damage_depth
 
-    profs = [damage_depth_profile(micro, model, f.damage, n_bins=n_bins) for f in frames]
+    profs = [damage_depth_profile(micro, model, f.damage, f.active, n_bins=n_bins)
+             for f in frames]
     times = [f.time for f in frames]
     data = np.concatenate([
         np.c_[np.full(n_bins, t), p.depth, p.mean_damage, p.mean_intact_damage,
-              p.broken_fraction] for t, p in zip(times, profs, strict=True)])
+              p.broken_fraction, p.removed_fraction] for t, p in zip(times, profs, strict=True)])
 
     def w(fh):
         np.savetxt(fh, data, delimiter=",", comments="",
-                   header="time_s,depth_m,mean_damage,intact_damage,broken_fraction")
+                   header="time_s,depth_m,mean_damage,intact_damage,broken_fraction,"
+                   "removed_fraction")
 
     rf.write_atomic(os.path.join(out, "damage_depth.csv"), w)
     plot_damage_depth(times, profs, os.path.join(out, "damage_depth.png"),

@@ -89,14 +89,14 @@ def test_scene_runs_and_writes_its_outputs(tmp_path):
     # the damage's depth profile: 10 bins a frame (t = 0 included), each frame's mean over the
     # pairs equal to the trajectory's damage binned by the pairs' initial depth
     dd = np.loadtxt(out / "damage_depth.csv", delimiter=",", skiprows=1)
-    assert dd.shape == (3 * 10, 5)
+    assert dd.shape == (3 * 10, 6)
     np.testing.assert_allclose(dd[::10, 0], hist[:, 0], rtol=1e-15)
     np.testing.assert_array_equal(dd[:10, 2], 0.0)
     from jaxwear._meso.engine.outputs import damage_depth_profile
     from jaxwear._meso.engine.scene import build_scene, load_scene
 
     micro, _, model, _ = build_scene(load_scene(scene))
-    p = damage_depth_profile(micro, model, traj["damage"][-1])
+    p = damage_depth_profile(micro, model, traj["damage"][-1], traj["active"][-1])
     np.testing.assert_allclose(dd[-10:, 2], p.mean_damage, rtol=1e-14)
     np.testing.assert_allclose(dd[-10:, 4], p.broken_fraction, rtol=1e-14)
     # continued in the same folder to step 400: two more frames, the first three unchanged

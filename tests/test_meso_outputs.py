@@ -165,7 +165,22 @@ def test_damage_depth_profile_of_a_square_matrix():
     base = int(np.sum(bb < 0))
     assert base == 4 * nx and p.n_pairs[3] >= base
     assert p.n_pairs.sum() == model.n_bond_nodes
+    np.testing.assert_array_equal(p.removed_fraction, 0.0)
+    # grain 9 (top row) ejected: its pairs are removed, whatever their damage. Bin 0: 6 of the
+    # 12 top vertical nodes (interfaces 8-9, 9-10); bin 1: 2 of their 4 deeper nodes, and the 4
+    # already broken nodes of its bottom interface
+    active = np.ones(12, bool)
+    active[9] = False
+    q = damage_depth_profile(micro, model, d, active, n_bins=4)
+    np.testing.assert_allclose(q.removed_fraction[:2], [6 / 12, 6 / 28], rtol=1e-12)
+    np.testing.assert_allclose(q.broken_fraction[:2], [6 / 12, 18 / 28], rtol=1e-12)
+    np.testing.assert_allclose(q.mean_damage[:2], [(6 + 6 * 0.4) / 12, (2 + 2 * 0.4 + 16) / 28],
+                               rtol=1e-12)
+    np.testing.assert_allclose(q.mean_intact_damage[:2], [0.4, 2 * 0.4 / 10], rtol=1e-12)
+    np.testing.assert_array_equal(q.n_intact[:2], [6, 10])
     with pytest.raises(ValueError, match="n_bins"):
         damage_depth_profile(micro, model, d, n_bins=0)
     with pytest.raises(ValueError, match="bond node pairs"):
         damage_depth_profile(micro, model, d[:-1])
+    with pytest.raises(ValueError, match="matrix grains"):
+        damage_depth_profile(micro, model, d, active[:5])

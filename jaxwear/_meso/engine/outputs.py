@@ -72,20 +72,24 @@ class DamageProfile:
     """Bond damage against depth below the initial free surface (:func:`damage_depth_profile`).
 
     Per depth bin (``n_bins``; the depth of a bond node pair is that of its node at t = 0,
-    ``thickness - y0``, so the bins follow the material, not the worn surface):
+    ``thickness - y0``, so the bins follow the material, not the worn surface); a pair is
+    *removed* when one of its grains was ejected, *broken* when D >= 1 or removed, *holding*
+    otherwise:
 
     - `depth_edges` (n_bins + 1,) m, from 0 (the initial surface) to h_m (the base);
-    - `mean_damage`: tributary-weighted mean damage of all its bond node pairs (broken = 1);
-    - `mean_intact_damage`: the same over the pairs still intact (D < 1): the fatigue of the
-      matter that holds; NaN where none is left;
-    - `broken_fraction`: tributary-weighted fraction of broken pairs (D >= 1);
-    - `n_pairs`, `n_intact`: pairs in the bin, and those intact.
+    - `mean_damage`: tributary-weighted mean damage of its pairs, a removed pair counting 1;
+    - `mean_intact_damage`: the same over the pairs that hold: the fatigue of the matter that
+      still carries load; NaN where none is left;
+    - `broken_fraction`, `removed_fraction`: tributary-weighted fractions of broken and of
+      removed pairs (``broken >= removed``);
+    - `n_pairs`, `n_intact`: pairs in the bin, and those that hold.
     """
 
     depth_edges: np.ndarray
     mean_damage: np.ndarray
     mean_intact_damage: np.ndarray
     broken_fraction: np.ndarray
+    removed_fraction: np.ndarray
     n_pairs: np.ndarray
     n_intact: np.ndarray
 
@@ -101,11 +105,12 @@ class DamageProfile:
                 for k in (f.name for f in dataclasses.fields(self))}
 
 
-def damage_depth_profile(micro, model, damage, *, n_bins: int = 10) -> DamageProfile:
-    """Bond damage of a state (`damage`, (n_bond_nodes,)) binned by the depth of each bond node
-    pair below the initial free surface ``y = micro.thickness`` (:class:`DamageProfile`): where
-    the fatigue is, a surface layer or the whole matrix. The pairs bonded to the base sit at
-    depth h_m, in the last bin."""
+def damage_depth_profile(micro, model, damage, active=None, *, n_bins: int = 10) -> DamageProfile:
+    """Bond damage of a state (`damage`, (n_bond_nodes,); `active`, (n_bodies,) or
+    (n_matrix,) bool: the grains not ejected, default all) binned by the depth of each bond
+    node pair below the initial free surface ``y = micro.thickness`` (:class:`DamageProfile`):
+    where the fatigue is, a surface layer or the whole matrix. The pairs bonded to the base sit
+    at depth h_m, in the last bin."""
     if not (isinstance(n_bins, int) and n_bins >= 1):
         raise ValueError(f"n_bins must be an integer >= 1, got {n_bins!r}")
     D = np.asarray(damage, dtype=float)
@@ -113,11 +118,18 @@ def damage_depth_profile(micro, model, damage, *, n_bins: int = 10) -> DamagePro
     if D.shape != y0.shape:
         raise ValueError(f"damage has shape {D.shape}; the microstructure has {y0.shape[0]} "
                          "bond node pairs")
+    nm = int(model.n_matrix)
+    act = np.ones(nm, bool) if active is None else np.asarray(active, bool)
+    if act.ndim != 1 or act.shape[0] < nm:
+        raise ValueError(f"active has shape {act.shape}; it needs at least the {nm} matrix "
+                         "grains")
+    a, b = np.asarray(model.bond_a), np.asarray(model.bond_b)
+    removed = ~act[a] | ((b >= 0) & ~act[np.maximum(b, 0)])
     h = float(micro.thickness)
     tr = np.asarray(model.bond_trib, dtype=float)
     edges = np.linspace(0.0, h, n_bins + 1)
     k = np.clip(((h - y0) / h * n_bins).astype(int), 0, n_bins - 1)
-    broken = D >= 1.0
+    broken = (D >= 1.0) | removed
 
     def wsum(v, mask=None):
         w = tr if mask is None else tr * mask
@@ -125,12 +137,13 @@ def damage_depth_profile(micro, model, damage, *, n_bins: int = 10) -> DamagePro
 
     w_all, w_int = wsum(1.0), wsum(1.0, ~broken)
     with np.errstate(invalid="ignore", divide="ignore"):
-        mean = wsum(np.minimum(D, 1.0)) / w_all
+        mean = wsum(np.where(removed, 1.0, np.minimum(D, 1.0))) / w_all
         mean_int = np.where(w_int > 0, wsum(D, ~broken) / w_int, np.nan)
         frac = wsum(1.0, broken) / w_all
+        frac_removed = wsum(1.0, removed) / w_all
     return DamageProfile(
         depth_edges=edges, mean_damage=mean, mean_intact_damage=mean_int, broken_fraction=frac,
-        n_pairs=np.bincount(k, minlength=n_bins),
+        removed_fraction=frac_removed, n_pairs=np.bincount(k, minlength=n_bins),
         n_intact=np.bincount(k[~broken], minlength=n_bins),
     )
 
