@@ -7,6 +7,8 @@ Usage::
     python benchmarks/bench_meso_scratch_fit.py grid       # the thesis's method: grid + regression
     python benchmarks/bench_meso_scratch_fit.py fit        # Levenberg-Marquardt to the experiment
     python benchmarks/bench_meso_scratch_fit.py fit_central  # the same, central differences
+    python benchmarks/bench_meso_scratch_fit.py fit_central_smooth  # both strengths, central,
+                                                                    # smooth deactivation
     python benchmarks/bench_meso_scratch_fit.py roundtrip  # synthetic depths: what is identifiable
     python benchmarks/bench_meso_scratch_fit.py report     # results/meso_scratch_fit.{md,png}
 
@@ -368,6 +370,8 @@ def report():
                         "Jacobian, no deactivation"),
                        ("fit_forward_smooth", "Levenberg-Marquardt to the experiment, p_lim and "
                         "p_res, forward-mode Jacobian, smooth deactivation"),
+                       ("fit_central_smooth", "Levenberg-Marquardt to the experiment, p_lim "
+                        "and p_res, central differences, smooth deactivation"),
                        ("fit_p_res_smooth", "Levenberg-Marquardt to the experiment, p_res at "
                         "p_lim = 9 GPa, forward-mode Jacobian, smooth deactivation"),
                        ("fit_p_res_smooth_central", "Levenberg-Marquardt to the experiment, "
@@ -504,7 +508,8 @@ def main():
     what = sys.argv[1] if len(sys.argv) > 1 else "report"
     {"costs": costs, "grid": grid, "grid_exact": lambda: grid(True), "sens": sensitivities,
      "cliff": cliff, "fit": fit, "fit_smooth": lambda: fit(smooth=SMOOTH_WIDTH),
-     "fit_central": lambda: fit("central"), "fit_p_res": fit_p_res,
+     "fit_central": lambda: fit("central"),
+     "fit_central_smooth": lambda: fit("central", smooth=SMOOTH_WIDTH), "fit_p_res": fit_p_res,
      "fit_p_res_central": lambda: fit_p_res(jacobian="central"),
      "fit_p_res_seeds": lambda: [fit_p_res(jacobian="central", seed=k) for k in SEEDS],
      "roundtrip": roundtrip, "ship": ship, "report": report}[what]()
