@@ -285,18 +285,20 @@ def fit_p_res(p_lim=9e9, jacobian="forward", seed=None):
 
 
 def roundtrip():
-    """Depths made by the model at SYNTHETIC, fitted from Tab. C-9's (12, 6) GPa."""
+    """Depths made by the model at SYNTHETIC, fitted from Tab. C-9's (12, 6) GPa, on the model
+    of the calibration (relaxed laws, smooth deactivation) with central differences."""
     import jax.numpy as jnp
 
     from jaxwear._meso.engine.scratch_fit import fit_scratch_czm
 
-    obj = _objective()
+    obj = _objective(smooth=SMOOTH_WIDTH)
     q = jnp.log(jnp.asarray([SYNTHETIC["p_lim"], SYNTHETIC["p_res"]]) / obj.x0)
     w = np.asarray(obj(q)[0])
     res = fit_scratch_czm(obj, w, sigma=None, max_steps=12, jacobian="central", fd_step=FD_STEP,
                           progress=lambda k, p, c: print(k, p, c, flush=True))
     e = _fit_entry(res, obj)
     e["truth"] = SYNTHETIC
+    e["smooth_deactivation"] = SMOOTH_WIDTH
     e["truth_wear"] = w.tolist()
     _store("roundtrip", e)
     print(e, flush=True)
@@ -378,7 +380,8 @@ def report():
                         "p_res at p_lim = 9 GPa, central differences, smooth deactivation"),
                        *((f"fit_p_res_smooth_central_seed{k}", "The same fit on microstructure "
                           f"seed {k}") for k in SEEDS),
-                       ("roundtrip", "Round trip from synthetic depths (central differences)")):
+                       ("roundtrip", "Round trip from synthetic depths (central differences, "
+                        "smooth deactivation)")):
         f = d.get(key)
         if not f:
             continue
