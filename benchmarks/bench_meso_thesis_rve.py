@@ -71,6 +71,7 @@ PROBE_SCENES = {"thesis": THESIS, "reduced": REDUCED,
 PROBE_CHUNKS, PROBE_CHUNK = 3, 100
 VMAP_STEPS, VMAP_BATCHES = 60, (1, 2, 4)
 MPA = 1e-6  # dD_f in 1/Pa = MPa^-1 x 1e-6
+PROFILE_BINS = 10  # depth bins of the damage profile each row carries (2 um at h_m = 20 um)
 
 
 def _merge(*dicts):
@@ -155,6 +156,12 @@ def _define_cases(steps, jump_passes):
         CASES[f"hm20_L40_base0_seed{k}_ddf0.1"] = base0(k, 0.1)
     for x in (0.3, 0.03):
         CASES[f"hm20_L40_base0_seed1_ddf{x:g}"] = base0(1, x)
+    for k in (1, 2, 3):  # the same with critically damped bond pairs (the depth study: the
+        # pairs' ringing carries the fatigue down through the matrix, docs §6)
+        c = base0(k, 0.1)
+        CASES[f"hm20_L40_base0_damp1_seed{k}_ddf0.1"] = dict(
+            c, scene=_merge(c["scene"], {"bond": {"damping_ratio": 1.0}}),
+            group=["seeds40_base0_damp1"], damping=1.0)
     for k in (1, 2, 3):  # the size check of the base-law runs: L_x = 80 um, 20 debris grains
         CASES[f"hm20_L80_base0_seed{k}_ddf0.1"] = _case(
             _merge({"workpiece": ROUGH, "matrix": {"thickness": 20e-6, "length": 80e-6},
@@ -416,17 +423,26 @@ def batch_cost():
 
 
 def _row(micro, model, frame, x, distance, time_eq):
-    from jaxwear._meso.engine.outputs import grain_damage, history_row
+    from jaxwear._meso.engine.outputs import damage_depth_profile, grain_damage, history_row
 
     _, r = history_row(micro, model, frame, x)
     D = frame.damage
     g, broken = grain_damage(model, D)
+    prof = damage_depth_profile(micro, model, D, frame.active, n_bins=PROFILE_BINS)
     return dict(
         step=int(frame.step), t_resolved=float(frame.time), distance=float(distance),
         t=float(time_eq), mat_all=float(r[1]), mat_intact=float(r[2]), n_damaged=int(r[3]),
         n_ejected=int(r[4]), ra=float(r[5]), surface=float(r[10]), mean_D=float(np.mean(D)),
         max_D=float(np.max(D)), broken=int(np.sum(D >= 1.0)),
-        wy=float(frame.workpiece[1]),
+        wy=float(frame.workpiece[1]), wvy=float(frame.workpiece[2]),
+        # bond damage in depth bins of h_m / PROFILE_BINS below the initial surface (material
+        # depth): all pairs (removed = 1), those that hold (None: none left), the fractions
+        # broken (D >= 1 or removed) and removed (a grain ejected)
+        depth_D=[round(float(v), 4) for v in prof.mean_damage],
+        depth_D_intact=[None if not math.isfinite(v) else round(float(v), 4)
+                        for v in prof.mean_intact_damage],
+        depth_broken=[round(float(v), 4) for v in prof.broken_fraction],
+        depth_removed=[round(float(v), 4) for v in prof.removed_fraction],
     )
 
 
@@ -645,6 +661,16 @@ def summarise(r):
         mean_D=[x["mean_D"] for x in rows], max_D=[x["max_D"] for x in rows],
         broken=[x["broken"] for x in rows],
     )
+    # the damage's depth profiles (rows that carry one: about 12 of them, evenly in time)
+    pr = [i for i, x in enumerate(rows) if "depth_removed" in x]
+    if pr:
+        keep = sorted(set(pr[:: max(1, len(pr) // 12)]) | {pr[-1]})
+        out["depth_profiles"] = dict(
+            edges=(np.linspace(0.0, 1.0, PROFILE_BINS + 1) * float(r.micro.thickness)).tolist(),
+            rows=[dict(t=rows[i]["t"], z_w=h0 - rows[i]["mat_all"], mean=rows[i]["depth_D"],
+                       intact=rows[i]["depth_D_intact"], broken=rows[i]["depth_broken"],
+                       removed=rows[i]["depth_removed"])
+                  for i in keep])
     # the mean bond damage gained per (equivalent) pass over the second half of the run: the
     # resolved runs measure no windows, so their per-bond damage per pass (the invariant) is
     # not measured; this is the figure beside it
@@ -653,6 +679,53 @@ def summarise(r):
     k = int(np.searchsorted(p, p[-1] / 2))
     out["mean_D_per_pass_second_half"] = (
         float((d[-1] - d[k]) / (p[-1] - p[k])) if p[-1] > p[k] else None)
+    return out
+
+
+# what carries the fatigue down through the matrix: the L_x = 40 um base-law scene (seed 1,
+# dD_f 0.1) run to the same time with one thing changed each (name -> scene override)
+DEPTH_STEPS = 80_000
+DEPTH_VARIANTS = {
+    "baseline": {},
+    "bond damping 1.0 (critically damped pairs: no ringing)": {"bond": {"damping_ratio": 1.0}},
+    "workpiece 100x heavier": {"loading": {"workpiece_mass": "x100"}},
+}
+
+
+def depth_mechanism(deadline):
+    """The damage's depth profile after DEPTH_STEPS of the L_x = 40 um base-law scene, against
+    the same run with its bond pairs critically damped (their ringing dies within a period) and
+    with a workpiece 100x heavier (more inertia in the load on the layer). Depth
+    profiles, wear and the workpiece's vertical velocity (rms over the chunk ends)."""
+    import tempfile
+
+    from jaxwear._meso.engine.outputs import damage_depth_profile
+
+    work = Path(tempfile.gettempdir()) / "jaxwear_meso_depth"
+    base = CASES["hm20_L40_base0_seed1_ddf0.1"]
+    out = {k: v for k, v in _load().get("depth_mechanism", {}).items()
+           if k in DEPTH_VARIANTS and "final_profile" in v}
+    for label, over in DEPTH_VARIANTS.items():
+        if label in out:
+            continue
+        over = json.loads(json.dumps(over))
+        if over.get("loading", {}).get("workpiece_mass") == "x100":
+            _, _, _, m0, _ = _build(base["scene"], DEPTH_STEPS, base["every"])
+            over["loading"]["workpiece_mass"] = 100.0 * float(m0.workpiece_mass)
+        case = dict(base, scene=_merge(base["scene"], over), steps=DEPTH_STEPS, group=[])
+        name = "depth_" + "".join(ch for ch in label.split(" (")[0] if ch.isalnum())
+        r = run_case(name, case, work, deadline)
+        sm = summarise(r)
+        rows = r.meta["rows"]
+        out[label] = dict(
+            run=name, steps=sm["resolved_steps"], cpu=sm["cpu"], t_end=sm["t"][-1],
+            z_w=sm["z_w"][-1], n_ejected=sm["n_ejected"][-1], mean_D=sm["mean_D"][-1],
+            depth_profiles=sm.get("depth_profiles"),
+            final_profile=damage_depth_profile(r.micro, r.model, r.state.bonds.damage,
+                                               r.state.active, n_bins=PROFILE_BINS).as_dict(),
+            wvy_rms=float(np.sqrt(np.mean([x["wvy"] ** 2 for x in rows[1:]]))),
+            workpiece_mass=float(r.model.workpiece_mass), case=case["scene"])
+        _store("depth_mechanism", out)
     return out
 
 
@@ -913,6 +986,8 @@ def _label(run):
     s += f", L_x {run['length'] * 1e6:g} um"
     if any("base0" in g for g in c.get("group", [])):  # the groups of the base-law runs
         s += ", base without fatigue"
+    if c.get("damping") is not None:
+        s += f", bond damping {c['damping']:g}"
     return s + (" (cycle jumping)" if c["jump"] else "")
 
 
@@ -961,6 +1036,56 @@ def fig_wear(data, path):
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def damage_front(prof):
+    """What a depth profile says about the damage front (depths below the initial surface, m):
+    ``half``, the depth where the broken fraction falls through 0.5 (linear between bin
+    centres; the damage front); ``reach``, the deepest bin centre where at least 5 % of the
+    pairs are broken; ``lead``, ``half`` minus the wear level z_w (how far the front runs ahead
+    of the matter removed); ``intact_deep``: the intact pairs' mean damage in the deepest bin
+    above the base pairs (the fatigue far from the surface)."""
+    e = np.asarray(prof["edges"])
+    rows = prof["rows"]
+    out = []
+    for row in rows:
+        b = np.asarray(row["broken"], float)
+        zc = 0.5 * (e[1:] + e[:-1])
+        below = np.nonzero(b < 0.5)[0]
+        if below.size == 0:
+            half = float(e[-1])
+        elif below[0] == 0:
+            half = 0.0
+        else:
+            i = below[0]
+            half = float(zc[i - 1] + (zc[i] - zc[i - 1]) * (b[i - 1] - 0.5) / (b[i - 1] - b[i]))
+        deep = np.nonzero(b >= 0.05)[0]
+        intact = row["intact"][-2]
+        out.append(dict(t=row["t"], z_w=row["z_w"], half=half, lead=half - row["z_w"],
+                        reach=float(zc[deep[-1]]) if deep.size else 0.0,
+                        intact_deep=None if intact is None else float(intact)))
+    return out
+
+
+def fig_damage_depth(data, out):
+    """Per run that carries depth profiles: broken fraction and intact pairs' damage against
+    depth (``jw.plot_damage_depth``, as the thesis's Fig. C-28), ``<out>_<run>.png``."""
+    from jaxwear._meso.engine.outputs import DamageProfile, plot_damage_depth
+
+    for name, r in data.get("runs", {}).items():
+        pf = r.get("depth_profiles")
+        if not pf:
+            continue
+        e = np.asarray(pf["edges"])
+        profs = [DamageProfile(
+            depth_edges=e, mean_damage=np.asarray(x["mean"], float),
+            mean_intact_damage=np.asarray([np.nan if v is None else v for v in x["intact"]],
+                                          float),
+            broken_fraction=np.asarray(x["broken"], float),
+            removed_fraction=np.asarray(x["removed"], float), n_pairs=np.zeros(0, int),
+            n_intact=np.zeros(0, int)) for x in pf["rows"]]
+        plot_damage_depth([x["t"] for x in pf["rows"]], profs, f"{out}_{name}.png",
+                          wear_levels=[x["z_w"] for x in pf["rows"]], title=_label(r))
 
 
 def fig_powerlaw(data, path):
@@ -1123,6 +1248,7 @@ def analyse():
     fig_wear(data, OUT / "meso_thesis_rve_wear.png")
     fig_powerlaw(data, OUT / "meso_thesis_rve_powerlaw.png")
     fig_plim_hm(data, OUT / "meso_thesis_rve_plim_hm.png")
+    fig_damage_depth(data, OUT / "meso_thesis_rve_damage_depth")
     return data
 
 
@@ -1303,6 +1429,52 @@ def report(data):
                  "leaving at once), the window before it; else stage II where the criterion "
                  "identified three stages; else the frames after 30 % of the run; a refused fit "
                  "gives no rate.\n")
+        prof = {n: r for n, r in data.get("runs", {}).items() if r.get("depth_profiles")}
+        if prof:
+            L.append("### Damage against depth (where the fatigue is)\n")
+            L.append("Bond damage binned by the depth of each pair below the initial surface "
+                     f"(`jw.damage_depth_profile`, {PROFILE_BINS} bins; figures "
+                     "`meso_thesis_rve_damage_depth_<run>.png`). *front*: the depth where the "
+                     "broken fraction falls through 0.5; *lead*: front minus z_m^w; *5 % "
+                     "reach*: the deepest bin with 5 % of its pairs broken; *deep D*: the "
+                     "intact pairs' mean damage in the bin above the base.\n")
+            L.append("| run | t (us) | z_m^w (um) | front (um) | lead (um) | 5 % reach (um) "
+                     "| deep D |")
+            L.append("|---|---:|---:|---:|---:|---:|---:|")
+            for n, r in prof.items():
+                fr = damage_front(r["depth_profiles"])
+                for f in fr[:: max(1, len(fr) // 4)] + ([fr[-1]] if len(fr) % 4 != 1 else []):
+                    L.append(f"| {n} | {f['t'] * 1e6:.1f} | {f['z_w'] * 1e6:.2f} | "
+                             f"{f['half'] * 1e6:.2f} | {f['lead'] * 1e6:.2f} | "
+                             f"{f['reach'] * 1e6:.1f} | {_f(f['intact_deep'])} |")
+            L.append("")
+        dm = data.get("depth_mechanism")
+        if dm:
+            L.append("### What carries the fatigue down (`depth` mode)\n")
+            L.append(f"The L_x = 40 um base-law scene (seed 1, dD_f 0.1), {DEPTH_STEPS} steps "
+                     "each, one thing changed a run. Mean bond damage per depth bin (a removed "
+                     "pair counts 1) at the end; the workpiece's vertical velocity, rms over "
+                     "the chunk ends.\n")
+            e = None
+            for v in dm.values():
+                e = np.asarray(v["final_profile"]["depth_edges"]) * 1e6
+                break
+            heads = [f"D {e[i]:.0f}-{e[i + 1]:.0f} um" for i in (0, 1, 3)] + [
+                f"D {e[5]:.0f}-{e[-1]:.0f} um"]
+            L.append("| run | t (us) | z_m^w (um) | ejected | mean D | " + " | ".join(heads)
+                     + " | intact D below 10 um | workpiece v_y rms (m/s) | CPU s |")
+            L.append("|---|---:|---:|---:|---:|" + "---:|" * (len(heads) + 3))
+            for label, v in dm.items():
+                fp = v["final_profile"]
+                md = np.asarray(fp["mean_damage"], float)
+                mi = np.asarray([np.nan if x is None else x for x in fp["mean_intact_damage"]])
+                L.append(f"| {label} | {v['t_end'] * 1e6:.2f} | {v['z_w'] * 1e6:.3f} | "
+                         f"{v['n_ejected']} | {v['mean_D']:.3f} | "
+                         + " | ".join(f"{x:.3f}" for x in (md[0], md[1], md[3],
+                                                           float(np.mean(md[5:]))))
+                         + f" | {float(np.nanmean(mi[5:])):.4f} | {v['wvy_rms']:.3g} | "
+                         f"{v['cpu']:.0f} |")
+            L.append("")
         L.append("## 5. dD_f power law\n")
         for label, sw in data.get("sweeps", {}).items():
             L.append(f"**{label}**\n")
@@ -1365,7 +1537,8 @@ def report(data):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("mode", choices=["probe", "vmap", "batch", "campaign", "report", "all"])
+    ap.add_argument("mode", choices=["probe", "vmap", "batch", "campaign", "depth", "report",
+                                     "all"])
     ap.add_argument("--deadline", default="2026-12-20T19:10")
     ap.add_argument("--work", default=str(WORK))
     ap.add_argument("--only", nargs="*")
@@ -1391,6 +1564,8 @@ def main():
         _store("batch", batch_cost())
     if a.mode in ("campaign", "all"):
         campaign(deadline, a.work, a.only)
+    if a.mode in ("depth", "all"):
+        depth_mechanism(deadline)
     report(analyse())
 
 
@@ -1398,6 +1573,8 @@ CAMPAIGN_STEPS = 50000
 # the seed sets whose steady rates are pooled (case group -> label)
 SEED_GROUPS = {"seeds": "h_m 20 um, L_x 20 um", "seeds40": "h_m 20 um, L_x 40 um",
                "seeds40_base0": "h_m 20 um, L_x 40 um, base without fatigue",
+               "seeds40_base0_damp1": "h_m 20 um, L_x 40 um, base without fatigue, bond "
+                                      "pairs critically damped",
                "seeds80_base0": "h_m 20 um, L_x 80 um, base without fatigue",
                "seeds200_base0": "the thesis's RVE (L_x 200 um), base without fatigue",
                "seeds_hm8": "h_m 8 um, L_x 20 um"}

@@ -466,7 +466,7 @@ def plot_damage_depth(times, profiles, path: str, *, wear_levels=None, title: st
         z = p.depth * 1e6
         lab = f"{times[k] * 1e6:.3g} µs"
         if wear_levels is not None:
-            lab += f", $z_m^w$ {wear_levels[k] * 1e6:.2g} µm"
+            lab += f", $z_m^w$ {wear_levels[k] * 1e6:.3g} µm"
             for a in (a0, a1):
                 a.axhline(wear_levels[k] * 1e6, color=c, lw=0.7, ls=":")
         a0.plot(p.broken_fraction, z, "-o", ms=2.5, lw=1.0, color=c, label=lab)
@@ -478,7 +478,7 @@ def plot_damage_depth(times, profiles, path: str, *, wear_levels=None, title: st
         a.set_ylabel("depth below the initial surface (µm)")
         a.grid(alpha=0.3)
     a0.set_xlim(0.0, 1.0)
-    a0.legend(fontsize=7, loc="lower right")
+    a0.legend(fontsize=7, loc="lower left")
     a0.set_title(title or "where the bonds broke", fontsize=9)
     a1.set_title("fatigue of the matter that still holds", fontsize=9)
     fig.tight_layout()
