@@ -19,15 +19,20 @@ deadline-stopped campaign continues where it stopped, on this clone or another):
    (the engine's :class:`jaxwear.CycleJump` method, driven here cycle by cycle so that it can be
    checkpointed; its :class:`jaxwear.RunInvariants` reported), until its horizon or
    ``--deadline`` (UTC): z_m^w(t), z_m^d(t), ejected / damaged grains, bond damage.
-4. ``report``: stages (criterion in :func:`stages`), steady rates (:func:`fit_steady_rate`, the
+4. ``depth``: what carries the fatigue down through the matrix (:func:`depth_mechanism`): the
+   L_x = 40 um base-law scene run to the same time as is, with critically damped bond pairs and
+   with a 100x heavier workpiece; every run's rows carry the damage's depth profile
+   (``jw.damage_depth_profile``).
+5. ``report``: stages (criterion in :func:`stages`), steady rates (:func:`fit_steady_rate`, the
    function behind ``WearHistory.steady_rate()``: refusals reported as refusals), the rate over
    seeds with its interval, the dD_f power law with its interval, p_lim, h_m; figures.
 
-    .venv/bin/python benchmarks/bench_meso_thesis_rve.py [probe|vmap|campaign|report|all]
-        [--deadline 2026-12-20T19:10] [--work DIR] [--only CASE ...]
+    .venv/bin/python benchmarks/bench_meso_thesis_rve.py
+        [probe|vmap|batch|campaign|depth|report|all] [--deadline 2026-12-20T19:10]
+        [--work DIR] [--only CASE ...] [--horizon CASE STEPS]
 
 writes ``benchmarks/results/meso_thesis_rve.md`` / ``.json`` and the figures
-``meso_thesis_rve_{wear,powerlaw,plim_hm}.png``.
+``meso_thesis_rve_{wear,powerlaw,plim_hm}.png`` and ``meso_thesis_rve_damage_depth_<run>.png``.
 """
 
 from __future__ import annotations
