@@ -800,7 +800,7 @@ def _best_breakpoints(t, z, min_frames, recheck=8):
     return best[1]
 
 
-def stages(t, z, min_frames=3, min_events=3):
+def stages(t, z, min_frames=3, min_events=3, min_share=0.05):
     """The three wear stages of z_m^w(t), by a stated criterion: the continuous three-segment
     piecewise-linear least-squares fit of z(t) with breakpoints t_1 < t_2 at frame times (each
     segment at least `min_frames` frames; brute force over the pairs). Stage I
@@ -808,8 +808,10 @@ def stages(t, z, min_frames=3, min_events=3):
     are *identified* only if II is the steepest segment with slope_I < slope_II / 3 (the
     initialization's rate negligible) and slope_III < slope_II / 2 (the rate drops); otherwise
     the result says which condition failed; and stage II must hold at least `min_events`
-    rises of z (ejections: a single ejection is a step, not a steady stage). No wear at all
-    (z = 0): stage I only."""
+    rises of z (ejections: a single ejection is a step, not a steady stage) and last at least
+    `min_share` of the record (a cluster of grains leaving within a few frames is an event,
+    not a stage: one such at L_x 40 um spanned 0.1 % of its run, while every stage II
+    identified otherwise spans 18-46 %). No wear at all (z = 0): stage I only."""
     t, z = np.asarray(t, float), np.asarray(z, float)
     n = t.size
     out = dict(found=False, t1=None, t2=None, slopes=None, reason="")
@@ -835,6 +837,10 @@ def stages(t, z, min_frames=3, min_events=3):
     if events < min_events:
         bad.append(f"stage II holds {events} rise(s) of z_m^w (ejections), fewer than "
                    f"{min_events}: a step, not a steady stage")
+    share = (t[j] - t[i]) / (t[-1] - t[0])
+    if share < min_share:
+        bad.append(f"stage II lasts {share:.2%} of the record, below {min_share:.0%}: an "
+                   "event (grains leaving together), not a stage")
     out["found"] = not bad
     out["reason"] = "; ".join(bad)
     return out
@@ -1422,7 +1428,8 @@ def report(data):
                          + (f"{w['rate'] * 1e3:.4g} mm/s over {w['t1'] * 1e6:.3g}-"
                             f"{w['t_end'] * 1e6:.3g} us ({w['events']} rises"
                             + (", to the remnant)" if w["reached"] else ", not at the remnant)")
-                            if w.get("rate") is not None else "-")
+                            if w.get("ok") and w.get("rate") is not None else
+                            f"refused ({w.get('reason') or 'no rate'})")
                          for n, w in wr]
                 L.append("  - wear stage's mean rate (`wear_stage_rate`: from t_1 to z_m^w = "
                          f"{REACHED:g} h_m), seed " + "; ".join(cells) + "; " + (
