@@ -111,7 +111,7 @@ def damage_depth_profile(micro, model, damage, active=None, *, n_bins: int = 10)
     node pair below the initial free surface ``y = micro.thickness`` (:class:`DamageProfile`):
     where the fatigue is, a surface layer or the whole matrix. The pairs bonded to the base sit
     at depth h_m, in the last bin."""
-    if not (isinstance(n_bins, int) and n_bins >= 1):
+    if isinstance(n_bins, bool) or not (isinstance(n_bins, (int, np.integer)) and n_bins >= 1):
         raise ValueError(f"n_bins must be an integer >= 1, got {n_bins!r}")
     D = np.asarray(damage, dtype=float)
     y0 = np.asarray(micro.node_position)[:, 1]
@@ -127,6 +127,7 @@ def damage_depth_profile(micro, model, damage, active=None, *, n_bins: int = 10)
     removed = ~act[a] | ((b >= 0) & ~act[np.maximum(b, 0)])
     h = float(micro.thickness)
     tr = np.asarray(model.bond_trib, dtype=float)
+    n_bins = int(n_bins)
     edges = np.linspace(0.0, h, n_bins + 1)
     k = np.clip(((h - y0) / h * n_bins).astype(int), 0, n_bins - 1)
     broken = (D >= 1.0) | removed
