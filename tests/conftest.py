@@ -1,6 +1,6 @@
-"""Test configuration: float64 everywhere (the solvers need it), one persistent compilation cache
-per pytest session shared by its xdist workers, tests kept on one worker per file, and the
-session's compile accounting.
+"""Test configuration: float64 everywhere (the solvers need it), the backend's optimisation level
+for tests (below), one persistent compilation cache per pytest session shared by its xdist
+workers, tests kept on one worker per file, and the session's compile accounting.
 
 The compilation cache. Most of the suite's time is XLA compilation, and a compiled program
 depends only on its shapes and static settings. Every process of a session (the xdist workers,
@@ -23,6 +23,23 @@ import tempfile
 import time
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+# The backend's optimisation level. XLA compiles a program in two stages: its own HLO passes
+# (fusion, layout, algebraic simplification: what decides which operations run) and LLVM's
+# optimisation of the emitted kernels. The tests compile thousands of programs and run most of
+# them a few times, so LLVM's passes are most of their time: with level 0 the default run
+# compiled 6121 programs in 463 s instead of 1289 s (all processes, 2 cores), and ran in 386 s
+# instead of 921 s, every test passing unchanged. Level 0 keeps IEEE semantics (XLA's CPU
+# backend allows no fast-math reassociation at either level); a kernel's rounding may differ in
+# the last bit, which every tolerance of the suite is above. Benchmarks and user runs compile at
+# the default level. JAXWEAR_TEST_XLA_OPT=default compiles the tests at the default level too
+# (the XLA_FLAGS of the environment are kept either way; a level set there wins).
+_OPT_VAR = "JAXWEAR_TEST_XLA_OPT"
+if (os.environ.get(_OPT_VAR, "0").strip().lower() != "default"
+        and "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", "")):
+    # set before jax is imported; the workers and the subprocesses the tests start inherit it
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
+                               + " --xla_backend_optimization_level=0").strip()
 
 _CACHE_VAR = "JAXWEAR_TEST_CACHE_DIR"
 _OWN_CACHE = None  # the folder this process made, and deletes at the end of the session

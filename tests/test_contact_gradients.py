@@ -144,7 +144,8 @@ def test_smooth_relaxation_converges_to_exact_law():
     assert d_end > 0.05
     # first order in the temperature: the log-sum-exp max is off by at most T scale log 2 and
     # the sigmoid blends by O(T) where a switch is near; each decade divides the error by ~10
-    ratios = err[:-1] / err[1:]
+    # (an error of exactly 0, the smooth law equal to the exact one in every bit, is a fall)
+    ratios = err[:-1] / np.maximum(err[1:], np.finfo(float).tiny)
     assert np.all(ratios > 5.0), err
     assert np.all(err[-1] < 1e-4), err
 

@@ -345,7 +345,10 @@ def test_small_scene_energy_balance_with_dissipation():
     b1, cl1, mis1, s1 = run(model, 1)
     b2, cl2, mis2, _ = run(eqx.tree_at(lambda m: m.dt, model, model.dt / 2), 2)
     assert not bool(s1.nlist.overflow)
-    assert max(mis1, mis2) == 0.0
+    # the diagnostic re-evaluates the laws in a program of its own: its histories equal the
+    # step's to rounding (damage <= 1 to a few ulps; gaps and slips of <= 1e-7 m far below), where
+    # a law evaluated otherwise differs by a step's increment (~1e-5 in damage, ~1e-10 m)
+    assert max(mis1, mis2) <= 1e-15
     assert 0.4 <= b2["residual"] / b1["residual"] <= 0.6
     for b, cl in ((b1, cl1), (b2, cl2)):
         assert cl < 0.05 * abs(b["residual"])
