@@ -182,6 +182,21 @@ def _define_cases(steps, jump_passes):
                    _bond(0.1), {"bond": {"base_fatigue_ratio": 0.0}}),
             max(steps, REGIME_STEPS * 4 // 5), every=1000, group=("seeds200_base0",), seed=k,
             ddf=0.1, p_lim=800e6, h_m=20e-6)
+    # the dD_f sweep at the thesis's size, with the bond damping the depth study chose
+    # (critically damped pairs: the damage stays in a surface layer at dD_f = 0.1, as the
+    # thesis's Fig. C-25/C-27; docs §6), seeds 1-3, cycle jumping below dD_f = 0.1 (the
+    # incubation holds no event, so it jumps). Defined so that the campaign can be run where
+    # the compute is (`campaign --only NAME`, resumable); its cost at the engine's measured
+    # speed is `sweep_cost` (report §5): no value of it fits a 2-core machine
+    for k in (1, 2, 3):
+        for x in SWEEP_DDF:
+            CASES[f"hm20_L200_base0_damp1_seed{k}_ddf{x:g}"] = _case(
+                _merge(THESIS, {"scene": {"seed": k}, "bond": {"damping_ratio": 1.0},
+                                "numerics": {"capacity": 32, "cell_capacity": 64}},
+                       _bond(x), {"bond": {"base_fatigue_ratio": 0.0}}),
+                SWEEP_STEPS, every=1000, jump=x < 0.1,
+                group=("sweep200_damp1",) + ("seeds200_damp1",) * (x == 0.1), seed=k,
+                ddf=x, p_lim=800e6, h_m=20e-6, damping=1.0)
     CASES["hm20_plim50_ddf0.1"] = _case(
         _merge(R, {"matrix": {"thickness": 20e-6}}, _bond(0.1, 50e6)), max(steps, 150_000),
         group=("plim",), seed=1, ddf=0.1, p_lim=50e6, h_m=20e-6)
@@ -1202,6 +1217,64 @@ def damage_per_pass(r):
     return float((dm[-1] - dm[k]) / (pas[-1] - pas[k])) if pas[-1] > pas[k] else None
 
 
+def sweep_cost(data):
+    """What the dD_f sweep at the thesis's size costs at the engine's measured speed: a lower
+    bound, from the runs that exist.
+
+    Per seed of the thesis-size campaign (``seeds200_base0``: damping ratio 0.1, dD_f = 0.1,
+    worn to the remnant) the wear stage's duration (t_1 to the remnant) in steps of its own dt,
+    and its CPU per resolved step. A value x of the sweep wears (0.1 / x)^chi times slower, with
+    chi the thesis's 0.4363 or the stage II slopes' exponent of the 40 um sweep
+    (``ddf40_base0``), and critically damped pairs f times slower again, f the ratio of the mean
+    rates over the run (z_m^w / t at the end) of the same seeds at 40 um without and with the
+    damping. The incubation is counted as free (cycle jumping, whose windows hold no event
+    before the first break), so every figure is a lower bound."""
+    runs, rates = data.get("runs", {}), data.get("rates", {})
+    base = [n for n, r in runs.items() if "seeds200_base0" in r["case"]["group"]]
+    per_seed = []
+    for n in base:
+        w, r = rates.get(n, {}).get("wear_stage", {}), runs[n]
+        if not (w.get("ok") and w.get("reached")):
+            continue
+        per_seed.append(dict(run=n, steps=(w["t_end"] - w["t1"]) / r["dt"],
+                             cpu_per_step=r["cpu"] / r["resolved_steps"]))
+    if not per_seed:
+        return None
+    damp = []
+    for n, r in runs.items():
+        if "seeds40_base0_damp1" not in r["case"]["group"]:
+            continue
+        m = n.replace("_damp1", "")
+        if m in runs and r["t"][-1] > 0 and r["z_w"][-1] > 0:
+            u = runs[m]
+            damp.append((u["z_w"][-1] / u["t"][-1]) / (r["z_w"][-1] / r["t"][-1]))
+    chis = {"thesis": THESIS_CHI2}
+    sw = data.get("sweeps", {}).get(SWEEP_GROUPS["ddf40_base0"], {})
+    if sw.get("powerlaw_slopes"):
+        chis["40 um stage II slopes"] = sw["powerlaw_slopes"]["chi2"]
+    hours = np.array([p["steps"] * p["cpu_per_step"] / 3600.0 for p in per_seed])
+    rows = []
+    for label, chi in chis.items():
+        for zeta, f in (("0.1", [1.0]), ("1.0", damp)):
+            if not f:
+                continue
+            for x in SWEEP_DDF:
+                if zeta == "0.1" and x == 0.1:
+                    continue  # run: the three seeds above
+                k = (0.1 / x) ** chi
+                lo, hi = float(hours.min() * k * min(f)), float(hours.max() * k * max(f))
+                rows.append(dict(chi_from=label, chi=float(chi), damping=zeta, ddf=x,
+                                 factor=k, cpu_h_lo=lo, cpu_h_hi=hi))
+    total = {}
+    for r in rows:
+        key = f"{r['chi_from']}, damping {r['damping']}"
+        t = total.setdefault(key, [0.0, 0.0])
+        t[0] += 3 * r["cpu_h_lo"]
+        t[1] += 3 * r["cpu_h_hi"]
+    return dict(per_seed=per_seed, damping_factors=damp, chis=chis, rows=rows,
+                total_three_seeds=total)
+
+
 def analyse():
     data = _load()
     runs = data.get("runs", {})
@@ -1254,7 +1327,8 @@ def analyse():
             powerlaw_slopes=power_law([p["ddf"] for p in sl], [p["slope"] for p in sl]),
             damage_powerlaw=dict(points=dp, fit=power_law([x for x, _ in dp],
                                                           [y for _, y in dp])))
-    for key in ("rates", "seed_rates", "sweeps"):
+    data["sweep_cost"] = sweep_cost(data)
+    for key in ("rates", "seed_rates", "sweeps", "sweep_cost"):
         _store(key, data[key])
     fig_wear(data, OUT / "meso_thesis_rve_wear.png")
     fig_powerlaw(data, OUT / "meso_thesis_rve_powerlaw.png")
@@ -1520,6 +1594,28 @@ def report(data):
                          + ", ".join(f"{x:g}: {y:.3g}" for x, y in dpl["points"])
                          + f"; power law exponent {f['chi2']:.3f} +- {f['se']:.3f} (95 % "
                          f"[{f['lo']:.3f}, {f['hi']:.3f}], R^2 = {f['r2']:.3f}).\n")
+    sc = data.get("sweep_cost")
+    if sc:
+        L.append("### The sweep at the thesis's size: what it costs\n")
+        L.append("`sweep_cost`, a lower bound from the runs above: the thesis-size seeds' wear "
+                 "stage (t_1 to the remnant, dD_f = 0.1, damping ratio 0.1): "
+                 + "; ".join(f"{p['run'].split('_seed')[-1].split('_')[0]}: "
+                             f"{p['steps']:.3g} steps at {p['cpu_per_step'] * 1e3:.2f} ms CPU"
+                             for p in sc["per_seed"])
+                 + ". A value x wears (0.1 / x)^chi times slower; critically damped pairs "
+                 "a factor f slower again (f from the 40 um seeds with and without the damping: "
+                 + ", ".join(f"{f:.1f}" for f in sc["damping_factors"])
+                 + "); the incubation counted as free (cycle jumping).\n")
+        L.append("| chi from | chi | damping ratio | dD_f (MPa^-1) | wear-stage steps x | "
+                 "CPU-hours a seed |")
+        L.append("|---|---:|---:|---:|---:|---:|")
+        for r in sc["rows"]:
+            L.append(f"| {r['chi_from']} | {r['chi']:.3f} | {r['damping']} | {r['ddf']:g} | "
+                     f"{r['factor']:.3g} | {r['cpu_h_lo']:.3g}-{r['cpu_h_hi']:.3g} |")
+        L.append("")
+        L.append("Three seeds of the values not yet run: " + "; ".join(
+            f"{k}: {lo:.0f}-{hi:.0f} CPU-hours ({lo / 48:.1f}-{hi / 48:.1f} days on 2 cores)"
+            for k, (lo, hi) in sc["total_three_seeds"].items()) + ".\n")
     former = data.get("runs_former", {})
     if former:
         L.append("## 6. Runs of the former engine (not comparable)\n")
@@ -1589,11 +1685,17 @@ SEED_GROUPS = {"seeds": "h_m 20 um, L_x 20 um", "seeds40": "h_m 20 um, L_x 40 um
                                       "pairs critically damped",
                "seeds80_base0": "h_m 20 um, L_x 80 um, base without fatigue",
                "seeds200_base0": "the thesis's RVE (L_x 200 um), base without fatigue",
+               "seeds200_damp1": "the thesis's RVE (L_x 200 um), base without fatigue, bond "
+                                 "pairs critically damped",
                "seeds_hm8": "h_m 8 um, L_x 20 um"}
 # the dD_f sweeps (seed 1; case group -> label)
 SWEEP_GROUPS = {"ddf": "h_m 20 um, L_x 20 um, one law",
-                "ddf40_base0": "h_m 20 um, L_x 40 um, base without fatigue"}
+                "ddf40_base0": "h_m 20 um, L_x 40 um, base without fatigue",
+                "sweep200_damp1": "the thesis's RVE (L_x 200 um), base without fatigue, bond "
+                                  "pairs critically damped"}
 REGIME_STEPS = 1_000_000  # the h_m = 20 um runs: incubation, wear and the base
+SWEEP_DDF = (1e-4, 1e-3, 1e-2, 1e-1)  # MPa^-1, the thesis's sweep (Fig. C-30)
+SWEEP_STEPS = 60_000_000  # resolved steps: above the cost estimate of the slowest value
 
 if __name__ == "__main__":
     main()
