@@ -38,6 +38,24 @@ def small_laws(debris_debris=None, debris_workpiece=None):
     )
 
 
+def thrown_layer_state(model, seed=7):
+    """The scene's initial state with its debris layer thrown down onto the matrix: random
+    velocities of 20 m/s rms plus 50 m/s downwards, the layer lowered by 0.35 um (its lowest
+    node 0.08 um above the matrix's highest point), so that contacts are made and lost within a
+    few hundred steps."""
+    import equinox as eqx
+
+    from jaxwear._meso.engine.state import initial_state
+
+    rng = np.random.default_rng(seed)
+    v0 = np.zeros((model.n_bodies, 2))
+    deb = np.asarray(model.kind) == 1
+    v0[deb] = rng.normal(0.0, 20.0, (int(deb.sum()), 2)) + np.array([0.0, -50.0])  # m/s
+    state = initial_state(model, velocity=v0)
+    drop = np.where(deb[:, None], np.array([0.0, -0.35e-6]), 0.0)
+    return eqx.tree_at(lambda s: s.position, state, state.position + drop)
+
+
 def penetrating(model, position, angle):
     """(nc, ns) bool: the debris node lies inside the body behind the segment, in the segment's
     detection box (between the outward bisectors at A and B, ``-min(l / 2, h_c) < gap_n < 0``,

@@ -29,7 +29,9 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # optimisation of the emitted kernels. The tests compile thousands of programs and run most of
 # them a few times, so LLVM's passes are most of their time: with level 0 the default run
 # compiled 6121 programs in 463 s instead of 1289 s (all processes, 2 cores), and ran in 386 s
-# instead of 921 s, every test passing unchanged. Level 0 keeps IEEE semantics (XLA's CPU
+# instead of 921 s, every test passing unchanged (two runs 20 minutes apart on a machine whose
+# speed drifts; five of the costliest files side by side: 160 s against 249 s, compilation
+# 177 s against 346 s). Level 0 keeps IEEE semantics (XLA's CPU
 # backend allows no fast-math reassociation at either level); a kernel's rounding may differ in
 # the last bit, which every tolerance of the suite is above. Benchmarks and user runs compile at
 # the default level. JAXWEAR_TEST_XLA_OPT=default compiles the tests at the default level too

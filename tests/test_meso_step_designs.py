@@ -16,11 +16,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from _meso_scene import small_laws, small_matrix_and_layer
+from _meso_scene import small_laws, small_matrix_and_layer, thrown_layer_state
 
 import jaxwear._meso.engine.detection as detection
 from jaxwear._meso.engine.model import build_model
-from jaxwear._meso.engine.state import initial_state
 from jaxwear._meso.engine.step import meso_step, pair_blocks
 
 
@@ -29,15 +28,8 @@ def scene():
     micro, lay = small_matrix_and_layer()
     # blocks of 32 pairs: the small scene's list (~200 slots) spans several blocks
     model = build_model(micro, lay, laws=small_laws(), bond_damping_ratio=0.1, pair_block=32)
-    rng = np.random.default_rng(7)
-    v0 = np.zeros((model.n_bodies, 2))
-    deb = np.asarray(model.kind) == 1
-    # m/s: the layer thrown down onto the matrix and churned, contacts made and lost
-    v0[deb] = rng.normal(0.0, 20.0, (int(deb.sum()), 2)) + np.array([0.0, -50.0])
-    state = initial_state(model, velocity=v0)
-    # the layer lowered by 0.35 um: its lowest node 0.08 um above the matrix's highest point
-    drop = np.where(deb[:, None], np.array([0.0, -0.35e-6]), 0.0)
-    return model, eqx.tree_at(lambda s: s.position, state, state.position + drop)
+    # the layer thrown down onto the matrix and churned, contacts made and lost
+    return model, thrown_layer_state(model)
 
 
 def _run(model, state, n):

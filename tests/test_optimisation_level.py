@@ -17,19 +17,17 @@ pytestmark = pytest.mark.slow
 
 TESTS = Path(__file__).resolve().parent
 
-# the programs, as one script run in this process and in a subprocess
+# the programs, as one script run at each level
 SCRIPT = r"""
 import sys
 import jax
 jax.config.update("jax_enable_x64", True)
-import equinox as eqx
 import numpy as np
 
 from jaxwear._macro.geometry import InclinedSlider
 from jaxwear._macro.grid import Grid, graded_faces
 from jaxwear._macro.reynolds.classical import solve_classical_reynolds
 from jaxwear._meso.engine.model import build_model
-from jaxwear._meso.engine.state import initial_state
 from jaxwear._meso.engine.step import meso_step
 
 
@@ -41,18 +39,11 @@ def reynolds():
 
 
 def meso(n_steps=200):
-    from _meso_scene import small_laws, small_matrix_and_layer
+    from _meso_scene import small_laws, small_matrix_and_layer, thrown_layer_state
 
     micro, lay = small_matrix_and_layer()
     model = build_model(micro, lay, laws=small_laws(), bond_damping_ratio=0.1)
-    rng = np.random.default_rng(7)
-    v0 = np.zeros((model.n_bodies, 2))
-    deb = np.asarray(model.kind) == 1
-    # m/s: the layer thrown down onto the matrix, contacts made and lost
-    v0[deb] = rng.normal(0.0, 20.0, (int(deb.sum()), 2)) + np.array([0.0, -50.0])
-    s = initial_state(model, velocity=v0)
-    drop = np.where(deb[:, None], np.array([0.0, -0.35e-6]), 0.0)
-    s = eqx.tree_at(lambda s: s.position, s, s.position + drop)
+    s = thrown_layer_state(model)  # contacts made and lost
     x0 = np.asarray(s.position)
 
     def body(s, _):
