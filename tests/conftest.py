@@ -31,11 +31,12 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # compiled 6121 programs in 463 s instead of 1289 s (all processes, 2 cores), and ran in 386 s
 # instead of 921 s, every test passing unchanged (two runs 20 minutes apart on a machine whose
 # speed drifts; five of the costliest files side by side: 160 s against 249 s, compilation
-# 177 s against 346 s). Level 0 keeps IEEE semantics (XLA's CPU
-# backend allows no fast-math reassociation at either level); a kernel's rounding may differ in
-# the last bit, which every tolerance of the suite is above. Benchmarks and user runs compile at
-# the default level. JAXWEAR_TEST_XLA_OPT=default compiles the tests at the default level too
-# (the XLA_FLAGS of the environment are kept either way; a level set there wins).
+# 177 s against 346 s). Level 0 keeps IEEE semantics (XLA's CPU backend allows no fast-math
+# reassociation at either level); a kernel's rounding may differ in the last bit, which every
+# tolerance of the suite is above (tests/test_optimisation_level.py compares the two levels).
+# Benchmarks and user runs compile at the default level. JAXWEAR_TEST_XLA_OPT=default compiles
+# the tests at the default level too (the XLA_FLAGS of the environment are kept either way; a
+# level set there wins).
 _OPT_VAR = "JAXWEAR_TEST_XLA_OPT"
 if (os.environ.get(_OPT_VAR, "0").strip().lower() != "default"
         and "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", "")):

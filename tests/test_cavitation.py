@@ -163,7 +163,7 @@ def test_bad_input_and_failure_are_reported():
 
 
 @pytest.mark.slow
-def test_a_solve_that_cannot_reach_its_tolerance_stops_as_stalled():
+def test_a_solve_that_cannot_reach_its_tolerance_stops_early_with_its_cause():
     # rtol 1e-17 is below float64 rounding of the mass residual: the merit stops halving and
     # Newton stops after max_stall steps instead of running out max_newton line searches. At
     # the rounding floor whether the merit still falls a little (a stall) or not at all (the
