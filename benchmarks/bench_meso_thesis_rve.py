@@ -196,7 +196,7 @@ def _define_cases(steps, jump_passes):
                        _bond(x), {"bond": {"base_fatigue_ratio": 0.0}}),
                 SWEEP_STEPS, every=1000, jump=x < 0.1,
                 group=("sweep200_damp1",) + ("seeds200_damp1",) * (x == 0.1), seed=k,
-                ddf=x, p_lim=800e6, h_m=20e-6, damping=1.0)
+                ddf=x, p_lim=800e6, h_m=20e-6, damping=1.0, stop_at_remnant=True)
     CASES["hm20_plim50_ddf0.1"] = _case(
         _merge(R, {"matrix": {"thickness": 20e-6}}, _bond(0.1, 50e6)), max(steps, 150_000),
         group=("plim",), seed=1, ddf=0.1, p_lim=50e6, h_m=20e-6)
@@ -535,7 +535,8 @@ def _status(model, state):
 
 
 def run_case(name, case, work, deadline):
-    """One case to its horizon (resolved steps) or `deadline`, resumable. Resolved steps run in
+    """One case to its horizon (resolved steps), `deadline`, a failure or, with the case's
+    ``stop_at_remnant``, z_m^w = REACHED h_m (message "remnant"); resumable. Resolved steps run in
     chunks of `every` (the engine's compiled window chunk of cycle jumping, which also records
     the largest contact overlap and the bonds in monotonic softening). With `jump`, the engine's
     cycle with its default :class:`CycleJump`, driven here one cycle at a time so that every
@@ -579,6 +580,10 @@ def run_case(name, case, work, deadline):
             jax.block_until_ready(r.state.position)
             r.chunk_done(r.state, float(acc.overlap), time.perf_counter() - w0, _cpu() - c0)
             msg = _status(model, r.state)
+            rows = m["rows"]
+            if not msg and case.get("stop_at_remnant") and (
+                    rows[0]["mat_all"] - rows[-1]["mat_all"] >= REACHED * case["h_m"]):
+                msg = "remnant"  # z_m^w reached the base-bonded remnant: the wear stage is over
             r.save()
             if msg:
                 return acc, msg
@@ -1695,7 +1700,9 @@ SWEEP_GROUPS = {"ddf": "h_m 20 um, L_x 20 um, one law",
                                   "pairs critically damped"}
 REGIME_STEPS = 1_000_000  # the h_m = 20 um runs: incubation, wear and the base
 SWEEP_DDF = (1e-4, 1e-3, 1e-2, 1e-1)  # MPa^-1, the thesis's sweep (Fig. C-30)
-SWEEP_STEPS = 60_000_000  # resolved steps: above the cost estimate of the slowest value
+# resolved steps: a cap only, the sweep's runs stop at the remnant (z_m^w = REACHED h_m); the
+# slowest value's wear stage alone is estimated at 1.8e8-1.5e9 steps (`sweep_cost`)
+SWEEP_STEPS = 2_000_000_000
 
 if __name__ == "__main__":
     main()
